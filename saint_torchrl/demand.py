@@ -1,0 +1,231 @@
+"""Traffic demand: the vehicle types and the per-episode route file.
+
+Every episode gets a fresh route file drawn from the :class:`TrafficDemand` and a seed:
+Poisson arrivals per source, uniform vehicle lengths, the equipped share, and (off-ramp)
+which mainline vehicles exit. Two vehicle families are written:
+
+* ``human_*`` (non-equipped): SUMO's Krauss model with driver imperfection, see
+  :class:`HumanDriver` and ``docs/calibration.md`` for why these values.
+* ``acc_*`` (equipped): SUMO's ACC car-following model (Milanés & Shladover 2014)
+  holding the gap the ACC agent commands, see :class:`AccVehicle`.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+
+from saint_torchrl.scenarios import Scenario
+
+__all__ = ["AccVehicle", "HumanDriver", "TrafficDemand", "LENGTH_BINS", "write_routes"]
+
+# Vehicle length is uniform on [4, 5] m (paper, section 5). SUMO ties length to the
+# vehicle type, so lengths are drawn from ten equal-width bins, each its own type.
+LENGTH_BINS = tuple(round(4.05 + 0.1 * i, 2) for i in range(10))
+HUMAN_PREFIX, ACC_PREFIX = "human_", "acc_"
+# Above this a lane cannot carry the flow (SUMO's insertion capacity at 0.1 s steps is
+# about 2600 veh/h/lane with these drivers); larger values are almost surely unit errors.
+MAX_LANE_FLOW = 2600.0
+
+
+@dataclasses.dataclass(frozen=True)
+class HumanDriver:
+    """The non-equipped driver: Krauss with driver imperfection (calibrated, see docs).
+
+    SUMO's default Krauss driver is collision-free and free-flowing at the paper's
+    inflow, so the paper's Base (many near collisions, merging breakdown) needs
+    modelled imperfection. Calibrated on the on-ramp (``recipes/calibrate_base.py``,
+    ``docs/calibration.md``): a 1.5 s reaction time (the driver updates every 1.5 s
+    instead of every 0.1 s step) and more dawdling (sigma 0.7 instead of 0.5), with
+    SUMO's default lane changing. Stronger settings (sigma 0.9, lcAssertive 5) make
+    even the mainline alone break down at 1800 veh/h/lane.
+
+    Args:
+        sigma: Krauss driver imperfection in [0, 1] (SUMO default 0.5).
+        tau: desired time headway in s (SUMO default 1.0).
+        reaction_time: SUMO ``actionStepLength`` in s: how often the driver updates.
+        lc_assertive: LC2013 ``lcAssertive`` (accepts smaller gaps when > 1).
+        lc_cooperative: LC2013 ``lcCooperative`` in [0, 1] (1 = fully cooperative).
+        speed_dev: spread of the desired-speed factor (SUMO ``speedDev``).
+        accel: m/s^2. 2.6 is the bound the paper's comfort reward assumes.
+        decel: m/s^2, above the 2-3 m/s^2 comfort range so discomfort is measurable.
+        emergency_decel: m/s^2.
+    """
+
+    sigma: float = 0.7
+    tau: float = 1.0
+    reaction_time: float = 1.5
+    lc_assertive: float = 1.0
+    lc_cooperative: float = 1.0
+    speed_dev: float = 0.1
+    accel: float = 2.6
+    decel: float = 4.5
+    emergency_decel: float = 9.0
+
+    def vtype_attributes(self) -> dict[str, str]:
+        return {
+            "carFollowModel": "Krauss", "laneChangeModel": "LC2013",
+            "sigma": f"{self.sigma}", "tau": f"{self.tau}",
+            "actionStepLength": f"{self.reaction_time}",
+            "lcAssertive": f"{self.lc_assertive}", "lcCooperative": f"{self.lc_cooperative}",
+            "speedDev": f"{self.speed_dev}",
+            "accel": f"{self.accel}", "decel": f"{self.decel}",
+            "emergencyDecel": f"{self.emergency_decel}",
+        }
+
+
+@dataclasses.dataclass(frozen=True)
+class AccVehicle:
+    """The equipped vehicle: SUMO's ACC model holding the commanded bumper gap.
+
+    The ACC agent's gap ``g`` is written as the vehicle type's ``minGap`` at each
+    decision. SUMO's ACC model regulates the spacing error ``s - minGap - tau * v`` to
+    zero, so with ``tau = 0.1 s`` a platoon at steady speed ``v`` holds a bumper gap of
+    ``g + 0.1 v`` (``g + 1.5`` m at 15 m/s; SUMO rejects ``tau = 0``). The gains are
+    raised from SUMO's defaults so the gap settles within ~20 s, and gap closing is slow
+    so shrinking the gap does not ripple into the platoon. The driver still steers:
+    lane-change parameters are the human driver's.
+
+    Args:
+        time_headway: ACC ``tau`` in s (> 0).
+        control_period: SUMO ``actionStepLength`` in s (the controller's update period).
+        gap_control_gains: (space, speed) gains of the gap-control mode.
+        gap_closing_gains: (space, speed) gains of the gap-closing mode.
+        collision_avoidance_gains: (space, speed) gains of the collision-avoidance mode.
+    """
+
+    time_headway: float = 0.1
+    control_period: float = 0.1
+    gap_control_gains: tuple[float, float] = (0.45, 1.0)
+    gap_closing_gains: tuple[float, float] = (0.2, 0.8)
+    collision_avoidance_gains: tuple[float, float] = (0.45, 0.8)
+
+    def vtype_attributes(self, driver: HumanDriver, initial_gap: float) -> dict[str, str]:
+        return {
+            "carFollowModel": "ACC", "laneChangeModel": "LC2013",
+            "tau": f"{self.time_headway}", "actionStepLength": f"{self.control_period}",
+            "minGap": f"{initial_gap}", "sigma": "0",
+            "gapControlGainSpace": f"{self.gap_control_gains[0]}",
+            "gapControlGainSpeed": f"{self.gap_control_gains[1]}",
+            "gapClosingControlGainSpace": f"{self.gap_closing_gains[0]}",
+            "gapClosingControlGainSpeed": f"{self.gap_closing_gains[1]}",
+            "collisionAvoidanceGainSpace": f"{self.collision_avoidance_gains[0]}",
+            "collisionAvoidanceGainSpeed": f"{self.collision_avoidance_gains[1]}",
+            "lcAssertive": f"{driver.lc_assertive}", "lcCooperative": f"{driver.lc_cooperative}",
+            "speedDev": f"{driver.speed_dev}",
+            "accel": f"{driver.accel}", "decel": f"{driver.decel}",
+            "emergencyDecel": f"{driver.emergency_decel}",
+        }
+
+
+@dataclasses.dataclass(frozen=True)
+class TrafficDemand:
+    """How much traffic an episode gets, and which share of it is equipped.
+
+    Args:
+        mainline_inflow: veh/h per entry lane (paper: 1800).
+        merge_inflow: veh/h entering from the on-ramp (on-ramp scenarios; the paper's
+            "merging traffic density").
+        exit_inflow: veh/h leaving by the off-ramp (off-ramp scenarios; the paper's
+            "exiting traffic density"); exiters are drawn from all entry lanes alike.
+        penetration_rate: share of vehicles equipped with the intelligent ACC, in [0, 1].
+    """
+
+    mainline_inflow: float = 1800.0
+    merge_inflow: float = 1200.0
+    exit_inflow: float = 1000.0
+    penetration_rate: float = 0.2
+
+    def validate(self, scenario: Scenario) -> None:
+        """Raises ``ValueError`` naming the parameter and its allowed range."""
+        if not 0.0 <= self.penetration_rate <= 1.0 or math.isnan(self.penetration_rate):
+            raise ValueError(f"penetration_rate must be in [0, 1], got {self.penetration_rate}")
+        if not 0.0 < self.mainline_inflow <= MAX_LANE_FLOW:
+            raise ValueError(
+                f"mainline_inflow must be in (0, {MAX_LANE_FLOW}] veh/h/lane, got {self.mainline_inflow}"
+            )
+        if not 0.0 <= self.merge_inflow <= MAX_LANE_FLOW:
+            raise ValueError(f"merge_inflow must be in [0, {MAX_LANE_FLOW}] veh/h, got {self.merge_inflow}")
+        total = self.mainline_inflow * scenario.entry_lanes
+        if scenario.kind == "offramp" and not 0.0 <= self.exit_inflow <= total:
+            raise ValueError(
+                f"exit_inflow must be in [0, {total:g}] veh/h (the mainline inflow of "
+                f"{scenario.entry_lanes} lanes), got {self.exit_inflow}"
+            )
+
+
+def _arrivals(rate_per_hour: float, horizon: float, rng: np.random.Generator) -> np.ndarray:
+    """Poisson arrival times (s) on [0, horizon)."""
+    if rate_per_hour <= 0:
+        return np.empty(0)
+    mean_headway = 3600.0 / rate_per_hour
+    count = int(horizon / mean_headway * 1.5) + 20
+    times = np.cumsum(rng.exponential(mean_headway, size=count))
+    while times[-1] < horizon:  # rare: draw more until the horizon is covered
+        times = np.concatenate([times, times[-1] + np.cumsum(rng.exponential(mean_headway, count))])
+    return times[times < horizon]
+
+
+def write_routes(
+    path: str | Path,
+    scenario: Scenario,
+    demand: TrafficDemand,
+    *,
+    horizon: float,
+    rng: np.random.Generator,
+    driver: HumanDriver = HumanDriver(),
+    acc_vehicle: AccVehicle = AccVehicle(),
+    initial_gap: float = 10.0,
+) -> dict[str, int]:
+    """Writes one episode's route file and returns vehicle counts by stream.
+
+    Args:
+        path: the ``.rou.xml`` to write.
+        scenario: where the traffic runs.
+        demand: inflows and penetration rate (validated by the caller).
+        horizon: seconds of departures to generate (the episode length).
+        rng: the episode's generator; the same state gives the same file.
+        driver: the non-equipped driver model.
+        acc_vehicle: the equipped vehicle model.
+        initial_gap: the equipped vehicles' gap before the first decision (m).
+    """
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>', "<routes>"]
+    human = " ".join(f'{k}="{v}"' for k, v in driver.vtype_attributes().items())
+    acc = " ".join(f'{k}="{v}"' for k, v in acc_vehicle.vtype_attributes(driver, initial_gap).items())
+    for length in LENGTH_BINS:
+        lines.append(f'  <vType id="{HUMAN_PREFIX}{length}" length="{length}" minGap="0" {human}/>')
+        lines.append(f'  <vType id="{ACC_PREFIX}{length}" length="{length}" {acc}/>')
+
+    # (depart, stream, origin, destination, departLane)
+    departures: list[tuple[float, str, str, str, str]] = []
+    for lane in range(scenario.entry_lanes):
+        times = _arrivals(demand.mainline_inflow, horizon, rng)
+        if scenario.kind == "offramp":
+            share = demand.exit_inflow / (demand.mainline_inflow * scenario.entry_lanes)
+            exits = rng.random(times.size) < share
+        else:
+            exits = np.zeros(times.size, bool)
+        for t, leaves in zip(times, exits):
+            stream = "exit" if leaves else "main"
+            destination = scenario.ramp_edge if leaves else scenario.exit_edge
+            departures.append((t, stream, scenario.entry_edge, destination, str(lane)))
+    if scenario.kind == "onramp":
+        for t in _arrivals(demand.merge_inflow, horizon, rng):
+            departures.append((t, "merge", scenario.ramp_edge, scenario.exit_edge, "best"))
+    departures.sort(key=lambda d: d[0])
+
+    equipped = rng.random(len(departures)) < demand.penetration_rate
+    lengths = rng.integers(0, len(LENGTH_BINS), size=len(departures))
+    counts = {"main": 0, "merge": 0, "exit": 0, "equipped": int(equipped.sum())}
+    for i, ((t, stream, origin, destination, lane), eq, li) in enumerate(zip(departures, equipped, lengths)):
+        counts[stream] += 1
+        vtype = f"{ACC_PREFIX if eq else HUMAN_PREFIX}{LENGTH_BINS[li]}"
+        lines.append(
+            f'  <trip id="{stream}.{i}" type="{vtype}" depart="{t:.2f}" from="{origin}" '
+            f'to="{destination}" departLane="{lane}" departSpeed="max" departPos="base"/>'
+        )
+    lines.append("</routes>")
+    Path(path).write_text("\n".join(lines) + "\n")
+    return counts

@@ -1,0 +1,278 @@
+"""``SumoHighwayEnv``: a TorchRL environment over SUMO highway traffic."""
+from __future__ import annotations
+
+import logging
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Binary, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from saint_torchrl.demand import (
+    ACC_PREFIX, HUMAN_PREFIX, LENGTH_BINS, AccVehicle, HumanDriver, TrafficDemand, write_routes,
+)
+from saint_torchrl.measures import NEAR_COLLISION_GAP
+from saint_torchrl.scenarios import Scenario
+from saint_torchrl.sumo import IntervalRecord, SumoSimulation, VehicleClass
+from saint_torchrl.traffic import OBSERVATION_SIZE, SCALAR_KEYS, TrafficMeter
+
+__all__ = ["SumoHighwayEnv", "GAP_ACTIONS", "TTC_ACTIONS", "gap_of_action", "ttc_threshold_of_action"]
+
+logger = logging.getLogger(__name__)
+
+GAP_ACTIONS = 25  # gap = action + 1 m: 1, 2, ..., 25 m
+TTC_ACTIONS = 21  # TTC* = 0.5 * action s: 0, 0.5, ..., 10 s
+
+
+def gap_of_action(action: int) -> float:
+    """The ACC agent's action -> commanded gap in metres."""
+    return float(action) + 1.0
+
+
+def ttc_threshold_of_action(action: int) -> float:
+    """The TTC agent's action -> TTC* in seconds."""
+    return 0.5 * float(action)
+
+
+class SumoHighwayEnv(EnvBase):
+    """SAINT-ACC's environment: SUMO highway traffic with a share of ACC-equipped vehicles.
+
+    One step is one decision: the ACC gap ``("acc", "action") + 1`` metres is applied to
+    every equipped vehicle, SUMO advances ``decision_interval / step_length`` sub-steps,
+    and every sub-step is measured. The env is reward-agnostic: it writes measurements
+    under ``("next", "traffic")`` and rewards are transforms that read them together
+    with ``("ttc", "threshold")``. ``("ttc", "action")`` (TTC* = 0.5 x action s) is
+    passed through; the env only reports the TTC* in force as an observation feature.
+
+    **How the gap is enforced.** Equipped vehicles drive SUMO's ACC car-following model
+    (Milanés & Shladover 2014). The commanded gap is written as ``minGap`` of the
+    equipped vehicle types (all equipped vehicles, present and future, at once); the
+    ACC model regulates the bumper gap to ``minGap + tau * v`` with ``tau = 0.1 s``, so
+    at steady speed the gap is the commanded one plus 0.1 s x speed (see
+    :class:`~saint_torchrl.demand.AccVehicle`; tested on a platoon).
+
+    Keys: ``observation`` [13] (see :mod:`saint_torchrl.traffic` for each feature);
+    ``traffic`` with per-sub-step ``ttc``, ``near_collision``, ``valid``, ``mainline``,
+    ``speed``, ``accel``, ``gap`` of shape [K, S] (K sub-steps, S = ``max_vehicles``
+    slots; ``ttc`` and ``gap`` are +inf where undefined), per-slot ``equipped``,
+    ``jerk`` (m/s^3 over the interval) and ``jerk_valid`` [S], and per-decision
+    scalars [1]: ``near_collisions`` (flagged vehicle-sub-steps), ``collisions`` (new
+    physical collisions, each counted once), ``vehicles``, ``mean_speed``,
+    ``mean_abs_accel``, ``mean_abs_jerk``, ``travel_time`` (segment length over the
+    mainline space-mean speed: the paper's "delay") and ``congested_travel_time``.
+
+    Args:
+        scenario: a catalogue name (``"onramp"``, ``"offramp"``) or a
+            :class:`~saint_torchrl.scenarios.Scenario`.
+        penetration_rate: share of equipped vehicles in [0, 1].
+        seed: base seed. Episode ``e`` draws its traffic and its SUMO ``--seed`` from
+            ``(seed, e)``, so the same seed replays the same episodes.
+        decision_interval: s between decisions; a whole multiple of ``step_length``.
+        step_length: SUMO sim step in s (paper: 0.1).
+        episode_length: s of simulated time per episode (paper: 7 min); episodes end
+            truncated at the first decision at or after it.
+        mainline_inflow: veh/h per mainline lane (paper: 1800).
+        merge_inflow: veh/h from the on-ramp.
+        exit_inflow: veh/h leaving by the off-ramp.
+        backend: ``"libsumo"`` or ``"traci"``.
+        gui: show ``sumo-gui`` (TraCI backend).
+        sumo_binary: explicit path to ``sumo``/``sumo-gui``.
+        max_vehicles: slots S of the per-vehicle tensors; more vehicles raise an error.
+        leader_lookahead: m within which leaders are found (TTC is +inf beyond).
+        near_collision_gap: m (paper: 2.5).
+        initial_gap, initial_ttc_threshold: in force before the first decision.
+        driver: non-equipped driver model. acc_vehicle: equipped vehicle model.
+        time_to_teleport: SUMO's ``--time-to-teleport`` in s.
+        work_dir: where route files go (default: a private temporary folder).
+
+    Examples:
+        >>> from saint_torchrl import SumoHighwayEnv
+        >>> env = SumoHighwayEnv("onramp", penetration_rate=0.2, seed=1, episode_length=30)
+        >>> td = env.rollout(5)
+        >>> td["next", "traffic", "mean_speed"].shape
+        torch.Size([5, 1])
+        >>> env.close()
+    """
+
+    def __init__(
+        self,
+        scenario: str | Scenario = "onramp",
+        *,
+        penetration_rate: float = 0.2,
+        seed: int = 0,
+        decision_interval: float = 1.0,
+        step_length: float = 0.1,
+        episode_length: float = 420.0,
+        mainline_inflow: float = 1800.0,
+        merge_inflow: float = 1200.0,
+        exit_inflow: float = 1000.0,
+        backend: str = "libsumo",
+        gui: bool = False,
+        sumo_binary: str | Path | None = None,
+        max_vehicles: int = 1024,
+        leader_lookahead: float = 250.0,
+        near_collision_gap: float = NEAR_COLLISION_GAP,
+        initial_gap: float = 10.0,
+        initial_ttc_threshold: float = 4.0,
+        driver: HumanDriver = HumanDriver(),
+        acc_vehicle: AccVehicle = AccVehicle(),
+        time_to_teleport: float = 300.0,
+        work_dir: str | Path | None = None,
+    ):
+        if isinstance(scenario, str):
+            scenario = Scenario.load(scenario)
+        elif not isinstance(scenario, Scenario):
+            raise ValueError(f"scenario must be a catalogue name or a Scenario, got {type(scenario).__name__}")
+        self.demand = TrafficDemand(mainline_inflow, merge_inflow, exit_inflow, penetration_rate)
+        self.demand.validate(scenario)
+        if not 0.001 <= step_length <= 1.0:
+            raise ValueError(f"step_length must be in [0.001, 1] s, got {step_length}")
+        steps = decision_interval / step_length
+        if not decision_interval > 0 or abs(steps - round(steps)) > 1e-6 or round(steps) < 1:
+            raise ValueError(
+                f"decision_interval must be a positive whole multiple of step_length={step_length} s "
+                f"(e.g. 1.0 to 10.0 s), got {decision_interval}"
+            )
+        if not decision_interval <= episode_length <= 86400:
+            raise ValueError(f"episode_length must be in [decision_interval, 86400] s, got {episode_length}")
+        if not 1.0 <= initial_gap <= GAP_ACTIONS:
+            raise ValueError(f"initial_gap must be in [1, {GAP_ACTIONS}] m, got {initial_gap}")
+        if not 0.0 <= initial_ttc_threshold <= 10.0:
+            raise ValueError(f"initial_ttc_threshold must be in [0, 10] s, got {initial_ttc_threshold}")
+        if not near_collision_gap > 0:
+            raise ValueError(f"near_collision_gap must be > 0 m, got {near_collision_gap}")
+        if not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        super().__init__(device="cpu", batch_size=torch.Size([]))
+        self.scenario = scenario
+        self.decision_interval = float(decision_interval)
+        self.step_length = float(step_length)
+        self.steps_per_decision = int(round(steps))
+        self.episode_length = float(episode_length)
+        self.initial_gap = float(initial_gap)
+        self.initial_ttc_threshold = float(initial_ttc_threshold)
+        self.driver, self.acc_vehicle = driver, acc_vehicle
+        self.max_vehicles = int(max_vehicles)
+        classes = {}
+        for length in LENGTH_BINS:
+            classes[f"{HUMAN_PREFIX}{length}"] = VehicleClass(False, length, driver.sigma)
+            classes[f"{ACC_PREFIX}{length}"] = VehicleClass(True, length, 0.0)
+        # Constructing the env starts no SUMO (ParallelEnv builds one in the parent
+        # just to read specs); the simulation starts at the first reset.
+        self._sim = SumoSimulation(
+            scenario.net_file, scenario.lane_roles(), classes, backend=backend, gui=gui,
+            sumo_binary=sumo_binary, step_length=self.step_length, max_vehicles=self.max_vehicles,
+            leader_lookahead=leader_lookahead, time_to_teleport=time_to_teleport,
+        )
+        self._meter = TrafficMeter(
+            decision_interval=self.decision_interval, segment_length=scenario.segment_length,
+            congested_speed=scenario.congested_speed, speed_limit=scenario.speed_limit,
+            lane_km=scenario.role_lane_length_km(), ramp_length=scenario.ramp_length,
+            max_accel=driver.accel, max_decel=driver.decel, near_collision_gap=near_collision_gap,
+        )
+        self._record = IntervalRecord(self.steps_per_decision, self.max_vehicles)
+        self._own_work_dir = work_dir is None
+        self._work_dir = Path(tempfile.mkdtemp(prefix="saint-") if work_dir is None else work_dir)
+        self._work_dir.mkdir(parents=True, exist_ok=True)
+        self._route_file = self._work_dir / f"episode-{id(self):x}.rou.xml"
+        self._make_specs()
+        self._set_seed(int(seed))
+        self._gap, self._ttc_threshold = self.initial_gap, self.initial_ttc_threshold
+        self.last_episode_counts: dict[str, int] = {}
+
+    # ----------------------------------------------------------------- specs
+    def _make_specs(self) -> None:
+        k, s = self.steps_per_decision, self.max_vehicles
+        self.action_spec = Composite(
+            acc=Composite(action=Categorical(GAP_ACTIONS, shape=(), dtype=torch.int64)),
+            ttc=Composite(action=Categorical(TTC_ACTIONS, shape=(), dtype=torch.int64)),
+        )
+        per_step_float = {key: Unbounded((k, s), dtype=torch.float32) for key in ("ttc", "speed", "accel", "gap")}
+        per_step_bool = {key: Binary(shape=(k, s), dtype=torch.bool) for key in ("near_collision", "valid", "mainline")}
+        scalars = {key: Unbounded((1,), dtype=dtype) for key, dtype in SCALAR_KEYS.items()}
+        traffic = Composite(
+            **per_step_float, **per_step_bool, **scalars,
+            equipped=Binary(shape=(s,), dtype=torch.bool),
+            jerk=Unbounded((s,), dtype=torch.float32),
+            jerk_valid=Binary(shape=(s,), dtype=torch.bool),
+        )
+        self.observation_spec = Composite(
+            observation=Unbounded((OBSERVATION_SIZE,), dtype=torch.float32), traffic=traffic,
+        )
+        # Rewards are transforms (saint_torchrl.transforms); the env itself emits none.
+        self.reward_spec = Composite()
+        self.done_spec = Composite(
+            done=Categorical(2, shape=(1,), dtype=torch.bool),
+            terminated=Categorical(2, shape=(1,), dtype=torch.bool),
+            truncated=Categorical(2, shape=(1,), dtype=torch.bool),
+        )
+
+    # ----------------------------------------------------------------- seeding
+    def _set_seed(self, seed: int | None) -> None:
+        if seed is None:
+            raise ValueError("seed must be an explicit integer (SUMO's --random is never used)")
+        self._base_seed = int(seed)
+        self._episode = 0
+
+    def _episode_seeds(self) -> tuple[np.random.Generator, int]:
+        sequence = np.random.SeedSequence([self._base_seed, self._episode])
+        traffic_sequence, sumo_sequence = sequence.spawn(2)
+        sumo_seed = int(sumo_sequence.generate_state(1)[0] & 0x7FFFFFFF)
+        return np.random.default_rng(traffic_sequence), sumo_seed
+
+    # ----------------------------------------------------------------- episodes
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        rng, sumo_seed = self._episode_seeds()
+        self._episode += 1
+        self._work_dir.mkdir(parents=True, exist_ok=True)
+        self.last_episode_counts = write_routes(
+            self._route_file, self.scenario, self.demand, horizon=self.episode_length, rng=rng,
+            driver=self.driver, acc_vehicle=self.acc_vehicle, initial_gap=self.initial_gap,
+        )
+        self._sim.start(self._route_file, sumo_seed)
+        self._gap, self._ttc_threshold = self.initial_gap, self.initial_ttc_threshold
+        self._sim.set_equipped_gap(self._gap)
+        self._meter.reset()
+        false = torch.zeros(1, dtype=torch.bool)
+        return TensorDict({
+            "observation": self._meter.initial_observation(self._ttc_threshold, self._gap),
+            "traffic": self._meter.empty(self.steps_per_decision, self.max_vehicles),
+            "done": false, "terminated": false.clone(), "truncated": false.clone(),
+        }, batch_size=[])
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        if not self._sim.running:
+            raise RuntimeError("step() before reset(): call env.reset() first")
+        self._gap = gap_of_action(tensordict["acc", "action"])
+        self._ttc_threshold = ttc_threshold_of_action(tensordict["ttc", "action"])
+        self._sim.set_equipped_gap(self._gap)
+        self._sim.run_interval(self._record)
+        traffic, observation = self._meter.measure(self._record, self._ttc_threshold, self._gap)
+        truncated = self._sim.time >= self.episode_length - 1e-6
+        return TensorDict({
+            "observation": observation, "traffic": traffic,
+            "done": torch.tensor([truncated]), "terminated": torch.zeros(1, dtype=torch.bool),
+            "truncated": torch.tensor([truncated]),
+        }, batch_size=[])
+
+    @property
+    def sim_time(self) -> float:
+        """Current simulated time in s (0 before the first reset)."""
+        return self._sim.time if self._sim.running else 0.0
+
+    def close(self, *, raise_if_closed: bool = True) -> None:
+        """Closes SUMO and removes the private route folder. Idempotent."""
+        self._sim.close()
+        if self._own_work_dir and self._work_dir.exists():
+            shutil.rmtree(self._work_dir, ignore_errors=True)
+        super().close(raise_if_closed=raise_if_closed)
+
+    def __repr__(self) -> str:
+        return (f"{type(self).__name__}(scenario={self.scenario.name!r}, "
+                f"penetration_rate={self.demand.penetration_rate}, decision_interval={self.decision_interval}, "
+                f"backend={self._sim.backend!r})")
+

@@ -1,0 +1,93 @@
+"""Traffic measures as pure tensor functions (Das & Won 2021, section 3).
+
+Every function works elementwise on tensors of any matching shape (typically
+``[sub-steps, slots]``) and needs no simulator, so each is unit-tested on
+hand-computed cases.
+"""
+from __future__ import annotations
+
+import torch
+
+__all__ = [
+    "NEAR_COLLISION_GAP",
+    "density",
+    "jerk",
+    "masked_mean",
+    "near_collision",
+    "time_headway",
+    "time_to_collision",
+    "travel_time",
+]
+
+NEAR_COLLISION_GAP = 2.5  # m, SUMO's default minGap, the paper's near-collision gap
+
+
+def time_to_collision(gap: torch.Tensor, follower_speed: torch.Tensor, leader_speed: torch.Tensor) -> torch.Tensor:
+    """TTC_F = (x_L - x_F - l_L) / (v_F - v_L), defined only while v_F > v_L.
+
+    Args:
+        gap: bumper-to-bumper gap ``x_L - x_F - l_L`` in m (+inf: no leader).
+        follower_speed: v_F in m/s.
+        leader_speed: v_L in m/s (NaN: no leader).
+
+    Returns:
+        TTC in s; +inf where it is undefined (not closing in, or no leader). An
+        overlap (negative gap) while closing in gives 0.
+    """
+    closing = follower_speed - leader_speed
+    defined = (closing > 0) & torch.isfinite(gap)
+    ttc = gap.clamp(min=0.0) / torch.where(defined, closing, torch.ones_like(closing))
+    return torch.where(defined, ttc, torch.full_like(ttc, float("inf")))
+
+
+def near_collision(
+    gap: torch.Tensor,
+    follower_speed: torch.Tensor,
+    leader_speed: torch.Tensor,
+    threshold: float = NEAR_COLLISION_GAP,
+) -> torch.Tensor:
+    """A near collision: bumper gap below ``threshold`` while faster than the leader.
+
+    A follower no faster than its leader is never flagged, however close (paper,
+    section 3).
+    """
+    return (gap < threshold) & (follower_speed > leader_speed)
+
+
+def time_headway(gap: torch.Tensor, speed: torch.Tensor, min_speed: float = 0.1) -> torch.Tensor:
+    """Time headway gap / v in s; +inf where the follower is (almost) stopped or has no leader."""
+    moving = (speed > min_speed) & torch.isfinite(gap)
+    headway = gap / torch.where(moving, speed, torch.ones_like(speed))
+    return torch.where(moving, headway, torch.full_like(headway, float("inf")))
+
+
+def jerk(accel_start: torch.Tensor, accel_end: torch.Tensor, interval: float) -> torch.Tensor:
+    """Mean jerk over an interval, (a_end - a_start) / interval, in m/s^3."""
+    if not interval > 0:
+        raise ValueError(f"interval must be > 0 s, got {interval}")
+    return (accel_end - accel_start) / interval
+
+
+def masked_mean(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Mean of ``values`` where ``mask`` holds (0 when nothing is selected)."""
+    count = mask.sum()
+    total = torch.where(mask, values, torch.zeros_like(values)).sum()
+    return torch.where(count > 0, total / count.clamp(min=1), torch.zeros_like(total))
+
+
+def density(count: torch.Tensor | float, lane_length_km: float) -> torch.Tensor | float:
+    """Vehicles per km per lane, given the total lane length (km) they are counted on."""
+    if not lane_length_km > 0:
+        raise ValueError(f"lane_length_km must be > 0, got {lane_length_km}")
+    return count / lane_length_km
+
+
+def travel_time(length: float, mean_speed: torch.Tensor) -> torch.Tensor:
+    """Time to traverse ``length`` m at the space-mean speed (s); +inf at standstill.
+
+    The paper's efficiency reward compares the mean "delay" to pass the segment with
+    ``length / congested_speed``; this is that delay, estimated from the current
+    space-mean speed.
+    """
+    return torch.where(mean_speed > 0, length / mean_speed.clamp(min=1e-6),
+                       torch.full_like(mean_speed, float("inf")))

@@ -1,0 +1,373 @@
+"""Scenario model: the catalogue in ``envs/``, bring-your-own networks, and net building.
+
+A :class:`Scenario` is a SUMO network plus the facts the environment needs about it:
+which lanes are mainline and which are non-mainline (ramp, acceleration lane), where
+traffic enters and leaves, and the segment constants of the paper (lengths, the
+congested speed of the efficiency reward). Networks are always built by SUMO's own
+``netconvert`` from plain-XML sources and cached by content hash.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import logging
+import os
+import subprocess
+import tempfile
+import tomllib
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+from saint_torchrl.sumo import find_sumo_binary
+
+__all__ = [
+    "MAINLINE",
+    "NON_MAINLINE",
+    "OUTSIDE",
+    "RoadNetwork",
+    "Scenario",
+    "available_scenarios",
+    "build_network",
+    "catalogue_dir",
+]
+
+logger = logging.getLogger(__name__)
+
+MAINLINE, NON_MAINLINE, OUTSIDE = 0, 1, -1
+SCENARIO_KINDS = ("onramp", "offramp")
+# Options are part of the cache key: changing them rebuilds every cached network.
+NETCONVERT_OPTIONS = ("--no-turnarounds", "true", "--offset.disable-normalization", "true")
+
+
+def catalogue_dir() -> Path:
+    """The folder holding one sub-folder per catalogue scenario.
+
+    An installed wheel carries it as ``saint_torchrl/_envs``; a source checkout has it
+    at the repository root as ``envs/``. ``SAINT_TORCHRL_ENVS`` overrides both.
+    """
+    override = os.environ.get("SAINT_TORCHRL_ENVS")
+    if override:
+        return Path(override)
+    packaged = Path(__file__).parent / "_envs"
+    if packaged.is_dir():
+        return packaged
+    return Path(__file__).resolve().parent.parent / "envs"
+
+
+def available_scenarios() -> list[str]:
+    """Names of the catalogue scenarios (folders with a ``scenario.toml``)."""
+    root = catalogue_dir()
+    if not root.is_dir():
+        return []
+    return sorted(p.name for p in root.iterdir() if (p / "scenario.toml").is_file())
+
+
+def _cache_dir() -> Path:
+    override = os.environ.get("SAINT_TORCHRL_CACHE")
+    root = Path(override) if override else Path.home() / ".cache" / "saint_torchrl"
+    return root / "networks"
+
+
+def build_network(
+    nodes: str | Path,
+    edges: str | Path,
+    connections: str | Path | None = None,
+    *,
+    name: str = "network",
+    cache_dir: str | Path | None = None,
+) -> Path:
+    """Builds a ``.net.xml`` with ``netconvert`` from plain-XML sources, cached by content.
+
+    The cache key hashes the source files, the netconvert options and the netconvert
+    version, so an edited source or a new SUMO rebuilds. The file is written to a
+    temporary name and renamed, so concurrent workers never read a half-written net.
+
+    Args:
+        nodes: the ``.nod.xml`` file.
+        edges: the ``.edg.xml`` file.
+        connections: the ``.con.xml`` file, optional.
+        name: a readable prefix for the cached file name.
+        cache_dir: where to keep built networks (default ``~/.cache/saint_torchrl/networks``,
+            or ``$SAINT_TORCHRL_CACHE/networks``).
+
+    Returns:
+        The path of the built network.
+    """
+    sources = [Path(p) for p in (nodes, edges, connections) if p is not None]
+    for path in sources:
+        if not path.is_file():
+            raise ValueError(f"network source {str(path)!r} does not exist")
+    netconvert = find_sumo_binary("netconvert")
+    version = subprocess.run(
+        [netconvert, "--version"], capture_output=True, text=True, check=False
+    ).stdout.splitlines()[:1]
+    digest = hashlib.sha256()
+    for part in (*version, *NETCONVERT_OPTIONS):
+        digest.update(part.encode())
+    for path in sources:
+        digest.update(path.read_bytes())
+    target_dir = Path(cache_dir) if cache_dir is not None else _cache_dir()
+    target = target_dir / f"{name}-{digest.hexdigest()[:16]}.net.xml"
+    if target.is_file():
+        return target
+    target_dir.mkdir(parents=True, exist_ok=True)
+    command = [netconvert, "--node-files", str(sources[0]), "--edge-files", str(sources[1])]
+    if connections is not None:
+        command += ["--connection-files", str(sources[2])]
+    fd, tmp = tempfile.mkstemp(dir=target_dir, suffix=".net.xml.tmp")
+    os.close(fd)
+    try:
+        result = subprocess.run(
+            [*command, *NETCONVERT_OPTIONS, "--output-file", tmp],
+            capture_output=True, text=True, check=False,
+        )
+        if result.returncode != 0:
+            raise ValueError(f"netconvert failed to build {name!r}:\n{result.stderr.strip()}")
+        os.replace(tmp, target)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    logger.info("built network %s", target)
+    return target
+
+
+@dataclasses.dataclass(frozen=True)
+class RoadNetwork:
+    """What the environment needs to know of a ``.net.xml``: its lanes and internal links.
+
+    Attributes:
+        lane_edge: normal lane id -> its edge id.
+        lane_length: normal lane id -> length in metres.
+        internal_from: internal (junction) lane id -> the normal lane it continues.
+    """
+
+    lane_edge: dict[str, str]
+    lane_length: dict[str, float]
+    internal_from: dict[str, str]
+
+    @classmethod
+    def read(cls, net_file: str | Path) -> RoadNetwork:
+        lane_edge, lane_length, internal_from = {}, {}, {}
+        for _, element in ET.iterparse(str(net_file)):
+            if element.tag == "edge" and element.get("function") != "internal":
+                for lane in element.iter("lane"):
+                    lane_edge[lane.get("id")] = element.get("id")
+                    lane_length[lane.get("id")] = float(lane.get("length"))
+            elif element.tag == "connection" and element.get("via"):
+                origin = f"{element.get('from')}_{element.get('fromLane')}"
+                internal_from[element.get("via")] = origin
+            if element.tag in ("edge", "connection"):
+                element.clear()
+        return cls(lane_edge, lane_length, internal_from)
+
+    @property
+    def edges(self) -> set[str]:
+        return set(self.lane_edge.values())
+
+    def lanes_of(self, edge: str) -> list[str]:
+        return sorted((lane for lane, e in self.lane_edge.items() if e == edge),
+                      key=lambda lane: int(lane.rsplit("_", 1)[1]))
+
+
+ROAD_EDGE_FIELDS = ("entry_edge", "exit_edge", "ramp_edge")
+
+
+def _require_edges(network: RoadNetwork, fields: Mapping[str, str], net_file) -> None:
+    for field in ROAD_EDGE_FIELDS:
+        if fields[field] not in network.edges:
+            raise ValueError(
+                f"{field} {fields[field]!r} is not an edge of {net_file}; "
+                f"its edges are {sorted(network.edges)}"
+            )
+
+
+def _expand_lanes(network: RoadNetwork, names: Sequence[str]) -> list[str]:
+    """Edge ids stand for all their lanes; lane ids stand for themselves."""
+    lanes = []
+    for name in names:
+        lanes += [name] if name in network.lane_edge else network.lanes_of(name)
+    return lanes
+
+
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    """A highway scenario: a SUMO network plus its road roles and segment constants.
+
+    Args:
+        name: a readable name (used in logs and cache file names).
+        kind: ``"onramp"`` (merging traffic enters at ``ramp_edge``) or ``"offramp"``
+            (exiting traffic leaves at ``ramp_edge``).
+        net_file: the SUMO network.
+        mainline: edge or lane ids of the mainline (an edge id stands for all its lanes).
+        non_mainline: edge or lane ids of the ramp side (ramp, acceleration lane).
+        entry_edge: where mainline traffic is inserted, one flow per lane.
+        exit_edge: where mainline traffic leaves.
+        ramp_edge: where merging traffic starts (on-ramp) or exiting traffic ends (off-ramp).
+        segment_length: mainline length in metres (R_e's "highway length").
+        ramp_length: ramp length in metres (a state feature).
+        congested_speed: the congested space-mean speed in m/s; R_e's threshold travel
+            time is ``segment_length / congested_speed``.
+        speed_limit: mainline speed limit in m/s (normalises the speed features).
+        acceleration_lane_length: metres, on-ramps only (documentation).
+
+    Examples:
+        >>> from saint_torchrl.scenarios import Scenario
+        >>> onramp = Scenario.load("onramp")
+        >>> onramp.kind, onramp.segment_length, onramp.ramp_length
+        ('onramp', 1500.0, 360.0)
+        >>> sorted(onramp.lanes_by_role()[1])
+        ['merge_0', 'ramp_0']
+    """
+
+    name: str
+    kind: str
+    net_file: Path
+    mainline: tuple[str, ...]
+    non_mainline: tuple[str, ...]
+    entry_edge: str
+    exit_edge: str
+    ramp_edge: str
+    segment_length: float
+    ramp_length: float
+    congested_speed: float = 15.0
+    speed_limit: float = 33.33
+    acceleration_lane_length: float | None = None
+    network: RoadNetwork = dataclasses.field(default=None, repr=False, compare=False)
+
+    def __post_init__(self):
+        if self.kind not in SCENARIO_KINDS:
+            raise ValueError(f"scenario kind must be one of {SCENARIO_KINDS}, got {self.kind!r}")
+        if not Path(self.net_file).is_file():
+            raise ValueError(f"net_file {str(self.net_file)!r} does not exist")
+        for field in ("segment_length", "ramp_length", "congested_speed", "speed_limit"):
+            value = getattr(self, field)
+            if not value > 0:
+                raise ValueError(f"{field} must be > 0, got {value}")
+        if self.congested_speed >= self.speed_limit:
+            raise ValueError(
+                f"congested_speed must be below speed_limit ({self.speed_limit} m/s), "
+                f"got {self.congested_speed}"
+            )
+        network = self.network or RoadNetwork.read(self.net_file)
+        object.__setattr__(self, "network", network)
+        object.__setattr__(self, "mainline", tuple(self.mainline))
+        object.__setattr__(self, "non_mainline", tuple(self.non_mainline))
+        _require_edges(network, {f: getattr(self, f) for f in ROAD_EDGE_FIELDS}, self.net_file)
+        known_edges = network.edges
+        if not self.mainline:
+            raise ValueError("mainline must name at least one edge or lane")
+        for field in ("mainline", "non_mainline"):
+            for name in getattr(self, field):
+                if name not in known_edges and name not in network.lane_edge:
+                    raise ValueError(
+                        f"{field} names {name!r}, which is neither an edge nor a lane of "
+                        f"{self.net_file}; its edges are {sorted(known_edges)}"
+                    )
+        overlap = set(self._expand(self.mainline)) & set(self._expand(self.non_mainline))
+        if overlap:
+            raise ValueError(f"lanes {sorted(overlap)} are both mainline and non_mainline")
+
+    def _expand(self, names: Sequence[str]) -> list[str]:
+        return _expand_lanes(self.network, names)
+
+    @property
+    def entry_lanes(self) -> int:
+        """Number of lanes of the entry edge: one mainline flow is inserted on each."""
+        return len(self.network.lanes_of(self.entry_edge))
+
+    def lanes_by_role(self) -> tuple[list[str], list[str]]:
+        """(mainline lanes, non-mainline lanes), normal lanes only."""
+        return self._expand(self.mainline), self._expand(self.non_mainline)
+
+    def lane_roles(self) -> dict[str, int]:
+        """Lane id -> MAINLINE or NON_MAINLINE, junction-internal lanes included.
+
+        An internal lane takes the role of the lane it continues, so a vehicle crossing
+        a junction stays counted in its stream. Lanes not listed are OUTSIDE (absent).
+        """
+        mainline, non_mainline = self.lanes_by_role()
+        roles = {lane: MAINLINE for lane in mainline}
+        roles.update({lane: NON_MAINLINE for lane in non_mainline})
+        for internal, origin in self.network.internal_from.items():
+            if origin in roles:
+                roles[internal] = roles[origin]
+        return roles
+
+    def role_lane_length_km(self) -> tuple[float, float]:
+        """Total lane length (km) of the mainline and of the non-mainline (densities)."""
+        mainline, non_mainline = self.lanes_by_role()
+        length = self.network.lane_length
+        return (sum(length[lane] for lane in mainline) / 1000.0,
+                sum(length[lane] for lane in non_mainline) / 1000.0)
+
+    @classmethod
+    def load(cls, name: str) -> Scenario:
+        """Loads a catalogue scenario by name (see :func:`available_scenarios`)."""
+        known = available_scenarios()
+        if name not in known:
+            raise ValueError(f"unknown scenario {name!r}; known scenarios are {known}")
+        folder = catalogue_dir() / name
+        with open(folder / "scenario.toml", "rb") as handle:
+            meta = tomllib.load(handle)
+        sources = meta["sources"]
+        net_file = build_network(
+            folder / sources["nodes"], folder / sources["edges"],
+            folder / sources["connections"] if "connections" in sources else None,
+            name=name,
+        )
+        return cls(
+            name=meta.get("name", name), kind=meta["kind"], net_file=net_file,
+            **meta["roads"], **meta["geometry"], **meta.get("traffic", {}),
+        )
+
+    @classmethod
+    def from_network(cls, net_file: str | Path, mapping: Mapping, *, name: str | None = None) -> Scenario:
+        """A scenario on a user's own ``.net.xml``.
+
+        Args:
+            net_file: the network.
+            mapping: ``kind``, ``mainline``, ``non_mainline``, ``entry_edge``,
+                ``exit_edge``, ``ramp_edge``; optionally ``segment_length`` (default:
+                mainline lane length divided by the entry lanes), ``ramp_length``
+                (default: the ramp edge's length), ``congested_speed`` (default 15 m/s),
+                ``speed_limit`` and ``acceleration_lane_length``.
+            name: defaults to the file name.
+        """
+        required = ("kind", "mainline", "non_mainline", "entry_edge", "exit_edge", "ramp_edge")
+        missing = [key for key in required if key not in mapping]
+        if missing:
+            raise ValueError(f"mapping lacks {missing}; it needs {list(required)}")
+        allowed = {f.name for f in dataclasses.fields(cls)} - {"name", "net_file", "network"}
+        unknown = sorted(set(mapping) - allowed)
+        if unknown:
+            raise ValueError(f"mapping has unknown keys {unknown}; allowed are {sorted(allowed)}")
+        if not Path(net_file).is_file():
+            raise ValueError(f"net_file {str(net_file)!r} does not exist")
+        network = RoadNetwork.read(net_file)
+        _require_edges(network, mapping, net_file)
+        fields = dict(mapping)
+        ramp_lanes = network.lanes_of(fields["ramp_edge"])
+        fields.setdefault("ramp_length", network.lane_length[ramp_lanes[0]])
+        if "segment_length" not in fields:
+            # unknown names are reported by __post_init__ with the full list of edges
+            known = [m for m in fields["mainline"] if m in network.edges or m in network.lane_edge]
+            mainline = _expand_lanes(network, known)
+            lanes = len(network.lanes_of(fields["entry_edge"]))
+            fields["segment_length"] = sum(network.lane_length[lane] for lane in mainline) / lanes
+        return cls(name=name or Path(net_file).stem.removesuffix(".net"),
+                   net_file=Path(net_file), network=network, **fields)
+
+    @classmethod
+    def from_plain_xml(
+        cls,
+        nodes: str | Path,
+        edges: str | Path,
+        connections: str | Path | None,
+        mapping: Mapping,
+        *,
+        name: str = "custom",
+    ) -> Scenario:
+        """A scenario built by ``netconvert`` from the user's plain-XML sources."""
+        net_file = build_network(nodes, edges, connections, name=name)
+        return cls.from_network(net_file, mapping, name=name)

@@ -1,0 +1,388 @@
+"""The simulator boundary: the only module that talks to libsumo or TraCI.
+
+:class:`SumoSimulation` starts SUMO (libsumo in-process by default, TraCI over a socket
+when asked, ``sumo-gui`` through TraCI), subscribes every vehicle once at departure and
+reads all of them per sim step from the subscription results into fixed-size arrays
+(:class:`IntervalRecord`): no per-vehicle getter calls on the hot path. Vehicles keep
+their array slot from departure to the end of the decision interval in which they
+arrive, so a slot means one vehicle for a whole interval.
+"""
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import logging
+import os
+import shutil
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["IntervalRecord", "SumoError", "SumoSimulation", "VehicleClass", "find_sumo_binary"]
+
+logger = logging.getLogger(__name__)
+
+# traci.constants values, fixed by the TraCI protocol (kept here so importing this
+# module does not import traci).
+VAR_SPEED, VAR_ACCELERATION, VAR_LANE_ID, VAR_LEADER = 0x40, 0x72, 0x51, 0x68
+VAR_DEPARTED_VEHICLES_IDS, VAR_ARRIVED_VEHICLES_IDS = 0x74, 0x7A
+VEHICLE_VARIABLES = (VAR_SPEED, VAR_ACCELERATION, VAR_LANE_ID, VAR_LEADER)
+BACKENDS = ("libsumo", "traci")
+NO_LEADER = ("", -1.0)  # libsumo reports this; TraCI reports None
+_label_counter = itertools.count()
+_libsumo_owner: SumoSimulation | None = None
+
+
+class SumoError(RuntimeError):
+    """SUMO refused to start or failed during a run."""
+
+
+def find_sumo_binary(name: str = "sumo", explicit: str | Path | None = None) -> str:
+    """Path of a SUMO executable (``sumo``, ``sumo-gui``, ``netconvert``).
+
+    Looks at ``explicit`` (must exist), then ``$SUMO_HOME/bin``, then the eclipse-sumo
+    wheel, then ``PATH``.
+
+    Raises:
+        ValueError: the binary cannot be found.
+    """
+    if explicit is not None:
+        if Path(explicit).is_file() and os.access(explicit, os.X_OK):
+            return str(explicit)
+        raise ValueError(f"sumo_binary {str(explicit)!r} is not an executable file")
+    candidates = []
+    if os.environ.get("SUMO_HOME"):
+        candidates.append(Path(os.environ["SUMO_HOME"]) / "bin" / name)
+    try:
+        import sumo as sumo_wheel  # the eclipse-sumo wheel
+
+        candidates.append(Path(sumo_wheel.SUMO_HOME) / "bin" / name)
+    except (ImportError, AttributeError):
+        pass
+    for candidate in candidates:
+        if candidate.is_file():
+            return str(candidate)
+    found = shutil.which(name)
+    if found:
+        return found
+    raise ValueError(
+        f"SUMO binary {name!r} not found (looked in $SUMO_HOME/bin, the eclipse-sumo wheel "
+        f"and PATH); install it with `pip install eclipse-sumo==1.28.*` or pass sumo_binary"
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class VehicleClass:
+    """Static facts of a vehicle type: whether it is equipped, its length, its sigma."""
+
+    equipped: bool
+    length: float
+    sigma: float
+    min_gap: float = 0.0
+
+
+class IntervalRecord:
+    """Per-sub-step vehicle arrays of one decision interval (``K`` sub-steps, ``S`` slots).
+
+    Absent slots hold ``role = -1``; their speed/accel are NaN, gap is +inf.
+
+    Attributes:
+        speed, accel: [K, S] float32, m/s and m/s^2.
+        gap: [K, S] float32, bumper-to-bumper gap to the leader in m (+inf: none in range).
+        leader_speed: [K, S] float32 (NaN where there is no leader).
+        role: [K, S] int8, 0 mainline, 1 non-mainline, -1 absent or outside the segment.
+        collisions: [K] int64, collisions first seen at each sub-step.
+        equipped, length, sigma: [S] statics of the slot's vehicle.
+        serial: [S] int64 id of the slot's vehicle (-1 when the slot is empty), so
+            consumers can tell a vehicle from the next one that reuses its slot.
+    """
+
+    def __init__(self, steps: int, slots: int):
+        self.speed = np.full((steps, slots), np.nan, np.float32)
+        self.accel = np.full((steps, slots), np.nan, np.float32)
+        self.gap = np.full((steps, slots), np.inf, np.float32)
+        self.leader_speed = np.full((steps, slots), np.nan, np.float32)
+        self.role = np.full((steps, slots), -1, np.int8)
+        self.collisions = np.zeros(steps, np.int64)
+        self.equipped = np.zeros(slots, bool)
+        self.length = np.zeros(slots, np.float32)
+        self.sigma = np.zeros(slots, np.float32)
+        self.serial = np.full(slots, -1, np.int64)
+
+    def clear(self) -> None:
+        self.speed.fill(np.nan)
+        self.accel.fill(np.nan)
+        self.gap.fill(np.inf)
+        self.leader_speed.fill(np.nan)
+        self.role.fill(-1)
+        self.collisions.fill(0)
+
+
+class SumoSimulation:
+    """One SUMO simulation, restarted (or reloaded) per episode.
+
+    Args:
+        net_file: the network.
+        lane_roles: lane id -> 0 mainline / 1 non-mainline; other lanes are outside.
+        vehicle_classes: vehicle type id -> :class:`VehicleClass`.
+        backend: ``"libsumo"`` (in-process, fast; one simulation per process) or
+            ``"traci"`` (socket; several per process, and the GUI).
+        gui: run ``sumo-gui`` (TraCI backend only).
+        sumo_binary: explicit path of the ``sumo``/``sumo-gui`` executable.
+        step_length: sim step in s.
+        max_vehicles: slots; exceeding them raises instead of dropping vehicles.
+        leader_lookahead: m, how far ahead SUMO searches each vehicle's leader.
+        time_to_teleport: s, SUMO's ``--time-to-teleport`` (-1 disables teleports).
+        extra_args: more SUMO command-line options.
+
+    Examples:
+        >>> from saint_torchrl.scenarios import Scenario
+        >>> from saint_torchrl.sumo import SumoSimulation, IntervalRecord
+        >>> scenario = Scenario.load("onramp")
+        >>> sim = SumoSimulation(scenario.net_file, scenario.lane_roles(), {})
+        >>> sim.start(route_file, seed=7)  # doctest: +SKIP
+        >>> record = IntervalRecord(10, sim.max_vehicles)
+        >>> sim.run_interval(record)  # doctest: +SKIP
+        >>> sim.close()
+    """
+
+    def __init__(
+        self,
+        net_file: str | Path,
+        lane_roles: Mapping[str, int],
+        vehicle_classes: Mapping[str, VehicleClass],
+        *,
+        backend: str = "libsumo",
+        gui: bool = False,
+        sumo_binary: str | Path | None = None,
+        step_length: float = 0.1,
+        max_vehicles: int = 1024,
+        leader_lookahead: float = 250.0,
+        time_to_teleport: float = 300.0,
+        extra_args: Sequence[str] = (),
+    ):
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        if gui and backend != "traci":
+            raise ValueError("gui=True needs backend='traci' (libsumo has no GUI)")
+        if not max_vehicles >= 1:
+            raise ValueError(f"max_vehicles must be >= 1, got {max_vehicles}")
+        if not leader_lookahead > 0:
+            raise ValueError(f"leader_lookahead must be > 0 m, got {leader_lookahead}")
+        self.net_file = str(net_file)
+        self.lane_roles = dict(lane_roles)
+        self.vehicle_classes = dict(vehicle_classes)
+        self.backend = backend
+        self.gui = gui
+        self.binary = find_sumo_binary("sumo-gui" if gui else "sumo", sumo_binary)
+        self.step_length = step_length
+        self.max_vehicles = int(max_vehicles)
+        self.leader_lookahead = float(leader_lookahead)
+        self.time_to_teleport = time_to_teleport
+        self.extra_args = tuple(extra_args)
+        self._api = None
+        self._traci_label: str | None = None
+        self._leader_parameter = None
+        self._equipped_gap = 0.0
+        self._reset_vehicle_state()
+
+    # ----------------------------------------------------------------- lifecycle
+    def _reset_vehicle_state(self) -> None:
+        self._slot_of: dict[str, int] = {}
+        self._free = list(range(self.max_vehicles - 1, -1, -1))
+        self._leaving: list[int] = []
+        self._collided: set[tuple[str, str]] = set()
+        self._next_serial = 0
+        self._min_gap = np.zeros(self.max_vehicles, np.float32)
+        self._equipped = np.zeros(self.max_vehicles, bool)
+        self._length = np.zeros(self.max_vehicles, np.float32)
+        self._sigma = np.zeros(self.max_vehicles, np.float32)
+        self._serial = np.full(self.max_vehicles, -1, np.int64)
+
+    def command(self, route_file: str | Path, seed: int) -> list[str]:
+        """The SUMO command line for one episode."""
+        args = [
+            self.binary, "--net-file", self.net_file, "--route-files", str(route_file),
+            "--step-length", repr(self.step_length), "--seed", str(int(seed)),
+            # count only physical overlap (minGap changes would create phantom collisions)
+            "--collision.mingap-factor", "0", "--collision.action", "warn",
+            "--collision.check-junctions", "true",
+            "--time-to-teleport", repr(float(self.time_to_teleport)),
+            "--no-step-log", "true", "--no-warnings", "true",
+        ]
+        if self.gui:
+            args += ["--start", "true", "--quit-on-end", "true"]
+        return args + list(self.extra_args)
+
+    @property
+    def running(self) -> bool:
+        return self._api is not None
+
+    def start(self, route_file: str | Path, seed: int) -> None:
+        """Starts SUMO on a route file, or reloads the running one (faster than restart)."""
+        global _libsumo_owner
+        command = self.command(route_file, seed)
+        try:
+            if self._api is None:
+                if self.backend == "libsumo":
+                    if _libsumo_owner is not None and _libsumo_owner is not self:
+                        raise SumoError(
+                            "libsumo runs one simulation per process and another one is open: "
+                            "close it first, use backend='traci', or run envs in separate "
+                            "processes (ParallelEnv)"
+                        )
+                    import libsumo
+
+                    libsumo.start(command)
+                    self._api, _libsumo_owner = libsumo, self
+                    self._leader_parameter = self.leader_lookahead
+                else:
+                    import traci
+
+                    self._traci_label = f"saint-{os.getpid()}-{next(_label_counter)}"
+                    traci.start(command, label=self._traci_label)
+                    self._api = traci.getConnection(self._traci_label)
+                    self._leader_parameter = ("d", self.leader_lookahead)
+            else:
+                self._api.load(command[1:])
+        except SumoError:
+            raise
+        except Exception as error:  # TraCIException, FatalTraCIError, OSError
+            self._api = None
+            if _libsumo_owner is self:
+                _libsumo_owner = None
+            raise SumoError(f"SUMO failed to start: {error}\ncommand: {' '.join(command)}") from error
+        self._reset_vehicle_state()
+        self._api.simulation.subscribe([VAR_DEPARTED_VEHICLES_IDS, VAR_ARRIVED_VEHICLES_IDS])
+
+    def close(self) -> None:
+        """Closes SUMO. Safe to call twice, or before :meth:`start`."""
+        global _libsumo_owner
+        if self._api is None:
+            return
+        try:
+            self._api.close()
+        except Exception as error:  # a crashed SUMO cannot be closed twice
+            logger.debug("ignoring error while closing SUMO: %s", error)
+        finally:
+            self._api = None
+            if _libsumo_owner is self:
+                _libsumo_owner = None
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    # ----------------------------------------------------------------- control
+    @property
+    def api(self):
+        """The libsumo module or TraCI connection, for scripted scenarios and custom control.
+
+        Raises:
+            RuntimeError: before :meth:`start`.
+        """
+        if self._api is None:
+            raise RuntimeError("SUMO is not running: call start() first")
+        return self._api
+
+    @property
+    def time(self) -> float:
+        return self._api.simulation.getTime()
+
+    @property
+    def equipped_types(self) -> list[str]:
+        return [name for name, cls in self.vehicle_classes.items() if cls.equipped]
+
+    def set_equipped_gap(self, gap: float) -> None:
+        """Commands every equipped vehicle, present and future, to hold ``gap`` metres.
+
+        Written as the ``minGap`` of the equipped vehicle types (one call per type, not
+        per vehicle): SUMO's ACC model then regulates the bumper gap to it.
+        """
+        if gap == self._equipped_gap:
+            return
+        for vtype in self.equipped_types:
+            self._api.vehicletype.setMinGap(vtype, gap)
+        self._equipped_gap = gap
+        self._min_gap[self._equipped] = gap
+
+    # ----------------------------------------------------------------- stepping
+    def _admit(self, vehicle: str) -> None:
+        if not self._free:
+            raise SumoError(
+                f"more than max_vehicles={self.max_vehicles} vehicles are in the simulation; "
+                f"raise max_vehicles (vehicles are never dropped silently)"
+            )
+        slot = self._free.pop()
+        self._slot_of[vehicle] = slot
+        api = self._api
+        api.vehicle.subscribe(vehicle, VEHICLE_VARIABLES, 0.0, 2.0**31,
+                              {VAR_LEADER: self._leader_parameter})
+        cls = self.vehicle_classes.get(api.vehicle.getTypeID(vehicle))
+        if cls is None:  # a type this package did not write: read it once
+            cls = VehicleClass(False, api.vehicle.getLength(vehicle), 0.0, api.vehicle.getMinGap(vehicle))
+        self._equipped[slot] = cls.equipped
+        self._length[slot] = cls.length
+        self._sigma[slot] = cls.sigma
+        self._min_gap[slot] = self._equipped_gap if cls.equipped else cls.min_gap
+        self._serial[slot] = self._next_serial
+        self._next_serial += 1
+
+    def run_interval(self, record: IntervalRecord) -> None:
+        """Advances ``record``'s sub-steps, filling it; frees the slots of arrived vehicles."""
+        api = self._api
+        roles = self.lane_roles
+        slot_of = self._slot_of
+        min_gap = self._min_gap
+        record.clear()
+        for k in range(record.speed.shape[0]):
+            api.simulationStep()
+            events = api.simulation.getSubscriptionResults()
+            for vehicle in events[VAR_DEPARTED_VEHICLES_IDS]:
+                self._admit(vehicle)
+            for vehicle in events[VAR_ARRIVED_VEHICLES_IDS]:
+                self._leaving.append(slot_of.pop(vehicle))
+            collisions = api.simulation.getCollisions()
+            if collisions:
+                record.collisions[k] = self._count_new_collisions(collisions)
+            results = api.vehicle.getAllSubscriptionResults()
+            if not results:
+                continue
+            rows = [(slot_of[v], r[VAR_SPEED], r[VAR_ACCELERATION], roles.get(r[VAR_LANE_ID], -1),
+                     *(r[VAR_LEADER] or NO_LEADER)) for v, r in results.items()]
+            slots, speed, accel, role, leader, distance = zip(*rows)
+            idx = np.array(slots)
+            record.speed[k, idx] = speed
+            record.accel[k, idx] = accel
+            record.role[k, idx] = role
+            leader_slot = np.array([slot_of.get(v, -1) for v in leader])
+            has_leader = leader_slot >= 0
+            followers = idx[has_leader]
+            # SUMO's leader distance excludes the follower's own minGap
+            record.gap[k, followers] = np.asarray(distance)[has_leader] + min_gap[followers]
+            record.leader_speed[k, followers] = record.speed[k, leader_slot[has_leader]]
+        record.equipped[:] = self._equipped
+        record.length[:] = self._length
+        record.sigma[:] = self._sigma
+        record.serial[:] = self._serial
+        self._release()
+
+    def _release(self) -> None:
+        for slot in self._leaving:
+            self._serial[slot] = -1
+            self._equipped[slot] = False
+            self._free.append(slot)
+        self._leaving.clear()
+
+    def _count_new_collisions(self, collisions) -> int:
+        # --collision.action warn re-reports an overlap every step: count each pair once
+        new = 0
+        for collision in collisions:
+            pair = (collision.collider, collision.victim)
+            if pair not in self._collided:
+                self._collided.add(pair)
+                new += 1
+        return new

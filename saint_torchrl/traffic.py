@@ -1,0 +1,188 @@
+"""From one decision interval of SUMO arrays to the env's ``traffic`` and ``observation``.
+
+``traffic`` holds raw per-(sub-step, slot) measurements for reward transforms and
+metrics plus per-decision scalars; ``observation`` is the 13-feature traffic state.
+
+The 13 features (index: meaning, unit, normalisation). "Segment" is every vehicle on a
+mainline or non-mainline lane; "interval" means over all sub-steps of the decision
+interval; "end" means at its last sub-step.
+
+====  ===========================================  ======  =====================
+ idx   feature                                     unit    normalised by
+====  ===========================================  ======  =====================
+  0    mean acceleration, positive part (interval)  m/s^2   max accel (2.6)
+  1    mean deceleration magnitude (interval)       m/s^2   max decel (4.5)
+  2    mean time headway of followers (interval)    s       10 s (capped at 10 s)
+  3    mean driver imperfection sigma (end)         --      1 (equipped: 0)
+  4    minimum bumper gap to a leader (end)         m       25 m (capped at 25 m)
+  5    mean vehicle length (end)                    m       5 m
+  6    mainline density (end)                       veh/km  200 veh/km/lane
+  7    mainline space-mean speed (end)              m/s     speed limit
+  8    non-mainline density (end)                   veh/km  200 veh/km/lane
+  9    non-mainline space-mean speed (end)          m/s     speed limit
+ 10    ramp length (scenario constant)              m       1000 m
+ 11    TTC* in force during the interval            s       10 s
+ 12    commanded gap in force during the interval   m       25 m
+====  ===========================================  ======  =====================
+
+Densities are per lane: vehicles divided by the total lane length of their role.
+200 veh/km/lane is about the jam density of 4-5 m vehicles at zero gap.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+from tensordict import TensorDict
+
+from saint_torchrl import measures
+from saint_torchrl.sumo import IntervalRecord
+
+__all__ = ["FEATURES", "OBSERVATION_SIZE", "TrafficMeter"]
+
+FEATURES = (
+    "accel", "decel", "time_headway", "sigma", "min_gap", "length",
+    "mainline_density", "mainline_speed", "non_mainline_density", "non_mainline_speed",
+    "ramp_length", "ttc_threshold", "gap",
+)
+OBSERVATION_SIZE = len(FEATURES)
+JAM_DENSITY = 200.0  # veh/km/lane
+HEADWAY_CAP, GAP_CAP, TTC_CAP, LENGTH_SCALE, RAMP_SCALE = 10.0, 25.0, 10.0, 5.0, 1000.0
+PER_SLOT_KEYS = ("ttc", "near_collision", "valid", "mainline", "speed", "accel", "gap")
+SCALAR_KEYS = {
+    "near_collisions": torch.int64, "collisions": torch.int64, "vehicles": torch.int64,
+    "mean_speed": torch.float32, "mean_abs_accel": torch.float32, "mean_abs_jerk": torch.float32,
+    "travel_time": torch.float32, "congested_travel_time": torch.float32,
+}
+
+
+@dataclasses.dataclass
+class TrafficMeter:
+    """Turns :class:`IntervalRecord` s into tensordicts, tracking jerk across intervals.
+
+    Args:
+        decision_interval: s, for jerk.
+        segment_length: m, for the travel time.
+        congested_speed: m/s, the scenario's congested speed.
+        speed_limit: m/s, normalises speeds.
+        lane_km: (mainline, non-mainline) total lane length in km.
+        ramp_length: m.
+        max_accel, max_decel: m/s^2, normalise features 0 and 1.
+        near_collision_gap: m.
+    """
+
+    decision_interval: float
+    segment_length: float
+    congested_speed: float
+    speed_limit: float
+    lane_km: tuple[float, float]
+    ramp_length: float
+    max_accel: float = 2.6
+    max_decel: float = 4.5
+    near_collision_gap: float = measures.NEAR_COLLISION_GAP
+
+    def __post_init__(self):
+        self._last_accel: torch.Tensor | None = None
+        self._last_serial: torch.Tensor | None = None
+
+    def reset(self) -> None:
+        self._last_accel = self._last_serial = None
+
+    def empty(self, steps: int, slots: int) -> TensorDict:
+        """The ``traffic`` of a reset: no vehicle measured yet."""
+        inf = torch.full((steps, slots), float("inf"))
+        zeros = torch.zeros((steps, slots))
+        false = torch.zeros((steps, slots), dtype=torch.bool)
+        td = TensorDict({
+            "ttc": inf, "near_collision": false, "valid": false.clone(), "mainline": false.clone(),
+            "speed": zeros, "accel": zeros.clone(), "gap": inf.clone(),
+            "equipped": torch.zeros(slots, dtype=torch.bool), "jerk": torch.zeros(slots),
+            "jerk_valid": torch.zeros(slots, dtype=torch.bool),
+        }, batch_size=[])
+        for key, dtype in SCALAR_KEYS.items():
+            td[key] = torch.zeros(1, dtype=dtype)
+        td["congested_travel_time"].fill_(self.segment_length / self.congested_speed)
+        return td
+
+    def measure(self, record: IntervalRecord, ttc_threshold: float, gap: float) -> tuple[TensorDict, torch.Tensor]:
+        """(traffic, observation) for one interval; the record may be reused afterwards."""
+        role = torch.from_numpy(record.role.copy())
+        valid = role >= 0
+        mainline = role == 0
+        speed = torch.from_numpy(record.speed.copy())
+        accel = torch.from_numpy(record.accel.copy())
+        gap_m = torch.from_numpy(record.gap.copy())
+        leader_speed = torch.from_numpy(record.leader_speed.copy())
+        speed = torch.where(valid, speed, torch.zeros_like(speed))
+        accel = torch.where(valid, accel, torch.zeros_like(accel))
+        gap_m = torch.where(valid, gap_m, torch.full_like(gap_m, float("inf")))
+        ttc = measures.time_to_collision(gap_m, speed, leader_speed)
+        near = measures.near_collision(gap_m, speed, leader_speed, self.near_collision_gap) & valid
+
+        serial = torch.from_numpy(record.serial.copy())
+        end_accel = torch.where(valid[-1], accel[-1], torch.full_like(accel[-1], float("nan")))
+        if self._last_serial is None:
+            jerk_valid = torch.zeros_like(serial, dtype=torch.bool)
+            jerk = torch.zeros_like(end_accel)
+        else:
+            jerk_valid = (serial >= 0) & (serial == self._last_serial)
+            jerk_valid &= torch.isfinite(end_accel) & torch.isfinite(self._last_accel)
+            jerk = measures.jerk(self._last_accel, end_accel, self.decision_interval)
+            jerk = torch.where(jerk_valid, jerk, torch.zeros_like(jerk))
+        self._last_accel, self._last_serial = end_accel, serial
+
+        mean_speed = measures.masked_mean(speed, valid)
+        mainline_speed_interval = measures.masked_mean(speed, mainline)
+        traffic = TensorDict({
+            "ttc": ttc, "near_collision": near, "valid": valid, "mainline": mainline,
+            "speed": speed, "accel": accel, "gap": gap_m,
+            "equipped": torch.from_numpy(record.equipped.copy()), "jerk": jerk, "jerk_valid": jerk_valid,
+            "near_collisions": near.sum().reshape(1),
+            "collisions": torch.tensor([int(record.collisions.sum())]),
+            "vehicles": valid[-1].sum().reshape(1),
+            "mean_speed": mean_speed.reshape(1),
+            "mean_abs_accel": measures.masked_mean(accel.abs(), valid).reshape(1),
+            "mean_abs_jerk": measures.masked_mean(jerk.abs(), jerk_valid).reshape(1),
+            "travel_time": measures.travel_time(self.segment_length, mainline_speed_interval).reshape(1),
+            "congested_travel_time": torch.tensor([self.segment_length / self.congested_speed]),
+        }, batch_size=[])
+        observation = self._features(record, valid, mainline, speed, accel, gap_m, ttc_threshold, gap)
+        return traffic, observation
+
+    def _features(self, record, valid, mainline, speed, accel, gap_m, ttc_threshold, gap) -> torch.Tensor:
+        end_valid, end_mainline = valid[-1], mainline[-1]
+        end_non_mainline = end_valid & ~end_mainline
+        headway = measures.time_headway(gap_m, speed)
+        has_headway = valid & torch.isfinite(headway)
+        headway = headway.clamp(max=HEADWAY_CAP)
+        end_gaps = torch.where(end_valid, gap_m[-1], torch.full_like(gap_m[-1], float("inf")))
+        min_gap = end_gaps.min() if end_gaps.numel() else torch.tensor(float("inf"))
+        sigma = torch.from_numpy(record.sigma.copy())
+        length = torch.from_numpy(record.length.copy())
+        mainline_km, non_mainline_km = self.lane_km
+        features = torch.stack([
+            measures.masked_mean(accel.clamp(min=0), valid) / self.max_accel,
+            measures.masked_mean((-accel).clamp(min=0), valid) / self.max_decel,
+            measures.masked_mean(headway, has_headway) / HEADWAY_CAP,
+            measures.masked_mean(sigma, end_valid),
+            min_gap.clamp(max=GAP_CAP) / GAP_CAP,
+            measures.masked_mean(length, end_valid) / LENGTH_SCALE,
+            torch.as_tensor(measures.density(end_mainline.sum(), mainline_km) / JAM_DENSITY),
+            measures.masked_mean(speed[-1], end_mainline) / self.speed_limit,
+            torch.as_tensor(measures.density(end_non_mainline.sum(), non_mainline_km) / JAM_DENSITY
+                            if non_mainline_km > 0 else 0.0),
+            measures.masked_mean(speed[-1], end_non_mainline) / self.speed_limit,
+            torch.tensor(self.ramp_length / RAMP_SCALE),
+            torch.tensor(ttc_threshold / TTC_CAP),
+            torch.tensor(gap / GAP_CAP),
+        ]).to(torch.float32)
+        return features
+
+    def initial_observation(self, ttc_threshold: float, gap: float) -> torch.Tensor:
+        """The observation of an empty road (reset)."""
+        obs = torch.zeros(OBSERVATION_SIZE)
+        obs[FEATURES.index("min_gap")] = 1.0
+        obs[FEATURES.index("ramp_length")] = self.ramp_length / RAMP_SCALE
+        obs[FEATURES.index("ttc_threshold")] = ttc_threshold / TTC_CAP
+        obs[FEATURES.index("gap")] = gap / GAP_CAP
+        return obs

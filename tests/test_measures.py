@@ -1,0 +1,75 @@
+"""Pure measures on hand-computed cases (no SUMO)."""
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from saint_torchrl import measures
+
+INF = float("inf")
+NAN = float("nan")
+
+
+def test_ttc_closing_in():
+    # gap 20 m, follower 30 m/s, leader 25 m/s -> 20 / 5 = 4 s
+    ttc = measures.time_to_collision(torch.tensor([20.0]), torch.tensor([30.0]), torch.tensor([25.0]))
+    assert ttc.item() == pytest.approx(4.0)
+
+
+def test_ttc_undefined_when_not_faster_or_no_leader():
+    gap = torch.tensor([10.0, 10.0, INF, 10.0])
+    follower = torch.tensor([20.0, 25.0, 30.0, 30.0])
+    leader = torch.tensor([20.0, 30.0, NAN, NAN])
+    ttc = measures.time_to_collision(gap, follower, leader)
+    assert torch.isinf(ttc).all()
+
+
+def test_ttc_overlap_is_zero():
+    ttc = measures.time_to_collision(torch.tensor([-0.5]), torch.tensor([10.0]), torch.tensor([5.0]))
+    assert ttc.item() == 0.0
+
+
+def test_near_collision_needs_small_gap_and_closing():
+    gap = torch.tensor([2.0, 2.0, 3.0, 2.49, 2.5])
+    follower = torch.tensor([20.0, 19.0, 25.0, 10.0, 30.0])
+    leader = torch.tensor([19.0, 19.0, 20.0, 9.99, 10.0])
+    flags = measures.near_collision(gap, follower, leader)
+    assert flags.tolist() == [True, False, False, True, False]
+
+
+def test_near_collision_threshold_is_configurable():
+    flags = measures.near_collision(torch.tensor([4.0]), torch.tensor([2.0]), torch.tensor([1.0]), threshold=5.0)
+    assert flags.item()
+
+
+def test_time_headway():
+    headway = measures.time_headway(torch.tensor([30.0, 5.0, INF]), torch.tensor([15.0, 0.0, 20.0]))
+    assert headway[0].item() == pytest.approx(2.0)
+    assert math.isinf(headway[1].item()) and math.isinf(headway[2].item())
+
+
+def test_jerk_over_interval():
+    # from +2.6 to -2.6 m/s^2 in 1 s: 5.2 m/s^3, the paper's bound (5.2^2 = 27.04)
+    assert measures.jerk(torch.tensor(2.6), torch.tensor(-2.6), 1.0).item() == pytest.approx(-5.2)
+    assert measures.jerk(torch.tensor(0.0), torch.tensor(1.0), 2.0).item() == pytest.approx(0.5)
+    with pytest.raises(ValueError, match="interval"):
+        measures.jerk(torch.tensor(0.0), torch.tensor(1.0), 0.0)
+
+
+def test_masked_mean():
+    values = torch.tensor([[1.0, 100.0], [3.0, 5.0]])
+    mask = torch.tensor([[True, False], [True, True]])
+    assert measures.masked_mean(values, mask).item() == pytest.approx(3.0)
+    assert measures.masked_mean(values, torch.zeros_like(mask)).item() == 0.0
+
+
+def test_density_and_travel_time():
+    # 45 vehicles on 3 lanes x 1.5 km = 4.5 lane-km -> 10 veh/km/lane
+    assert measures.density(45, 4.5) == pytest.approx(10.0)
+    with pytest.raises(ValueError, match="lane_length_km"):
+        measures.density(1, 0.0)
+    # 1500 m at 25 m/s -> 60 s; standstill -> inf
+    times = measures.travel_time(1500.0, torch.tensor([25.0, 0.0]))
+    assert times[0].item() == pytest.approx(60.0) and math.isinf(times[1].item())

@@ -1,0 +1,45 @@
+"""Bad input gets a clear ValueError naming the parameter, before SUMO starts."""
+from __future__ import annotations
+
+import pytest
+
+from saint_torchrl import SumoHighwayEnv
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"scenario": "nowhere"}, r"unknown scenario 'nowhere'; known scenarios are \[.*onramp"),
+        ({"penetration_rate": 1.5}, r"penetration_rate must be in \[0, 1\], got 1.5"),
+        ({"penetration_rate": -0.1}, r"penetration_rate must be in \[0, 1\]"),
+        ({"mainline_inflow": -5}, r"mainline_inflow must be in \(0, 2600"),
+        ({"mainline_inflow": 18000}, r"mainline_inflow must be in \(0, 2600"),
+        ({"merge_inflow": -1}, r"merge_inflow must be in \[0, 2600"),
+        ({"scenario": "offramp", "exit_inflow": 9000}, r"exit_inflow must be in \[0, 5400\]"),
+        ({"decision_interval": 0.25}, r"decision_interval must be a positive whole multiple of step_length=0.1"),
+        ({"decision_interval": 1.05}, r"decision_interval must be a positive whole multiple"),
+        ({"decision_interval": -1.0}, r"decision_interval must be a positive whole multiple"),
+        ({"step_length": 0.0}, r"step_length must be in \[0.001, 1\]"),
+        ({"episode_length": 0.5}, r"episode_length must be in \[decision_interval, 86400\]"),
+        ({"initial_gap": 40}, r"initial_gap must be in \[1, 25\]"),
+        ({"max_vehicles": 0}, r"max_vehicles must be >= 1"),
+        ({"backend": "sumo-web"}, r"backend must be one of \('libsumo', 'traci'\)"),
+        ({"gui": True}, r"gui=True needs backend='traci'"),
+        ({"sumo_binary": "/no/such/sumo"}, r"sumo_binary '/no/such/sumo' is not an executable file"),
+        ({"seed": -3}, r"seed must be a non-negative integer"),
+    ],
+)
+def test_bad_input_is_rejected_before_sumo_starts(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        SumoHighwayEnv(**kwargs)
+    from saint_torchrl import sumo
+
+    assert sumo._libsumo_owner is None  # no simulation was started
+
+
+def test_missing_sumo_binary_on_path(monkeypatch):
+    from saint_torchrl.sumo import find_sumo_binary
+
+    monkeypatch.delenv("SUMO_HOME", raising=False)
+    with pytest.raises(ValueError, match="SUMO binary 'sumo-nonexistent' not found"):
+        find_sumo_binary("sumo-nonexistent")

@@ -57,8 +57,9 @@ class SumoHighwayEnv(EnvBase):
 
     Keys: ``observation`` [13] (see :mod:`saint_torchrl.traffic` for each feature);
     ``traffic`` with per-sub-step ``ttc``, ``near_collision``, ``valid``, ``mainline``,
-    ``speed``, ``accel``, ``gap`` of shape [K, S] (K sub-steps, S = ``max_vehicles``
-    slots; ``ttc`` and ``gap`` are +inf where undefined), per-slot ``equipped``,
+    ``speed``, ``accel``, ``gap``, ``leader_speed`` of shape [K, S] (K sub-steps,
+    S = ``max_vehicles`` slots; ``ttc`` and ``gap`` are +inf where undefined, i.e. no
+    leader within ``leader_lookahead``, and ``leader_speed`` is 0 there), per-slot ``equipped``,
     ``jerk`` (m/s^3 over the interval) and ``jerk_valid`` [S], and per-decision
     scalars [1]: ``near_collisions`` (flagged vehicle-sub-steps), ``collisions`` (new
     physical collisions, each counted once), ``vehicles``, ``mean_speed``,
@@ -191,7 +192,7 @@ class SumoHighwayEnv(EnvBase):
             acc=Composite(action=Categorical(GAP_ACTIONS, shape=(), dtype=torch.int64)),
             ttc=Composite(action=Categorical(TTC_ACTIONS, shape=(), dtype=torch.int64)),
         )
-        per_step_float = {key: Unbounded((k, s), dtype=torch.float32) for key in ("ttc", "speed", "accel", "gap")}
+        per_step_float = {key: Unbounded((k, s), dtype=torch.float32) for key in ("ttc", "speed", "accel", "gap", "leader_speed")}
         per_step_bool = {key: Binary(shape=(k, s), dtype=torch.bool) for key in ("near_collision", "valid", "mainline")}
         scalars = {key: Unbounded((1,), dtype=dtype) for key, dtype in SCALAR_KEYS.items()}
         traffic = Composite(

@@ -48,7 +48,6 @@ FEATURES = (
 OBSERVATION_SIZE = len(FEATURES)
 JAM_DENSITY = 200.0  # veh/km/lane
 HEADWAY_CAP, GAP_CAP, TTC_CAP, LENGTH_SCALE, RAMP_SCALE = 10.0, 25.0, 10.0, 5.0, 1000.0
-PER_SLOT_KEYS = ("ttc", "near_collision", "valid", "mainline", "speed", "accel", "gap")
 SCALAR_KEYS = {
     "near_collisions": torch.int64, "collisions": torch.int64, "vehicles": torch.int64,
     "mean_speed": torch.float32, "mean_abs_accel": torch.float32, "mean_abs_jerk": torch.float32,
@@ -95,7 +94,7 @@ class TrafficMeter:
         false = torch.zeros((steps, slots), dtype=torch.bool)
         td = TensorDict({
             "ttc": inf, "near_collision": false, "valid": false.clone(), "mainline": false.clone(),
-            "speed": zeros, "accel": zeros.clone(), "gap": inf.clone(),
+            "speed": zeros, "accel": zeros.clone(), "gap": inf.clone(), "leader_speed": zeros.clone(),
             "equipped": torch.zeros(slots, dtype=torch.bool), "jerk": torch.zeros(slots),
             "jerk_valid": torch.zeros(slots, dtype=torch.bool),
         }, batch_size=[])
@@ -118,6 +117,7 @@ class TrafficMeter:
         gap_m = torch.where(valid, gap_m, torch.full_like(gap_m, float("inf")))
         ttc = measures.time_to_collision(gap_m, speed, leader_speed)
         near = measures.near_collision(gap_m, speed, leader_speed, self.near_collision_gap) & valid
+        leader_speed = torch.where(torch.isfinite(gap_m), leader_speed, torch.zeros_like(leader_speed))
 
         serial = torch.from_numpy(record.serial.copy())
         end_accel = torch.where(valid[-1], accel[-1], torch.full_like(accel[-1], float("nan")))
@@ -135,7 +135,7 @@ class TrafficMeter:
         mainline_speed_interval = measures.masked_mean(speed, mainline)
         traffic = TensorDict({
             "ttc": ttc, "near_collision": near, "valid": valid, "mainline": mainline,
-            "speed": speed, "accel": accel, "gap": gap_m,
+            "speed": speed, "accel": accel, "gap": gap_m, "leader_speed": leader_speed,
             "equipped": torch.from_numpy(record.equipped.copy()), "jerk": jerk, "jerk_valid": jerk_valid,
             "near_collisions": near.sum().reshape(1),
             "collisions": torch.tensor([int(record.collisions.sum())]),

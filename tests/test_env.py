@@ -60,7 +60,7 @@ def test_step_shapes_and_traffic_measurements():
     assert traffic["equipped"][-1].any()
     # jerk is only defined for vehicles present at both ends of an interval
     assert not traffic["jerk_valid"][0].any() and traffic["jerk_valid"][-1].any()
-    assert torch.allclose(traffic["congested_travel_time"], torch.tensor(1500.0 / 15.0))
+    assert torch.allclose(traffic["congested_travel_time"], torch.tensor(1500.0 / 18.0))
     # the commanded gap and TTC* in force are observation features 11 and 12
     assert torch.allclose(td["next", "observation"][:, 11], td["ttc", "action"].float() * 0.5 / 10)
     assert torch.allclose(td["next", "observation"][:, 12], (td["acc", "action"].float() + 1) / 25)

@@ -96,6 +96,8 @@ class IntervalRecord:
         equipped, length, sigma: [S] statics of the slot's vehicle.
         serial: [S] int64 id of the slot's vehicle (-1 when the slot is empty), so
             consumers can tell a vehicle from the next one that reuses its slot.
+        used: the high-water mark of occupied slots this episode (slots are handed out
+            lowest first, so every vehicle sits in the first ``used`` columns).
     """
 
     def __init__(self, steps: int, slots: int):
@@ -109,6 +111,7 @@ class IntervalRecord:
         self.length = np.zeros(slots, np.float32)
         self.sigma = np.zeros(slots, np.float32)
         self.serial = np.full(slots, -1, np.int64)
+        self.used = 0  # slots [0, used) may hold vehicles; the rest are empty
 
     def clear(self) -> None:
         self.speed.fill(np.nan)
@@ -194,6 +197,7 @@ class SumoSimulation:
         self._leaving: list[int] = []
         self._collided: set[tuple[str, str]] = set()
         self._next_serial = 0
+        self._used = 0
         self._min_gap = np.zeros(self.max_vehicles, np.float32)
         self._equipped = np.zeros(self.max_vehicles, bool)
         self._length = np.zeros(self.max_vehicles, np.float32)
@@ -317,6 +321,7 @@ class SumoSimulation:
                 f"raise max_vehicles (vehicles are never dropped silently)"
             )
         slot = self._free.pop()
+        self._used = max(self._used, slot + 1)
         self._slot_of[vehicle] = slot
         api = self._api
         api.vehicle.subscribe(vehicle, VEHICLE_VARIABLES, 0.0, 2.0**31,
@@ -368,6 +373,7 @@ class SumoSimulation:
         record.length[:] = self._length
         record.sigma[:] = self._sigma
         record.serial[:] = self._serial
+        record.used = self._used
         self._release()
 
     def _release(self) -> None:

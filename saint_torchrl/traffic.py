@@ -104,23 +104,31 @@ class TrafficMeter:
         return td
 
     def measure(self, record: IntervalRecord, ttc_threshold: float, gap: float) -> tuple[TensorDict, torch.Tensor]:
-        """(traffic, observation) for one interval; the record may be reused afterwards."""
-        role = torch.from_numpy(record.role.copy())
+        """(traffic, observation) for one interval; the record may be reused afterwards.
+
+        Only the slots in use (``record.used``, the first columns) are computed on;
+        the rest is padded, which keeps the per-decision work and memory traffic small.
+        """
+        n = max(record.used, 1)
+        role = torch.from_numpy(record.role[:, :n])
         valid = role >= 0
         mainline = role == 0
-        speed = torch.from_numpy(record.speed.copy())
-        accel = torch.from_numpy(record.accel.copy())
-        gap_m = torch.from_numpy(record.gap.copy())
-        leader_speed = torch.from_numpy(record.leader_speed.copy())
-        speed = torch.where(valid, speed, torch.zeros_like(speed))
-        accel = torch.where(valid, accel, torch.zeros_like(accel))
-        gap_m = torch.where(valid, gap_m, torch.full_like(gap_m, float("inf")))
+        speed = torch.from_numpy(record.speed[:, :n])
+        accel = torch.from_numpy(record.accel[:, :n])
+        gap_m = torch.from_numpy(record.gap[:, :n])
+        leader_speed = torch.from_numpy(record.leader_speed[:, :n])
+        zero = torch.zeros((), dtype=speed.dtype)
+        inf = torch.full((), float("inf"), dtype=speed.dtype)
+        speed = torch.where(valid, speed, zero)
+        accel = torch.where(valid, accel, zero)
+        gap_m = torch.where(valid, gap_m, inf)
         ttc = measures.time_to_collision(gap_m, speed, leader_speed)
         near = measures.near_collision(gap_m, speed, leader_speed, self.near_collision_gap) & valid
-        leader_speed = torch.where(torch.isfinite(gap_m), leader_speed, torch.zeros_like(leader_speed))
+        leader_speed = torch.where(torch.isfinite(gap_m), leader_speed, zero)
 
         serial = torch.from_numpy(record.serial.copy())
-        end_accel = torch.where(valid[-1], accel[-1], torch.full_like(accel[-1], float("nan")))
+        end_accel = torch.full(serial.shape, float("nan"))
+        end_accel[:n] = torch.where(valid[-1], accel[-1], torch.full((), float("nan")))
         if self._last_serial is None:
             jerk_valid = torch.zeros_like(serial, dtype=torch.bool)
             jerk = torch.zeros_like(end_accel)
@@ -128,14 +136,17 @@ class TrafficMeter:
             jerk_valid = (serial >= 0) & (serial == self._last_serial)
             jerk_valid &= torch.isfinite(end_accel) & torch.isfinite(self._last_accel)
             jerk = measures.jerk(self._last_accel, end_accel, self.decision_interval)
-            jerk = torch.where(jerk_valid, jerk, torch.zeros_like(jerk))
+            jerk = torch.where(jerk_valid, jerk, zero)
         self._last_accel, self._last_serial = end_accel, serial
 
         mean_speed = measures.masked_mean(speed, valid)
         mainline_speed_interval = measures.masked_mean(speed, mainline)
+        slots = record.speed.shape[1]
         traffic = TensorDict({
-            "ttc": ttc, "near_collision": near, "valid": valid, "mainline": mainline,
-            "speed": speed, "accel": accel, "gap": gap_m, "leader_speed": leader_speed,
+            "ttc": _pad(ttc, slots, float("inf")), "near_collision": _pad(near, slots, False),
+            "valid": _pad(valid, slots, False), "mainline": _pad(mainline, slots, False),
+            "speed": _pad(speed, slots, 0.0), "accel": _pad(accel, slots, 0.0),
+            "gap": _pad(gap_m, slots, float("inf")), "leader_speed": _pad(leader_speed, slots, 0.0),
             "equipped": torch.from_numpy(record.equipped.copy()), "jerk": jerk, "jerk_valid": jerk_valid,
             "near_collisions": near.sum().reshape(1),
             "collisions": torch.tensor([int(record.collisions.sum())]),
@@ -157,8 +168,9 @@ class TrafficMeter:
         headway = headway.clamp(max=HEADWAY_CAP)
         end_gaps = torch.where(end_valid, gap_m[-1], torch.full_like(gap_m[-1], float("inf")))
         min_gap = end_gaps.min() if end_gaps.numel() else torch.tensor(float("inf"))
-        sigma = torch.from_numpy(record.sigma.copy())
-        length = torch.from_numpy(record.length.copy())
+        n = valid.shape[1]
+        sigma = torch.from_numpy(record.sigma[:n])
+        length = torch.from_numpy(record.length[:n])
         mainline_km, non_mainline_km = self.lane_km
         features = torch.stack([
             measures.masked_mean(accel.clamp(min=0), valid) / self.max_accel,
@@ -186,3 +198,10 @@ class TrafficMeter:
         obs[FEATURES.index("ttc_threshold")] = ttc_threshold / TTC_CAP
         obs[FEATURES.index("gap")] = gap / GAP_CAP
         return obs
+
+
+def _pad(values: torch.Tensor, slots: int, fill) -> torch.Tensor:
+    """[K, n] -> [K, slots], the unused slots set to ``fill``."""
+    out = torch.full((values.shape[0], slots), fill, dtype=values.dtype)
+    out[:, : values.shape[1]] = values
+    return out

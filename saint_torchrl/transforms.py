@@ -1,0 +1,236 @@
+"""Reward transforms of SAINT-ACC and of the Zhu et al. (2020) baseline.
+
+The env is reward-agnostic: it writes per-vehicle, per-sub-step measurements under
+``("next", "traffic")``. These transforms turn them into each agent's reward. The ones
+that need TTC* read ``("ttc", "threshold")`` (seconds) from the *time-t* tensordict,
+which is where the TTC policy writes it; when it is absent (a random policy, or a
+transform living inside a ``ParallelEnv`` worker, where only action-spec keys travel)
+it is recomputed from ``("ttc", "action")`` with the same mapping, TTC* = 0.5 x action.
+
+Examples:
+    >>> from torchrl.envs import TransformedEnv, Compose
+    >>> from saint_torchrl import SumoHighwayEnv
+    >>> from saint_torchrl.transforms import ACCReward, TTCReward
+    >>> env = TransformedEnv(SumoHighwayEnv("onramp", seed=0), Compose(TTCReward(), ACCReward()))
+    >>> td = env.rollout(3)
+    >>> td["next", "acc", "reward"].shape
+    torch.Size([3, 1])
+"""
+from __future__ import annotations
+
+import math
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import Composite, Unbounded
+from torchrl.envs import Transform
+
+from saint_torchrl.env import ttc_threshold_of_action
+
+__all__ = ["ACCReward", "TTCReward", "ZhuReward", "read_threshold", "lognormal_pdf"]
+
+TRAFFIC = "traffic"
+THRESHOLD_KEY = ("ttc", "threshold")
+# Zhu et al. 2020 (TR-C 117:102662): lognormal fit of human time headways
+ZHU_MU, ZHU_SIGMA = 0.422618, 0.43659
+ACCEL_BOUND = 2.6  # m/s^2, the paper's bound behind 27.04 = (2 * 2.6 / 1 s)^2
+
+
+def read_threshold(tensordict: TensorDictBase) -> torch.Tensor:
+    """TTC* in seconds, shape [..., 1], from the time-t tensordict."""
+    threshold = tensordict.get(THRESHOLD_KEY, None)
+    if threshold is None:
+        action = tensordict.get(("ttc", "action"), None)
+        if action is None:
+            raise KeyError(
+                "the reward needs TTC*: write ('ttc', 'threshold') (seconds) or ('ttc', 'action') "
+                "into the tensordict before env.step()"
+            )
+        threshold = ttc_threshold_of_action(1) * action.to(torch.float32)
+    threshold = threshold.to(torch.float32)
+    return threshold if threshold.shape[-1:] == (1,) else threshold.unsqueeze(-1)
+
+
+def lognormal_pdf(x: torch.Tensor, mu: float = ZHU_MU, sigma: float = ZHU_SIGMA) -> torch.Tensor:
+    """Lognormal density; 0 for x <= 0 or x = +inf."""
+    positive = (x > 0) & torch.isfinite(x)
+    safe = torch.where(positive, x, torch.ones_like(x))
+    pdf = torch.exp(-((torch.log(safe) - mu) ** 2) / (2 * sigma**2)) / (safe * sigma * math.sqrt(2 * math.pi))
+    return torch.where(positive, pdf, torch.zeros_like(pdf))
+
+
+def _sum_per_decision(values: torch.Tensor) -> torch.Tensor:
+    """[..., K, S] -> [..., 1] sum over sub-steps and slots."""
+    return values.flatten(-2).sum(-1, keepdim=True)
+
+
+def _jerk_bound(interval: float, accel_bound: float = ACCEL_BOUND) -> float:
+    """Squared largest jerk over an interval: (2 a / dt)^2, 27.04 at the paper's 1 s."""
+    return (2.0 * accel_bound / interval) ** 2
+
+
+class _RewardTransform(Transform):
+    """Shared plumbing: one reward key added to the reward spec, written at step time."""
+
+    def __init__(self, reward_key):
+        super().__init__(in_keys=[], out_keys=[reward_key])
+        self.reward_key = reward_key
+
+    def _reward(self, tensordict: TensorDictBase, traffic: TensorDictBase) -> torch.Tensor:
+        raise NotImplementedError
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        traffic = next_tensordict.get(TRAFFIC)
+        next_tensordict.set(self.reward_key, self._reward(tensordict, traffic).to(torch.float32))
+        return next_tensordict
+
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+        return tensordict_reset
+
+    def transform_reward_spec(self, reward_spec: Composite) -> Composite:
+        reward_spec[self.reward_key] = Unbounded(shape=(*reward_spec.shape, 1), dtype=torch.float32)
+        return reward_spec
+
+
+class TTCReward(_RewardTransform):
+    """The TTC agent's reward: R_TTC = -a1 * FP - a2 * FN - a3 * AC (paper, section 4.1).
+
+    Over every valid (vehicle, sub-step) of the interval: a false positive is TTC < TTC*
+    without a near collision, a false negative is TTC >= TTC* with one; AC counts the
+    interval's new collisions. Undefined TTC (+inf) is never below TTC*.
+
+    Args:
+        alpha: (a1, a2, a3); the paper's (1, 2, 10).
+        reward_key: where the reward goes.
+
+    Examples:
+        >>> from saint_torchrl.transforms import TTCReward
+        >>> TTCReward(alpha=(1, 2, 10)).alpha
+        (1.0, 2.0, 10.0)
+    """
+
+    def __init__(self, alpha: tuple[float, float, float] = (1.0, 2.0, 10.0), reward_key=("ttc", "reward")):
+        if len(alpha) != 3 or any(a < 0 for a in alpha):
+            raise ValueError(f"alpha must be three non-negative weights, got {alpha}")
+        super().__init__(reward_key)
+        self.alpha = tuple(float(a) for a in alpha)
+
+    def _reward(self, tensordict, traffic):
+        threshold = read_threshold(tensordict).unsqueeze(-1)  # [..., 1, 1]
+        valid, near, ttc = traffic["valid"], traffic["near_collision"], traffic["ttc"]
+        detected = ttc < threshold
+        false_positive = _sum_per_decision(valid & detected & ~near)
+        false_negative = _sum_per_decision(valid & ~detected & near)
+        a1, a2, a3 = self.alpha
+        return -(a1 * false_positive + a2 * false_negative + a3 * traffic["collisions"])
+
+
+class ACCReward(_RewardTransform):
+    """The ACC agent's reward: R_ACC = b1 * R_e + b2 * R_s + b3 * R_c (paper, section 4.2).
+
+    * R_e = +1 if the travel time through the segment is at most
+      ``segment_length / congested_speed`` (``traffic/congested_travel_time``), else -1.
+    * R_s = sum over valid vehicles with 0 <= TTC_i <= TTC* of log(TTC_i / TTC*),
+      averaged over the interval's sub-steps; TTC_i is floored at ``min_ttc`` so a
+      touching vehicle costs log(min_ttc / TTC*), not -inf; 0 when TTC* = 0.
+    * R_c = -mean(jerk^2) / (2 * 2.6 / dt)^2 over vehicles with a valid jerk, clipped to
+      [-1, 0]; (2 * 2.6 / dt)^2 is the paper's 27.04 at dt = 1 s.
+
+    Args:
+        beta: (b1, b2, b3); the paper's (1, 1, 1).
+        decision_interval: s, for the jerk bound (must match the env's).
+        min_ttc: s, floor of TTC_i in the log.
+        reward_key: where the reward goes.
+
+    Examples:
+        >>> from saint_torchrl.transforms import ACCReward
+        >>> ACCReward(decision_interval=2.0).jerk_bound
+        6.76
+    """
+
+    def __init__(self, beta: tuple[float, float, float] = (1.0, 1.0, 1.0), *, decision_interval: float = 1.0,
+                 min_ttc: float = 0.1, reward_key=("acc", "reward")):
+        if len(beta) != 3:
+            raise ValueError(f"beta must be three weights, got {beta}")
+        if not decision_interval > 0:
+            raise ValueError(f"decision_interval must be > 0 s, got {decision_interval}")
+        if not min_ttc > 0:
+            raise ValueError(f"min_ttc must be > 0 s, got {min_ttc}")
+        super().__init__(reward_key)
+        self.beta = tuple(float(b) for b in beta)
+        self.min_ttc = float(min_ttc)
+        self.jerk_bound = round(_jerk_bound(decision_interval), 10)
+
+    def safety(self, threshold: torch.Tensor, traffic: TensorDictBase) -> torch.Tensor:
+        """R_s, [..., 1]."""
+        star = threshold.unsqueeze(-1)  # [..., 1, 1]
+        ttc = traffic["ttc"]
+        inside = traffic["valid"] & (ttc >= 0) & (ttc <= star) & (star > 0)
+        log_ratio = torch.log(ttc.clamp(min=self.min_ttc) / star.clamp(min=self.min_ttc))
+        per_step = torch.where(inside, log_ratio, torch.zeros_like(log_ratio)).sum(-1)
+        return per_step.mean(-1, keepdim=True)
+
+    def efficiency(self, traffic: TensorDictBase) -> torch.Tensor:
+        """R_e, [..., 1]."""
+        fast = traffic["travel_time"] <= traffic["congested_travel_time"]
+        return torch.where(fast, 1.0, -1.0)
+
+    def comfort(self, traffic: TensorDictBase) -> torch.Tensor:
+        """R_c, [..., 1]."""
+        valid = traffic["jerk_valid"]
+        squared = torch.where(valid, traffic["jerk"] ** 2, torch.zeros_like(traffic["jerk"]))
+        mean = squared.sum(-1, keepdim=True) / valid.sum(-1, keepdim=True).clamp(min=1)
+        return -(mean / self.jerk_bound).clamp(max=1.0)
+
+    def _reward(self, tensordict, traffic):
+        b1, b2, b3 = self.beta
+        safety = self.safety(read_threshold(tensordict), traffic)
+        return b1 * self.efficiency(traffic) + b2 * safety + b3 * self.comfort(traffic)
+
+
+class ZhuReward(_RewardTransform):
+    """The Zhu et al. (2020) reward, over the equipped vehicles, for the ACC agent.
+
+    Per equipped vehicle and sub-step: F_TTC = log(TTC / 4) if 0 <= TTC <= 4 else 0
+    (TTC floored at ``min_ttc``) and F_e = lognormal pdf of the time headway
+    (mu = 0.422618, sigma = 0.43659; -1 if the headway is <= 0), both averaged; plus
+    F_jerk = -mean(jerk^2) / (2 * 2.6 / dt)^2 over equipped vehicles (Zhu's -jerk^2/3600
+    is the same bound at dt = 0.1 s with |a| <= 3). Zero when no equipped vehicle is on
+    the road.
+
+    Args:
+        ttc_threshold: s, Zhu's fixed TTC* (4).
+        decision_interval: s, for the jerk bound.
+        min_ttc: s.
+        reward_key: where the reward goes.
+
+    Examples:
+        >>> from saint_torchrl.transforms import ZhuReward
+        >>> ZhuReward().ttc_threshold
+        4.0
+    """
+
+    def __init__(self, ttc_threshold: float = 4.0, *, decision_interval: float = 1.0, min_ttc: float = 0.1,
+                 reward_key=("acc", "reward")):
+        if not ttc_threshold > 0:
+            raise ValueError(f"ttc_threshold must be > 0 s, got {ttc_threshold}")
+        super().__init__(reward_key)
+        self.ttc_threshold = float(ttc_threshold)
+        self.min_ttc = float(min_ttc)
+        self.jerk_bound = _jerk_bound(decision_interval)
+
+    def _reward(self, tensordict, traffic):
+        equipped = traffic["equipped"].unsqueeze(-2) & traffic["valid"]  # [..., K, S]
+        ttc = traffic["ttc"]
+        inside = equipped & (ttc >= 0) & (ttc <= self.ttc_threshold)
+        f_ttc = torch.where(inside, torch.log(ttc.clamp(min=self.min_ttc) / self.ttc_threshold), torch.zeros_like(ttc))
+        speed, gap = traffic["speed"], traffic["gap"]
+        headway = torch.where(speed > 0.1, gap / speed.clamp(min=0.1), torch.full_like(gap, float("inf")))
+        f_e = torch.where(headway <= 0, torch.full_like(headway, -1.0), lognormal_pdf(headway))
+        f_e = torch.where(equipped, f_e, torch.zeros_like(f_e))
+        count = _sum_per_decision(equipped).clamp(min=1)
+        jerk_valid = traffic["jerk_valid"] & traffic["equipped"]
+        squared = torch.where(jerk_valid, traffic["jerk"] ** 2, torch.zeros_like(traffic["jerk"]))
+        f_jerk = -(squared.sum(-1, keepdim=True) / jerk_valid.sum(-1, keepdim=True).clamp(min=1)
+                   / self.jerk_bound).clamp(max=1.0)
+        return _sum_per_decision(f_ttc) / count + _sum_per_decision(f_e) / count + f_jerk

@@ -1,0 +1,83 @@
+"""The main job: train SAINT-ACC and Zhu briefly, then compare them with Base on held-out seeds.
+
+    python recipes/compare.py                       # ~5 minutes on 2 cores
+    python recipes/compare.py --train-frames 42000 --eval-seeds 10
+
+Both methods train on the same scenario and budget (``recipes/saint_acc.py`` with
+``Config`` overrides), then each method, Base included, runs one greedy episode on
+each held-out traffic seed (paired: seed i is the same traffic for every method).
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import functools
+import statistics
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from saint_acc import Config as TrainConfig, train  # noqa: E402
+from tqdm import tqdm  # noqa: E402
+
+from saint_torchrl.evaluation import base_policy, run_episode  # noqa: E402
+from saint_torchrl.training import load_greedy_policy, make_env  # noqa: E402
+
+
+@dataclasses.dataclass
+class Config:
+    scenario: str = "onramp"
+    penetration_rate: float = 0.4
+    merge_inflow: float = 1200.0     # veh/h
+    train_frames: int = 6300         # per method: 15 episodes of 420 decisions
+    seed: int = 0                    # training seed
+    eval_seeds: int = 3              # held-out traffic seeds (paired across methods)
+    first_eval_seed: int = 10_000    # far from the training seeds
+    out_dir: str = "runs/compare"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    for field in dataclasses.fields(Config):
+        parser.add_argument(f"--{field.name.replace('_', '-')}", type=type(field.default), default=field.default)
+    cfg = Config(**vars(parser.parse_args()))
+    env_kwargs = dict(scenario=cfg.scenario, merge_inflow=cfg.merge_inflow)
+
+    policies = {}
+    for method in ("saint", "zhu"):
+        run = train(TrainConfig(method=method, total_frames=cfg.train_frames, seed=cfg.seed,
+                                penetration_rate=cfg.penetration_rate, out_dir=f"{cfg.out_dir}/{method}",
+                                checkpoint_frames=cfg.train_frames, **env_kwargs))
+        policies[method] = (load_greedy_policy(run["run_dir"])[0], cfg.penetration_rate)
+        print(f"trained {method}: {run['frames']} frames in {run['wall_time_s']:.0f} s")
+    policies["base"] = (base_policy, 0.0)  # no equipped vehicle at all
+
+    seeds = range(cfg.first_eval_seed, cfg.first_eval_seed + cfg.eval_seeds)
+    results = {name: [] for name in policies}
+    for name, seed in tqdm([(n, s) for n in policies for s in seeds], desc="evaluating"):
+        policy, rate = policies[name]
+        env = make_env("saint", seed=seed, penetration_rate=rate, **env_kwargs)
+        try:
+            results[name].append(run_episode(env, policy))
+        finally:
+            env.close()
+
+    labels = {"saint": "SAINT-ACC", "zhu": "Zhu", "base": "Base"}
+    print(f"\n{cfg.scenario}, penetration {cfg.penetration_rate:.0%}, merging {cfg.merge_inflow:g} veh/h; "
+          f"{cfg.train_frames} training decisions per agent; {cfg.eval_seeds} held-out seeds (mean ± sd)")
+    columns = [("near_collisions", "near coll.", 0), ("collisions", "collisions", 1),
+               ("mean_speed", "speed m/s", 2), ("mean_abs_accel", "|accel| m/s2", 3)]
+    print(f"{'method':<10}" + "".join(f"{title:>20}" for _, title, _ in columns))
+    for name, runs in results.items():
+        cells = []
+        for key, _, digits in columns:
+            values = [run[key] for run in runs]
+            sd = statistics.stdev(values) if len(values) > 1 else 0.0
+            cells.append(f"{statistics.mean(values):.{digits}f} ± {sd:.{digits}f}")
+        print(f"{labels[name]:<10}" + "".join(f"{cell:>20}" for cell in cells))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,263 @@
+"""SAINT-ACC's agents: Table 1 Q-networks, exploration, and the hierarchical policy.
+
+One decision flows through the policy as (DESIGN.md)::
+
+    observation -> TTC Q-net -> ("ttc", "action") -> e-greedy -> [hold for K steps]
+                -> ("ttc", "threshold") = 0.5 * action
+    observation with feature 11 := TTC* -> ("acc", "observation") -> ACC Q-net
+                -> ("acc", "action") -> e-greedy
+
+Zhu and the ablation replace the TTC part with :class:`ConstantThreshold`.
+"""
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
+from torch import nn
+from torchrl.data import Categorical
+from torchrl.modules import EGreedyModule, QValueActor
+
+from saint_torchrl.env import GAP_ACTIONS, TTC_ACTIONS, ttc_threshold_of_action
+from saint_torchrl.traffic import FEATURES, OBSERVATION_SIZE, TTC_CAP
+
+__all__ = [
+    "ACC_OBSERVATION_KEY", "ConstantThreshold", "ExponentialEGreedy", "InputNorm", "ThresholdIntoObservation",
+    "TTCHold", "acc_next_observation", "make_acc_actor", "make_hierarchical_policy", "make_q_network",
+    "make_ttc_actor",
+]
+
+ACC_OBSERVATION_KEY = ("acc", "observation")
+TTC_FEATURE = FEATURES.index("ttc_threshold")
+
+
+class InputNorm(nn.BatchNorm1d):
+    """Table 1's input batch normalisation, usable for batch-1 acting.
+
+    Batch statistics are used (and running statistics updated) only when training a
+    batch of more than one sample with gradients on, i.e. in the loss; acting
+    (collectors run without gradients) and target networks use the running statistics.
+    Accepts any leading shape.
+    """
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        flat = x.reshape(-1, x.shape[-1])
+        use_batch = self.training and torch.is_grad_enabled() and flat.shape[0] > 1
+        out = nn.functional.batch_norm(
+            flat, self.running_mean, self.running_var, self.weight, self.bias,
+            training=use_batch, momentum=self.momentum, eps=self.eps,
+        )
+        return out.reshape(x.shape)
+
+
+def make_q_network(n_actions: int, observation_size: int = OBSERVATION_SIZE, hidden: int = 30,
+                   init_std: float = 0.05) -> nn.Sequential:
+    """Table 1: input batch-norm, 13 -> 30 ReLU -> actions (linear), normal init.
+
+    ``init_std`` 0.05 is Keras' ``random_normal`` default, the paper's initialiser.
+    """
+    network = nn.Sequential(
+        InputNorm(observation_size),
+        nn.Linear(observation_size, hidden), nn.ReLU(),
+        nn.Linear(hidden, n_actions),
+    )
+    for layer in network:
+        if isinstance(layer, nn.Linear):
+            nn.init.normal_(layer.weight, std=init_std)
+            nn.init.zeros_(layer.bias)
+    return network
+
+
+class ExponentialEGreedy(EGreedyModule):
+    """e-greedy with the paper's schedule: eps <- max(eps * decay, eps_end) per step.
+
+    Args:
+        spec: the action spec.
+        eps_init, eps_end, decay: Table 1's (1.0, 0.01, 0.99985).
+        action_key: the action to perturb.
+
+    Examples:
+        >>> from torchrl.data import Categorical
+        >>> explore = ExponentialEGreedy(Categorical(25), decay=0.5, action_key=("acc", "action"))
+        >>> explore.step(2); round(float(explore.eps), 2)
+        0.25
+    """
+
+    def __init__(self, spec, eps_init: float = 1.0, eps_end: float = 0.01, decay: float = 0.99985, *,
+                 action_key=("acc", "action")):
+        if not 0 < decay <= 1:
+            raise ValueError(f"decay must be in (0, 1], got {decay}")
+        if not 0 <= eps_end <= eps_init <= 1:
+            raise ValueError(f"need 0 <= eps_end <= eps_init <= 1, got {eps_end}, {eps_init}")
+        super().__init__(spec, eps_init=float(eps_init), eps_end=float(eps_end), action_key=action_key)
+        self.decay = float(decay)
+
+    def step(self, frames: int = 1) -> None:
+        self.eps.copy_(torch.clamp(self.eps * self.decay**frames, min=float(self.eps_end)))
+
+
+def make_ttc_actor(network: nn.Module | None = None) -> QValueActor:
+    """The TTC agent's greedy policy: observation -> ("ttc", "action") in 0..20."""
+    return QValueActor(
+        network if network is not None else make_q_network(TTC_ACTIONS),
+        in_keys=["observation"], spec=Categorical(TTC_ACTIONS), action_space="categorical",
+        action_key=("ttc", "action"), action_value_key=("ttc", "action_value"),
+        chosen_action_value_key=("ttc", "chosen_action_value"),
+    )
+
+
+def make_acc_actor(network: nn.Module | None = None) -> QValueActor:
+    """The ACC agent's greedy policy: ("acc", "observation") -> ("acc", "action") in 0..24."""
+    return QValueActor(
+        network if network is not None else make_q_network(GAP_ACTIONS),
+        in_keys=[ACC_OBSERVATION_KEY], spec=Categorical(GAP_ACTIONS), action_space="categorical",
+        action_key=("acc", "action"), action_value_key=("acc", "action_value"),
+        chosen_action_value_key=("acc", "chosen_action_value"),
+    )
+
+
+def _with_threshold(observation: torch.Tensor, threshold: torch.Tensor) -> torch.Tensor:
+    out = observation.clone()
+    out[..., TTC_FEATURE] = threshold.reshape(observation.shape[:-1]).to(out.dtype) / TTC_CAP
+    return out
+
+
+class ThresholdIntoObservation(TensorDictModule):
+    """Writes ("acc", "observation"): the observation with feature 11 set to the new TTC*.
+
+    The env's feature 11 is the TTC* in force during the interval just finished; the
+    ACC agent must see the one the TTC agent has just chosen for the coming interval.
+    """
+
+    def __init__(self):
+        super().__init__(_ThresholdFn(), in_keys=["observation", ("ttc", "threshold")],
+                         out_keys=[ACC_OBSERVATION_KEY])
+
+
+class _ThresholdFn(nn.Module):
+    def forward(self, observation: torch.Tensor, threshold: torch.Tensor) -> torch.Tensor:
+        return _with_threshold(observation, threshold)
+
+
+def acc_next_observation(data: TensorDictBase) -> TensorDictBase:
+    """Adds ("next", "acc", "observation") to collected transitions for the ACC loss.
+
+    The next decision's TTC* is not known at time t; the bootstrap uses the next
+    observation as the env reports it, whose feature 11 is the TTC* in force during the
+    interval (the TTC agent's choice, unchanged while it holds).
+    """
+    data.set(("next", *ACC_OBSERVATION_KEY), data.get(("next", "observation")).clone())
+    return data
+
+
+class _ThresholdOfAction(nn.Module):
+    def forward(self, action: torch.Tensor) -> torch.Tensor:
+        return (ttc_threshold_of_action(1) * action.to(torch.float32)).unsqueeze(-1)
+
+
+def threshold_writer() -> TensorDictModule:
+    """("ttc", "action") -> ("ttc", "threshold") = 0.5 * action seconds."""
+    return TensorDictModule(_ThresholdOfAction(), in_keys=[("ttc", "action")], out_keys=[("ttc", "threshold")])
+
+
+class ConstantThreshold(TensorDictModuleBase):
+    """Stands in for the TTC agent with a fixed TTC* (Zhu: 4 s; the ablation: any).
+
+    Args:
+        threshold: TTC* in seconds, on the action grid 0, 0.5, ..., 10.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> td = ConstantThreshold(4.0)(TensorDict({"observation": torch.zeros(13)}))
+        >>> td["ttc", "action"].item(), td["ttc", "threshold"].item()
+        (8, 4.0)
+    """
+
+    in_keys = ["observation"]
+    out_keys = [("ttc", "action"), ("ttc", "threshold")]
+
+    def __init__(self, threshold: float):
+        super().__init__()
+        index = threshold / ttc_threshold_of_action(1)
+        if not 0 <= threshold <= 10 or abs(index - round(index)) > 1e-9:
+            raise ValueError(f"threshold must be one of 0, 0.5, ..., 10 s, got {threshold}")
+        self.threshold = float(threshold)
+        self.index = int(round(index))
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        batch = tensordict.batch_size
+        tensordict.set(("ttc", "action"), torch.full(batch, self.index, dtype=torch.int64))
+        tensordict.set(("ttc", "threshold"), torch.full((*batch, 1), self.threshold))
+        return tensordict
+
+
+class TTCHold(TensorDictModuleBase):
+    """Lets the TTC agent decide every ``period`` ACC decisions and hold its choice between.
+
+    Reads ``step_count`` (TorchRL's ``StepCounter``): off its decision steps, the TTC
+    action is reset to the TTC* in force, which the observation carries (feature 11),
+    so no state lives in the module and it survives ``ParallelEnv`` pipes.
+    """
+
+    in_keys = ["observation", "step_count", ("ttc", "action")]
+    out_keys = [("ttc", "action")]
+
+    def __init__(self, period: int):
+        super().__init__()
+        if not period >= 1:
+            raise ValueError(f"period must be >= 1 ACC decisions, got {period}")
+        self.period = int(period)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        if self.period == 1:
+            return tensordict
+        step = tensordict.get("step_count").reshape(tensordict.batch_size)
+        in_force = torch.round(tensordict.get("observation")[..., TTC_FEATURE] * TTC_CAP / ttc_threshold_of_action(1))
+        hold = step % self.period != 0
+        action = tensordict.get(("ttc", "action"))
+        tensordict.set(("ttc", "action"), torch.where(hold, in_force.to(action.dtype), action))
+        return tensordict
+
+
+def make_hierarchical_policy(
+    acc_actor: QValueActor,
+    ttc_actor: QValueActor | None = None,
+    *,
+    constant_threshold: float | None = None,
+    acc_explore: ExponentialEGreedy | None = None,
+    ttc_explore: ExponentialEGreedy | None = None,
+    ttc_period: int = 1,
+) -> TensorDictSequential:
+    """The dual-agent policy (SAINT-ACC), or the ACC agent under a constant TTC* (Zhu, ablation).
+
+    Args:
+        acc_actor: the ACC agent (:func:`make_acc_actor`).
+        ttc_actor: the TTC agent (:func:`make_ttc_actor`); omit it with ``constant_threshold``.
+        constant_threshold: a fixed TTC* in s instead of the TTC agent.
+        acc_explore, ttc_explore: e-greedy modules; omit them for the greedy policy.
+        ttc_period: the TTC agent decides every ``ttc_period`` ACC decisions (needs
+            ``StepCounter`` on the env when > 1).
+
+    Examples:
+        >>> policy = make_hierarchical_policy(make_acc_actor(), make_ttc_actor())
+        >>> from tensordict import TensorDict
+        >>> td = policy(TensorDict({"observation": torch.zeros(13)}))
+        >>> sorted(td.keys(include_nested=True, leaves_only=True))[:3]
+        [('acc', 'action'), ('acc', 'action_value'), ('acc', 'chosen_action_value')]
+    """
+    if (ttc_actor is None) == (constant_threshold is None):
+        raise ValueError("give exactly one of ttc_actor and constant_threshold")
+    if ttc_actor is None:
+        modules: list = [ConstantThreshold(constant_threshold)]
+    else:
+        modules = [ttc_actor]
+        if ttc_explore is not None:
+            modules.append(ttc_explore)
+        if ttc_period > 1:
+            modules.append(TTCHold(ttc_period))
+        modules.append(threshold_writer())
+    modules += [ThresholdIntoObservation(), acc_actor]
+    if acc_explore is not None:
+        modules.append(acc_explore)
+    return TensorDictSequential(*modules)

@@ -1,0 +1,57 @@
+"""Greedy evaluation of a policy on paired traffic seeds.
+
+Run ``i`` of every method uses the same traffic seed, so methods are compared on the
+same traffic. Metrics per run: near collisions (flagged vehicle-sub-steps), collisions,
+mean speed (m/s), mean |acceleration| (m/s^2), mean |jerk| (m/s^3).
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.envs import EnvBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
+
+__all__ = ["METRICS", "base_policy", "evaluate", "run_episode"]
+
+METRICS = ("near_collisions", "collisions", "mean_speed", "mean_abs_accel", "mean_abs_jerk")
+_SUMMED = {"near_collisions", "collisions"}
+
+
+def base_policy(tensordict: TensorDictBase) -> TensorDictBase:
+    """Base has no intelligent ACC; with no equipped vehicle the actions reach no one."""
+    tensordict.set(("acc", "action"), torch.zeros(tensordict.batch_size, dtype=torch.int64))
+    tensordict.set(("ttc", "action"), torch.zeros(tensordict.batch_size, dtype=torch.int64))
+    return tensordict
+
+
+@torch.no_grad()
+def run_episode(env: EnvBase, policy: Callable[[TensorDictBase], TensorDictBase]) -> dict[str, float]:
+    """One greedy episode; returns the run's metrics (traffic tensors are not kept)."""
+    totals = dict.fromkeys(METRICS, 0.0)
+    decisions = 0
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        td = env.reset()
+        while True:
+            td = env.step(policy(td))
+            traffic = td.get(("next", "traffic"))
+            for key in METRICS:
+                totals[key] += float(traffic[key].sum() if key in _SUMMED else traffic[key].mean())
+            decisions += 1
+            if bool(td.get(("next", "done")).any()):
+                break
+            td = step_mdp(td.exclude(("next", "traffic")), exclude_action=False)
+    return {key: value if key in _SUMMED else value / decisions for key, value in totals.items()}
+
+
+def evaluate(make_env: Callable[[int], EnvBase], policy, seeds: Sequence[int]) -> list[dict[str, float]]:
+    """Runs one greedy episode per seed, each in a fresh env from ``make_env(seed)``."""
+    results = []
+    for seed in seeds:
+        env = make_env(seed)
+        try:
+            results.append({"seed": seed, **run_episode(env, policy)})
+        finally:
+            env.close()
+    return results

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import functools
+import json
 import statistics
 import sys
 from pathlib import Path
@@ -22,7 +22,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from saint_acc import Config as TrainConfig, train  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from saint_torchrl.evaluation import base_policy, run_episode  # noqa: E402
+from saint_torchrl.evaluation import RandomActions, base_policy, run_episode  # noqa: E402
 from saint_torchrl.training import load_greedy_policy, make_env  # noqa: E402
 
 
@@ -36,6 +36,8 @@ class Config:
     eval_seeds: int = 3              # held-out traffic seeds (paired across methods)
     first_eval_seed: int = 10_000    # far from the training seeds
     out_dir: str = "runs/compare"
+    saint_run: str = ""              # evaluate this trained SAINT run instead of training one
+    zhu_run: str = ""                # evaluate this trained Zhu run instead of training one
 
 
 def main() -> None:
@@ -46,12 +48,21 @@ def main() -> None:
     env_kwargs = dict(scenario=cfg.scenario, merge_inflow=cfg.merge_inflow)
 
     policies = {}
-    for method in ("saint", "zhu"):
-        run = train(TrainConfig(method=method, total_frames=cfg.train_frames, seed=cfg.seed,
-                                penetration_rate=cfg.penetration_rate, out_dir=f"{cfg.out_dir}/{method}",
-                                checkpoint_frames=cfg.train_frames, **env_kwargs))
-        policies[method] = (load_greedy_policy(run["run_dir"])[0], cfg.penetration_rate)
-        print(f"trained {method}: {run['frames']} frames in {run['wall_time_s']:.0f} s")
+    for method, given in (("saint", cfg.saint_run), ("zhu", cfg.zhu_run)):
+        if given:
+            run_dir = given
+        else:
+            run = train(TrainConfig(method=method, total_frames=cfg.train_frames, seed=cfg.seed,
+                                    penetration_rate=cfg.penetration_rate, out_dir=f"{cfg.out_dir}/{method}",
+                                    checkpoint_frames=cfg.train_frames, **env_kwargs))
+            run_dir = run["run_dir"]
+            print(f"trained {method}: {run['frames']} frames in {run['wall_time_s']:.0f} s")
+        policy, trained = load_greedy_policy(run_dir)
+        for key in ("scenario", "penetration_rate", "merge_inflow"):
+            if trained[key] != {**env_kwargs, "penetration_rate": cfg.penetration_rate}[key]:
+                print(f"note: {method} was trained with {key}={trained[key]}, evaluated with another value")
+        policies[method] = (policy, cfg.penetration_rate)
+    policies["random"] = (RandomActions(cfg.seed), cfg.penetration_rate)
     policies["base"] = (base_policy, 0.0)  # no equipped vehicle at all
 
     seeds = range(cfg.first_eval_seed, cfg.first_eval_seed + cfg.eval_seeds)
@@ -64,11 +75,15 @@ def main() -> None:
         finally:
             env.close()
 
-    labels = {"saint": "SAINT-ACC", "zhu": "Zhu", "base": "Base"}
+    Path(cfg.out_dir).mkdir(parents=True, exist_ok=True)
+    (Path(cfg.out_dir) / "results.json").write_text(json.dumps(results, indent=1))
+    labels = {"saint": "SAINT-ACC", "zhu": "Zhu", "random": "random", "base": "Base"}
     print(f"\n{cfg.scenario}, penetration {cfg.penetration_rate:.0%}, merging {cfg.merge_inflow:g} veh/h; "
           f"{cfg.train_frames} training decisions per agent; {cfg.eval_seeds} held-out seeds (mean ± sd)")
     columns = [("near_collisions", "near coll.", 0), ("collisions", "collisions", 1),
-               ("mean_speed", "speed m/s", 2), ("mean_abs_accel", "|accel| m/s2", 3)]
+               ("mean_speed", "speed m/s", 2), ("mean_abs_accel", "|accel| m/s2", 3),
+               ("ttc_reward", "SAINT R_TTC", 0), ("acc_reward", "SAINT R_ACC", 0)]
+    print("(R_TTC and R_ACC: SAINT-ACC's own episode rewards, computed for every method's traffic)")
     print(f"{'method':<10}" + "".join(f"{title:>20}" for _, title, _ in columns))
     for name, runs in results.items():
         cells = []

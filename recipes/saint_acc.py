@@ -73,6 +73,7 @@ class Config:
     checkpoint_frames: int = 4200
     resume: bool = False
     progress: bool = True
+    torch_threads: int = 1            # tiny MLPs: more threads only contend with SUMO for cores
 
     def run_dir(self) -> Path:
         return Path(self.out_dir or f"runs/{self.method}-{self.scenario}-s{self.seed}")
@@ -107,6 +108,7 @@ def train(cfg: Config) -> dict:
     run_dir = cfg.run_dir()
     run_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
+    torch.set_num_threads(cfg.torch_threads)
     env_kwargs = dict(scenario=cfg.scenario, penetration_rate=cfg.penetration_rate, merge_inflow=cfg.merge_inflow,
                       exit_inflow=cfg.exit_inflow, mainline_inflow=cfg.mainline_inflow,
                       decision_interval=cfg.decision_interval, episode_length=cfg.episode_length)

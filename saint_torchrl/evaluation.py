@@ -2,7 +2,8 @@
 
 Run ``i`` of every method uses the same traffic seed, so methods are compared on the
 same traffic. Metrics per run: near collisions (flagged vehicle-sub-steps), collisions,
-mean speed (m/s), mean |acceleration| (m/s^2), mean |jerk| (m/s^3).
+mean speed (m/s), mean |acceleration| (m/s^2), mean |jerk| (m/s^3), and the episode
+return of every reward the env's transforms write (``ttc_reward``, ``acc_reward``).
 """
 from __future__ import annotations
 
@@ -13,10 +14,26 @@ from tensordict import TensorDictBase
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
-__all__ = ["METRICS", "base_policy", "evaluate", "run_episode"]
+from saint_torchrl.env import GAP_ACTIONS, TTC_ACTIONS
+
+__all__ = ["METRICS", "RandomActions", "base_policy", "evaluate", "run_episode"]
 
 METRICS = ("near_collisions", "collisions", "mean_speed", "mean_abs_accel", "mean_abs_jerk")
 _SUMMED = {"near_collisions", "collisions"}
+REWARD_AGENTS = ("ttc", "acc")
+
+
+class RandomActions:
+    """Uniform random gap and TTC* per decision, from its own seeded generator."""
+
+    def __init__(self, seed: int = 0):
+        self.generator = torch.Generator().manual_seed(seed)
+
+    def __call__(self, tensordict: TensorDictBase) -> TensorDictBase:
+        shape = tensordict.batch_size
+        tensordict.set(("acc", "action"), torch.randint(GAP_ACTIONS, shape, generator=self.generator))
+        tensordict.set(("ttc", "action"), torch.randint(TTC_ACTIONS, shape, generator=self.generator))
+        return tensordict
 
 
 def base_policy(tensordict: TensorDictBase) -> TensorDictBase:
@@ -30,6 +47,7 @@ def base_policy(tensordict: TensorDictBase) -> TensorDictBase:
 def run_episode(env: EnvBase, policy: Callable[[TensorDictBase], TensorDictBase]) -> dict[str, float]:
     """One greedy episode; returns the run's metrics (traffic tensors are not kept)."""
     totals = dict.fromkeys(METRICS, 0.0)
+    returns: dict[str, float] = {}
     decisions = 0
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         td = env.reset()
@@ -38,11 +56,16 @@ def run_episode(env: EnvBase, policy: Callable[[TensorDictBase], TensorDictBase]
             traffic = td.get(("next", "traffic"))
             for key in METRICS:
                 totals[key] += float(traffic[key].sum() if key in _SUMMED else traffic[key].mean())
+            for agent in REWARD_AGENTS:
+                reward = td.get(("next", agent, "reward"), None)
+                if reward is not None:
+                    returns[f"{agent}_reward"] = returns.get(f"{agent}_reward", 0.0) + float(reward.sum())
             decisions += 1
             if bool(td.get(("next", "done")).any()):
                 break
             td = step_mdp(td.exclude(("next", "traffic")), exclude_action=False)
-    return {key: value if key in _SUMMED else value / decisions for key, value in totals.items()}
+    means = {key: value if key in _SUMMED else value / decisions for key, value in totals.items()}
+    return {**means, **returns}
 
 
 def evaluate(make_env: Callable[[int], EnvBase], policy, seeds: Sequence[int]) -> list[dict[str, float]]:

@@ -1,0 +1,79 @@
+"""Decision latency: one hierarchical decision versus bare torch forwards of the same weights.
+
+A decision is the greedy SAINT-ACC policy on one observation (batch 1): TTC Q-net,
+TTC* into the ACC input, ACC Q-net, argmaxes, through tensordict modules. The
+baseline runs the same two ``nn.Sequential`` networks on plain tensors. Both run many
+times in one process; the last line is ``ratio=<hierarchical/bare>`` of the medians
+(target <= 2). Also prints Zhu's decision (ACC agent only) and the paper's numbers
+(26.9 ms SAINT / 22.3 ms Zhu on a 1.4 GHz laptop with Keras: other hardware, other
+software, so only the order of magnitude compares).
+
+    python benchmarks/decision_latency.py
+    python benchmarks/decision_latency.py --checkpoint runs/saint-onramp-s0
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import torch
+from tensordict import TensorDict
+
+from saint_torchrl.agents import make_acc_actor, make_hierarchical_policy, make_q_network, make_ttc_actor
+from saint_torchrl.env import GAP_ACTIONS, TTC_ACTIONS
+from saint_torchrl.training import load_greedy_policy
+
+
+def timed(fn, repeats: int) -> list[float]:
+    for _ in range(100):  # warm-up
+        fn()
+    samples = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        samples.append(time.perf_counter() - start)
+    return samples
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--repeats", type=int, default=5000)
+    parser.add_argument("--checkpoint", default=None, help="a SAINT run directory (default: fresh weights)")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    if args.checkpoint:
+        saint, _ = load_greedy_policy(args.checkpoint)
+        ttc_net, acc_net = saint[0].module[0].module, saint[-1].module[0].module
+    else:
+        ttc_net, acc_net = make_q_network(TTC_ACTIONS), make_q_network(GAP_ACTIONS)
+        saint = make_hierarchical_policy(make_acc_actor(acc_net), make_ttc_actor(ttc_net))
+    zhu = make_hierarchical_policy(make_acc_actor(acc_net), constant_threshold=4.0)
+    for module in (saint, zhu, ttc_net, acc_net):
+        module.eval()
+    observation = torch.rand(13)
+
+    def bare() -> int:
+        ttc_action = ttc_net(observation).argmax(-1)
+        acc_input = observation.clone()
+        acc_input[11] = 0.05 * ttc_action
+        return int(acc_net(acc_input).argmax(-1))
+
+    def hierarchical() -> int:
+        return int(saint(TensorDict({"observation": observation}))["acc", "action"])
+
+    def zhu_decision() -> int:
+        return int(zhu(TensorDict({"observation": observation}))["acc", "action"])
+
+    with torch.no_grad():
+        times = {name: statistics.median(timed(fn, args.repeats)) * 1000
+                 for name, fn in (("bare", bare), ("hierarchical", hierarchical), ("zhu", zhu_decision))}
+    print(f"bare nn.Sequential TTC + ACC forward: median {times['bare']:.3f} ms")
+    print(f"hierarchical SAINT-ACC decision:      median {times['hierarchical']:.3f} ms (paper: 26.9 ms)")
+    print(f"Zhu decision (ACC agent only):        median {times['zhu']:.3f} ms (paper: 22.3 ms)")
+    print(f"ratio={times['hierarchical'] / times['bare']:.3f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,77 @@
+"""Training curves (the paper's convergence figures) from recipe run directories.
+
+    python recipes/plot_training.py --saint runs/saint-onramp-s0 --zhu runs/zhu-onramp-s0 --out docs/training_onramp.png
+
+Reads the csv logs: episode returns of each agent (TTC and ACC rewards for SAINT-ACC,
+the Zhu reward for Zhu) and the per-decision mean speed and near collisions, averaged
+per episode (``frames_per_episode`` decisions).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def read(run: Path, name: str) -> tuple[list[float], list[float]]:
+    files = list((run / "csv").glob(f"*/scalars/{name}.csv"))
+    if not files:
+        return [], []
+    steps, values = [], []
+    for line in files[0].read_text().splitlines():
+        step, value = line.split(",")
+        steps.append(float(step))
+        values.append(float(value))
+    return steps, values
+
+
+def per_episode(run: Path, name: str, frames_per_episode: int) -> tuple[list[int], list[float]]:
+    steps, values = read(run, name)
+    episodes: dict[int, list[float]] = {}
+    for step, value in zip(steps, values):
+        episodes.setdefault(int((step - 1) // frames_per_episode), []).append(value)
+    keys = sorted(episodes)
+    return [k + 1 for k in keys], [sum(episodes[k]) / len(episodes[k]) for k in keys]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--saint", required=True)
+    parser.add_argument("--zhu", default="")
+    parser.add_argument("--out", default="docs/training.png")
+    parser.add_argument("--frames-per-episode", type=int, default=420)
+    args = parser.parse_args()
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = {"SAINT-ACC": Path(args.saint), **({"Zhu": Path(args.zhu)} if args.zhu else {})}
+    fig, axes = plt.subplots(1, 4, figsize=(18, 4))
+    for label, run in runs.items():
+        summary = json.loads((run / "summary.json").read_text())
+        tag = f"{label} ({summary['episodes']} ep., {summary['wall_time_s'] / 60:.0f} min)"
+        if label == "SAINT-ACC":
+            steps, values = read(run, "ttc/episode_reward")
+            axes[0].plot([s / args.frames_per_episode for s in steps], values, label=tag)
+        steps, values = read(run, "acc/episode_reward")
+        axes[1].plot([s / args.frames_per_episode for s in steps], values, label=tag)
+        for ax, name in ((axes[2], "mean_speed"), (axes[3], "near_collisions")):
+            episodes, values = per_episode(run, name, args.frames_per_episode)
+            ax.plot(episodes, values, label=label)
+    axes[0].set(title="TTC agent: episode return (R_TTC)", xlabel="episode")
+    axes[1].set(title="ACC agent: episode return (own reward)", xlabel="episode")
+    axes[2].set(title="mean speed (m/s), per episode", xlabel="episode")
+    axes[3].set(title="near collisions per decision, per episode", xlabel="episode")
+    for ax in axes:
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.out, dpi=110)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()

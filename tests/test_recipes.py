@@ -1,0 +1,96 @@
+"""Few-hundred-frame runs of the recipes on real SUMO, with wandb offline."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "recipes"))
+
+from saint_acc import Config, parse_config, train  # noqa: E402
+
+from saint_torchrl.training import (  # noqa: E402
+    load_checkpoint, load_greedy_policy, make_env, make_replay_buffer, ttc_transitions,
+)
+
+SHORT = dict(total_frames=300, episode_length=60.0, warmup_frames=64, checkpoint_frames=100, progress=False)
+
+
+@pytest.fixture(autouse=True)
+def offline_wandb(monkeypatch, tmp_path):
+    monkeypatch.setenv("WANDB_MODE", "offline")
+    monkeypatch.delenv("WANDB_API_KEY", raising=False)
+    monkeypatch.setenv("WANDB_CONFIG_DIR", str(tmp_path / "wandb-config"))
+
+
+@pytest.mark.parametrize("method", ["saint", "zhu"])
+def test_recipe_logs_metrics_to_csv_and_offline_wandb(method, tmp_path):
+    run = train(Config(method=method, out_dir=str(tmp_path / method), logger="both", **SHORT))
+    run_dir = Path(run["run_dir"])
+    assert run["frames"] == 300 and run["episodes"] == 5
+    scalars = run_dir / "csv" / method / "scalars"
+    for name in ("mean_speed", "near_collisions", "collisions", "mean_abs_accel", "frames_per_second",
+                 "acc/loss", "acc/eps", "acc/episode_reward"):
+        rows = (scalars / f"{name}.csv").read_text().splitlines()
+        assert len(rows) >= 5, name
+    if method == "saint":
+        assert (scalars / "ttc" / "loss.csv").is_file() and (scalars / "ttc" / "episode_reward.csv").is_file()
+    else:
+        assert not (scalars / "ttc").exists()
+    offline = list((run_dir / "wandb").glob("offline-run-*"))
+    assert offline and any(offline[0].rglob("*.wandb"))
+    assert json.loads((run_dir / "summary.json").read_text())["frames"] == 300
+    policy, cfg = load_greedy_policy(run_dir)
+    assert cfg["method"] == method
+
+
+def test_resume_continues_the_step_count(tmp_path):
+    out = str(tmp_path / "run")
+    train(Config(out_dir=out, logger="csv", **SHORT))
+    first = load_checkpoint(Path(out) / "checkpoint.pt")
+    eps_before = first["agents"]["acc"]["eps"].item()
+    resumed = train(Config(out_dir=out, logger="csv", resume=True, **{**SHORT, "total_frames": 420}))
+    state = load_checkpoint(Path(out) / "checkpoint.pt")
+    assert resumed["frames"] == 420 and state["frames"] == 420 and state["episodes"] == 7
+    assert state["agents"]["acc"]["eps"].item() < eps_before  # the schedule went on, not restarted
+    buffer = make_replay_buffer()
+    buffer.load_state_dict(state["buffers"]["acc"])
+    assert len(buffer) == 420  # the replay buffer was checkpointed and restored, not restarted
+    frames = (Path(out) / "csv" / "run" / "scalars" / "episodes.csv").read_text().splitlines()
+    assert frames[-1].startswith("420,")
+
+
+def test_resume_without_checkpoint_fails_fast(tmp_path):
+    with pytest.raises(FileNotFoundError, match="nothing to resume"):
+        train(Config(out_dir=str(tmp_path / "none"), resume=True, **SHORT))
+
+
+def test_bad_config_fails_before_simulation(tmp_path):
+    with pytest.raises(ValueError, match="logger must be"):
+        train(Config(out_dir=str(tmp_path), logger="tensorboardx", **SHORT))
+    with pytest.raises(ValueError, match="penetration_rate must be in"):
+        train(Config(out_dir=str(tmp_path), penetration_rate=2.0, **SHORT))
+
+
+def test_command_line_overrides():
+    cfg = parse_config(["--method", "zhu", "--total-frames", "50", "--beta", "1", "0.5", "2", "--no-progress"])
+    assert (cfg.method, cfg.total_frames, cfg.beta, cfg.progress) == ("zhu", 50, (1.0, 0.5, 2.0), False)
+
+
+def test_ttc_transitions_aggregate_over_the_ttc_period():
+    env = make_env("saint", seed=1, episode_length=12.0, max_vehicles=300)
+    try:
+        torch.manual_seed(0)
+        data = env.rollout(12)
+    finally:
+        env.close()
+    period = ttc_transitions(data, 3)
+    assert period.shape == (4,)
+    assert torch.allclose(period["next", "ttc", "reward"][0], data["next", "ttc", "reward"][:3].sum(0))
+    assert torch.equal(period["next", "observation"][1], data["next", "observation"][5])
+    assert torch.equal(period["observation"][2], data["observation"][6])
+    with pytest.raises(ValueError, match="multiple of ttc_period"):
+        ttc_transitions(data[:10], 3)

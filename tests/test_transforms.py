@@ -1,0 +1,141 @@
+"""Reward transforms on hand-computed tensordicts, and inside real envs."""
+from __future__ import annotations
+
+import functools
+import math
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.envs import Compose, ParallelEnv, TransformedEnv
+from torchrl.envs.utils import check_env_specs
+
+from saint_torchrl import SumoHighwayEnv
+from saint_torchrl.transforms import ACCReward, TTCReward, ZhuReward, lognormal_pdf
+
+INF = float("inf")
+
+
+def crafted(threshold=None, ttc_action=None):
+    """Two sub-steps, three slots: slot 2 is empty."""
+    traffic = TensorDict({
+        "valid": torch.tensor([[True, True, False], [True, True, False]]),
+        "ttc": torch.tensor([[1.0, 5.0, 0.5], [INF, 2.0, 0.5]]),
+        "near_collision": torch.tensor([[False, True, True], [True, False, False]]),
+        "speed": torch.tensor([[10.0, 20.0, 0.0], [10.0, 20.0, 0.0]]),
+        "gap": torch.tensor([[15.0, 30.0, INF], [INF, 40.0, INF]]),
+        "equipped": torch.tensor([True, False, False]),
+        "jerk": torch.tensor([2.0, 4.0, 0.0]),
+        "jerk_valid": torch.tensor([True, True, False]),
+        "collisions": torch.tensor([1]),
+        "travel_time": torch.tensor([60.0]),
+        "congested_travel_time": torch.tensor([1500.0 / 18.0]),
+    }, batch_size=[])
+    td = TensorDict({}, batch_size=[])
+    if threshold is not None:
+        td["ttc", "threshold"] = torch.tensor([threshold])
+    if ttc_action is not None:
+        td["ttc", "action"] = torch.tensor(ttc_action)
+    return td, TensorDict({"traffic": traffic}, batch_size=[])
+
+
+def reward(transform, td, next_td):
+    return transform._step(td, next_td.clone()).get(transform.reward_key).item()
+
+
+def test_ttc_reward_counts_false_positives_negatives_and_collisions():
+    td, next_td = crafted(threshold=3.0)
+    # valid samples (ttc, near): (1, F) FP; (5, T) FN; (inf, T) FN; (2, F) FP -> FP 2, FN 2, AC 1
+    assert reward(TTCReward(), td, next_td) == pytest.approx(-(1 * 2 + 2 * 2 + 10 * 1))
+    assert reward(TTCReward(alpha=(0, 0, 1)), td, next_td) == pytest.approx(-1)
+
+
+def test_threshold_falls_back_to_the_ttc_action():
+    td, next_td = crafted(ttc_action=6)  # 0.5 * 6 = 3 s
+    assert reward(TTCReward(), td, next_td) == pytest.approx(-16)
+    with pytest.raises(KeyError, match="needs TTC"):
+        reward(TTCReward(), *crafted())
+
+
+def test_acc_reward_terms():
+    td, next_td = crafted(threshold=4.0)
+    acc = ACCReward()
+    traffic = next_td["traffic"]
+    assert acc.efficiency(traffic).item() == 1.0  # 60 s <= 83.3 s
+    # step 0: ttc 1 <= 4 -> log(1/4); step 1: ttc 2 <= 4 -> log(2/4); averaged over 2 steps
+    safety = (math.log(1 / 4) + math.log(2 / 4)) / 2
+    assert acc.safety(td["ttc", "threshold"], traffic).item() == pytest.approx(safety)
+    comfort = -((2.0**2 + 4.0**2) / 2) / 27.04
+    assert acc.comfort(traffic).item() == pytest.approx(comfort)
+    assert reward(acc, td, next_td) == pytest.approx(1.0 + safety + comfort, rel=1e-5)
+    assert reward(ACCReward(beta=(2, 0, 0)), td, next_td) == pytest.approx(2.0)
+
+
+def test_ttc_threshold_reaches_the_acc_reward():
+    """The TTC agent's output changes the ACC agent's reward exactly as R_s says."""
+    acc = ACCReward(beta=(0, 1, 0))
+    _, next_td = crafted()
+    r = {}
+    for threshold in (0.0, 1.5, 4.0, 10.0):
+        td, _ = crafted(threshold=threshold)
+        r[threshold] = reward(acc, td, next_td)
+    assert r[0.0] == 0.0  # no vehicle has 0 <= TTC <= 0
+    assert r[1.5] == pytest.approx(math.log(1 / 1.5) / 2)  # only ttc = 1 qualifies
+    assert r[4.0] == pytest.approx((math.log(1 / 4) + math.log(2 / 4)) / 2)
+    assert r[10.0] == pytest.approx((math.log(1 / 10) + math.log(5 / 10) + math.log(2 / 10)) / 2)
+
+
+def test_comfort_bound_scales_with_the_interval():
+    assert ACCReward(decision_interval=1.0).jerk_bound == pytest.approx(27.04)
+    assert ACCReward(decision_interval=2.0).jerk_bound == pytest.approx(27.04 / 4)
+
+
+def test_zhu_reward_over_equipped_vehicles():
+    td, next_td = crafted()
+    # equipped slot 0: step 0 ttc 1 <= 4 -> log(1/4), headway 15/10 = 1.5 s; step 1 no leader
+    f_ttc = math.log(1 / 4) / 2
+    f_e = lognormal_pdf(torch.tensor(1.5)).item() / 2
+    f_jerk = -(2.0**2) / 27.04
+    assert reward(ZhuReward(), td, next_td) == pytest.approx(f_ttc + f_e + f_jerk, rel=1e-5)
+
+
+def test_lognormal_pdf_matches_the_formula():
+    x = 2.0
+    mu, sigma = 0.422618, 0.43659
+    expected = math.exp(-((math.log(x) - mu) ** 2) / (2 * sigma**2)) / (x * sigma * math.sqrt(2 * math.pi))
+    assert lognormal_pdf(torch.tensor(x)).item() == pytest.approx(expected)
+    assert lognormal_pdf(torch.tensor([0.0, INF])).tolist() == [0.0, 0.0]
+
+
+def test_bad_weights_are_rejected():
+    with pytest.raises(ValueError, match="alpha"):
+        TTCReward(alpha=(1, 2))
+    with pytest.raises(ValueError, match="decision_interval"):
+        ACCReward(decision_interval=0)
+    with pytest.raises(ValueError, match="ttc_threshold"):
+        ZhuReward(ttc_threshold=0)
+
+
+def test_rewards_in_a_transformed_env():
+    env = TransformedEnv(SumoHighwayEnv("onramp", seed=0, episode_length=10.0, max_vehicles=300),
+                         Compose(TTCReward(), ACCReward(), ZhuReward(reward_key=("zhu", "reward"))))
+    try:
+        check_env_specs(env)
+        td = env.rollout(10)
+    finally:
+        env.close()
+    for key in (("next", "ttc", "reward"), ("next", "acc", "reward"), ("next", "zhu", "reward")):
+        assert td[key].shape == (10, 1) and torch.isfinite(td[key]).all()
+
+
+def test_rewards_over_a_parallel_env():
+    make = functools.partial(SumoHighwayEnv, "onramp", episode_length=10.0, max_vehicles=300)
+    for env in (TransformedEnv(ParallelEnv(2, make), Compose(TTCReward(), ACCReward())),
+                ParallelEnv(2, lambda: TransformedEnv(make(), Compose(TTCReward(), ACCReward())))):
+        try:
+            env.set_seed(3)
+            td = env.rollout(5)
+        finally:
+            env.close()
+        assert td["next", "ttc", "reward"].shape == (2, 5, 1)
+        assert td["next", "acc", "reward"].shape == (2, 5, 1)

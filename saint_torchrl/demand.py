@@ -64,15 +64,20 @@ class HumanDriver:
     decel: float = 4.5
     emergency_decel: float = 9.0
 
-    def vtype_attributes(self) -> dict[str, str]:
+    def steering_attributes(self) -> dict[str, str]:
+        """Lane changing, desired speed and bounds: what the driver keeps in an equipped car."""
         return {
-            "carFollowModel": "Krauss", "laneChangeModel": "LC2013",
-            "sigma": f"{self.sigma}", "tau": f"{self.tau}",
-            "actionStepLength": f"{self.reaction_time}",
+            "laneChangeModel": "LC2013",
             "lcAssertive": f"{self.lc_assertive}", "lcCooperative": f"{self.lc_cooperative}",
             "speedDev": f"{self.speed_dev}",
             "accel": f"{self.accel}", "decel": f"{self.decel}",
             "emergencyDecel": f"{self.emergency_decel}",
+        }
+
+    def vtype_attributes(self) -> dict[str, str]:
+        return {
+            "carFollowModel": "Krauss", "sigma": f"{self.sigma}", "tau": f"{self.tau}",
+            "actionStepLength": f"{self.reaction_time}", **self.steering_attributes(),
         }
 
 
@@ -104,7 +109,7 @@ class AccVehicle:
 
     def vtype_attributes(self, driver: HumanDriver, initial_gap: float) -> dict[str, str]:
         return {
-            "carFollowModel": "ACC", "laneChangeModel": "LC2013",
+            "carFollowModel": "ACC",
             "tau": f"{self.time_headway}", "actionStepLength": f"{self.control_period}",
             "minGap": f"{initial_gap}", "sigma": "0",
             "gapControlGainSpace": f"{self.gap_control_gains[0]}",
@@ -113,10 +118,7 @@ class AccVehicle:
             "gapClosingControlGainSpeed": f"{self.gap_closing_gains[1]}",
             "collisionAvoidanceGainSpace": f"{self.collision_avoidance_gains[0]}",
             "collisionAvoidanceGainSpeed": f"{self.collision_avoidance_gains[1]}",
-            "lcAssertive": f"{driver.lc_assertive}", "lcCooperative": f"{driver.lc_cooperative}",
-            "speedDev": f"{driver.speed_dev}",
-            "accel": f"{driver.accel}", "decel": f"{driver.decel}",
-            "emergencyDecel": f"{driver.emergency_decel}",
+            **driver.steering_attributes(),
         }
 
 

@@ -94,3 +94,25 @@ def test_ttc_transitions_aggregate_over_the_ttc_period():
     assert torch.equal(period["observation"][2], data["observation"][6])
     with pytest.raises(ValueError, match="multiple of ttc_period"):
         ttc_transitions(data[:10], 3)
+
+
+def test_hierarchical_keys_flow_through_a_collector():
+    from torchrl.collectors import Collector
+
+    from saint_torchrl.training import make_agents
+
+    env = make_env("saint", seed=2, episode_length=20.0, max_vehicles=300)
+    agents = make_agents("saint")
+    collector = Collector(env, agents.policy, frames_per_batch=10, total_frames=10,
+                          auto_register_policy_transforms=False)
+    try:
+        data = next(iter(collector))
+    finally:
+        collector.shutdown()
+        env.close()
+    threshold = data["ttc", "threshold"].squeeze(-1)
+    assert torch.allclose(threshold, 0.5 * data["ttc", "action"].float())
+    assert torch.allclose(data["acc", "observation"][:, 11], threshold / 10)
+    # the env reports the TTC* in force as feature 11 of the next observation
+    assert torch.allclose(data["next", "observation"][:, 11], threshold / 10)
+    assert data["next", "ttc", "reward"].shape == (10, 1) and data["next", "acc", "reward"].shape == (10, 1)

@@ -1,8 +1,10 @@
 """Decision latency: one hierarchical decision versus bare torch forwards of the same weights.
 
 A decision is the greedy SAINT-ACC policy on one observation (batch 1): TTC Q-net,
-TTC* into the ACC input, ACC Q-net, argmaxes, through tensordict modules. The
-baseline runs the same two ``nn.Sequential`` networks on plain tensors. Both run many
+TTC* into the ACC input, ACC Q-net, argmaxes, read from and written to a tensordict
+(``agents.greedy_policy``, a ``GreedyDecision``). The baseline runs the same two
+``nn.Sequential`` networks on plain tensors. The composable training policy
+(``make_hierarchical_policy``, QValueActors in a TensorDictSequential) is timed too. Both run many
 times in one process; the last line is ``ratio=<hierarchical/bare>`` of the medians
 (target <= 2). Also prints Zhu's decision (ACC agent only) and the paper's numbers
 (26.9 ms SAINT / 22.3 ms Zhu on a 1.4 GHz laptop with Keras: other hardware, other
@@ -20,7 +22,9 @@ import time
 import torch
 from tensordict import TensorDict
 
-from saint_torchrl.agents import make_acc_actor, make_hierarchical_policy, make_q_network, make_ttc_actor
+from saint_torchrl.agents import (
+    GreedyDecision, make_acc_actor, make_hierarchical_policy, make_q_network, make_ttc_actor,
+)
 from saint_torchrl.env import GAP_ACTIONS, TTC_ACTIONS
 from saint_torchrl.training import load_greedy_policy
 
@@ -45,12 +49,13 @@ def main() -> None:
     torch.manual_seed(0)
     if args.checkpoint:
         saint, _ = load_greedy_policy(args.checkpoint)
-        ttc_net, acc_net = saint[0].module[0].module, saint[-1].module[0].module
+        ttc_net, acc_net = saint.ttc_network, saint.acc_network
     else:
         ttc_net, acc_net = make_q_network(TTC_ACTIONS), make_q_network(GAP_ACTIONS)
-        saint = make_hierarchical_policy(make_acc_actor(acc_net), make_ttc_actor(ttc_net))
-    zhu = make_hierarchical_policy(make_acc_actor(acc_net), constant_threshold=4.0)
-    for module in (saint, zhu, ttc_net, acc_net):
+        saint = GreedyDecision(acc_net, ttc_net)
+    zhu = GreedyDecision(acc_net, constant_threshold=4.0)
+    composable = make_hierarchical_policy(make_acc_actor(acc_net), make_ttc_actor(ttc_net))
+    for module in (saint, zhu, composable, ttc_net, acc_net):
         module.eval()
     observation = torch.rand(13)
 
@@ -66,12 +71,19 @@ def main() -> None:
     def zhu_decision() -> int:
         return int(zhu(TensorDict({"observation": observation}))["acc", "action"])
 
+    def composable_decision() -> int:
+        return int(composable(TensorDict({"observation": observation}))["acc", "action"])
+
+    assert hierarchical() == composable_decision() == bare()  # the same decision three ways
+
     with torch.no_grad():
         times = {name: statistics.median(timed(fn, args.repeats)) * 1000
-                 for name, fn in (("bare", bare), ("hierarchical", hierarchical), ("zhu", zhu_decision))}
+                 for name, fn in (("bare", bare), ("hierarchical", hierarchical), ("zhu", zhu_decision),
+                                   ("composable", composable_decision))}
     print(f"bare nn.Sequential TTC + ACC forward: median {times['bare']:.3f} ms")
     print(f"hierarchical SAINT-ACC decision:      median {times['hierarchical']:.3f} ms (paper: 26.9 ms)")
     print(f"Zhu decision (ACC agent only):        median {times['zhu']:.3f} ms (paper: 22.3 ms)")
+    print(f"composable training policy, greedy:   median {times['composable']:.3f} ms")
     print(f"ratio={times['hierarchical'] / times['bare']:.3f}")
 
 

@@ -47,7 +47,7 @@ def main() -> None:
     cfg = Config(**vars(parser.parse_args()))
     env_kwargs = dict(scenario=cfg.scenario, merge_inflow=cfg.merge_inflow)
 
-    policies = {}
+    policies, trained_frames = {}, {}
     for method, given in (("saint", cfg.saint_run), ("zhu", cfg.zhu_run)):
         if given:
             run_dir = given
@@ -58,6 +58,7 @@ def main() -> None:
             run_dir = run["run_dir"]
             print(f"trained {method}: {run['frames']} frames in {run['wall_time_s']:.0f} s")
         policy, trained = load_greedy_policy(run_dir)
+        trained_frames[method] = json.loads((Path(run_dir) / "summary.json").read_text())["frames"]
         for key in ("scenario", "penetration_rate", "merge_inflow"):
             if trained[key] != {**env_kwargs, "penetration_rate": cfg.penetration_rate}[key]:
                 print(f"note: {method} was trained with {key}={trained[key]}, evaluated with another value")
@@ -79,7 +80,8 @@ def main() -> None:
     (Path(cfg.out_dir) / "results.json").write_text(json.dumps(results, indent=1))
     labels = {"saint": "SAINT-ACC", "zhu": "Zhu", "random": "random", "base": "Base"}
     print(f"\n{cfg.scenario}, penetration {cfg.penetration_rate:.0%}, merging {cfg.merge_inflow:g} veh/h; "
-          f"{cfg.train_frames} training decisions per agent; {cfg.eval_seeds} held-out seeds (mean ± sd)")
+          f"trained decisions: SAINT {trained_frames['saint']}, Zhu {trained_frames['zhu']}; "
+          f"{cfg.eval_seeds} held-out seeds (mean ± sd)")
     columns = [("near_collisions", "near coll.", 0), ("collisions", "collisions", 1),
                ("mean_speed", "speed m/s", 2), ("mean_abs_accel", "|accel| m/s2", 3),
                ("ttc_reward", "SAINT R_TTC", 0), ("acc_reward", "SAINT R_ACC", 0)]

@@ -48,7 +48,7 @@ def main() -> None:
     import matplotlib.pyplot as plt
 
     runs = {"SAINT-ACC": Path(args.saint), **({"Zhu": Path(args.zhu)} if args.zhu else {})}
-    fig, axes = plt.subplots(1, 4, figsize=(18, 4))
+    fig, axes = plt.subplots(1, 5, figsize=(22, 4))
     for label, run in runs.items():
         summary = json.loads((run / "summary.json").read_text())
         tag = f"{label} ({summary['episodes']} ep., {summary['wall_time_s'] / 60:.0f} min)"
@@ -56,14 +56,17 @@ def main() -> None:
             steps, values = read(run, "ttc/episode_reward")
             axes[0].plot([s / args.frames_per_episode for s in steps], values, label=tag)
         steps, values = read(run, "acc/episode_reward")
-        axes[1].plot([s / args.frames_per_episode for s in steps], values, label=tag)
-        for ax, name in ((axes[2], "mean_speed"), (axes[3], "near_collisions")):
+        reward_axis = axes[1] if label == "SAINT-ACC" else axes[2]  # different rewards, own axes
+        reward_axis.plot([s / args.frames_per_episode for s in steps], values, label=tag,
+                         color="tab:blue" if label == "SAINT-ACC" else "tab:orange")
+        for ax, name in ((axes[3], "mean_speed"), (axes[4], "near_collisions")):
             episodes, values = per_episode(run, name, args.frames_per_episode)
             ax.plot(episodes, values, label=label)
     axes[0].set(title="TTC agent: episode return (R_TTC)", xlabel="episode")
-    axes[1].set(title="ACC agent: episode return (own reward)", xlabel="episode")
-    axes[2].set(title="mean speed (m/s), per episode", xlabel="episode")
-    axes[3].set(title="near collisions per decision, per episode", xlabel="episode")
+    axes[1].set(title="SAINT ACC agent: episode return (R_ACC)", xlabel="episode")
+    axes[2].set(title="Zhu ACC agent: episode return (Zhu reward)", xlabel="episode")
+    axes[3].set(title="mean speed (m/s), per episode", xlabel="episode")
+    axes[4].set(title="near collisions per decision, per episode", xlabel="episode")
     for ax in axes:
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)

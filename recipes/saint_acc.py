@@ -7,8 +7,9 @@
 
 Every hyperparameter is a field of ``Config`` below (defaults: the paper's Table 1 and
 section 5) and a command-line flag of the same name. A run directory holds the logs
-(csv and/or an offline wandb run), ``checkpoint.pt`` (written atomically every
-``checkpoint_frames`` and at the end) and ``summary.json``.
+(csv and/or an offline wandb run), ``checkpoint.pt`` (everything needed to resume,
+written atomically every ``checkpoint_frames`` and at the end), ``policy.pt`` (the
+trained actors only, a few KB) and ``summary.json``.
 """
 from __future__ import annotations
 
@@ -28,7 +29,8 @@ from tqdm import tqdm
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout without installing
 
 from saint_torchrl.training import (  # noqa: E402
-    TRANSITION_KEYS, load_checkpoint, make_agents, make_env, make_replay_buffer, save_checkpoint, ttc_transitions,
+    TRANSITION_KEYS, load_checkpoint, make_agents, make_env, make_replay_buffer, policy_state, save_checkpoint,
+    ttc_transitions,
 )
 from saint_torchrl.agents import acc_next_observation  # noqa: E402
 
@@ -209,6 +211,7 @@ def train(cfg: Config) -> dict:
     collector.shutdown()
     env.close()
     checkpoint()
+    save_checkpoint(run_dir / "policy.pt", policy_state(agents, dataclasses.asdict(cfg), frames))
     wall = time.perf_counter() - start
     summary = {"method": cfg.method, "scenario": cfg.scenario, "frames": frames, "episodes": episodes,
                "wall_time_s": wall, "run_dir": str(run_dir), "episode_rewards": history}

@@ -22,7 +22,8 @@ from saint_torchrl.env import GAP_ACTIONS, TTC_ACTIONS, ttc_threshold_of_action
 from saint_torchrl.traffic import FEATURES, OBSERVATION_SIZE, TTC_CAP
 
 __all__ = [
-    "ACC_OBSERVATION_KEY", "ConstantThreshold", "ExponentialEGreedy", "InputNorm", "ThresholdIntoObservation",
+    "ACC_OBSERVATION_KEY", "ConstantThreshold", "ExponentialEGreedy", "GreedyDecision", "InputNorm",
+    "ThresholdIntoObservation",
     "TTCHold", "acc_next_observation", "make_acc_actor", "make_hierarchical_policy", "make_q_network",
     "make_ttc_actor",
 ]
@@ -261,3 +262,52 @@ def make_hierarchical_policy(
     if acc_explore is not None:
         modules.append(acc_explore)
     return TensorDictSequential(*modules)
+
+
+class GreedyDecision(TensorDictModuleBase):
+    """The greedy SAINT-ACC (or Zhu) decision in one module, for evaluation and deployment.
+
+    Same outputs as :func:`make_hierarchical_policy` without exploration (TTC action and
+    threshold, the ACC input, the ACC action) from the same Q-networks, computed on
+    plain tensors: the composable version pays tensordict bookkeeping per sub-module
+    (see ``benchmarks/decision_latency.py``). Training keeps the composable policy,
+    where e-greedy modules sit between the agents. ``ttc_period > 1`` is not supported
+    here (use the composable policy).
+
+    Args:
+        acc_network: the ACC agent's Q-network (``nn.Module`` on the 13 features).
+        ttc_network: the TTC agent's Q-network, or ``None`` with ``constant_threshold``.
+        constant_threshold: TTC* in s for Zhu and the ablation.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> decide = GreedyDecision(make_q_network(25), make_q_network(21)).eval()
+        >>> decide(TensorDict({"observation": torch.rand(13)}))["acc", "action"].shape
+        torch.Size([])
+    """
+
+    in_keys = ["observation"]
+    out_keys = [("ttc", "action"), ("ttc", "threshold"), ACC_OBSERVATION_KEY, ("acc", "action")]
+
+    def __init__(self, acc_network: nn.Module, ttc_network: nn.Module | None = None, *,
+                 constant_threshold: float | None = None):
+        super().__init__()
+        if (ttc_network is None) == (constant_threshold is None):
+            raise ValueError("give exactly one of ttc_network and constant_threshold")
+        self.acc_network, self.ttc_network = acc_network, ttc_network
+        self.constant = ConstantThreshold(constant_threshold) if constant_threshold is not None else None
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        observation = tensordict.get("observation")
+        if self.ttc_network is not None:
+            ttc_action = self.ttc_network(observation).argmax(-1)
+        else:
+            ttc_action = torch.full(observation.shape[:-1], self.constant.index, dtype=torch.int64)
+        threshold = (ttc_threshold_of_action(1) * ttc_action.to(torch.float32)).unsqueeze(-1)
+        acc_input = _with_threshold(observation, threshold)
+        tensordict.set(("ttc", "action"), ttc_action)
+        tensordict.set(("ttc", "threshold"), threshold)
+        tensordict.set(ACC_OBSERVATION_KEY, acc_input)
+        tensordict.set(("acc", "action"), self.acc_network(acc_input).argmax(-1))
+        return tensordict

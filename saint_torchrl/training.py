@@ -18,7 +18,7 @@ from torchrl.envs import Compose, EnvBase, ParallelEnv, RewardSum, StepCounter, 
 from torchrl.objectives import DQNLoss, HardUpdate
 
 from saint_torchrl.agents import (
-    ACC_OBSERVATION_KEY, ExponentialEGreedy, make_acc_actor, make_hierarchical_policy, make_q_network,
+    ACC_OBSERVATION_KEY, ExponentialEGreedy, GreedyDecision, make_acc_actor, make_hierarchical_policy, make_q_network,
     make_ttc_actor,
 )
 from saint_torchrl.env import GAP_ACTIONS, TTC_ACTIONS, SumoHighwayEnv
@@ -26,7 +26,7 @@ from saint_torchrl.transforms import ACCReward, TTCReward, ZhuReward
 
 __all__ = [
     "METHODS", "Agents", "make_agents", "make_env", "make_replay_buffer", "save_checkpoint", "load_checkpoint",
-    "ttc_transitions", "TRANSITION_KEYS", "load_greedy_policy",
+    "ttc_transitions", "TRANSITION_KEYS", "load_greedy_policy", "policy_state",
 ]
 
 logger = logging.getLogger(__name__)
@@ -134,21 +134,25 @@ def make_agents(method: str, *, hidden: int = 30, gamma: float = 0.95, lr: float
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    acc_actor = make_acc_actor(make_q_network(GAP_ACTIONS, hidden=hidden))
+    acc_network = make_q_network(GAP_ACTIONS, hidden=hidden)
+    acc_actor = make_acc_actor(acc_network)
     acc_explore = ExponentialEGreedy(Categorical(GAP_ACTIONS), eps_init, eps_end, acc_eps_decay,
                                      action_key=("acc", "action"))
     acc_loss, acc_target, acc_optimizer = _dqn(acc_actor, "acc", gamma, lr, target_update_episodes)
     if method == "zhu":
         policy = make_hierarchical_policy(acc_actor, constant_threshold=zhu_threshold, acc_explore=acc_explore)
-        greedy = make_hierarchical_policy(acc_actor, constant_threshold=zhu_threshold)
+        greedy = GreedyDecision(acc_network, constant_threshold=zhu_threshold)
         return Agents(policy, greedy, acc_actor, acc_explore, acc_loss, acc_target, acc_optimizer)
-    ttc_actor = make_ttc_actor(make_q_network(TTC_ACTIONS, hidden=hidden))
+    ttc_network = make_q_network(TTC_ACTIONS, hidden=hidden)
+    ttc_actor = make_ttc_actor(ttc_network)
     ttc_explore = ExponentialEGreedy(Categorical(TTC_ACTIONS), eps_init, eps_end, ttc_eps_decay,
                                      action_key=("ttc", "action"))
     ttc_loss, ttc_target, ttc_optimizer = _dqn(ttc_actor, "ttc", gamma, lr, target_update_episodes)
     policy = make_hierarchical_policy(acc_actor, ttc_actor, acc_explore=acc_explore, ttc_explore=ttc_explore,
                                       ttc_period=ttc_period)
-    greedy = make_hierarchical_policy(acc_actor, ttc_actor, ttc_period=ttc_period)
+    # the fused greedy decision is the fast path; holding TTC* needs the composable policy
+    greedy = (GreedyDecision(acc_network, ttc_network) if ttc_period == 1
+              else make_hierarchical_policy(acc_actor, ttc_actor, ttc_period=ttc_period))
     return Agents(policy, greedy, acc_actor, acc_explore, acc_loss, acc_target, acc_optimizer,
                   ttc_actor, ttc_explore, ttc_loss, ttc_target, ttc_optimizer)
 
@@ -199,19 +203,33 @@ def load_checkpoint(path: str | Path) -> dict:
     return torch.load(path, weights_only=False)
 
 
-def load_greedy_policy(checkpoint_path: str | Path) -> tuple[torch.nn.Module, dict]:
+def policy_state(agents: Agents, config: dict, frames: int) -> dict:
+    """The trained actors only (a few KB): enough to rebuild the greedy policy."""
+    actors = {"acc": agents.acc_actor.state_dict()}
+    if agents.ttc_actor is not None:
+        actors["ttc"] = agents.ttc_actor.state_dict()
+    return {"config": config, "frames": frames, "actors": actors}
+
+
+def load_greedy_policy(path: str | Path) -> tuple[torch.nn.Module, dict]:
     """The greedy policy of a trained run, and the run's config.
 
     Args:
-        checkpoint_path: a run's ``checkpoint.pt`` (or its run directory).
+        path: a run directory, its ``checkpoint.pt`` (everything, for resuming) or its
+            ``policy.pt`` (the actors only).
     """
-    path = Path(checkpoint_path)
+    path = Path(path)
     if path.is_dir():
-        path = path / "checkpoint.pt"
+        path = path / "checkpoint.pt" if (path / "checkpoint.pt").is_file() else path / "policy.pt"
     state = load_checkpoint(path)
     cfg = state["config"]
     agents = make_agents(cfg["method"], hidden=cfg["hidden"], ttc_period=cfg["ttc_period"],
                          zhu_threshold=cfg["zhu_threshold"])
-    agents.load_state_dict(state["agents"])
+    if "actors" in state:
+        agents.acc_actor.load_state_dict(state["actors"]["acc"])
+        if agents.ttc_actor is not None:
+            agents.ttc_actor.load_state_dict(state["actors"]["ttc"])
+    else:
+        agents.load_state_dict(state["agents"])
     agents.greedy_policy.eval()
     return agents.greedy_policy, cfg

@@ -83,3 +83,21 @@ def test_ttc_hold_keeps_the_choice_between_decisions():
     td = TensorDict({"observation": observation, "step_count": torch.tensor([[0], [1], [2], [3]]),
                      "ttc": {"action": torch.tensor([15, 15, 15, 15])}}, batch_size=[4])
     assert hold(td)["ttc", "action"].tolist() == [15, 7, 7, 15]
+
+
+@pytest.mark.parametrize("method", ["saint", "zhu"])
+def test_fused_greedy_decision_matches_the_composable_policy(method):
+    from saint_torchrl.training import make_agents
+
+    torch.manual_seed(1)
+    agents = make_agents(method)
+    composable = (make_hierarchical_policy(agents.acc_actor, agents.ttc_actor) if method == "saint"
+                  else make_hierarchical_policy(agents.acc_actor, constant_threshold=4.0))
+    for module in (agents.greedy_policy, composable):
+        module.eval()
+    observation = torch.rand(200, 13)
+    with torch.no_grad():
+        fused = agents.greedy_policy(TensorDict({"observation": observation}, batch_size=[200]))
+        reference = composable(TensorDict({"observation": observation}, batch_size=[200]))
+    for key in (("ttc", "action"), ("ttc", "threshold"), ("acc", "observation"), ("acc", "action")):
+        assert torch.equal(fused[key], reference[key]), key

@@ -58,7 +58,7 @@ def main() -> None:
             run_dir = run["run_dir"]
             print(f"trained {method}: {run['frames']} frames in {run['wall_time_s']:.0f} s")
         policy, trained = load_greedy_policy(run_dir)
-        trained_frames[method] = json.loads((Path(run_dir) / "summary.json").read_text())["frames"]
+        trained_frames[method] = trained["trained_frames"]
         for key in ("scenario", "penetration_rate", "merge_inflow"):
             if trained[key] != {**env_kwargs, "penetration_rate": cfg.penetration_rate}[key]:
                 print(f"note: {method} was trained with {key}={trained[key]}, evaluated with another value")

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import os
 import sys
@@ -114,8 +115,9 @@ def train(cfg: Config) -> dict:
     env_kwargs = dict(scenario=cfg.scenario, penetration_rate=cfg.penetration_rate, merge_inflow=cfg.merge_inflow,
                       exit_inflow=cfg.exit_inflow, mainline_inflow=cfg.mainline_inflow,
                       decision_interval=cfg.decision_interval, episode_length=cfg.episode_length)
-    env = make_env(cfg.method, workers=cfg.workers, seed=cfg.seed, alpha=cfg.alpha, beta=cfg.beta,
-                   zhu_threshold=cfg.zhu_threshold, **env_kwargs)
+    make = functools.partial(make_env, cfg.method, alpha=cfg.alpha, beta=cfg.beta, zhu_threshold=cfg.zhu_threshold,
+                             **env_kwargs)
+    make(seed=cfg.seed).close()  # bad arguments fail here, before any SUMO or worker starts
     agents = make_agents(cfg.method, hidden=cfg.hidden, gamma=cfg.gamma, lr=cfg.lr,
                          target_update_episodes=cfg.target_update_episodes, eps_init=cfg.eps_init,
                          eps_end=cfg.eps_end, ttc_eps_decay=cfg.ttc_eps_decay, acc_eps_decay=cfg.acc_eps_decay,
@@ -131,7 +133,6 @@ def train(cfg: Config) -> dict:
             buffer.load_state_dict(state["buffers"][name])
         frames, episodes = state["frames"], state["episodes"]
         torch.set_rng_state(state["torch_rng"])
-        env.set_seed(cfg.seed + 7919 * (episodes + 1))  # fresh traffic after the resume point
         print(f"resumed from {checkpoint_path} at frame {frames} (episode {episodes})")
 
     def checkpoint() -> None:
@@ -145,10 +146,16 @@ def train(cfg: Config) -> dict:
     remaining = cfg.total_frames - frames
     if remaining <= 0:
         print(f"{checkpoint_path} already holds {frames} frames >= total_frames: nothing to train")
-        env.close()
         return json.loads((run_dir / "summary.json").read_text())
-    collector = Collector(env, agents.policy, frames_per_batch=cfg.frames_per_batch, total_frames=remaining,
-                          auto_register_policy_transforms=False)
+    # a resumed run continues on fresh traffic: its seeds are offset by the episodes done
+    seed = cfg.seed + 7919 * episodes
+    if cfg.workers == 1:
+        collector = Collector(make(seed=seed), agents.policy, frames_per_batch=cfg.frames_per_batch,
+                              total_frames=remaining, auto_register_policy_transforms=False)
+    else:  # one SUMO per worker process, distinct seeds, synchronous batches
+        makers = [functools.partial(make, seed=seed + 1_000_003 * i) for i in range(cfg.workers)]
+        collector = Collector(makers, agents.policy, backend="process", num_collectors=cfg.workers, sync=True,
+                              frames_per_batch=cfg.frames_per_batch, total_frames=remaining)
     progress = tqdm(total=cfg.total_frames, initial=frames, desc=f"{cfg.method} {cfg.scenario}",
                     disable=not cfg.progress, unit="frame")
     start, last_checkpoint, updates_owed = time.perf_counter(), frames, 0.0
@@ -182,6 +189,8 @@ def train(cfg: Config) -> dict:
                 losses[name].append(loss.item())
         for _, (_, _, _, explore) in agents.learners().items():
             explore.step(data.numel())
+        if cfg.workers > 1:
+            collector.update_policy_weights_()  # new weights and epsilon to the worker processes
 
         done = data.get(("next", "done")).squeeze(-1)
         for _ in range(int(done.sum())):
@@ -209,7 +218,6 @@ def train(cfg: Config) -> dict:
         progress.set_postfix(eps=f"{float(agents.acc_explore.eps):.2f}", speed=f"{metrics['mean_speed']:.1f}")
     progress.close()
     collector.shutdown()
-    env.close()
     checkpoint()
     save_checkpoint(run_dir / "policy.pt", policy_state(agents, dataclasses.asdict(cfg), frames))
     wall = time.perf_counter() - start

@@ -6,7 +6,6 @@ recipe; ``recipes/saint_acc.py`` shows the whole loop.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import logging
 import os
 from pathlib import Path
@@ -14,7 +13,7 @@ from pathlib import Path
 import torch
 from tensordict import TensorDictBase
 from torchrl.data import Categorical, LazyTensorStorage, TensorDictReplayBuffer
-from torchrl.envs import Compose, EnvBase, ParallelEnv, RewardSum, StepCounter, TransformedEnv
+from torchrl.envs import Compose, EnvBase, RewardSum, StepCounter, TransformedEnv
 from torchrl.objectives import DQNLoss, HardUpdate
 
 from saint_torchrl.agents import (
@@ -40,25 +39,23 @@ TRANSITION_KEYS = {
 }
 
 
-def make_env(method: str, *, workers: int = 1, seed: int = 0, alpha=(1.0, 2.0, 10.0), beta=(1.0, 1.0, 1.0),
+def make_env(method: str, *, seed: int = 0, alpha=(1.0, 2.0, 10.0), beta=(1.0, 1.0, 1.0),
              zhu_threshold: float = 4.0, **env_kwargs) -> EnvBase:
     """The training env: ``SumoHighwayEnv`` + step counter + the method's rewards + episode sums.
 
+    For several SUMO processes, give a multi-process ``Collector`` one ``make_env``
+    per worker with distinct seeds (``recipes/saint_acc.py`` does).
+
     Args:
         method: ``"saint"`` (TTCReward + ACCReward) or ``"zhu"`` (ZhuReward).
-        workers: > 1 runs one SUMO per process in a ``ParallelEnv``.
-        seed: base seed (worker i gets its own SUMO seeds).
+        seed: base seed of the env's episodes.
         alpha, beta: the SAINT reward weights.
         zhu_threshold: Zhu's fixed TTC* (s).
         **env_kwargs: passed to :class:`SumoHighwayEnv` (scenario, penetration_rate, ...).
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    if not workers >= 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
-    make = functools.partial(SumoHighwayEnv, **env_kwargs)
-    make().close()  # validates every argument before any worker starts
-    base = make() if workers == 1 else ParallelEnv(workers, make)
+    base = SumoHighwayEnv(**env_kwargs)  # validates every argument; starts no SUMO yet
     interval = env_kwargs.get("decision_interval", 1.0)
     if method == "saint":
         rewards = [TTCReward(alpha), ACCReward(beta, decision_interval=interval)]
@@ -212,7 +209,7 @@ def policy_state(agents: Agents, config: dict, frames: int) -> dict:
 
 
 def load_greedy_policy(path: str | Path) -> tuple[torch.nn.Module, dict]:
-    """The greedy policy of a trained run, and the run's config.
+    """The greedy policy of a trained run, and the run's config (plus ``trained_frames``).
 
     Args:
         path: a run directory, its ``checkpoint.pt`` (everything, for resuming) or its
@@ -222,7 +219,7 @@ def load_greedy_policy(path: str | Path) -> tuple[torch.nn.Module, dict]:
     if path.is_dir():
         path = path / "checkpoint.pt" if (path / "checkpoint.pt").is_file() else path / "policy.pt"
     state = load_checkpoint(path)
-    cfg = state["config"]
+    cfg = {**state["config"], "trained_frames": state["frames"]}
     agents = make_agents(cfg["method"], hidden=cfg["hidden"], ttc_period=cfg["ttc_period"],
                          zhu_threshold=cfg["zhu_threshold"])
     if "actors" in state:

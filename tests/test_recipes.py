@@ -116,3 +116,11 @@ def test_hierarchical_keys_flow_through_a_collector():
     # the env reports the TTC* in force as feature 11 of the next observation
     assert torch.allclose(data["next", "observation"][:, 11], threshold / 10)
     assert data["next", "ttc", "reward"].shape == (10, 1) and data["next", "acc", "reward"].shape == (10, 1)
+
+
+def test_recipe_with_two_worker_processes(tmp_path):
+    run = train(Config(out_dir=str(tmp_path / "two"), logger="csv", workers=2, frames_per_batch=20,
+                       **{**SHORT, "total_frames": 240}))
+    assert run["frames"] == 240 and run["episodes"] == 4  # 2 workers x 2 episodes of 60 decisions
+    with pytest.raises(ValueError, match="multiple of workers"):
+        Config(workers=2, frames_per_batch=15).validate()

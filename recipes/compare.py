@@ -26,6 +26,10 @@ from saint_torchrl.evaluation import RandomActions, base_policy, run_episode  # 
 from saint_torchrl.training import load_greedy_policy, make_env  # noqa: E402
 
 
+ENV_KEYS = ("scenario", "penetration_rate", "merge_inflow", "exit_inflow", "mainline_inflow",
+            "decision_interval", "episode_length")
+
+
 @dataclasses.dataclass
 class Config:
     scenario: str = "onramp"
@@ -59,9 +63,10 @@ def main() -> None:
             print(f"trained {method}: {run['frames']} frames in {run['wall_time_s']:.0f} s")
         policy, trained = load_greedy_policy(run_dir)
         trained_frames[method] = trained["trained_frames"]
-        for key in ("scenario", "penetration_rate", "merge_inflow"):
-            if trained[key] != {**env_kwargs, "penetration_rate": cfg.penetration_rate}[key]:
-                print(f"note: {method} was trained with {key}={trained[key]}, evaluated with another value")
+        evaluated = {**dataclasses.asdict(TrainConfig()), **env_kwargs, "penetration_rate": cfg.penetration_rate}
+        for key in ENV_KEYS:
+            if trained[key] != evaluated[key]:
+                print(f"note: {method} was trained with {key}={trained[key]}, is evaluated with {evaluated[key]}")
         policies[method] = (policy, cfg.penetration_rate)
     policies["random"] = (RandomActions(cfg.seed), cfg.penetration_rate)
     policies["base"] = (base_policy, 0.0)  # no equipped vehicle at all

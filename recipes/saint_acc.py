@@ -89,6 +89,9 @@ class Config:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.frames_per_batch % self.workers:
             raise ValueError(f"frames_per_batch ({self.frames_per_batch}) must be a multiple of workers ({self.workers})")
+        if (self.frames_per_batch // self.workers) % self.ttc_period:
+            raise ValueError(f"frames_per_batch / workers ({self.frames_per_batch // self.workers}) must be a multiple "
+                             f"of ttc_period ({self.ttc_period})")
         if self.updates_per_frame < 0:
             raise ValueError(f"updates_per_frame must be >= 0, got {self.updates_per_frame}")
 
@@ -104,6 +107,19 @@ def make_loggers(cfg: Config, run_dir: Path) -> list:
         loggers.append(WandbLogger(name, offline=offline, save_dir=str(run_dir), project="saint-torchrl",
                                    config=dataclasses.asdict(cfg), log_env_packages=False))
     return loggers
+
+
+# what may differ between a run and its resumption
+RESUME_FREE = {"total_frames", "resume", "progress", "logger", "out_dir", "checkpoint_frames", "torch_threads",
+               "workers", "frames_per_batch"}
+
+
+def check_resumable(saved: dict, cfg: Config) -> None:
+    changed = {k: (saved[k], v) for k, v in dataclasses.asdict(cfg).items()
+               if k not in RESUME_FREE and k in saved and (tuple(saved[k]) if isinstance(saved[k], list) else saved[k]) != v}
+    if changed:
+        detail = ", ".join(f"{k}: {old!r} -> {new!r}" for k, (old, new) in changed.items())
+        raise ValueError(f"--resume with a different configuration ({detail}); start a new run instead")
 
 
 def train(cfg: Config) -> dict:
@@ -125,13 +141,16 @@ def train(cfg: Config) -> dict:
     buffers = {name: make_replay_buffer(cfg.buffer_size, cfg.batch_size) for name in agents.learners()}
 
     frames = episodes = 0
+    updates_owed, history, earlier_wall = 0.0, [], 0.0
     checkpoint_path = run_dir / "checkpoint.pt"
     if cfg.resume:
         state = load_checkpoint(checkpoint_path)
+        check_resumable(state["config"], cfg)
         agents.load_state_dict(state["agents"])
         for name, buffer in buffers.items():
             buffer.load_state_dict(state["buffers"][name])
         frames, episodes = state["frames"], state["episodes"]
+        updates_owed, history, earlier_wall = state["updates_owed"], state["history"], state["wall_time_s"]
         torch.set_rng_state(state["torch_rng"])
         print(f"resumed from {checkpoint_path} at frame {frames} (episode {episodes})")
 
@@ -140,6 +159,8 @@ def train(cfg: Config) -> dict:
             "config": dataclasses.asdict(cfg), "frames": frames, "episodes": episodes,
             "agents": agents.state_dict(), "torch_rng": torch.get_rng_state(),
             "buffers": {name: buffer.state_dict() for name, buffer in buffers.items()},
+            "updates_owed": updates_owed, "history": history,
+            "wall_time_s": earlier_wall + time.perf_counter() - start,
         })
 
     loggers = make_loggers(cfg, run_dir)
@@ -147,19 +168,20 @@ def train(cfg: Config) -> dict:
     if remaining <= 0:
         print(f"{checkpoint_path} already holds {frames} frames >= total_frames: nothing to train")
         return json.loads((run_dir / "summary.json").read_text())
-    # a resumed run continues on fresh traffic: its seeds are offset by the episodes done
-    seed = cfg.seed + 7919 * episodes
+    # a resumed run goes on with its seeds' next episodes (worker i: seed + 1_000_003 i)
+    first_episode = episodes // cfg.workers
     if cfg.workers == 1:
-        collector = Collector(make(seed=seed), agents.policy, frames_per_batch=cfg.frames_per_batch,
-                              total_frames=remaining, auto_register_policy_transforms=False)
+        collector = Collector(make(seed=cfg.seed, first_episode=first_episode), agents.policy,
+                              frames_per_batch=cfg.frames_per_batch, total_frames=remaining,
+                              auto_register_policy_transforms=False)
     else:  # one SUMO per worker process, distinct seeds, synchronous batches
-        makers = [functools.partial(make, seed=seed + 1_000_003 * i) for i in range(cfg.workers)]
+        makers = [functools.partial(make, seed=cfg.seed + 1_000_003 * i, first_episode=first_episode)
+                  for i in range(cfg.workers)]
         collector = Collector(makers, agents.policy, backend="process", num_collectors=cfg.workers, sync=True,
                               frames_per_batch=cfg.frames_per_batch, total_frames=remaining)
     progress = tqdm(total=cfg.total_frames, initial=frames, desc=f"{cfg.method} {cfg.scenario}",
                     disable=not cfg.progress, unit="frame")
-    start, last_checkpoint, updates_owed = time.perf_counter(), frames, 0.0
-    history = []
+    start, last_checkpoint, first_frame = time.perf_counter(), frames, frames
     for data in collector:
         traffic = data.get(("next", "traffic"))
         metrics = {
@@ -173,13 +195,14 @@ def train(cfg: Config) -> dict:
         acc_next_observation(data)
         buffers["acc"].extend(data.reshape(-1).select(*TRANSITION_KEYS["acc"]))
         if "ttc" in buffers:
-            buffers["ttc"].extend(ttc_transitions(data, cfg.ttc_period))
+            buffers["ttc"].extend(ttc_transitions(data, cfg.ttc_period, cfg.gamma))
         frames += data.numel()
         progress.update(data.numel())
 
-        updates_owed += cfg.updates_per_frame * data.numel()
+        if len(buffers["acc"]) >= cfg.warmup_frames:  # no backlog of updates from the warm-up
+            updates_owed += cfg.updates_per_frame * data.numel()
         losses = {name: [] for name in buffers}
-        while updates_owed >= 1 and len(buffers["acc"]) >= cfg.warmup_frames:
+        while updates_owed >= 1:
             updates_owed -= 1
             for name, (loss_module, optimizer, _, _) in agents.learners().items():
                 loss = loss_module(buffers[name].sample())["loss"]
@@ -187,8 +210,9 @@ def train(cfg: Config) -> dict:
                 loss.backward()
                 optimizer.step()
                 losses[name].append(loss.item())
-        for _, (_, _, _, explore) in agents.learners().items():
-            explore.step(data.numel())
+        for name, (_, _, _, explore) in agents.learners().items():
+            # epsilon decays per decision of that agent: the TTC agent decides every ttc_period
+            explore.step(data.numel() // (cfg.ttc_period if name == "ttc" else 1))
         if cfg.workers > 1:
             collector.update_policy_weights_()  # new weights and epsilon to the worker processes
 
@@ -205,7 +229,7 @@ def train(cfg: Config) -> dict:
             if done.any():
                 metrics[f"{name}/episode_reward"] = data.get(("next", name, "episode_reward"))[done].mean().item()
         metrics["episodes"] = episodes
-        metrics["frames_per_second"] = (frames - (cfg.total_frames - remaining)) / (time.perf_counter() - start)
+        metrics["frames_per_second"] = (frames - first_frame) / (time.perf_counter() - start)
         for log in loggers:
             for key, value in metrics.items():
                 log.log_scalar(key, value, step=frames)
@@ -220,7 +244,7 @@ def train(cfg: Config) -> dict:
     collector.shutdown()
     checkpoint()
     save_checkpoint(run_dir / "policy.pt", policy_state(agents, dataclasses.asdict(cfg), frames))
-    wall = time.perf_counter() - start
+    wall = earlier_wall + time.perf_counter() - start
     summary = {"method": cfg.method, "scenario": cfg.scenario, "frames": frames, "episodes": episodes,
                "wall_time_s": wall, "run_dir": str(run_dir), "episode_rewards": history}
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))

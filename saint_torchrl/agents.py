@@ -35,15 +35,18 @@ TTC_FEATURE = FEATURES.index("ttc_threshold")
 class InputNorm(nn.BatchNorm1d):
     """Table 1's input batch normalisation, usable for batch-1 acting.
 
-    Batch statistics are used (and running statistics updated) only when training a
-    batch of more than one sample with gradients on, i.e. in the loss; acting
-    (collectors run without gradients) and target networks use the running statistics.
+    Batch statistics are used (and running statistics updated) only when the online
+    network trains on a batch of more than one sample, i.e. in the loss with gradients
+    on. Acting (collectors run without gradients) and the target network (its weights
+    are detached copies, ``requires_grad=False``) use the running statistics, as Keras'
+    ``predict`` does; :class:`HardUpdateWithStatistics` copies them to the target.
     Accepts any leading shape.
     """
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         flat = x.reshape(-1, x.shape[-1])
-        use_batch = self.training and torch.is_grad_enabled() and flat.shape[0] > 1
+        online = self.weight is None or self.weight.requires_grad
+        use_batch = self.training and torch.is_grad_enabled() and online and flat.shape[0] > 1
         out = nn.functional.batch_norm(
             flat, self.running_mean, self.running_var, self.weight, self.bias,
             training=use_batch, momentum=self.momentum, eps=self.eps,

@@ -89,6 +89,9 @@ class SumoHighwayEnv(EnvBase):
         driver: non-equipped driver model. acc_vehicle: equipped vehicle model.
         time_to_teleport: SUMO's ``--time-to-teleport`` in s.
         work_dir: where route files go (default: a private temporary folder).
+        first_episode: index of the first episode drawn from ``seed`` (and after every
+            ``set_seed``): a resumed run passes the episodes it has done, so it goes on
+            with the same seed's next episodes instead of replaying or colliding.
 
     Examples:
         >>> from saint_torchrl import SumoHighwayEnv
@@ -123,6 +126,7 @@ class SumoHighwayEnv(EnvBase):
         acc_vehicle: AccVehicle = AccVehicle(),
         time_to_teleport: float = 300.0,
         work_dir: str | Path | None = None,
+        first_episode: int = 0,
     ):
         if isinstance(scenario, str):
             scenario = Scenario.load(scenario)
@@ -148,6 +152,9 @@ class SumoHighwayEnv(EnvBase):
             raise ValueError(f"near_collision_gap must be > 0 m, got {near_collision_gap}")
         if not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        if not isinstance(first_episode, (int, np.integer)) or first_episode < 0:
+            raise ValueError(f"first_episode must be a non-negative integer, got {first_episode!r}")
+        self.first_episode = int(first_episode)
         super().__init__(device="cpu", batch_size=torch.Size([]))
         self.scenario = scenario
         self.decision_interval = float(decision_interval)
@@ -217,7 +224,7 @@ class SumoHighwayEnv(EnvBase):
         if seed is None:
             raise ValueError("seed must be an explicit integer (SUMO's --random is never used)")
         self._base_seed = int(seed)
-        self._episode = 0
+        self._episode = self.first_episode
 
     def _episode_seeds(self) -> tuple[np.random.Generator, int]:
         sequence = np.random.SeedSequence([self._base_seed, self._episode])

@@ -145,12 +145,16 @@ class RoadNetwork:
     lane_edge: dict[str, str]
     lane_length: dict[str, float]
     internal_from: dict[str, str]
+    internal_length: dict[str, float] = dataclasses.field(default_factory=dict)
 
     @classmethod
     def read(cls, net_file: str | Path) -> RoadNetwork:
-        lane_edge, lane_length, internal_from = {}, {}, {}
+        lane_edge, lane_length, internal_from, internal_length = {}, {}, {}, {}
         for _, element in ET.iterparse(str(net_file)):
-            if element.tag == "edge" and element.get("function") != "internal":
+            if element.tag == "edge" and element.get("function") == "internal":
+                for lane in element.iter("lane"):
+                    internal_length[lane.get("id")] = float(lane.get("length"))
+            elif element.tag == "edge":
                 for lane in element.iter("lane"):
                     lane_edge[lane.get("id")] = element.get("id")
                     lane_length[lane.get("id")] = float(lane.get("length"))
@@ -159,7 +163,7 @@ class RoadNetwork:
                 internal_from[element.get("via")] = origin
             if element.tag in ("edge", "connection"):
                 element.clear()
-        return cls(lane_edge, lane_length, internal_from)
+        return cls(lane_edge, lane_length, internal_from, internal_length)
 
     @property
     def edges(self) -> set[str]:
@@ -295,11 +299,16 @@ class Scenario:
         return roles
 
     def role_lane_length_km(self) -> tuple[float, float]:
-        """Total lane length (km) of the mainline and of the non-mainline (densities)."""
-        mainline, non_mainline = self.lanes_by_role()
-        length = self.network.lane_length
-        return (sum(length[lane] for lane in mainline) / 1000.0,
-                sum(length[lane] for lane in non_mainline) / 1000.0)
+        """Total lane length (km) of the mainline and of the non-mainline (densities).
+
+        Junction-internal lanes count with the role they inherit, as the vehicles on
+        them do.
+        """
+        length = {**self.network.lane_length, **self.network.internal_length}
+        totals = [0.0, 0.0]
+        for lane, role in self.lane_roles().items():
+            totals[role] += length.get(lane, 0.0)
+        return totals[0] / 1000.0, totals[1] / 1000.0
 
     @classmethod
     def load(cls, name: str) -> Scenario:

@@ -96,8 +96,8 @@ class IntervalRecord:
         equipped, length, sigma: [S] statics of the slot's vehicle.
         serial: [S] int64 id of the slot's vehicle (-1 when the slot is empty), so
             consumers can tell a vehicle from the next one that reuses its slot.
-        used: the high-water mark of occupied slots this episode (slots are handed out
-            lowest first, so every vehicle sits in the first ``used`` columns).
+        used: the high-water mark of occupied slots this episode: every vehicle sits in
+            the first ``used`` columns (free slots are reused before new ones are opened).
     """
 
     def __init__(self, steps: int, slots: int):
@@ -187,7 +187,7 @@ class SumoSimulation:
         self._api = None
         self._traci_label: str | None = None
         self._leader_parameter = None
-        self._equipped_gap = 0.0
+        self._equipped_gap = float("nan")
         self._reset_vehicle_state()
 
     # ----------------------------------------------------------------- lifecycle
@@ -258,6 +258,8 @@ class SumoSimulation:
                 _libsumo_owner = None
             raise SumoError(f"SUMO failed to start: {error}\ncommand: {' '.join(command)}") from error
         self._reset_vehicle_state()
+        # the route file sets the equipped types' minGap again: forget what was commanded
+        self._equipped_gap = float("nan")
         self._api.simulation.subscribe([VAR_DEPARTED_VEHICLES_IDS, VAR_ARRIVED_VEHICLES_IDS])
 
     def close(self) -> None:
@@ -332,7 +334,10 @@ class SumoSimulation:
         self._equipped[slot] = cls.equipped
         self._length[slot] = cls.length
         self._sigma[slot] = cls.sigma
-        self._min_gap[slot] = self._equipped_gap if cls.equipped else cls.min_gap
+        if cls.equipped and self._equipped_gap == self._equipped_gap:  # not NaN: a gap was commanded
+            self._min_gap[slot] = self._equipped_gap
+        else:
+            self._min_gap[slot] = api.vehicle.getMinGap(vehicle) if cls.equipped else cls.min_gap
         self._serial[slot] = self._next_serial
         self._next_serial += 1
 

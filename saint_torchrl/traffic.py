@@ -154,7 +154,11 @@ class TrafficMeter:
             "mean_speed": mean_speed.reshape(1),
             "mean_abs_accel": measures.masked_mean(accel.abs(), valid).reshape(1),
             "mean_abs_jerk": measures.masked_mean(jerk.abs(), jerk_valid).reshape(1),
-            "travel_time": measures.travel_time(self.segment_length, mainline_speed_interval).reshape(1),
+            # an empty mainline flows freely: its travel time is the free-flow one
+            "travel_time": measures.travel_time(
+                self.segment_length,
+                mainline_speed_interval if mainline.any() else torch.tensor(self.speed_limit),
+            ).reshape(1),
             "congested_travel_time": torch.tensor([self.segment_length / self.congested_speed]),
         }, batch_size=[])
         observation = self._features(record, valid, mainline, speed, accel, gap_m, ttc_threshold, gap)

@@ -25,7 +25,7 @@ from saint_torchrl.transforms import ACCReward, TTCReward, ZhuReward
 
 __all__ = [
     "METHODS", "Agents", "make_agents", "make_env", "make_replay_buffer", "save_checkpoint", "load_checkpoint",
-    "ttc_transitions", "TRANSITION_KEYS", "load_greedy_policy", "policy_state",
+    "ttc_transitions", "TRANSITION_KEYS", "load_greedy_policy", "policy_state", "HardUpdateWithStatistics",
 ]
 
 logger = logging.getLogger(__name__)
@@ -109,6 +109,24 @@ class Agents:
             target.counter = state[name]["target_counter"]
 
 
+class HardUpdateWithStatistics(HardUpdate):
+    """``HardUpdate`` that also copies buffers, i.e. the input batch-norm's running statistics.
+
+    TorchRL's updaters copy trainable parameters only; the target network's
+    normalisation must follow the online network's, as a Keras ``set_weights`` copy does.
+    """
+
+    def step(self) -> None:
+        copy = self._copy_due
+        super().step()
+        if copy:
+            for source_name, target_name in zip(self._source_names, self._target_names):
+                source, target = getattr(self.loss_module, source_name), getattr(self.loss_module, target_name)
+                for key, value in source.items(True, True):
+                    if not value.requires_grad:
+                        target.get(key).data.copy_(value.data)
+
+
 def _dqn(actor, agent: str, gamma: float, lr: float, target_update_episodes: int):
     loss = DQNLoss(actor, loss_function="l2", delay_value=True, action_space="categorical")
     loss.set_keys(action=(agent, "action"), action_value=(agent, "action_value"),
@@ -116,7 +134,7 @@ def _dqn(actor, agent: str, gamma: float, lr: float, target_update_episodes: int
                   done="done", terminated="terminated")
     loss.make_value_estimator(gamma=gamma)
     # counted in episodes: the recipe calls step() once per finished episode
-    target = HardUpdate(loss, value_network_update_interval=target_update_episodes)
+    target = HardUpdateWithStatistics(loss, value_network_update_interval=target_update_episodes)
     optimizer = torch.optim.Adam(loss.parameters(), lr=lr)
     return loss, target, optimizer
 
@@ -144,7 +162,8 @@ def make_agents(method: str, *, hidden: int = 30, gamma: float = 0.95, lr: float
     ttc_actor = make_ttc_actor(ttc_network)
     ttc_explore = ExponentialEGreedy(Categorical(TTC_ACTIONS), eps_init, eps_end, ttc_eps_decay,
                                      action_key=("ttc", "action"))
-    ttc_loss, ttc_target, ttc_optimizer = _dqn(ttc_actor, "ttc", gamma, lr, target_update_episodes)
+    # one TTC transition spans ttc_period ACC steps: its bootstrap discounts by gamma^K
+    ttc_loss, ttc_target, ttc_optimizer = _dqn(ttc_actor, "ttc", gamma**ttc_period, lr, target_update_episodes)
     policy = make_hierarchical_policy(acc_actor, ttc_actor, acc_explore=acc_explore, ttc_explore=ttc_explore,
                                       ttc_period=ttc_period)
     # the fused greedy decision is the fast path; holding TTC* needs the composable policy
@@ -159,13 +178,14 @@ def make_replay_buffer(size: int = 100_000, batch_size: int = 64) -> TensorDictR
     return TensorDictReplayBuffer(storage=LazyTensorStorage(size), batch_size=batch_size)
 
 
-def ttc_transitions(data: TensorDictBase, period: int) -> TensorDictBase:
+def ttc_transitions(data: TensorDictBase, period: int, gamma: float = 0.95) -> TensorDictBase:
     """The TTC agent's transitions from a batch of ACC steps ``[..., T]``.
 
     With ``period`` K > 1 the TTC agent acts every K steps, so one of its transitions
-    spans K ACC steps: the observation and action at its decision step, the sum of the
-    K TTC rewards, and the next observation and done flags of the K-th step. Periods
-    must line up with the batch (``T`` a multiple of K, episodes a multiple of K steps).
+    spans K ACC steps: the observation and action at its decision step, the discounted
+    sum of the K TTC rewards (sum of gamma^i r_i; its loss bootstraps with gamma^K), and
+    the next observation and done flags of the K-th step. Periods must line up with the
+    batch (``T`` a multiple of K, episodes a multiple of K steps).
     """
     flat = data.reshape(-1, data.shape[-1]) if data.ndim > 1 else data.unsqueeze(0)
     if period == 1:
@@ -178,7 +198,8 @@ def ttc_transitions(data: TensorDictBase, period: int) -> TensorDictBase:
         raise ValueError(f"ttc_period={period} does not divide the episode length in decisions")
     out = first.select("observation", ("ttc", "action")).clone()
     grouped = flat.reshape(flat.shape[0], steps // period, period)
-    out.set(("next", "ttc", "reward"), grouped.get(("next", "ttc", "reward")).sum(-2))
+    discount = gamma ** torch.arange(period, dtype=torch.float32).unsqueeze(-1)  # [K, 1]
+    out.set(("next", "ttc", "reward"), (grouped.get(("next", "ttc", "reward")) * discount).sum(-2))
     last = grouped[..., -1]
     for key in (("next", "observation"), ("next", "done"), ("next", "terminated")):
         out.set(key, last.get(key))

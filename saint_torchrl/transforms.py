@@ -47,8 +47,7 @@ def read_threshold(tensordict: TensorDictBase) -> torch.Tensor:
                 "into the tensordict before env.step()"
             )
         threshold = ttc_threshold_of_action(1) * action.to(torch.float32)
-    threshold = threshold.to(torch.float32)
-    return threshold if threshold.shape[-1:] == (1,) else threshold.unsqueeze(-1)
+    return threshold.to(torch.float32).reshape(*tensordict.batch_size, 1)
 
 
 def lognormal_pdf(x: torch.Tensor, mu: float = ZHU_MU, sigma: float = ZHU_SIGMA) -> torch.Tensor:
@@ -194,9 +193,10 @@ class ZhuReward(_RewardTransform):
     Per equipped vehicle and sub-step: F_TTC = log(TTC / 4) if 0 <= TTC <= 4 else 0
     (TTC floored at ``min_ttc``) and F_e = lognormal pdf of the time headway
     (mu = 0.422618, sigma = 0.43659; -1 if the headway is <= 0), both averaged; plus
-    F_jerk = -mean(jerk^2) / (2 * 2.6 / dt)^2 over equipped vehicles (Zhu's -jerk^2/3600
-    is the same bound at dt = 0.1 s with |a| <= 3). Zero when no equipped vehicle is on
-    the road.
+    F_jerk = -mean(jerk^2) / (2 * 2.6 / dt)^2 over equipped vehicles: the paper's
+    interval-scaled comfort bound (Zhu's own -jerk^2/3600 at 0.1 s corresponds to
+    |a| <= 3 m/s^2; ours uses the 2.6 m/s^2 of SAINT's R_c so both methods share one
+    comfort scale). Zero when no equipped vehicle is on the road.
 
     Args:
         ttc_threshold: s, Zhu's fixed TTC* (4).

@@ -63,6 +63,27 @@ def test_resume_continues_the_step_count(tmp_path):
     assert frames[-1].startswith("420,")
 
 
+def test_resume_with_another_configuration_is_refused(tmp_path):
+    out = str(tmp_path / "run")
+    train(Config(out_dir=out, logger="none", **SHORT))
+    with pytest.raises(ValueError, match="different configuration.*gamma"):
+        train(Config(out_dir=out, logger="none", resume=True, gamma=0.5, **{**SHORT, "total_frames": 400}))
+
+
+def test_target_network_follows_the_online_normalisation():
+    from saint_torchrl.training import make_agents
+
+    agents = make_agents("zhu", target_update_episodes=2)
+    loss = agents.acc_loss
+    online = loss.value_network_params
+    key = next(k for k, v in online.items(True, True) if "running_mean" in str(k))
+    online.get(key).data.fill_(3.0)  # as if the online network had seen data
+    agents.acc_target.step()
+    assert not torch.equal(loss.target_value_network_params.get(key), online.get(key))
+    agents.acc_target.step()  # the 2nd step copies, running statistics included
+    assert torch.equal(loss.target_value_network_params.get(key), online.get(key))
+
+
 def test_resume_without_checkpoint_fails_fast(tmp_path):
     with pytest.raises(FileNotFoundError, match="nothing to resume"):
         train(Config(out_dir=str(tmp_path / "none"), resume=True, **SHORT))
@@ -87,9 +108,11 @@ def test_ttc_transitions_aggregate_over_the_ttc_period():
         data = env.rollout(12)
     finally:
         env.close()
-    period = ttc_transitions(data, 3)
+    period = ttc_transitions(data, 3, gamma=0.9)
     assert period.shape == (4,)
-    assert torch.allclose(period["next", "ttc", "reward"][0], data["next", "ttc", "reward"][:3].sum(0))
+    rewards = data["next", "ttc", "reward"][:3, 0]
+    discounted = rewards[0] + 0.9 * rewards[1] + 0.81 * rewards[2]
+    assert torch.allclose(period["next", "ttc", "reward"][0], discounted.reshape(1))
     assert torch.equal(period["next", "observation"][1], data["next", "observation"][5])
     assert torch.equal(period["observation"][2], data["observation"][6])
     with pytest.raises(ValueError, match="multiple of ttc_period"):

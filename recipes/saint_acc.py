@@ -163,11 +163,11 @@ def train(cfg: Config) -> dict:
             "wall_time_s": earlier_wall + time.perf_counter() - start,
         })
 
-    loggers = make_loggers(cfg, run_dir)
     remaining = cfg.total_frames - frames
     if remaining <= 0:
         print(f"{checkpoint_path} already holds {frames} frames >= total_frames: nothing to train")
         return json.loads((run_dir / "summary.json").read_text())
+    loggers = make_loggers(cfg, run_dir)
     # a resumed run goes on with its seeds' next episodes (worker i: seed + 1_000_003 i)
     first_episode = episodes // cfg.workers
     if cfg.workers == 1:

@@ -36,10 +36,17 @@ class RandomActions:
         return tensordict
 
 
+BASE_TTC_ACTION = 8  # TTC* = 4 s, Zhu's: only reward transforms read it
+
+
 def base_policy(tensordict: TensorDictBase) -> TensorDictBase:
-    """Base has no intelligent ACC; with no equipped vehicle the actions reach no one."""
+    """Base has no intelligent ACC; with no equipped vehicle the gap reaches no one.
+
+    It still writes a TTC* (4 s, Zhu's fixed value) so that reward transforms, if any,
+    score Base's traffic on the same footing as Zhu's.
+    """
     tensordict.set(("acc", "action"), torch.zeros(tensordict.batch_size, dtype=torch.int64))
-    tensordict.set(("ttc", "action"), torch.zeros(tensordict.batch_size, dtype=torch.int64))
+    tensordict.set(("ttc", "action"), torch.full(tensordict.batch_size, BASE_TTC_ACTION, dtype=torch.int64))
     return tensordict
 
 

@@ -147,3 +147,18 @@ def test_recipe_with_two_worker_processes(tmp_path):
     assert run["frames"] == 240 and run["episodes"] == 4  # 2 workers x 2 episodes of 60 decisions
     with pytest.raises(ValueError, match="multiple of workers"):
         Config(workers=2, frames_per_batch=15).validate()
+
+
+def test_greedy_evaluation_on_paired_seeds(tmp_path):
+    from saint_torchrl.evaluation import METRICS, RandomActions, base_policy, evaluate
+
+    def make(seed):
+        return make_env("saint", seed=seed, episode_length=10.0, max_vehicles=300)
+
+    base = evaluate(make, base_policy, [5, 6])
+    again = evaluate(make, base_policy, [5])
+    assert [run["seed"] for run in base] == [5, 6]
+    assert set(METRICS) | {"ttc_reward", "acc_reward"} <= set(base[0])
+    assert base[0] == again[0]  # the same seed is the same traffic
+    random = evaluate(make, RandomActions(0), [5])
+    assert random[0]["mean_speed"] > 0

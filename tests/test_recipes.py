@@ -162,3 +162,14 @@ def test_greedy_evaluation_on_paired_seeds(tmp_path):
     assert base[0] == again[0]  # the same seed is the same traffic
     random = evaluate(make, RandomActions(0), [5])
     assert random[0]["mean_speed"] > 0
+
+
+def test_same_seed_same_training_run(tmp_path):
+    def weights(name):
+        train(Config(out_dir=str(tmp_path / name), logger="none", **{**SHORT, "total_frames": 200}))
+        return torch.load(tmp_path / name / "policy.pt", weights_only=False)["actors"]
+
+    first, again = weights("a"), weights("b")
+    for agent in ("acc", "ttc"):
+        for key, value in first[agent].items():
+            assert torch.equal(value, again[agent][key]), (agent, key)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import statistics
 import sys
@@ -22,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from saint_acc import Config as TrainConfig, train  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from saint_torchrl.evaluation import RandomActions, base_policy, run_episode  # noqa: E402
+from saint_torchrl.evaluation import RandomActions, base_policy, evaluate  # noqa: E402
 from saint_torchrl.training import load_greedy_policy, make_env  # noqa: E402
 
 
@@ -72,14 +73,12 @@ def main() -> None:
     policies["base"] = (base_policy, 0.0)  # no equipped vehicle at all
 
     seeds = range(cfg.first_eval_seed, cfg.first_eval_seed + cfg.eval_seeds)
-    results = {name: [] for name in policies}
-    for name, seed in tqdm([(n, s) for n in policies for s in seeds], desc="evaluating"):
+    results = {}
+    for name in tqdm(policies, desc="evaluating methods"):
         policy, rate = policies[name]
-        env = make_env("saint", seed=seed, penetration_rate=rate, **env_kwargs)
-        try:
-            results[name].append(run_episode(env, policy))
-        finally:
-            env.close()
+        # every env scores SAINT-ACC's rewards, so they can be compared across methods
+        make = functools.partial(make_env, "saint", penetration_rate=rate, **env_kwargs)
+        results[name] = evaluate(lambda seed: make(seed=seed), policy, seeds)
 
     Path(cfg.out_dir).mkdir(parents=True, exist_ok=True)
     (Path(cfg.out_dir) / "results.json").write_text(json.dumps(results, indent=1))

@@ -62,7 +62,8 @@ class SumoHighwayEnv(EnvBase):
     leader within ``leader_lookahead``, and ``leader_speed`` is 0 there), per-slot ``equipped``,
     ``jerk`` (m/s^3 over the interval) and ``jerk_valid`` [S], and per-decision
     scalars [1]: ``near_collisions`` (flagged vehicle-sub-steps), ``collisions`` (new
-    physical collisions, each counted once), ``vehicles``, ``mean_speed``,
+    physical collisions, each counted once), ``vehicles``, ``arrivals`` (vehicles that
+    left the network during the interval: throughput), ``mean_speed``,
     ``mean_abs_accel``, ``mean_abs_jerk``, ``travel_time`` (segment length over the
     mainline space-mean speed: the paper's "delay") and ``congested_travel_time``.
 
@@ -266,6 +267,11 @@ class SumoHighwayEnv(EnvBase):
             "done": torch.tensor([truncated]), "terminated": torch.zeros(1, dtype=torch.bool),
             "truncated": torch.tensor([truncated]),
         }, batch_size=[])
+
+    @property
+    def simulation(self) -> SumoSimulation:
+        """The SUMO simulation; its ``api`` (libsumo or TraCI) reads anything else of SUMO's."""
+        return self._sim
 
     @property
     def sim_time(self) -> float:

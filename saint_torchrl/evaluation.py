@@ -1,25 +1,43 @@
-"""Greedy evaluation of a policy on paired traffic seeds.
+"""Greedy evaluation of a policy on paired traffic seeds, and the policies of each method.
 
 Run ``i`` of every method uses the same traffic seed, so methods are compared on the
-same traffic. Metrics per run: near collisions (flagged vehicle-sub-steps), collisions,
-mean speed (m/s), mean |acceleration| (m/s^2), mean |jerk| (m/s^3), and the episode
-return of every reward the env's transforms write (``ttc_reward``, ``acc_reward``).
+same traffic. Metrics per run (:data:`METRICS`): near collisions as flagged
+vehicle-sub-steps (the unit R_TTC counts) and as events (a vehicle entering a
+near-collision situation), collisions, mean speed (m/s), mean |acceleration| (m/s^2),
+mean |jerk| (m/s^3), throughput (veh/h leaving the segment), the mean decision latency
+(ms), and the episode return of every reward the env's transforms write
+(``ttc_reward``, ``acc_reward``).
+
+Methods (:func:`make_policy`): ``base`` (no intelligent ACC: evaluate it with
+``penetration_rate=0``), ``zhu``, ``saint``, ``ablation`` (SAINT-ACC's ACC agent with a
+constant TTC* instead of its TTC agent), ``fixed`` (the same with any constant TTC*: the
+motivation sweep) and ``random``.
 """
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import torch
 from tensordict import TensorDictBase
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
+from saint_torchrl.agents import GreedyDecision
 from saint_torchrl.env import GAP_ACTIONS, TTC_ACTIONS
+from saint_torchrl.training import load_agents
 
-__all__ = ["METRICS", "RandomActions", "base_policy", "evaluate", "run_episode"]
+__all__ = [
+    "METRICS", "EVALUATION_METHODS", "RandomActions", "base_policy", "evaluate", "make_policy", "run_episode",
+]
 
-METRICS = ("near_collisions", "collisions", "mean_speed", "mean_abs_accel", "mean_abs_jerk")
-_SUMMED = {"near_collisions", "collisions"}
+METRICS = ("near_collisions", "near_collision_events", "collisions", "mean_speed", "mean_abs_accel",
+           "mean_abs_jerk", "throughput", "decision_ms")
+_SUMMED = {"near_collisions", "collisions"}  # per-decision scalars summed over the episode
+_AVERAGED = ("mean_speed", "mean_abs_accel", "mean_abs_jerk")  # averaged over decisions
+EVALUATION_METHODS = ("base", "zhu", "saint", "ablation", "fixed", "random")
+ABLATION_THRESHOLD = 4.0  # s: the ablation's constant TTC* is Zhu's
 REWARD_AGENTS = ("ttc", "acc")
 
 
@@ -50,29 +68,86 @@ def base_policy(tensordict: TensorDictBase) -> TensorDictBase:
     return tensordict
 
 
+def make_policy(method: str, checkpoint: str | Path | None = None, *,
+                ttc_threshold: float | None = None, seed: int = 0) -> Callable[[TensorDictBase], TensorDictBase]:
+    """The greedy policy of an evaluation method.
+
+    Args:
+        method: one of :data:`EVALUATION_METHODS`.
+        checkpoint: the trained run (``policy.pt``, ``checkpoint.pt`` or a run folder):
+            Zhu's for ``zhu``, SAINT-ACC's for ``saint``, ``ablation`` and ``fixed``.
+        ttc_threshold: the constant TTC* in s for ``fixed`` (``ablation``: 4 s, Zhu's).
+        seed: the action seed of ``random``.
+    """
+    if method not in EVALUATION_METHODS:
+        raise ValueError(f"method must be one of {EVALUATION_METHODS}, got {method!r}")
+    if method == "base":
+        return base_policy
+    if method == "random":
+        return RandomActions(seed)
+    if checkpoint is None:
+        raise ValueError(f"method {method!r} needs a checkpoint")
+    threshold = ABLATION_THRESHOLD if method == "ablation" else ttc_threshold
+    if method == "fixed" and (threshold is None or not 0.0 <= threshold <= 10.0):
+        raise ValueError(f"ttc_threshold must be in [0, 10] s for method 'fixed', got {threshold}")
+    agents, cfg = load_agents(checkpoint)
+    expected = "zhu" if method == "zhu" else "saint"
+    if cfg["method"] != expected:
+        raise ValueError(f"method {method!r} needs a {expected} checkpoint, {checkpoint} is a {cfg['method']} run")
+    if method in ("zhu", "saint"):
+        return agents.greedy_policy
+    acc_network = agents.acc_actor.module[0].module  # QValueActor = (network, argmax)
+    return GreedyDecision(acc_network, constant_threshold=threshold).eval()
+
+
 @torch.no_grad()
-def run_episode(env: EnvBase, policy: Callable[[TensorDictBase], TensorDictBase]) -> dict[str, float]:
-    """One greedy episode; returns the run's metrics (traffic tensors are not kept)."""
-    totals = dict.fromkeys(METRICS, 0.0)
+def run_episode(env: EnvBase, policy: Callable[[TensorDictBase], TensorDictBase], *,
+                keep_latencies: bool = False) -> dict[str, float]:
+    """One greedy episode; returns the run's metrics (traffic tensors are not kept).
+
+    Args:
+        env: a :class:`~saint_torchrl.env.SumoHighwayEnv`, possibly transformed.
+        policy: called once per decision.
+        keep_latencies: also return ``latencies_ms``, the wall time of every decision.
+    """
+    totals = dict.fromkeys(_AVERAGED + tuple(_SUMMED) + ("near_collision_events", "arrivals"), 0.0)
     returns: dict[str, float] = {}
-    decisions = 0
+    latencies: list[float] = []
+    interval = getattr(env, "base_env", env).decision_interval
+    previous_flags = None
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         td = env.reset()
         while True:
-            td = env.step(policy(td))
+            start = time.perf_counter()
+            td = policy(td)
+            latencies.append((time.perf_counter() - start) * 1e3)
+            td = env.step(td)
             traffic = td.get(("next", "traffic"))
-            for key in METRICS:
-                totals[key] += float(traffic[key].sum() if key in _SUMMED else traffic[key].mean())
+            for key in _AVERAGED:
+                totals[key] += float(traffic[key].mean())
+            for key in (*_SUMMED, "arrivals"):
+                totals[key] += float(traffic[key].sum())
+            flags = traffic["near_collision"]
+            before = torch.cat([previous_flags if previous_flags is not None else torch.zeros_like(flags[:1]),
+                                flags[:-1]])
+            totals["near_collision_events"] += float((flags & ~before).sum())  # onsets
+            previous_flags = flags[-1:]
             for agent in REWARD_AGENTS:
                 reward = td.get(("next", agent, "reward"), None)
                 if reward is not None:
                     returns[f"{agent}_reward"] = returns.get(f"{agent}_reward", 0.0) + float(reward.sum())
-            decisions += 1
             if bool(td.get(("next", "done")).any()):
                 break
             td = step_mdp(td.exclude(("next", "traffic")), exclude_action=False)
-    means = {key: value if key in _SUMMED else value / decisions for key, value in totals.items()}
-    return {**means, **returns}
+    decisions = len(latencies)
+    metrics = {key: totals[key] / decisions for key in _AVERAGED}
+    metrics.update({key: totals[key] for key in (*_SUMMED, "near_collision_events")})
+    metrics["throughput"] = totals["arrivals"] * 3600.0 / (decisions * interval)
+    metrics["decision_ms"] = sum(latencies) / decisions
+    metrics = {key: metrics[key] for key in METRICS}
+    if keep_latencies:
+        metrics["latencies_ms"] = latencies
+    return {**metrics, **returns}
 
 
 def evaluate(make_env: Callable[[int], EnvBase], policy, seeds: Sequence[int]) -> list[dict[str, float]]:

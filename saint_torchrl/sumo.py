@@ -93,6 +93,8 @@ class IntervalRecord:
         leader_speed: [K, S] float32 (NaN where there is no leader).
         role: [K, S] int8, 0 mainline, 1 non-mainline, -1 absent or outside the segment.
         collisions: [K] int64, collisions first seen at each sub-step.
+        arrivals: [K] int64, vehicles that left the network (reached the end of their
+            route) at each sub-step: the segment's throughput.
         equipped, length, sigma: [S] statics of the slot's vehicle.
         serial: [S] int64 id of the slot's vehicle (-1 when the slot is empty), so
             consumers can tell a vehicle from the next one that reuses its slot.
@@ -107,6 +109,7 @@ class IntervalRecord:
         self.leader_speed = np.full((steps, slots), np.nan, np.float32)
         self.role = np.full((steps, slots), -1, np.int8)
         self.collisions = np.zeros(steps, np.int64)
+        self.arrivals = np.zeros(steps, np.int64)
         self.equipped = np.zeros(slots, bool)
         self.length = np.zeros(slots, np.float32)
         self.sigma = np.zeros(slots, np.float32)
@@ -120,6 +123,7 @@ class IntervalRecord:
         self.leader_speed.fill(np.nan)
         self.role.fill(-1)
         self.collisions.fill(0)
+        self.arrivals.fill(0)
 
 
 class SumoSimulation:
@@ -353,8 +357,10 @@ class SumoSimulation:
             events = api.simulation.getSubscriptionResults()
             for vehicle in events[VAR_DEPARTED_VEHICLES_IDS]:
                 self._admit(vehicle)
-            for vehicle in events[VAR_ARRIVED_VEHICLES_IDS]:
+            arrived = events[VAR_ARRIVED_VEHICLES_IDS]
+            for vehicle in arrived:
                 self._leaving.append(slot_of.pop(vehicle))
+            record.arrivals[k] = len(arrived)
             collisions = api.simulation.getCollisions()
             if collisions:
                 record.collisions[k] = self._count_new_collisions(collisions)

@@ -49,7 +49,7 @@ OBSERVATION_SIZE = len(FEATURES)
 JAM_DENSITY = 200.0  # veh/km/lane
 HEADWAY_CAP, GAP_CAP, TTC_CAP, LENGTH_SCALE, RAMP_SCALE = 10.0, 25.0, 10.0, 5.0, 1000.0
 SCALAR_KEYS = {
-    "near_collisions": torch.int64, "collisions": torch.int64, "vehicles": torch.int64,
+    "near_collisions": torch.int64, "collisions": torch.int64, "vehicles": torch.int64, "arrivals": torch.int64,
     "mean_speed": torch.float32, "mean_abs_accel": torch.float32, "mean_abs_jerk": torch.float32,
     "travel_time": torch.float32, "congested_travel_time": torch.float32,
 }
@@ -151,6 +151,7 @@ class TrafficMeter:
             "near_collisions": near.sum().reshape(1),
             "collisions": torch.tensor([int(record.collisions.sum())]),
             "vehicles": valid[-1].sum().reshape(1),
+            "arrivals": torch.tensor([int(record.arrivals.sum())]),
             "mean_speed": mean_speed.reshape(1),
             "mean_abs_accel": measures.masked_mean(accel.abs(), valid).reshape(1),
             "mean_abs_jerk": measures.masked_mean(jerk.abs(), jerk_valid).reshape(1),

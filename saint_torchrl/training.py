@@ -25,7 +25,7 @@ from saint_torchrl.transforms import ACCReward, TTCReward, ZhuReward
 
 __all__ = [
     "METHODS", "Agents", "make_agents", "make_env", "make_replay_buffer", "save_checkpoint", "load_checkpoint",
-    "ttc_transitions", "TRANSITION_KEYS", "load_greedy_policy", "policy_state", "HardUpdateWithStatistics",
+    "ttc_transitions", "TRANSITION_KEYS", "load_agents", "load_greedy_policy", "policy_state", "HardUpdateWithStatistics",
 ]
 
 logger = logging.getLogger(__name__)
@@ -229,12 +229,16 @@ def policy_state(agents: Agents, config: dict, frames: int) -> dict:
     return {"config": config, "frames": frames, "actors": actors}
 
 
-def load_greedy_policy(path: str | Path) -> tuple[torch.nn.Module, dict]:
-    """The greedy policy of a trained run, and the run's config (plus ``trained_frames``).
+def load_agents(path: str | Path) -> tuple[Agents, dict]:
+    """The agents of a trained run with their trained weights, and the run's config.
 
     Args:
         path: a run directory, its ``checkpoint.pt`` (everything, for resuming) or its
             ``policy.pt`` (the actors only).
+
+    Returns:
+        the :class:`Agents` (greedy policy in eval mode) and the run's config plus
+        ``trained_frames``.
     """
     path = Path(path)
     if path.is_dir():
@@ -250,4 +254,16 @@ def load_greedy_policy(path: str | Path) -> tuple[torch.nn.Module, dict]:
     else:
         agents.load_state_dict(state["agents"])
     agents.greedy_policy.eval()
+    agents.acc_actor.eval()
+    return agents, cfg
+
+
+def load_greedy_policy(path: str | Path) -> tuple[torch.nn.Module, dict]:
+    """The greedy policy of a trained run, and the run's config (plus ``trained_frames``).
+
+    Args:
+        path: a run directory, its ``checkpoint.pt`` (everything, for resuming) or its
+            ``policy.pt`` (the actors only).
+    """
+    agents, cfg = load_agents(path)
     return agents.greedy_policy, cfg

@@ -1,0 +1,184 @@
+"""The paper's experiments as data: which methods run at which grid points.
+
+An :class:`Experiment` varies one setting (``x``) over a list of values with every
+other setting held; each of its points is evaluated for several methods on the same
+``runs`` traffic seeds (run ``i`` of every method and point uses seed
+``first_seed + i``). :func:`paper_experiments` builds the paper's section-3 and
+section-5 experiments; :class:`~saint_torchrl.sweeps.RunSpec` s come out of
+:meth:`Experiment.run_specs`.
+
+=================  ========  ========================  =====================================
+ name               scenario  x                         methods
+=================  ========  ========================  =====================================
+ penetration_on     onramp    penetration rate          base, zhu, saint, ablation
+ penetration_off    offramp   penetration rate          base, zhu, saint, ablation
+ merging            onramp    merging inflow (veh/h)    base, zhu, saint
+ exiting            offramp   exiting inflow (veh/h)    base, zhu, saint
+ interval           onramp    decision interval (s)     saint
+ motivation         onramp    constant TTC* (s)         fixed
+ latency            onramp    (none)                    zhu, saint
+=================  ========  ========================  =====================================
+"""
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+from saint_torchrl.evaluation import EVALUATION_METHODS
+
+__all__ = ["Experiment", "paper_experiments", "EXPERIMENT_NAMES", "X_FIELDS", "CHECKPOINT_METHOD"]
+
+# the swept setting -> (label, allowed range, unit)
+X_FIELDS = {
+    "penetration_rate": ("penetration rate", (0.0, 1.0), ""),
+    "merge_inflow": ("merging inflow", (0.0, 3600.0), "veh/h"),
+    "exit_inflow": ("exiting inflow", (0.0, 3600.0), "veh/h"),
+    "decision_interval": ("update interval", (0.1, 60.0), "s"),
+    "ttc_threshold": ("TTC*", (0.0, 10.0), "s"),
+    "point": ("", (0.0, 0.0), ""),
+}
+# the trained agent each method evaluates (None: no checkpoint)
+CHECKPOINT_METHOD = {"base": None, "random": None, "zhu": "zhu", "saint": "saint", "ablation": "saint",
+                     "fixed": "saint"}
+EXPERIMENT_NAMES = ("penetration_on", "penetration_off", "merging", "exiting", "interval", "motivation", "latency")
+
+
+@dataclasses.dataclass(frozen=True)
+class Experiment:
+    """One sweep: ``x`` takes each of ``values``; ``settings`` holds everything else.
+
+    Args:
+        name: identifies the experiment in results and figure names.
+        scenario: ``"onramp"`` or ``"offramp"``.
+        x: the swept setting, a key of :data:`X_FIELDS`.
+        values: the grid of ``x``.
+        methods: evaluation methods (see :mod:`saint_torchrl.evaluation`).
+        settings: env settings held fixed (penetration_rate, merge_inflow, exit_inflow,
+            decision_interval, episode_length, mainline_inflow).
+        keep_latencies: store every decision's latency (the latency CDF).
+
+    Examples:
+        >>> exp = Experiment("pr", "onramp", "penetration_rate", (0.2, 0.8), ("base", "saint"))
+        >>> exp.validate(runs=2)
+        >>> len(exp.run_specs(runs=2, checkpoints={"saint": "policy.pt"}))
+        8
+    """
+
+    name: str
+    scenario: str
+    x: str
+    values: tuple[float, ...]
+    methods: tuple[str, ...]
+    settings: dict = dataclasses.field(default_factory=dict)
+    keep_latencies: bool = False
+
+    def validate(self, runs: int) -> None:
+        """Raises ``ValueError`` naming the bad field; called before any simulation."""
+        if self.scenario not in ("onramp", "offramp"):
+            raise ValueError(f"{self.name}: scenario must be 'onramp' or 'offramp', got {self.scenario!r}")
+        if self.x not in X_FIELDS:
+            raise ValueError(f"{self.name}: x must be one of {sorted(X_FIELDS)}, got {self.x!r}")
+        if not self.values:
+            raise ValueError(f"{self.name}: the grid of {self.x} is empty")
+        _, (low, high), unit = X_FIELDS[self.x]
+        for value in self.values:
+            if self.x == "point":
+                continue
+            # a penetration of 0 is Base: equipped methods need some equipped vehicles
+            inside = low < value <= high if self.x == "penetration_rate" else low <= value <= high
+            if not inside:
+                bracket = "(" if self.x == "penetration_rate" else "["
+                raise ValueError(f"{self.name}: every {self.x} must be in {bracket}{low:g}, {high:g}] {unit}, "
+                                 f"got {value}")
+        if len(set(self.values)) != len(self.values):
+            raise ValueError(f"{self.name}: the grid of {self.x} repeats a value: {self.values}")
+        unknown = set(self.methods) - set(EVALUATION_METHODS)
+        if not self.methods or unknown:
+            raise ValueError(f"{self.name}: methods must be a non-empty subset of {EVALUATION_METHODS}, "
+                             f"got {self.methods}")
+        if (self.x == "ttc_threshold") != (self.methods == ("fixed",)):
+            raise ValueError(f"{self.name}: a sweep of ttc_threshold evaluates method 'fixed' only, and 'fixed' "
+                             f"needs a ttc_threshold sweep")
+        if not isinstance(runs, int) or not 1 <= runs <= 100_000:
+            raise ValueError(f"runs must be an integer in [1, 100000], got {runs!r}")
+
+    def checkpoints_needed(self) -> set[tuple[str, str]]:
+        """(agent, scenario) pairs whose trained checkpoints this experiment evaluates."""
+        return {(CHECKPOINT_METHOD[m], self.scenario) for m in self.methods if CHECKPOINT_METHOD[m]}
+
+    def run_specs(self, runs: int, checkpoints: dict[str, str], *, first_seed: int = 10_000) -> list:
+        """Every run of the experiment, run-major (run 0 of every point first).
+
+        Args:
+            runs: runs per point and method.
+            checkpoints: agent (``"saint"``, ``"zhu"``) -> checkpoint path for this scenario.
+            first_seed: traffic seed of run 0 (training uses seed 0's episodes; these differ).
+        """
+        from saint_torchrl.sweeps import RunSpec
+
+        specs = []
+        for run in range(runs):
+            for value in self.values:
+                for method in self.methods:
+                    settings = {**self.settings}
+                    if self.x != "point":
+                        settings[self.x] = value
+                    agent = CHECKPOINT_METHOD[method]
+                    specs.append(RunSpec.make(
+                        experiment=self.name, method=method, scenario=self.scenario, x=value, run=run,
+                        seed=first_seed + run, checkpoint=checkpoints[agent] if agent else None,
+                        keep_latencies=self.keep_latencies, **settings))
+        return specs
+
+
+PENETRATION_RATES = (0.05, 0.1, 0.2, 0.4, 0.8)
+MERGE_INFLOWS = (200.0, 600.0, 1000.0, 1400.0, 1800.0)
+EXIT_INFLOWS = (400.0, 800.0, 1200.0, 1600.0, 2000.0)
+DECISION_INTERVALS = (1.0, 2.0, 3.0, 5.0, 7.0, 10.0)
+TTC_THRESHOLDS = tuple(float(t) for t in range(11))
+
+
+def paper_experiments(
+    *,
+    penetration_rates: Sequence[float] = PENETRATION_RATES,
+    merge_inflows: Sequence[float] = MERGE_INFLOWS,
+    exit_inflows: Sequence[float] = EXIT_INFLOWS,
+    decision_intervals: Sequence[float] = DECISION_INTERVALS,
+    ttc_thresholds: Sequence[float] = TTC_THRESHOLDS,
+    penetration_rate: float = 0.2,
+    merge_inflow: float = 1200.0,
+    exit_inflow: float = 1000.0,
+    episode_length: float = 420.0,
+) -> dict[str, Experiment]:
+    """The paper's experiments (see the module table), with their grids as arguments.
+
+    Args:
+        penetration_rates: grid of the penetration sweeps (paper: 5-80 %).
+        merge_inflows, exit_inflows: grids of the density sweeps, veh/h (paper: up to 2000).
+        decision_intervals: grid of the update-interval sweep, s (paper: 1-10).
+        ttc_thresholds: grid of the motivation sweep, s (paper: 0-10).
+        penetration_rate, merge_inflow, exit_inflow: held values where not swept
+            (the agents are trained at these).
+        episode_length: s per run (paper: 7 min).
+    """
+    held = {"episode_length": episode_length}
+    on = {**held, "merge_inflow": merge_inflow}
+    off = {**held, "exit_inflow": exit_inflow}
+    comparison = ("base", "zhu", "saint")
+    experiments = [
+        Experiment("penetration_on", "onramp", "penetration_rate", tuple(penetration_rates),
+                   (*comparison, "ablation"), on),
+        Experiment("penetration_off", "offramp", "penetration_rate", tuple(penetration_rates),
+                   (*comparison, "ablation"), off),
+        Experiment("merging", "onramp", "merge_inflow", tuple(merge_inflows), comparison,
+                   {**held, "penetration_rate": penetration_rate}),
+        Experiment("exiting", "offramp", "exit_inflow", tuple(exit_inflows), comparison,
+                   {**held, "penetration_rate": penetration_rate}),
+        Experiment("interval", "onramp", "decision_interval", tuple(decision_intervals), ("saint",),
+                   {**on, "penetration_rate": penetration_rate}),
+        Experiment("motivation", "onramp", "ttc_threshold", tuple(ttc_thresholds), ("fixed",),
+                   {**on, "penetration_rate": penetration_rate}),
+        Experiment("latency", "onramp", "point", (0.0,), ("zhu", "saint"),
+                   {**on, "penetration_rate": penetration_rate}, keep_latencies=True),
+    ]
+    return {experiment.name: experiment for experiment in experiments}

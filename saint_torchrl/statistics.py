@@ -1,0 +1,130 @@
+"""Confidence intervals per grid point and paired gains, with TorchRL's bootstrap tools.
+
+Per point, method and metric: the mean over runs with a 95 % percentile-bootstrap
+interval (:func:`torchrl.collectors.bootstrap_estimate`). Per point and metric, the
+paired gain of SAINT-ACC over every other method at that point, from runs on the same
+traffic seeds: the mean paired difference with its interval
+(:func:`torchrl.collectors.paired_comparison`) and the relative gain in % with an
+interval from the same paired resampling. Gains are signed so that positive means
+SAINT-ACC is better: fewer near collisions, collisions, |accel|, |jerk| and latency;
+higher speed and throughput. The paper's "gain over Zhu" is ``(Zhu - SAINT) / Zhu``
+for near collisions and ``(SAINT - Base) / Base`` for speed.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torchrl.collectors import bootstrap_estimate, paired_comparison
+
+__all__ = ["LOWER_IS_BETTER", "HIGHER_IS_BETTER", "summarize", "paired_gains", "relative_gain", "SUMMARY_COLUMNS",
+           "GAIN_COLUMNS"]
+
+LOWER_IS_BETTER = ("near_collisions", "near_collision_events", "collisions", "mean_abs_accel", "mean_abs_jerk",
+                   "decision_ms")
+HIGHER_IS_BETTER = ("mean_speed", "throughput")
+SUMMARY_COLUMNS = ("experiment", "x", "method", "metric", "n", "estimate", "ci_low", "ci_high", "sd")
+GAIN_COLUMNS = ("experiment", "x", "metric", "method", "versus", "n", "gain_pct", "gain_pct_ci_low",
+                "gain_pct_ci_high", "difference", "difference_ci_low", "difference_ci_high",
+                "probability_of_improvement")
+CONFIDENCE = 0.95
+RESAMPLES = 2000
+
+
+def _generator(seed: int) -> torch.Generator:
+    return torch.Generator().manual_seed(seed)
+
+
+def relative_gain(candidate: torch.Tensor, reference: torch.Tensor, *, higher_is_better: bool,
+                  confidence: float = CONFIDENCE, num_resamples: int = RESAMPLES,
+                  generator: torch.Generator | None = None) -> tuple[float, float, float]:
+    """Gain of ``candidate`` over ``reference`` in % of the reference mean, paired, with a CI.
+
+    Pairs (run i of both) are resampled together, and the ratio of the resampled means
+    is taken per resample, so the interval accounts for the reference's own spread.
+
+    Returns:
+        (gain %, low, high); NaN where the reference mean is 0.
+    """
+    if candidate.shape != reference.shape or candidate.ndim != 1:
+        raise ValueError(f"candidate and reference must be paired 1-d samples, got {candidate.shape} "
+                         f"and {reference.shape}")
+    n = candidate.numel()
+    indices = torch.randint(n, (num_resamples, n), generator=generator)
+    sign = 1.0 if higher_is_better else -1.0
+
+    def gain(c: torch.Tensor, r: torch.Tensor) -> torch.Tensor:
+        return sign * (c.mean(-1) - r.mean(-1)) / r.mean(-1) * 100.0
+
+    samples = gain(candidate[indices], reference[indices])
+    alpha = (1 - confidence) / 2
+    low, high = samples.nanquantile(torch.tensor([alpha, 1 - alpha], dtype=samples.dtype))
+    return float(gain(candidate, reference)), float(low), float(high)
+
+
+def _metric_values(rows: Sequence[dict], metric: str) -> torch.Tensor:
+    return torch.tensor([float(row[metric]) for row in rows], dtype=torch.float64)
+
+
+def summarize(points: dict[tuple[float, str], list[dict]], metrics: Sequence[str], *, experiment: str = "",
+              seed: int = 0) -> list[dict]:
+    """Mean and 95 % bootstrap CI per (x, method) and metric.
+
+    Args:
+        points: (x, method) -> the point's result rows (finished runs only).
+        metrics: keys of the rows to summarize.
+        experiment: written in every output row.
+        seed: seed of the bootstrap resampling (intervals are reproducible).
+    """
+    out = []
+    for (x, method), rows in sorted(points.items(), key=lambda item: (item[0][0], item[0][1])):
+        if not rows:
+            continue
+        for metric in metrics:
+            values = _metric_values(rows, metric)
+            stats = bootstrap_estimate(values, statistic="mean", confidence=CONFIDENCE, num_resamples=RESAMPLES,
+                                       generator=_generator(seed))
+            out.append({"experiment": experiment, "x": x, "method": method, "metric": metric, "n": len(rows),
+                        "estimate": float(stats["estimate"]), "ci_low": float(stats["ci_low"]),
+                        "ci_high": float(stats["ci_high"]),
+                        "sd": float(values.std()) if len(rows) > 1 else 0.0})
+    return out
+
+
+def paired_gains(points: dict[tuple[float, str], list[dict]], metrics: Sequence[str], *, method: str = "saint",
+                 experiment: str = "", seed: int = 0) -> list[dict]:
+    """Paired gains of ``method`` over every other method at each x, on the seeds both finished.
+
+    Rows are paired by their ``seed``; a seed finished by only one side is left out.
+    """
+    out = []
+    xs = sorted({x for x, _ in points})
+    for x in xs:
+        mine = {row["seed"]: row for row in points.get((x, method), [])}
+        if not mine:
+            continue
+        for (other_x, versus), rows in sorted(points.items(), key=lambda item: item[0][1]):
+            if other_x != x or versus == method:
+                continue
+            theirs = {row["seed"]: row for row in rows}
+            seeds = sorted(set(mine) & set(theirs))
+            if not seeds:
+                continue
+            for metric in metrics:
+                higher = metric in HIGHER_IS_BETTER
+                candidate = _metric_values([mine[s] for s in seeds], metric)
+                reference = _metric_values([theirs[s] for s in seeds], metric)
+                better, worse = (candidate, reference) if higher else (reference, candidate)
+                difference = paired_comparison(better, worse, statistic="mean", confidence=CONFIDENCE,
+                                               num_resamples=RESAMPLES, generator=_generator(seed))
+                gain, low, high = relative_gain(candidate, reference, higher_is_better=higher,
+                                                generator=_generator(seed))
+                out.append({
+                    "experiment": experiment, "x": x, "metric": metric, "method": method, "versus": versus,
+                    "n": len(seeds), "gain_pct": gain, "gain_pct_ci_low": low, "gain_pct_ci_high": high,
+                    "difference": float(difference["estimate"]),
+                    "difference_ci_low": float(difference["ci_low"]),
+                    "difference_ci_high": float(difference["ci_high"]),
+                    "probability_of_improvement": float(difference["probability_of_improvement"]),
+                })
+    return out

@@ -1,0 +1,228 @@
+"""Runs many evaluation episodes in parallel, streaming each result to a file as it ends.
+
+A :class:`RunSpec` is one greedy episode: a method, its checkpoint, the env settings
+and a traffic seed. Its ``run_id`` hashes what determines the episode (the checkpoint's
+bytes included, so a retrained agent is a different run), so a run shared by several
+experiments (Base at the same traffic, whatever the nominal penetration rate) is
+simulated once. :func:`run_sweep` skips every run already in the results file: an
+interrupted sweep, rerun with the same command, loses only the runs that were in flight.
+
+The results file is JSON lines, one finished run a line, appended and flushed as each
+run ends (a partial last line from a killed writer is ignored on reading).
+"""
+from __future__ import annotations
+
+import concurrent.futures
+import dataclasses
+import functools
+import hashlib
+import json
+import logging
+import multiprocessing
+import os
+import time
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+import torch
+from tqdm import tqdm
+
+from saint_torchrl.env import SumoHighwayEnv
+from saint_torchrl.evaluation import ABLATION_THRESHOLD, make_policy, run_episode
+
+__all__ = ["RunSpec", "load_results", "run_sweep", "checkpoint_digest", "validate_specs"]
+
+logger = logging.getLogger(__name__)
+
+_ENV_FIELDS = ("scenario", "penetration_rate", "merge_inflow", "exit_inflow", "mainline_inflow",
+               "decision_interval", "episode_length", "seed")
+
+
+@dataclasses.dataclass(frozen=True)
+class RunSpec:
+    """One evaluation episode. Build it with :meth:`make`, which normalises the settings.
+
+    ``experiment``, ``x`` and ``run`` label the run; every other field determines it.
+
+    Examples:
+        >>> spec = RunSpec.make(experiment="pr", method="base", scenario="onramp", x=0.4, run=0, seed=10000,
+        ...                     penetration_rate=0.4)
+        >>> spec.penetration_rate  # Base has no equipped vehicles whatever the nominal rate
+        0.0
+    """
+
+    method: str
+    scenario: str
+    seed: int
+    penetration_rate: float
+    merge_inflow: float
+    exit_inflow: float
+    mainline_inflow: float
+    decision_interval: float
+    episode_length: float
+    checkpoint: str | None = None
+    checkpoint_sha: str | None = None
+    ttc_threshold: float | None = None
+    keep_latencies: bool = False
+    experiment: str = ""
+    x: float = 0.0
+    run: int = 0
+
+    @classmethod
+    def make(cls, *, experiment: str, method: str, scenario: str, x: float, run: int, seed: int,
+             checkpoint: str | None = None, penetration_rate: float = 0.2, merge_inflow: float = 1200.0,
+             exit_inflow: float = 1000.0, mainline_inflow: float = 1800.0, decision_interval: float = 1.0,
+             episode_length: float = 420.0, ttc_threshold: float | None = None,
+             keep_latencies: bool = False) -> RunSpec:
+        if method == "base":  # no intelligent ACC: the same traffic at every nominal rate and interval
+            penetration_rate, decision_interval = 0.0, 1.0
+        if method == "ablation":
+            ttc_threshold = ABLATION_THRESHOLD
+        elif method != "fixed":
+            ttc_threshold = None
+        # the other ramp's inflow does not exist in this scenario
+        merge_inflow = merge_inflow if scenario == "onramp" else 0.0
+        exit_inflow = exit_inflow if scenario == "offramp" else 0.0
+        sha = checkpoint_digest(checkpoint) if checkpoint is not None else None
+        return cls(method, scenario, int(seed), float(penetration_rate), float(merge_inflow), float(exit_inflow),
+                   float(mainline_inflow), float(decision_interval), float(episode_length),
+                   str(checkpoint) if checkpoint is not None else None, sha,
+                   None if ttc_threshold is None else float(ttc_threshold), keep_latencies,
+                   experiment, float(x), int(run))
+
+    @property
+    def run_id(self) -> str:
+        identity = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+                    if f.name not in ("experiment", "x", "run", "checkpoint")}
+        return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:16]
+
+    def env_kwargs(self) -> dict:
+        return {name: getattr(self, name) for name in _ENV_FIELDS}
+
+    def record(self) -> dict:
+        return {"run_id": self.run_id, **dataclasses.asdict(self)}
+
+
+@functools.lru_cache(maxsize=None)
+def checkpoint_digest(path: str | os.PathLike) -> str:
+    """sha256 (first 16 hex digits) of a checkpoint file (a run folder: its policy file)."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "checkpoint.pt" if (path / "checkpoint.pt").is_file() else path / "policy.pt"
+    if not path.is_file():
+        raise FileNotFoundError(f"checkpoint not found: {path}")
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+
+
+def validate_specs(specs: Sequence[RunSpec]) -> None:
+    """Builds every distinct env and policy once, without simulating: bad settings fail here."""
+    for kwargs in {tuple(sorted({k: v for k, v in s.env_kwargs().items() if k != "seed"}.items())) for s in specs}:
+        SumoHighwayEnv(**dict(kwargs)).close()  # validates every argument; starts no SUMO
+    for method, checkpoint, threshold in {(s.method, s.checkpoint, s.ttc_threshold) for s in specs}:
+        make_policy(method, checkpoint, ttc_threshold=threshold)
+
+
+def load_results(path: str | Path) -> dict[str, dict]:
+    """run_id -> result row of a results file (empty if it does not exist)."""
+    path = Path(path)
+    rows: dict[str, dict] = {}
+    if not path.is_file():
+        return rows
+    with path.open() as handle:
+        for number, line in enumerate(handle, 1):
+            if not line.strip():
+                continue
+            try:
+                row = json.loads(line)
+            except json.JSONDecodeError:
+                logger.warning("%s:%d is not a complete result (an interrupted write?); ignored", path, number)
+                continue
+            rows[row["run_id"]] = row
+    return rows
+
+
+_POLICY_CACHE: dict = {}
+
+
+def _init_worker(torch_threads: int) -> None:
+    torch.set_num_threads(torch_threads)
+
+
+def execute(spec: RunSpec) -> dict:
+    """Runs one episode (in whatever process calls it) and returns its result row."""
+    if spec.method == "random":
+        policy = make_policy("random", seed=spec.seed)
+    else:
+        key = (spec.method, spec.checkpoint, spec.checkpoint_sha, spec.ttc_threshold)
+        if key not in _POLICY_CACHE:
+            _POLICY_CACHE[key] = make_policy(spec.method, spec.checkpoint, ttc_threshold=spec.ttc_threshold)
+        policy = _POLICY_CACHE[key]
+    env = SumoHighwayEnv(**spec.env_kwargs())
+    try:
+        start = time.perf_counter()
+        metrics = run_episode(env, policy, keep_latencies=spec.keep_latencies)
+        wall = time.perf_counter() - start
+    finally:
+        env.close()
+    return {**spec.record(), **metrics, "wall_s": wall, "pid": os.getpid()}
+
+
+def run_sweep(specs: Iterable[RunSpec], results_path: str | Path, *, workers: int | None = None,
+              progress: bool = True, torch_threads: int = 1) -> dict[str, dict]:
+    """Runs every spec not yet in ``results_path``; returns run_id -> row for all specs.
+
+    Args:
+        specs: the runs (duplicates by ``run_id`` run once).
+        results_path: the JSON-lines results file, appended to as runs finish.
+        workers: processes, each with its own SUMO (default: all cores); 1 runs in this
+            process.
+        progress: show a progress bar with an ETA.
+        torch_threads: torch threads per worker (the policies are tiny MLPs).
+    """
+    specs = list({spec.run_id: spec for spec in specs}.values())
+    workers = (os.cpu_count() or 1) if workers is None else workers
+    if not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    results_path = Path(results_path)
+    results_path.parent.mkdir(parents=True, exist_ok=True)
+    done = load_results(results_path)
+    todo = [spec for spec in specs if spec.run_id not in done]
+    if len(todo) < len(specs):
+        logger.info("%d of %d runs already in %s: skipped", len(specs) - len(todo), len(specs), results_path)
+    if todo:
+        validate_specs(todo)
+    bar = tqdm(total=len(todo), desc="runs", unit="run", disable=not progress, smoothing=0.05)
+    with results_path.open("a") as out:
+        def keep(row: dict) -> None:
+            out.write(json.dumps(row) + "\n")
+            out.flush()
+            os.fsync(out.fileno())
+            done[row["run_id"]] = row
+            bar.update()
+
+        if workers == 1 or len(todo) <= 1:
+            _init_worker(torch_threads)
+            for spec in todo:
+                keep(execute(spec))
+        else:
+            _run_in_pool(todo, keep, workers, torch_threads)
+    bar.close()
+    return {spec.run_id: done[spec.run_id] for spec in specs}
+
+
+def _run_in_pool(todo: list[RunSpec], keep, workers: int, torch_threads: int) -> None:
+    context = multiprocessing.get_context("spawn")  # libsumo holds one simulation per process
+    pool = concurrent.futures.ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,
+                                                  initargs=(torch_threads,))
+    try:
+        futures = {pool.submit(execute, spec): spec for spec in todo}
+        for future in concurrent.futures.as_completed(futures):
+            try:
+                row = future.result()
+            except Exception as error:
+                spec = futures[future]
+                raise RuntimeError(f"run {spec.experiment}/{spec.method}/x={spec.x}/run={spec.run} "
+                                   f"(seed {spec.seed}) failed: {error}") from error
+            keep(row)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)

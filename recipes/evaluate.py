@@ -30,7 +30,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run from a checkout without installing
 
 from saint_torchrl import SumoHighwayEnv  # noqa: E402
-from saint_torchrl.evaluation import METRICS, make_policy  # noqa: E402
+from saint_torchrl.evaluation import EVALUATION_METHODS, METRICS, make_policy  # noqa: E402
 from saint_torchrl.experiments import EXPERIMENT_NAMES, paper_experiments  # noqa: E402
 from saint_torchrl.figures import plot_latency_cdf, plot_spacetime, write_figures  # noqa: E402
 from saint_torchrl.statistics import GAIN_COLUMNS, SUMMARY_COLUMNS, paired_gains, summarize  # noqa: E402
@@ -42,6 +42,7 @@ from saint_torchrl.trajectories import record_trajectories  # noqa: E402
 class Config:
     # what to run
     experiments: tuple = ("all",)     # names from saint_torchrl.experiments, or "all"
+    methods: tuple = ("all",)         # keep only these methods in every experiment, or "all"
     runs: int = 10                    # runs per point and method (paper: 200)
     workers: int = 0                  # processes, one SUMO each; 0 = all cores
     first_seed: int = 10_000          # traffic seed of run 0 (training episodes come from seed 0)
@@ -73,6 +74,18 @@ class Config:
         if unknown:
             raise ValueError(f"experiments must be among {EXPERIMENT_NAMES} or 'all', got {sorted(unknown)}")
         return list(names)
+
+    def keep_methods(self, experiment):
+        unknown = set(self.methods) - {"all", *EVALUATION_METHODS}
+        if unknown:
+            raise ValueError(f"methods must be among {EVALUATION_METHODS} or 'all', got {sorted(unknown)}")
+        if "all" in self.methods:
+            return experiment
+        methods = tuple(m for m in experiment.methods if m in self.methods)
+        if not methods:
+            raise ValueError(f"methods={self.methods} leaves experiment {experiment.name!r} (methods "
+                             f"{experiment.methods}) with none; drop it from experiments")
+        return dataclasses.replace(experiment, methods=methods)
 
 
 def parse_config(argv=None) -> Config:
@@ -114,7 +127,7 @@ def main(cfg: Config) -> dict:
         decision_intervals=cfg.decision_intervals, ttc_thresholds=cfg.ttc_thresholds,
         penetration_rate=cfg.penetration_rate, merge_inflow=cfg.merge_inflow, exit_inflow=cfg.exit_inflow,
         episode_length=cfg.episode_length)
-    selected = [experiments[name] for name in cfg.selected()]
+    selected = [cfg.keep_methods(experiments[name]) for name in cfg.selected()]
     specs_of = {}
     for experiment in selected:
         experiment.validate(cfg.runs)

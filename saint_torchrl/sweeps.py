@@ -141,6 +141,12 @@ def load_results(path: str | Path) -> dict[str, dict]:
     return rows
 
 
+def _ends_with_newline(path: Path) -> bool:
+    with path.open("rb") as handle:
+        handle.seek(-1, os.SEEK_END)
+        return handle.read(1) == b"\n"
+
+
 _POLICY_CACHE: dict = {}
 
 
@@ -193,6 +199,8 @@ def run_sweep(specs: Iterable[RunSpec], results_path: str | Path, *, workers: in
         validate_specs(todo)
     bar = tqdm(total=len(todo), desc="runs", unit="run", disable=not progress, smoothing=0.05)
     with results_path.open("a") as out:
+        if results_path.stat().st_size and not _ends_with_newline(results_path):
+            out.write("\n")  # a killed writer's partial line must not swallow the next result
         def keep(row: dict) -> None:
             out.write(json.dumps(row) + "\n")
             out.flush()

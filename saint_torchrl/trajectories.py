@@ -61,8 +61,9 @@ def record_trajectories(env: SumoHighwayEnv, policy: Callable[[TensorDictBase], 
             for vehicle in api.vehicle.getIDList():
                 edge = api.vehicle.getRoadID(vehicle)
                 if edge in offsets:
+                    lane = api.vehicle.getLaneIndex(vehicle) - first_lane[edge]
                     samples.append((now, offsets[edge] + api.vehicle.getLanePosition(vehicle),
-                                    api.vehicle.getSpeed(vehicle), api.vehicle.getLaneIndex(vehicle) - first_lane[edge]))
+                                    api.vehicle.getSpeed(vehicle), lane))
             if bool(td.get(("next", "done")).any()):
                 break
             td = step_mdp(td.exclude(("next", "traffic")), exclude_action=False)

@@ -159,7 +159,10 @@ def test_greedy_evaluation_on_paired_seeds(tmp_path):
     again = evaluate(make, base_policy, [5])
     assert [run["seed"] for run in base] == [5, 6]
     assert set(METRICS) | {"ttc_reward", "acc_reward"} <= set(base[0])
-    assert base[0] == again[0]  # the same seed is the same traffic
+    def traffic(run):  # everything but the wall-clock latency
+        return {key: value for key, value in run.items() if key != "decision_ms"}
+
+    assert traffic(base[0]) == traffic(again[0])  # the same seed is the same traffic
     random = evaluate(make, RandomActions(0), [5])
     assert random[0]["mean_speed"] > 0
 

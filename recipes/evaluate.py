@@ -34,7 +34,7 @@ from saint_torchrl.evaluation import EVALUATION_METHODS, METRICS, make_policy  #
 from saint_torchrl.experiments import EXPERIMENT_NAMES, paper_experiments  # noqa: E402
 from saint_torchrl.figures import plot_latency_cdf, plot_spacetime, write_figures  # noqa: E402
 from saint_torchrl.statistics import GAIN_COLUMNS, SUMMARY_COLUMNS, paired_gains, summarize  # noqa: E402
-from saint_torchrl.sweeps import run_sweep  # noqa: E402
+from saint_torchrl.sweeps import load_results, run_sweep  # noqa: E402
 from saint_torchrl.trajectories import record_trajectories  # noqa: E402
 
 
@@ -67,6 +67,7 @@ class Config:
     # output
     out_dir: str = "results/paper"
     progress: bool = True
+    summarize_only: bool = False      # no new runs: statistics and figures of the runs already done
 
     def selected(self) -> list[str]:
         names = EXPERIMENT_NAMES if "all" in self.experiments else self.experiments
@@ -120,55 +121,76 @@ def write_csv(path: Path, rows: list[dict], columns) -> None:
         writer.writerows(rows)
 
 
-def main(cfg: Config) -> dict:
-    # everything that can be wrong is checked before the first simulation
+def build_specs(cfg: Config) -> dict[str, tuple]:
+    """experiment name -> (Experiment, its RunSpecs); raises on any bad setting, simulating nothing."""
     experiments = paper_experiments(
         penetration_rates=cfg.penetration_rates, merge_inflows=cfg.merge_inflows, exit_inflows=cfg.exit_inflows,
         decision_intervals=cfg.decision_intervals, ttc_thresholds=cfg.ttc_thresholds,
         penetration_rate=cfg.penetration_rate, merge_inflow=cfg.merge_inflow, exit_inflow=cfg.exit_inflow,
         episode_length=cfg.episode_length)
-    selected = [cfg.keep_methods(experiments[name]) for name in cfg.selected()]
-    specs_of = {}
-    for experiment in selected:
+    if cfg.workers < 0:
+        raise ValueError(f"workers must be >= 0 (0: all cores), got {cfg.workers}")
+    built = {}
+    for name in cfg.selected():
+        experiment = cfg.keep_methods(experiments[name])
         experiment.validate(cfg.runs)
         checkpoints = {agent: str(find_checkpoint(cfg, agent, scenario))
                        for agent, scenario in experiment.checkpoints_needed()}
-        specs_of[experiment.name] = experiment.run_specs(cfg.runs, checkpoints, first_seed=cfg.first_seed)
-    if cfg.workers < 0:
-        raise ValueError(f"workers must be >= 0 (0: all cores), got {cfg.workers}")
+        built[name] = (experiment, experiment.run_specs(cfg.runs, checkpoints, first_seed=cfg.first_seed))
+    return built
+
+
+def points_of(specs, rows: dict[str, dict]) -> dict[tuple[float, str], list[dict]]:
+    """(x, method) -> the rows of that point's finished runs, in run order."""
+    points: dict = {}
+    for spec in specs:
+        if spec.run_id in rows:
+            points.setdefault((spec.x, spec.method), []).append(rows[spec.run_id])
+    return points
+
+
+def main(cfg: Config) -> dict:
+    built = build_specs(cfg)  # everything that can be wrong is checked before the first simulation
     out_dir = Path(cfg.out_dir)
     figures_dir = out_dir / "figures"
     figures_dir.mkdir(parents=True, exist_ok=True)
 
     start = time.perf_counter()
-    all_specs = [spec for specs in specs_of.values() for spec in specs]
-    rows = run_sweep(all_specs, out_dir / "results.jsonl", workers=cfg.workers or None, progress=cfg.progress)
+    all_specs = [spec for _, specs in built.values() for spec in specs]
+    if cfg.summarize_only:
+        rows = load_results(out_dir / "results.jsonl")
+    else:
+        rows = run_sweep(all_specs, out_dir / "results.jsonl", workers=cfg.workers or None, progress=cfg.progress)
     sweep_wall = time.perf_counter() - start
 
+    stale = next((r for r in rows.values() if not set(METRICS) <= set(r)), None)
+    if stale is not None:
+        raise ValueError(f"{out_dir / 'results.jsonl'} holds runs without the metrics "
+                         f"{sorted(set(METRICS) - set(stale))} (an older harness wrote them): use a new --out-dir")
     summary, gains = [], []
-    for experiment in selected:
-        points: dict = {}
-        for spec in specs_of[experiment.name]:
-            points.setdefault((spec.x, spec.method), []).append(rows[spec.run_id])
+    for experiment, specs in built.values():
+        points = points_of(specs, rows)
         summary += summarize(points, METRICS, experiment=experiment.name)
         if "saint" in experiment.methods and len(experiment.methods) > 1:
             gains += paired_gains(points, METRICS, experiment=experiment.name)
         if experiment.keep_latencies:
             latencies = {m: [v for (x, method), rs in points.items() if method == m for r in rs
                              for v in r["latencies_ms"]] for m in experiment.methods}
-            plot_latency_cdf(latencies, figures_dir / "fig_latency_cdf.png")
+            if all(latencies.values()):
+                plot_latency_cdf(latencies, figures_dir / "fig_latency_cdf.png")
     write_csv(out_dir / "summary.csv", summary, SUMMARY_COLUMNS)
     write_csv(out_dir / "gains.csv", gains, GAIN_COLUMNS)
     figures = write_figures(summary, figures_dir)
     if cfg.spacetime:
         figures.append(spacetime(cfg, figures_dir / "fig_spacetime.png"))
 
-    finished = [rows[s.run_id] for s in all_specs]
-    unique = {r["run_id"]: r for r in finished}
-    info = {"config": dataclasses.asdict(cfg), "runs_total": len(unique), "sweep_wall_s": sweep_wall,
+    unique = {s.run_id: rows[s.run_id] for s in all_specs if s.run_id in rows}
+    info = {"config": dataclasses.asdict(cfg), "runs_total": len(unique),
+            "runs_missing": len({s.run_id for s in all_specs}) - len(unique), "sweep_wall_s": sweep_wall,
             "mean_run_wall_s": sum(r["wall_s"] for r in unique.values()) / max(len(unique), 1),
             "torch": torch.__version__}
-    (out_dir / "run_info.json").write_text(json.dumps(info, indent=1))
+    if not cfg.summarize_only:  # run_info describes sweeps
+        (out_dir / "run_info.json").write_text(json.dumps(info, indent=1))
     print_table(summary, gains)
     print(f"{len(unique)} runs ({sweep_wall:.0f} s for the ones not already done); results in {out_dir}")
     return {"summary": summary, "gains": gains, "figures": figures, "info": info}
@@ -192,7 +214,7 @@ def print_table(summary: list[dict], gains: list[dict]) -> None:
     by_key = {(r["experiment"], r["x"], r["method"], r["metric"]): r for r in summary}
     print(f"{'experiment':16} {'x':>7} {'method':9} {'near-coll. events':>22} {'mean speed m/s':>20} "
           f"{'|accel| m/s2':>18}")
-    for (experiment, x, method, metric), r in by_key.items():
+    for experiment, x, method, metric in by_key:
         if metric != "near_collision_events":
             continue
         cells = []

@@ -5,8 +5,8 @@ same traffic. Metrics per run (:data:`METRICS`): near collisions as flagged
 vehicle-sub-steps (the unit R_TTC counts) and as events (a vehicle entering a
 near-collision situation), collisions, mean speed (m/s), mean |acceleration| (m/s^2),
 mean |jerk| (m/s^3), throughput (veh/h leaving the segment), the mean decision latency
-(ms: wall-clock, the one metric a seed does not reproduce), and the episode return of every reward the env's transforms write
-(``ttc_reward``, ``acc_reward``).
+(ms: wall-clock, the one metric a seed does not reproduce), and the episode return of
+every reward the env's transforms write (``ttc_reward``, ``acc_reward``).
 
 Methods (:func:`make_policy`): ``base`` (no intelligent ACC: evaluate it with
 ``penetration_rate=0``), ``zhu``, ``saint``, ``ablation`` (SAINT-ACC's ACC agent with a

@@ -67,6 +67,10 @@ PAPER_FIGURES = {
                                ("zhu", "ablation", "saint")),
     "fig_ablation_on_efficiency": ("penetration_on", EFFICIENCY, "ablation (on-ramp): traffic efficiency",
                                    ("zhu", "ablation", "saint")),
+    "fig_ablation_off_safety": ("penetration_off", SAFETY, "ablation (off-ramp): TTC agent vs constant TTC*",
+                                ("zhu", "ablation", "saint")),
+    "fig_ablation_off_efficiency": ("penetration_off", EFFICIENCY, "ablation (off-ramp): traffic efficiency",
+                                    ("zhu", "ablation", "saint")),
 }
 CATEGORICAL = {"penetration_on", "penetration_off", "merging", "exiting"}  # grouped bars, as in the paper
 

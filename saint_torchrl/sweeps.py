@@ -192,7 +192,8 @@ def run_sweep(specs: Iterable[RunSpec], results_path: str | Path, *, workers: in
     results_path = Path(results_path)
     results_path.parent.mkdir(parents=True, exist_ok=True)
     done = load_results(results_path)
-    todo = [spec for spec in specs if spec.run_id not in done]
+    # run 0 of every point first: an interrupted sweep leaves every point with some runs
+    todo = sorted((spec for spec in specs if spec.run_id not in done), key=lambda spec: spec.run)
     if len(todo) < len(specs):
         logger.info("%d of %d runs already in %s: skipped", len(specs) - len(todo), len(specs), results_path)
     if todo:

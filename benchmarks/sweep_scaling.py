@@ -30,11 +30,10 @@ from saint_torchrl.evaluation import make_policy  # noqa: E402
 from saint_torchrl.sweeps import RunSpec, run_sweep  # noqa: E402
 
 
-def greedy_actions(checkpoint: str, args, seed: int) -> list[int]:
-    """The gap actions of the greedy SAINT-ACC episode, for the raw loop to replay."""
-    policy = make_policy("saint", checkpoint)
-    env = SumoHighwayEnv(args.scenario, penetration_rate=args.penetration_rate, seed=seed,
-                         episode_length=args.episode_length)
+def greedy_actions(spec: RunSpec) -> list[int]:
+    """The gap actions of the run's greedy SAINT-ACC episode, for the raw loop to replay."""
+    policy = make_policy("saint", spec.checkpoint)
+    env = SumoHighwayEnv(**spec.env_kwargs())
     try:
         actions = []
         td = env.reset()
@@ -74,7 +73,7 @@ def main() -> None:
             per_run[workers] = sum(r["wall_s"] for r in rows.values()) / len(rows)
             print(f"{workers} worker(s): {len(rows)} runs in {wall:.1f} s = {rates[workers]:.3f} runs/s "
                   f"(mean episode {per_run[workers]:.2f} s inside the worker)")
-    actions = greedy_actions(args.checkpoint, args, args.seed)
+    actions = greedy_actions(specs[0])
     raw = raw_episode(args, args.seed, actions)
     print(f"raw libsumo loop of the run-0 episode: {raw:.2f} s; harness per run (1 worker): {per_run[1]:.2f} s "
           f"= {per_run[1] / raw:.2f} x raw")

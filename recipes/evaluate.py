@@ -34,7 +34,7 @@ from saint_torchrl.evaluation import EVALUATION_METHODS, METRICS, make_policy  #
 from saint_torchrl.experiments import EXPERIMENT_NAMES, paper_experiments  # noqa: E402
 from saint_torchrl.figures import plot_latency_cdf, plot_spacetime, write_figures  # noqa: E402
 from saint_torchrl.statistics import GAIN_COLUMNS, SUMMARY_COLUMNS, paired_gains, summarize  # noqa: E402
-from saint_torchrl.sweeps import load_results, run_sweep  # noqa: E402
+from saint_torchrl.sweeps import HARNESS_VERSION, load_results, run_sweep  # noqa: E402
 from saint_torchrl.trajectories import record_trajectories  # noqa: E402
 
 
@@ -68,6 +68,7 @@ class Config:
     out_dir: str = "results/paper"
     progress: bool = True
     summarize_only: bool = False      # no new runs: statistics and figures of the runs already done
+                                      # (no space-time diagram: it is two new episodes)
 
     def selected(self) -> list[str]:
         names = EXPERIMENT_NAMES if "all" in self.experiments else self.experiments
@@ -83,6 +84,8 @@ class Config:
         if "all" in self.methods:
             return experiment
         methods = tuple(m for m in experiment.methods if m in self.methods)
+        if not methods and "all" in self.experiments:
+            return None  # "all experiments" means those that evaluate one of these methods
         if not methods:
             raise ValueError(f"methods={self.methods} leaves experiment {experiment.name!r} (methods "
                              f"{experiment.methods}) with none; drop it from experiments")
@@ -133,10 +136,14 @@ def build_specs(cfg: Config) -> dict[str, tuple]:
     built = {}
     for name in cfg.selected():
         experiment = cfg.keep_methods(experiments[name])
+        if experiment is None:
+            continue
         experiment.validate(cfg.runs)
         checkpoints = {agent: str(find_checkpoint(cfg, agent, scenario))
                        for agent, scenario in experiment.checkpoints_needed()}
         built[name] = (experiment, experiment.run_specs(cfg.runs, checkpoints, first_seed=cfg.first_seed))
+    if not built:
+        raise ValueError(f"methods={cfg.methods} leaves no experiment to run")
     return built
 
 
@@ -157,16 +164,21 @@ def main(cfg: Config) -> dict:
 
     start = time.perf_counter()
     all_specs = [spec for _, specs in built.values() for spec in specs]
+    results_file = out_dir / "results.jsonl"
+    done = load_results(results_file)
+    stale = next((r for r in done.values() if not set(METRICS) <= set(r)), None)
+    if stale is not None:
+        raise ValueError(f"{results_file} holds runs without the metrics {sorted(set(METRICS) - set(stale))} "
+                         f"(written before they were added to HARNESS_VERSION {HARNESS_VERSION}): use a new --out-dir")
     if cfg.summarize_only:
-        rows = load_results(out_dir / "results.jsonl")
+        rows = {s.run_id: done[s.run_id] for s in all_specs if s.run_id in done}
+        if not rows:
+            raise ValueError(f"none of the {len(all_specs)} runs of this configuration is in {results_file}: "
+                             f"give the grid, --runs and checkpoints of the sweep that wrote it")
     else:
-        rows = run_sweep(all_specs, out_dir / "results.jsonl", workers=cfg.workers or None, progress=cfg.progress)
+        rows = run_sweep(all_specs, results_file, workers=cfg.workers or None, progress=cfg.progress)
     sweep_wall = time.perf_counter() - start
 
-    stale = next((r for r in rows.values() if not set(METRICS) <= set(r)), None)
-    if stale is not None:
-        raise ValueError(f"{out_dir / 'results.jsonl'} holds runs without the metrics "
-                         f"{sorted(set(METRICS) - set(stale))} (an older harness wrote them): use a new --out-dir")
     summary, gains = [], []
     for experiment, specs in built.values():
         points = points_of(specs, rows)
@@ -181,7 +193,7 @@ def main(cfg: Config) -> dict:
     write_csv(out_dir / "summary.csv", summary, SUMMARY_COLUMNS)
     write_csv(out_dir / "gains.csv", gains, GAIN_COLUMNS)
     figures = write_figures(summary, figures_dir)
-    if cfg.spacetime:
+    if cfg.spacetime and not cfg.summarize_only:
         figures.append(spacetime(cfg, figures_dir / "fig_spacetime.png"))
 
     unique = {s.run_id: rows[s.run_id] for s in all_specs if s.run_id in rows}

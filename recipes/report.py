@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -28,6 +29,8 @@ from saint_torchrl.statistics import HIGHER_IS_BETTER, RESAMPLES  # noqa: E402
 from saint_torchrl.sweeps import load_results  # noqa: E402
 
 SAFETY, SPEED, COMFORT = "near_collision_events", "mean_speed", "mean_abs_accel"
+MIN_RUNS = 5      # fewer paired runs get no verdict: a bootstrap CI of 1-4 runs means little
+MARGINAL = 1.0    # m/s: a "marginal" speed difference (the update-interval claim)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,8 +75,9 @@ CLAIMS = [
     Claim("exiting: mean-speed gain over Zhu, up to", "exiting", SPEED, "max", 4.1),
     Claim("exiting: comfort gain over Base, up to", "exiting", COMFORT, "max", 41.3, "base"),
     Claim("exiting: comfort gain over Zhu, up to", "exiting", COMFORT, "max", 7.6),
-    Claim("latency: SAINT-ACC's decision is slower than Zhu's by 17 % (26.9 vs 22.3 ms)", "latency",
-          "decision_ms", "at", -17.0, x=0.0),
+    # the paper's "17 % higher" is (26.9 - 22.3) / 26.9; as a gain over Zhu it is (22.3 - 26.9) / 22.3
+    Claim("latency: SAINT-ACC's decision is slower than Zhu's (26.9 vs 22.3 ms: gain over Zhu -20.6 %)", "latency",
+          "decision_ms", "at", -20.6, x=0.0),
     Claim("update interval: mean speed at 1 s minus at 10 s is positive", "interval", SPEED, "direction", x=1.0,
           x_other=10.0),
     Claim("update interval: below 3 s the gain is marginal (speed at 1 s minus at 3 s)", "interval", SPEED,
@@ -99,7 +103,9 @@ def gain_samples(candidate, reference, metric, indices):
     sign = 1.0 if metric in HIGHER_IS_BETTER else -1.0
 
     def gain(c, r):
-        return sign * (c.mean(-1) - r.mean(-1)) / r.mean(-1) * 100.0
+        reference_mean = r.mean(-1)
+        out = sign * (c.mean(-1) - reference_mean) / reference_mean * 100.0
+        return torch.where(reference_mean != 0, out, torch.full_like(out, math.nan))
 
     return gain(candidate, reference), gain(candidate[indices], reference[indices])
 
@@ -129,11 +135,15 @@ def evaluate_claim(claim: Claim, points) -> dict:
                 continue
             idx = torch.randint(len(c), (RESAMPLES, len(c)), generator=generator)
             estimate, samples = gain_samples(c, r, claim.metric, idx)
-            low, high = interval(samples)
+            if not torch.isfinite(estimate):  # no relative gain where the reference mean is 0
+                continue
+            low, high = interval(samples) if samples.isnan().float().mean() <= 0.025 else (math.nan, math.nan)
             if best is None or float(estimate) > best["ours"]:
                 best = {"ours": float(estimate), "low": low, "high": high, "n": len(c), "unit": "%", "where": x}
         return best or {"ours": None}
     if claim.kind == "mean":  # the average of the per-point gains, resampling seeds jointly
+        if not xs:
+            return {"ours": None}
         common = set.intersection(*({r["seed"] for r in points.get((x, m), [])}
                                     for x in xs for m in (claim.method, claim.versus)))
         subset = {key: [r for r in rs if r["seed"] in common] for key, rs in points.items()}
@@ -152,11 +162,17 @@ def evaluate_claim(claim: Claim, points) -> dict:
 def verdict(claim: Claim, result: dict) -> str:
     if result.get("ours") is None:
         return "no runs"
+    if result["n"] < MIN_RUNS:
+        return f"too few runs (< {MIN_RUNS})"
     low, high = result["low"], result["high"]
+    if not (math.isfinite(low) and math.isfinite(high)):
+        return "undefined (reference mean 0 in too many resamples)"
     if claim.kind == "direction" or claim.paper is None:
         sign = claim.sign
-        if sign == 0:  # "marginal": an interval within a few % of the mean speed, both sides
-            return "reproduced" if max(abs(low), abs(high)) < 1.0 else "not reproduced"
+        if sign == 0:  # "marginal": within MARGINAL of 0 (m/s)
+            if -MARGINAL < low and high < MARGINAL:
+                return "reproduced"
+            return "not reproduced" if low >= MARGINAL or high <= -MARGINAL else "inconclusive"
         if (low > 0 and sign > 0) or (high < 0 and sign < 0):
             return "reproduced"
         if (high < 0 and sign > 0) or (low > 0 and sign < 0):
@@ -181,8 +197,6 @@ def table(cfg, results_dir: Path) -> str:
     lines = ["| # | claim (paper) | paper | ours [95 % CI] | paired runs | where | verdict |",
              "|---|---|---|---|---|---|---|"]
     for number, claim in enumerate(CLAIMS, 1):
-        if claim.experiment not in points:
-            continue
         result = evaluate_claim(claim, points[claim.experiment])
         paper = f"{claim.paper:+g} %" if claim.paper is not None else {1: "> 0", -1: "< 0", 0: "≈ 0"}[claim.sign]
         if result.get("ours") is None:
@@ -199,8 +213,9 @@ def table(cfg, results_dir: Path) -> str:
               "excludes 0 on the other side. Gains are in % of the reference method's mean, positive = SAINT-ACC "
               "better; safety = near-collision events; comfort = mean |acceleration|; direction claims are "
               "differences in the metric's unit (m/s, events), and *≈ 0* counts as reproduced when the CI lies "
-              "within ±1 m/s. \"Up to\" claims give our best grid point "
-              "(a maximum over points, so biased upwards like the paper's)."]
+              "within ±1 m/s, *not reproduced* when it lies beyond, *inconclusive* otherwise. Fewer than 5 paired "
+              "runs get no verdict. \"Up to\" claims give our best grid point (a maximum over points, so biased "
+              "upwards like the paper's)."]
     return "\n".join(lines)
 
 
@@ -208,10 +223,21 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--results", default="docs/reproduction")
     parser.add_argument("--markdown", default="REPRODUCTION.md")
+    parser.add_argument("--runs", type=int, default=None, help="runs per point (default: the sweep's)")
     args = parser.parse_args()
     results_dir = Path(args.results)
-    saved = json.loads((results_dir / "run_info.json").read_text())["config"]
-    cfg = evaluate.Config(**{k: tuple(v) if isinstance(v, list) else v for k, v in saved.items()})
+    info = results_dir / "run_info.json"
+    if info.is_file():
+        saved = json.loads(info.read_text())["config"]
+        cfg = evaluate.Config(**{k: tuple(v) if isinstance(v, list) else v for k, v in saved.items()})
+    elif args.runs is None:
+        raise FileNotFoundError(f"{info} not found (the sweep has not finished once): give the sweep's --runs "
+                                f"(and run from the checkout that holds its checkpoints)")
+    else:
+        cfg = evaluate.Config()
+    # every claim is looked up, whatever subset the last sweep call ran; missing runs show as such
+    cfg = dataclasses.replace(cfg, experiments=("all",), methods=("all",),
+                              runs=args.runs if args.runs is not None else cfg.runs)
     text = table(cfg, results_dir)
     path = Path(args.markdown)
     begin, end = "<!-- claims:begin -->", "<!-- claims:end -->"

@@ -4,7 +4,8 @@ Run ``i`` of every method uses the same traffic seed, so methods are compared on
 same traffic. Metrics per run (:data:`METRICS`): near collisions as flagged
 vehicle-sub-steps (the unit R_TTC counts) and as events (a vehicle entering a
 near-collision situation), collisions, mean speed (m/s), mean |acceleration| (m/s^2),
-mean |jerk| (m/s^3), throughput (veh/h leaving the segment), the mean decision latency
+mean |jerk| (m/s^3), throughput (vehicles that left the network per hour of episode,
+the fill-up of the initially empty road included), the mean decision latency
 (ms: wall-clock, the one metric a seed does not reproduce), and the episode return of
 every reward the env's transforms write (``ttc_reward``, ``acc_reward``).
 
@@ -24,6 +25,7 @@ from tensordict import TensorDictBase
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
+from saint_torchrl import measures
 from saint_torchrl.agents import GreedyDecision
 from saint_torchrl.env import GAP_ACTIONS, TTC_ACTIONS
 from saint_torchrl.training import load_agents
@@ -128,10 +130,8 @@ def run_episode(env: EnvBase, policy: Callable[[TensorDictBase], TensorDictBase]
             for key in (*_SUMMED, "arrivals"):
                 totals[key] += float(traffic[key].sum())
             flags = traffic["near_collision"]
-            before = torch.cat([previous_flags if previous_flags is not None else torch.zeros_like(flags[:1]),
-                                flags[:-1]])
-            totals["near_collision_events"] += float((flags & ~before).sum())  # onsets
-            previous_flags = flags[-1:]
+            totals["near_collision_events"] += float(measures.onsets(flags, previous_flags).sum())
+            previous_flags = flags[-1]
             for agent in REWARD_AGENTS:
                 reward = td.get(("next", agent, "reward"), None)
                 if reward is not None:

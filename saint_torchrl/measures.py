@@ -14,6 +14,7 @@ __all__ = [
     "jerk",
     "masked_mean",
     "near_collision",
+    "onsets",
     "time_headway",
     "time_to_collision",
     "travel_time",
@@ -52,6 +53,21 @@ def near_collision(
     section 3).
     """
     return (gap < threshold) & (follower_speed > leader_speed)
+
+
+def onsets(flags: torch.Tensor, previous: torch.Tensor | None = None) -> torch.Tensor:
+    """Where a flag rises: ``flags[k] & ~flags[k - 1]`` along the first (sub-step) dim.
+
+    Args:
+        flags: [K, S] booleans (e.g. near collisions per sub-step and slot).
+        previous: [S] the flags of the step before ``flags[0]`` (the last sub-step of
+            the previous interval); ``None`` counts a flag at ``k = 0`` as a rise.
+
+    Returns:
+        [K, S] booleans: a near-collision *event* is one rise.
+    """
+    before = torch.zeros_like(flags[:1]) if previous is None else previous.reshape(1, -1)
+    return flags & ~torch.cat([before, flags[:-1]])
 
 
 def time_headway(gap: torch.Tensor, speed: torch.Tensor, min_speed: float = 0.1) -> torch.Tensor:

@@ -7,7 +7,9 @@ traffic seeds: the mean paired difference with its interval
 (:func:`torchrl.collectors.paired_comparison`) and the relative gain in % with an
 interval from the same paired resampling. Gains are signed so that positive means
 SAINT-ACC is better: fewer near collisions, collisions, |accel|, |jerk| and latency;
-higher speed and throughput. The paper's "gain over Zhu" is ``(Zhu - SAINT) / Zhu``
+higher speed and throughput; the ``difference`` column is likewise signed (other minus
+SAINT-ACC for lower-is-better metrics, SAINT-ACC minus other otherwise, in the metric's
+unit). The paper's "gain over Zhu" is ``(Zhu - SAINT) / Zhu``
 for near collisions and ``(SAINT - Base) / Base`` for speed.
 """
 from __future__ import annotations
@@ -44,7 +46,9 @@ def relative_gain(candidate: torch.Tensor, reference: torch.Tensor, *, higher_is
     is taken per resample, so the interval accounts for the reference's own spread.
 
     Returns:
-        (gain %, low, high); NaN where the reference mean is 0.
+        (gain %, low, high). The gain is NaN where the reference mean is 0 (no relative
+        gain exists), and the interval is NaN when more than 2.5 % of the resamples
+        have a zero reference mean (an interval over the rest would be overconfident).
     """
     if candidate.shape != reference.shape or candidate.ndim != 1:
         raise ValueError(f"candidate and reference must be paired 1-d samples, got {candidate.shape} "
@@ -54,10 +58,14 @@ def relative_gain(candidate: torch.Tensor, reference: torch.Tensor, *, higher_is
     sign = 1.0 if higher_is_better else -1.0
 
     def gain(c: torch.Tensor, r: torch.Tensor) -> torch.Tensor:
-        return sign * (c.mean(-1) - r.mean(-1)) / r.mean(-1) * 100.0
+        reference_mean = r.mean(-1)
+        out = sign * (c.mean(-1) - reference_mean) / reference_mean * 100.0
+        return torch.where(reference_mean != 0, out, torch.full_like(out, float("nan")))
 
     samples = gain(candidate[indices], reference[indices])
     alpha = (1 - confidence) / 2
+    if samples.isnan().float().mean() > alpha:
+        return float(gain(candidate, reference)), float("nan"), float("nan")
     low, high = samples.nanquantile(torch.tensor([alpha, 1 - alpha], dtype=samples.dtype))
     return float(gain(candidate, reference)), float(low), float(high)
 

@@ -30,10 +30,14 @@ from tqdm import tqdm
 from saint_torchrl.env import SumoHighwayEnv
 from saint_torchrl.evaluation import ABLATION_THRESHOLD, make_policy, run_episode
 
-__all__ = ["RunSpec", "load_results", "run_sweep", "checkpoint_digest", "validate_specs"]
+__all__ = ["HARNESS_VERSION", "RunSpec", "available_cores", "checkpoint_digest", "load_results", "run_sweep",
+           "validate_specs"]
 
 logger = logging.getLogger(__name__)
 
+# Bump when what a run measures changes (a metric added or redefined): rows of another
+# version are not "done", so the same command reruns them (later lines win on reading).
+HARNESS_VERSION = 1
 _ENV_FIELDS = ("scenario", "penetration_rate", "merge_inflow", "exit_inflow", "mainline_inflow",
                "decision_interval", "episode_length", "seed")
 
@@ -100,10 +104,11 @@ class RunSpec:
         return {name: getattr(self, name) for name in _ENV_FIELDS}
 
     def record(self) -> dict:
-        return {"run_id": self.run_id, **dataclasses.asdict(self)}
+        """What determines the run (a shared run belongs to several points: no point labels)."""
+        fields = {k: v for k, v in dataclasses.asdict(self).items() if k not in ("experiment", "x", "run")}
+        return {"run_id": self.run_id, "harness_version": HARNESS_VERSION, **fields}
 
 
-@functools.lru_cache(maxsize=None)
 def checkpoint_digest(path: str | os.PathLike) -> str:
     """sha256 (first 16 hex digits) of a checkpoint file (a run folder: its policy file)."""
     path = Path(path)
@@ -111,7 +116,13 @@ def checkpoint_digest(path: str | os.PathLike) -> str:
         path = path / "checkpoint.pt" if (path / "checkpoint.pt").is_file() else path / "policy.pt"
     if not path.is_file():
         raise FileNotFoundError(f"checkpoint not found: {path}")
-    return hashlib.sha256(path.read_bytes()).hexdigest()[:16]
+    stat = path.stat()
+    return _digest(str(path.resolve()), stat.st_mtime_ns, stat.st_size)  # a retrained file is hashed again
+
+
+@functools.lru_cache(maxsize=None)
+def _digest(path: str, mtime_ns: int, size: int) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
 
 
 def validate_specs(specs: Sequence[RunSpec]) -> None:
@@ -122,8 +133,13 @@ def validate_specs(specs: Sequence[RunSpec]) -> None:
         make_policy(method, checkpoint, ttc_threshold=threshold)
 
 
-def load_results(path: str | Path) -> dict[str, dict]:
-    """run_id -> result row of a results file (empty if it does not exist)."""
+def load_results(path: str | Path, *, current_only: bool = True) -> dict[str, dict]:
+    """run_id -> result row of a results file (empty if it does not exist).
+
+    Args:
+        current_only: keep only rows of this :data:`HARNESS_VERSION` (rows without a
+            version are version 1).
+    """
     path = Path(path)
     rows: dict[str, dict] = {}
     if not path.is_file():
@@ -137,7 +153,8 @@ def load_results(path: str | Path) -> dict[str, dict]:
             except json.JSONDecodeError:
                 logger.warning("%s:%d is not a complete result (an interrupted write?); ignored", path, number)
                 continue
-            rows[row["run_id"]] = row
+            if not current_only or row.get("harness_version", 1) == HARNESS_VERSION:
+                rows[row["run_id"]] = row
     return rows
 
 
@@ -148,6 +165,14 @@ def _ends_with_newline(path: Path) -> bool:
 
 
 _POLICY_CACHE: dict = {}
+
+
+def available_cores() -> int:
+    """Cores this process may run on (a container's share, not the host's count)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
 
 
 def _init_worker(torch_threads: int) -> None:
@@ -186,7 +211,7 @@ def run_sweep(specs: Iterable[RunSpec], results_path: str | Path, *, workers: in
         torch_threads: torch threads per worker (the policies are tiny MLPs).
     """
     specs = list({spec.run_id: spec for spec in specs}.values())
-    workers = (os.cpu_count() or 1) if workers is None else workers
+    workers = available_cores() if workers is None else workers
     if not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
     results_path = Path(results_path)
@@ -210,9 +235,13 @@ def run_sweep(specs: Iterable[RunSpec], results_path: str | Path, *, workers: in
             bar.update()
 
         if workers == 1 or len(todo) <= 1:
+            threads = torch.get_num_threads()
             _init_worker(torch_threads)
-            for spec in todo:
-                keep(execute(spec))
+            try:
+                for spec in todo:
+                    keep(execute(spec))
+            finally:
+                torch.set_num_threads(threads)
         else:
             _run_in_pool(todo, keep, workers, torch_threads)
     bar.close()
@@ -220,18 +249,28 @@ def run_sweep(specs: Iterable[RunSpec], results_path: str | Path, *, workers: in
 
 
 def _run_in_pool(todo: list[RunSpec], keep, workers: int, torch_threads: int) -> None:
+    """Runs ``todo`` in ``workers`` processes; on a failure, stops submitting, keeps the
+    runs already in flight that finish, then raises naming the failed run."""
     context = multiprocessing.get_context("spawn")  # libsumo holds one simulation per process
     pool = concurrent.futures.ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,
                                                   initargs=(torch_threads,))
+    failure: tuple[RunSpec, BaseException] | None = None
     try:
         futures = {pool.submit(execute, spec): spec for spec in todo}
         for future in concurrent.futures.as_completed(futures):
-            try:
-                row = future.result()
-            except Exception as error:
-                spec = futures[future]
-                raise RuntimeError(f"run {spec.experiment}/{spec.method}/x={spec.x}/run={spec.run} "
-                                   f"(seed {spec.seed}) failed: {error}") from error
-            keep(row)
+            if future.cancelled():
+                continue
+            error = future.exception()
+            if error is None:
+                keep(future.result())
+            elif failure is None:
+                failure = (futures[future], error)
+                for pending in futures:  # the runs not started yet; those in flight finish
+                    pending.cancel()
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+    if failure is not None:
+        spec, error = failure
+        raise RuntimeError(f"run {spec.method} of {spec.experiment} at x={spec.x:g}, run {spec.run} (seed "
+                           f"{spec.seed}, {spec.scenario}) failed: {error}; the finished runs are kept, rerun "
+                           f"the same command to go on") from error

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import csv
 import json
+import math
+import os
 import sys
 from pathlib import Path
 
@@ -12,9 +14,11 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "recipes"))
 
 import evaluate  # noqa: E402
+import report  # noqa: E402
 from saint_acc import Config as TrainConfig, train  # noqa: E402
 
 from saint_torchrl.evaluation import METRICS, make_policy  # noqa: E402
+from saint_torchrl.measures import onsets  # noqa: E402
 from saint_torchrl.statistics import paired_gains, relative_gain, summarize  # noqa: E402
 from saint_torchrl.sweeps import RunSpec, load_results  # noqa: E402
 
@@ -46,7 +50,7 @@ def test_tiny_grid_end_to_end_with_resume(checkpoints, tmp_path):
     assert len(rows) == 8 and len({r["run_id"] for r in rows}) == 8
     assert {r["method"] for r in rows} == {"base", "saint"}
     assert {r["seed"] for r in rows} == {10_000, 10_001}  # paired: the same seeds for every method
-    assert len({r["pid"] for r in rows}) == 2  # two worker processes
+    assert os.getpid() not in {r["pid"] for r in rows}  # ran in worker processes
     for row in rows:
         assert all(key in row for key in METRICS)
         assert row["mean_speed"] > 0 and row["throughput"] >= 0
@@ -144,3 +148,41 @@ def test_relative_gain_and_paired_signs():
     summary = summarize(points, ["mean_speed"])
     assert [s["n"] for s in summary] == [4, 4]
     assert all(s["ci_low"] <= s["estimate"] <= s["ci_high"] for s in summary)
+
+
+def test_near_collision_events_count_rises_across_intervals():
+    first = torch.tensor([[1, 0, 1], [1, 0, 0], [0, 1, 1]], dtype=torch.bool)  # [K=3 sub-steps, 3 slots]
+    assert onsets(first).sum() == 4  # slot 0 once, slot 1 once, slot 2 twice
+    second = torch.tensor([[1, 1, 0], [1, 0, 0]], dtype=torch.bool)
+    # slots 1 and 2 were flagged at the end of the first interval: slot 1 goes on, slot 0 rises
+    assert onsets(second, first[-1]).tolist() == [[True, False, False], [False, False, False]]
+
+
+def test_report_verdicts():
+    claim = report.Claim("x", "penetration_on", "near_collision_events", "at", 40.0, x=0.8)
+    result = {"ours": 50.0, "n": 20}
+    assert report.verdict(claim, {**result, "low": 30.0, "high": 60.0}) == "reproduced"
+    assert report.verdict(claim, {**result, "low": -5.0, "high": 60.0}).startswith("inconclusive")
+    assert report.verdict(claim, {**result, "low": 45.0, "high": 60.0}) == "partly (direction; ours larger)"
+    assert report.verdict(claim, {**result, "low": -5.0, "high": 20.0}).startswith("not reproduced")
+    assert report.verdict(claim, {**result, "low": -50.0, "high": -20.0}) == "contradicted"
+    assert report.verdict(claim, {**result, "low": math.nan, "high": math.nan}).startswith("undefined")
+    assert report.verdict(claim, {**result, "n": 3, "low": 30.0, "high": 60.0}).startswith("too few")
+    assert report.verdict(claim, {"ours": None}) == "no runs"
+    marginal = report.Claim("m", "interval", "mean_speed", "direction", x=1.0, x_other=3.0, sign=0)
+    assert report.verdict(marginal, {**result, "low": -0.5, "high": 0.5}) == "reproduced"
+    assert report.verdict(marginal, {**result, "low": -0.5, "high": 1.5}) == "inconclusive"
+    assert report.verdict(marginal, {**result, "low": 1.2, "high": 1.5}) == "not reproduced"
+
+
+def test_report_claims_on_paired_rows():
+    def rows(method, values):
+        return [{"seed": i, "near_collision_events": v, "mean_speed": 20.0 + v, "method": method}
+                for i, v in enumerate(values)]
+    points = {(0.4, "saint"): rows("saint", [5, 5, 5, 5, 5]), (0.4, "zhu"): rows("zhu", [10, 10, 10, 10, 10]),
+              (0.8, "saint"): rows("saint", [0, 0, 0, 0, 0]), (0.8, "zhu"): rows("zhu", [0, 0, 0, 0, 0])}
+    up_to = report.evaluate_claim(report.Claim("u", "e", "near_collision_events", "max", 50.0), points)
+    assert up_to["ours"] == pytest.approx(50.0) and up_to["where"] == 0.4  # 0.8 has no relative gain
+    mean = report.evaluate_claim(report.Claim("m", "e", "near_collision_events", "mean", 50.0), points)
+    assert math.isnan(mean["ours"])  # one point undefined: so is the average
+    assert report.evaluate_claim(report.Claim("n", "e", "mean_speed", "mean", 1.0), {})["ours"] is None

@@ -16,6 +16,7 @@ import matplotlib
 matplotlib.use("Agg")  # files only: no display on servers and in CI
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import NullFormatter  # noqa: E402
 
 __all__ = ["PAPER_FIGURES", "METHOD_STYLE", "METRIC_LABELS", "plot_metric", "plot_latency_cdf", "plot_spacetime",
            "write_figures"]
@@ -127,6 +128,7 @@ def plot_latency_cdf(latencies: dict[str, Sequence[float]], path: str | Path) ->
         axis.step(values, np.arange(1, len(values) + 1) / len(values), where="post", color=colour,
                   label=f"{label} (mean {values.mean():.3f} ms, {len(values)} decisions)")
     axis.set_xscale("log")
+    axis.xaxis.set_minor_formatter(NullFormatter())  # labelled minor ticks overlap on a log axis
     axis.set_xlabel("decision latency (ms)")
     axis.set_ylabel("CDF")
     axis.set_title("computational delay of one greedy decision", fontsize=8)

@@ -194,8 +194,8 @@ def table(cfg, results_dir: Path) -> str:
     rows = load_results(results_dir / "results.jsonl")
     built = evaluate.build_specs(cfg)
     points = {name: evaluate.points_of(specs, rows) for name, (_, specs) in built.items()}
-    lines = ["| # | claim (paper) | paper | ours [95 % CI] | paired runs | where | verdict |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| # | claim (paper) | paper | ours [95 % CI] | paired runs | where | verdict | command |",
+             "|---|---|---|---|---|---|---|---|"]
     for number, claim in enumerate(CLAIMS, 1):
         result = evaluate_claim(claim, points[claim.experiment])
         paper = f"{claim.paper:+g} %" if claim.paper is not None else {1: "> 0", -1: "< 0", 0: "≈ 0"}[claim.sign]
@@ -205,7 +205,10 @@ def table(cfg, results_dir: Path) -> str:
             unit = result["unit"]
             ours = f"{result['ours']:+.1f}{unit} [{result['low']:+.1f}, {result['high']:+.1f}]"
             n, where = result["n"], result["where"]
-        lines.append(f"| {number} | {claim.text} | {paper} | {ours} | {n} | {where} | {verdict(claim, result)} |")
+        where = f"{where:g}" if isinstance(where, float) else where
+        command = f"`evaluate.py --experiments {claim.experiment} --runs {cfg.runs}`"
+        lines.append(f"| {number} | {claim.text} | {paper} | {ours} | {n} | {where} | {verdict(claim, result)} "
+                     f"| {command} |")
     lines += ["", "Verdict rule (mechanical): *reproduced* when our 95 % CI contains the paper's number and excludes 0 "
               "(for a direction claim: excludes 0 on the claimed side); *inconclusive* when it contains both; "
               "*partly (direction)* when it excludes 0 on the paper's side but misses its number (larger or "

@@ -25,7 +25,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import evaluate  # noqa: E402
 
-from saint_torchrl.statistics import HIGHER_IS_BETTER, RESAMPLES  # noqa: E402
+from saint_torchrl.statistics import (  # noqa: E402
+    HIGHER_IS_BETTER, RESAMPLES, percentile_interval, relative_gain_samples,
+)
 from saint_torchrl.sweeps import load_results  # noqa: E402
 
 SAFETY, SPEED, COMFORT = "near_collision_events", "mean_speed", "mean_abs_accel"
@@ -99,20 +101,7 @@ def paired(points, x, method, versus, metric, x_other=None):
 
 
 def gain_samples(candidate, reference, metric, indices):
-    """Relative gain in % (positive: candidate better) for the full sample and each resample."""
-    sign = 1.0 if metric in HIGHER_IS_BETTER else -1.0
-
-    def gain(c, r):
-        reference_mean = r.mean(-1)
-        out = sign * (c.mean(-1) - reference_mean) / reference_mean * 100.0
-        return torch.where(reference_mean != 0, out, torch.full_like(out, math.nan))
-
-    return gain(candidate, reference), gain(candidate[indices], reference[indices])
-
-
-def interval(samples):
-    low, high = samples.nanquantile(torch.tensor([0.025, 0.975], dtype=samples.dtype))
-    return float(low), float(high)
+    return relative_gain_samples(candidate, reference, indices, higher_is_better=metric in HIGHER_IS_BETTER)
 
 
 def evaluate_claim(claim: Claim, points) -> dict:
@@ -124,7 +113,7 @@ def evaluate_claim(claim: Claim, points) -> dict:
             return {"ours": None}
         idx = torch.randint(len(a), (RESAMPLES, len(a)), generator=generator)
         diff = a - b
-        low, high = interval(diff[idx].mean(-1))
+        low, high = percentile_interval(diff[idx].mean(-1))
         return {"ours": float(diff.mean()), "low": low, "high": high, "n": len(a), "unit": "",
                 "where": f"{claim.x:g} vs {claim.x_other:g}"}
     if claim.kind in ("at", "max"):
@@ -137,7 +126,7 @@ def evaluate_claim(claim: Claim, points) -> dict:
             estimate, samples = gain_samples(c, r, claim.metric, idx)
             if not torch.isfinite(estimate):  # no relative gain where the reference mean is 0
                 continue
-            low, high = interval(samples) if samples.isnan().float().mean() <= 0.025 else (math.nan, math.nan)
+            low, high = percentile_interval(samples)
             if best is None or float(estimate) > best["ours"]:
                 best = {"ours": float(estimate), "low": low, "high": high, "n": len(c), "unit": "%", "where": x}
         return best or {"ours": None}
@@ -153,7 +142,7 @@ def evaluate_claim(claim: Claim, points) -> dict:
             return {"ours": None}
         idx = torch.randint(n, (RESAMPLES, n), generator=generator)
         estimates, resamples = zip(*(gain_samples(c, r, claim.metric, idx) for c, r in pairs))
-        low, high = interval(torch.stack(resamples).mean(0))
+        low, high = percentile_interval(torch.stack(resamples).mean(0))
         return {"ours": float(torch.stack(estimates).mean()), "low": low, "high": high, "n": n, "unit": "%",
                 "where": "mean of " + ", ".join(f"{x:g}" for x in xs)}
     raise ValueError(f"unknown claim kind {claim.kind!r}")

@@ -19,8 +19,8 @@ from collections.abc import Sequence
 import torch
 from torchrl.collectors import bootstrap_estimate, paired_comparison
 
-__all__ = ["LOWER_IS_BETTER", "HIGHER_IS_BETTER", "summarize", "paired_gains", "relative_gain", "SUMMARY_COLUMNS",
-           "GAIN_COLUMNS"]
+__all__ = ["LOWER_IS_BETTER", "HIGHER_IS_BETTER", "summarize", "paired_gains", "relative_gain",
+           "relative_gain_samples", "percentile_interval", "SUMMARY_COLUMNS", "GAIN_COLUMNS"]
 
 LOWER_IS_BETTER = ("near_collisions", "near_collision_events", "collisions", "mean_abs_accel", "mean_abs_jerk",
                    "decision_ms")
@@ -37,6 +37,38 @@ def _generator(seed: int) -> torch.Generator:
     return torch.Generator().manual_seed(seed)
 
 
+def relative_gain_samples(candidate: torch.Tensor, reference: torch.Tensor, indices: torch.Tensor, *,
+                          higher_is_better: bool) -> tuple[torch.Tensor, torch.Tensor]:
+    """Relative gain in % (positive: candidate better), on the full sample and per resample.
+
+    Args:
+        candidate, reference: paired samples ``[n]``.
+        indices: ``[num_resamples, n]`` pair indices; both sides are resampled together.
+        higher_is_better: the metric's direction.
+
+    Returns:
+        (gain, per-resample gains); NaN wherever the reference mean is 0.
+    """
+    sign = 1.0 if higher_is_better else -1.0
+
+    def gain(c: torch.Tensor, r: torch.Tensor) -> torch.Tensor:
+        reference_mean = r.mean(-1)
+        out = sign * (c.mean(-1) - reference_mean) / reference_mean * 100.0
+        return torch.where(reference_mean != 0, out, torch.full_like(out, float("nan")))
+
+    return gain(candidate, reference), gain(candidate[indices], reference[indices])
+
+
+def percentile_interval(samples: torch.Tensor, confidence: float = CONFIDENCE) -> tuple[float, float]:
+    """The percentile interval of bootstrap samples; NaN when more than the interval's tail
+    share of them is undefined (an interval over the rest would be overconfident)."""
+    alpha = (1 - confidence) / 2
+    if samples.isnan().to(samples.dtype).mean() > alpha:
+        return float("nan"), float("nan")
+    low, high = samples.nanquantile(torch.tensor([alpha, 1 - alpha], dtype=samples.dtype))
+    return float(low), float(high)
+
+
 def relative_gain(candidate: torch.Tensor, reference: torch.Tensor, *, higher_is_better: bool,
                   confidence: float = CONFIDENCE, num_resamples: int = RESAMPLES,
                   generator: torch.Generator | None = None) -> tuple[float, float, float]:
@@ -48,26 +80,15 @@ def relative_gain(candidate: torch.Tensor, reference: torch.Tensor, *, higher_is
     Returns:
         (gain %, low, high). The gain is NaN where the reference mean is 0 (no relative
         gain exists), and the interval is NaN when more than 2.5 % of the resamples
-        have a zero reference mean (an interval over the rest would be overconfident).
+        have a zero reference mean (see :func:`percentile_interval`).
     """
     if candidate.shape != reference.shape or candidate.ndim != 1:
         raise ValueError(f"candidate and reference must be paired 1-d samples, got {candidate.shape} "
                          f"and {reference.shape}")
     n = candidate.numel()
     indices = torch.randint(n, (num_resamples, n), generator=generator)
-    sign = 1.0 if higher_is_better else -1.0
-
-    def gain(c: torch.Tensor, r: torch.Tensor) -> torch.Tensor:
-        reference_mean = r.mean(-1)
-        out = sign * (c.mean(-1) - reference_mean) / reference_mean * 100.0
-        return torch.where(reference_mean != 0, out, torch.full_like(out, float("nan")))
-
-    samples = gain(candidate[indices], reference[indices])
-    alpha = (1 - confidence) / 2
-    if samples.isnan().float().mean() > alpha:
-        return float(gain(candidate, reference)), float("nan"), float("nan")
-    low, high = samples.nanquantile(torch.tensor([alpha, 1 - alpha], dtype=samples.dtype))
-    return float(gain(candidate, reference)), float(low), float(high)
+    gain, samples = relative_gain_samples(candidate, reference, indices, higher_is_better=higher_is_better)
+    return (float(gain), *percentile_interval(samples, confidence))
 
 
 def _metric_values(rows: Sequence[dict], metric: str) -> torch.Tensor:

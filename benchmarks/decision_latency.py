@@ -15,18 +15,27 @@ software, so only the order of magnitude compares).
 """
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import statistics
 import time
 
 import torch
+import tyro
 from tensordict import TensorDict
 
-from saint_torchrl.agents import (
+from saint_torchrl.environment import GAP_ACTIONS, MAX_TTC_THRESHOLD, TTC_ACTIONS, ttc_threshold_of_action
+from saint_torchrl.environment.traffic import OBSERVATION_SIZE, TTC_FEATURE
+from saint_torchrl.method.agents import (
     GreedyDecision, make_acc_actor, make_hierarchical_policy, make_q_network, make_ttc_actor,
 )
-from saint_torchrl.env import GAP_ACTIONS, TTC_ACTIONS
-from saint_torchrl.training import load_greedy_policy
+from saint_torchrl.method.rewards import ZHU_TTC_THRESHOLD
+from saint_torchrl.method.training import load_greedy_policy
+
+
+@dataclasses.dataclass
+class Config:
+    repeats: int = 5000  # timed decisions per variant
+    checkpoint: str | None = None  # a SAINT run directory or policy.pt (default: fresh weights)
 
 
 def timed(fn, repeats: int) -> list[float]:
@@ -40,11 +49,7 @@ def timed(fn, repeats: int) -> list[float]:
     return samples
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--repeats", type=int, default=5000)
-    parser.add_argument("--checkpoint", default=None, help="a SAINT run directory (default: fresh weights)")
-    args = parser.parse_args()
+def main(args: Config) -> None:
     torch.set_num_threads(1)
     torch.manual_seed(0)
     if args.checkpoint:
@@ -53,16 +58,16 @@ def main() -> None:
     else:
         ttc_net, acc_net = make_q_network(TTC_ACTIONS), make_q_network(GAP_ACTIONS)
         saint = GreedyDecision(acc_net, ttc_net)
-    zhu = GreedyDecision(acc_net, constant_threshold=4.0)
+    zhu = GreedyDecision(acc_net, constant_threshold=ZHU_TTC_THRESHOLD)
     composable = make_hierarchical_policy(make_acc_actor(acc_net), make_ttc_actor(ttc_net))
     for module in (saint, zhu, composable, ttc_net, acc_net):
         module.eval()
-    observation = torch.rand(13)
+    observation = torch.rand(OBSERVATION_SIZE)
 
     def bare() -> int:
         ttc_action = ttc_net(observation).argmax(-1)
         acc_input = observation.clone()
-        acc_input[11] = 0.05 * ttc_action
+        acc_input[TTC_FEATURE] = ttc_threshold_of_action(ttc_action) / MAX_TTC_THRESHOLD
         return int(acc_net(acc_input).argmax(-1))
 
     def hierarchical() -> int:
@@ -88,4 +93,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(tyro.cli(Config, description=__doc__))

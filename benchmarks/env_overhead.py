@@ -12,22 +12,28 @@ over TraCI.
 """
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import statistics
 import time
 
-import numpy as np
 import torch
+import tyro
 
-from saint_torchrl import SumoHighwayEnv
-from saint_torchrl.demand import write_routes
-from saint_torchrl.env import gap_of_action
-from saint_torchrl.sumo import (
-    VAR_ARRIVED_VEHICLES_IDS, VAR_DEPARTED_VEHICLES_IDS, VAR_LEADER, VEHICLE_VARIABLES,
-)
+from saint_torchrl import SumoHighwayEnv, TrafficDemand
+from saint_torchrl.environment import EPISODE_LENGTH, gap_of_action
 
 
-def env_episode(args, backend: str, seed: int) -> tuple[float, list[int], int]:
+@dataclasses.dataclass
+class Config:
+    scenario: str = "onramp"  # "onramp" or "offramp"
+    penetration_rate: float = TrafficDemand.penetration_rate  # share of equipped vehicles
+    episode_length: float = EPISODE_LENGTH  # s of simulated time
+    repeats: int = 3  # env/raw pairs; the ratio is of the medians
+    traci_repeats: int = 1  # env episodes over TraCI (0: none)
+    seed: int = 7  # traffic seed of every repeat
+
+
+def env_episode(args: Config, backend: str, seed: int) -> tuple[float, list[int], int]:
     env = SumoHighwayEnv(args.scenario, penetration_rate=args.penetration_rate, seed=seed,
                          episode_length=args.episode_length, backend=backend)
     try:
@@ -41,57 +47,20 @@ def env_episode(args, backend: str, seed: int) -> tuple[float, list[int], int]:
     return elapsed, td["acc", "action"].tolist(), steps
 
 
-def raw_episode(args, seed: int, actions: list[int]) -> float:
+def raw_episode(args: Config, seed: int, actions: list[int]) -> float:
     """The same episode straight on libsumo: what the env cannot avoid doing."""
-    import libsumo
-
     env = SumoHighwayEnv(args.scenario, penetration_rate=args.penetration_rate, seed=seed,
                          episode_length=args.episode_length)
-    rng, sumo_seed = env._episode_seeds()
-    route_file = env._work_dir / "raw.rou.xml"
-    write_routes(route_file, env.scenario, env.demand, horizon=env.episode_length, rng=rng,
-                 driver=env.driver, acc_vehicle=env.acc_vehicle, initial_gap=env.initial_gap)
-    command = env._sim.command(route_file, sumo_seed)
-    equipped_types = env._sim.equipped_types
-    substeps = env.steps_per_decision
     try:
-        start = time.perf_counter()
-        libsumo.start(command)
-        libsumo.simulation.subscribe([VAR_DEPARTED_VEHICLES_IDS, VAR_ARRIVED_VEHICLES_IDS])
-        gap = env.initial_gap
-        for vtype in equipped_types:
-            libsumo.vehicletype.setMinGap(vtype, gap)
-        for action in actions:
-            if gap_of_action(action) != gap:
-                gap = gap_of_action(action)
-                for vtype in equipped_types:
-                    libsumo.vehicletype.setMinGap(vtype, gap)
-            for _ in range(substeps):
-                libsumo.simulationStep()
-                events = libsumo.simulation.getSubscriptionResults()
-                for vehicle in events[VAR_DEPARTED_VEHICLES_IDS]:
-                    libsumo.vehicle.subscribe(vehicle, VEHICLE_VARIABLES, 0.0, 2.0**31, {VAR_LEADER: 250.0})
-                    libsumo.vehicle.getTypeID(vehicle)
-                libsumo.simulation.getCollisions()
-                libsumo.vehicle.getAllSubscriptionResults()
-        elapsed = time.perf_counter() - start
-        libsumo.close()
+        route_file, sumo_seed = env.episode_inputs()
+        return env.simulation.raw_episode(route_file, sumo_seed, [gap_of_action(a) for a in actions],
+                                          env.steps_per_decision, env.initial_gap)
     finally:
         env.close()
-    return elapsed
 
 
-def main() -> None:
+def main(args: Config) -> None:
     import libsumo  # noqa: F401  (import cost is not per-episode cost)
-
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--scenario", default="onramp")
-    parser.add_argument("--penetration-rate", type=float, default=0.2)
-    parser.add_argument("--episode-length", type=float, default=420.0)
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--traci-repeats", type=int, default=1)
-    parser.add_argument("--seed", type=int, default=7)
-    args = parser.parse_args()
 
     env_times, raw_times = [], []
     for repeat in range(args.repeats):
@@ -111,5 +80,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    np.set_printoptions(precision=3)
-    main()
+    main(tyro.cli(Config, description=__doc__))

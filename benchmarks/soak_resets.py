@@ -9,26 +9,29 @@ the end; the last line is ``rss_growth_mb=<MB>`` (target < 50 MB over 1000 reset
 """
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import time
 
 import psutil
 import torch
+import tyro
 
 from saint_torchrl import SumoHighwayEnv
+
+
+@dataclasses.dataclass
+class Config:
+    resets: int = 1000  # episodes started in one process
+    steps: int = 3  # decisions per episode
+    warmup: int = 20  # resets before the baseline RSS
+    backend: str = "libsumo"  # "libsumo" or "traci"
 
 
 def rss_mb() -> float:
     return psutil.Process().memory_info().rss / 2**20
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--resets", type=int, default=1000)
-    parser.add_argument("--steps", type=int, default=3, help="decisions per episode")
-    parser.add_argument("--warmup", type=int, default=20, help="resets before the baseline RSS")
-    parser.add_argument("--backend", default="libsumo")
-    args = parser.parse_args()
+def main(args: Config) -> None:
 
     env = SumoHighwayEnv("onramp", seed=0, backend=args.backend, episode_length=float(args.steps))
     torch.manual_seed(0)
@@ -50,4 +53,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(tyro.cli(Config, description=__doc__))

@@ -1,10 +1,10 @@
 """Sweep scaling: runs per second of the evaluation harness with 1 worker and with 2.
 
 The same runs (greedy SAINT-ACC, on-ramp, 20 % penetration, distinct seeds, full
-420 s episodes) go through :func:`saint_torchrl.sweeps.run_sweep` twice, into fresh
+420 s episodes) go through :func:`saint_torchrl.reproduction.run_sweep` twice, into fresh
 results files: once in this process (1 worker), once with 2 worker processes (their
 start-up and imports included). Also reports the per-run cost against the raw libsumo
-loop of the same episode (same routes, SUMO seed and gaps; see env_overhead.py).
+loop of the same episode (same routes, SUMO seed and gaps; ``SumoSimulation.raw_episode``).
 The last line is ``ratio=<runs/s with 2 workers / runs/s with 1>`` (target >= 1.8).
 
     python benchmarks/sweep_scaling.py                 # 16 runs per setting
@@ -12,52 +12,46 @@ The last line is ``ratio=<runs/s with 2 workers / runs/s with 1>`` (target >= 1.
 """
 from __future__ import annotations
 
-import argparse
-import sys
+import dataclasses
 import tempfile
 import time
 from pathlib import Path
 
 import torch
+import tyro
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from env_overhead import raw_episode  # noqa: E402
-
-from saint_torchrl import SumoHighwayEnv  # noqa: E402
-from saint_torchrl.evaluation import make_policy  # noqa: E402
-from saint_torchrl.sweeps import RunSpec, run_sweep  # noqa: E402
+from saint_torchrl import SumoHighwayEnv, TrafficDemand
+from saint_torchrl.environment import EPISODE_LENGTH, gap_of_action
+from saint_torchrl.reproduction import RunSpec, make_policy, play_episode, run_sweep
 
 
-def greedy_actions(spec: RunSpec) -> list[int]:
-    """The gap actions of the run's greedy SAINT-ACC episode, for the raw loop to replay."""
+@dataclasses.dataclass
+class Config:
+    checkpoint: str = "docs/results/saint-onramp-s0-policy.pt"  # the SAINT-ACC policy evaluated
+    scenario: str = "onramp"  # "onramp" or "offramp"
+    penetration_rate: float = TrafficDemand.penetration_rate  # share of equipped vehicles
+    episode_length: float = EPISODE_LENGTH  # s of simulated time per run
+    runs: int = 16  # runs per worker setting
+    seed: int = 20_000  # traffic seed of run 0
+
+
+def raw_seconds(spec: RunSpec) -> float:
+    """The raw libsumo loop of the run's episode, replaying its greedy SAINT-ACC gaps."""
     policy = make_policy("saint", spec.checkpoint)
     env = SumoHighwayEnv(**spec.env_kwargs())
     try:
-        actions = []
-        td = env.reset()
-        with torch.no_grad():
-            while True:
-                td = env.step(policy(td))
-                actions.append(int(td["acc", "action"]))
-                if td["next", "done"].item():
-                    break
-                td = td["next"].exclude("traffic")
-        return actions
+        gaps = [gap_of_action(int(td["acc", "action"])) for td, _ in play_episode(env, policy)]
+    finally:
+        env.close()
+    env = SumoHighwayEnv(**spec.env_kwargs())  # a fresh env: its next episode is the run's again
+    try:
+        route_file, sumo_seed = env.episode_inputs()
+        return env.simulation.raw_episode(route_file, sumo_seed, gaps, env.steps_per_decision, env.initial_gap)
     finally:
         env.close()
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--checkpoint", default="docs/results/saint-onramp-s0-policy.pt")
-    parser.add_argument("--scenario", default="onramp")
-    parser.add_argument("--penetration-rate", type=float, default=0.2)
-    parser.add_argument("--episode-length", type=float, default=420.0)
-    parser.add_argument("--runs", type=int, default=16)
-    parser.add_argument("--seed", type=int, default=20_000)
-    args = parser.parse_args()
+def main(args: Config) -> None:
     torch.set_num_threads(1)
 
     specs = [RunSpec.make(experiment="scaling", method="saint", scenario=args.scenario, x=0.0, run=i,
@@ -67,18 +61,17 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for workers in (1, 2):
             start = time.perf_counter()
-            rows = run_sweep(specs, Path(tmp) / f"results-{workers}.jsonl", workers=workers, progress=False)
+            rows = run_sweep(specs, Path(tmp) / f"results-{workers}.jsonl", workers=workers)
             wall = time.perf_counter() - start
             rates[workers] = len(rows) / wall
             per_run[workers] = sum(r["wall_s"] for r in rows.values()) / len(rows)
             print(f"{workers} worker(s): {len(rows)} runs in {wall:.1f} s = {rates[workers]:.3f} runs/s "
                   f"(mean episode {per_run[workers]:.2f} s inside the worker)")
-    actions = greedy_actions(specs[0])
-    raw = raw_episode(args, args.seed, actions)
+    raw = raw_seconds(specs[0])
     print(f"raw libsumo loop of the run-0 episode: {raw:.2f} s; harness per run (1 worker): {per_run[1]:.2f} s "
           f"= {per_run[1] / raw:.2f} x raw")
     print(f"ratio={rates[2] / rates[1]:.3f}")
 
 
 if __name__ == "__main__":
-    main()
+    main(tyro.cli(Config, description=__doc__))

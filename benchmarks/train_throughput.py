@@ -10,26 +10,23 @@ The last line is ``ratio=<train/rollout>`` (target >= 0.5).
 """
 from __future__ import annotations
 
-import argparse
-import sys
+import dataclasses
 import tempfile
 import time
-from pathlib import Path
 
 import torch
+import tyro
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "recipes"))
-
-from saint_acc import Config, train  # noqa: E402
-
-from saint_torchrl.training import make_env  # noqa: E402
+from saint_torchrl.method import TrainConfig, make_env, train
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--frames", type=int, default=4200, help="decisions per measurement (10 episodes)")
-    parser.add_argument("--seed", type=int, default=3)
-    args = parser.parse_args()
+@dataclasses.dataclass
+class Config:
+    frames: int = 4200  # decisions per measurement (10 episodes)
+    seed: int = 3  # seeds the env and torch
+
+
+def main(args: Config) -> None:
     torch.set_num_threads(1)
 
     env = make_env("saint", seed=args.seed)
@@ -43,8 +40,8 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory() as out:
         # warmup_frames=64: learning (1 update per agent per frame) starts almost at once
-        run = train(Config(total_frames=args.frames, seed=args.seed, out_dir=out, logger="none",
-                           warmup_frames=64, progress=False, checkpoint_frames=10**9))
+        run = train(TrainConfig(total_frames=args.frames, seed=args.seed, out_dir=out, logger="none",
+                                warmup_frames=64, checkpoint_frames=10**9))
     train_fps = run["frames"] / run["wall_time_s"]
     print(f"env rollout (random actions, rewards): {rollout_fps:.1f} frames/s")
     print(f"SAINT-ACC training (2 agents, 1 update/frame each): {train_fps:.1f} frames/s")
@@ -52,4 +49,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(tyro.cli(Config, description=__doc__))

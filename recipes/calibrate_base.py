@@ -11,67 +11,47 @@ inflows and seeds, prints a table and writes ``docs/calibration.png`` and
 """
 from __future__ import annotations
 
-import argparse
 import csv
 import dataclasses
 import multiprocessing as mp
 from pathlib import Path
 
-import torch
+import tyro
+from matplotlib.figure import Figure
 from tqdm import tqdm
+
+from saint_torchrl import SumoHighwayEnv, TrafficDemand
+from saint_torchrl.reproduction import base_policy, run_episode
 
 
 @dataclasses.dataclass
 class Config:
-    scenario: str = "onramp"
+    scenario: str = "onramp"  # "onramp" or "offramp"
     merge_inflows: tuple[float, ...] = (200.0, 600.0, 1000.0, 1400.0, 1800.0, 2200.0)  # veh/h
-    mainline_inflow: float = 1800.0  # veh/h/lane (paper)
-    seeds: int = 3
-    first_seed: int = 1000
+    mainline_inflow: float = TrafficDemand.mainline_inflow  # veh/h/lane (paper)
+    seeds: int = 3  # Base episodes per merging inflow
+    first_seed: int = 1000  # traffic seed of the first episode
     episode_length: float = 420.0  # s (paper: 7 min)
-    workers: int = 2
-    out_dir: str = "docs"
+    workers: int = 2  # processes, one SUMO each
+    out_dir: str = "docs"  # where calibration.csv and calibration.png go
 
 
-def run_episode(args: tuple[Config, float, int]) -> dict:
-    from saint_torchrl import SumoHighwayEnv
-
+def base_episode(args: tuple[Config, float, int]) -> dict:
     cfg, merge_inflow, seed = args
     env = SumoHighwayEnv(cfg.scenario, penetration_rate=0.0, seed=seed, merge_inflow=merge_inflow,
                          mainline_inflow=cfg.mainline_inflow, episode_length=cfg.episode_length)
     try:
-        td = env.reset()
-        # Base has no equipped vehicle: the actions reach no one.
-        td["acc", "action"] = torch.tensor(9)
-        td["ttc", "action"] = torch.tensor(8)
-        near = collisions = 0
-        speeds = []
-        while True:
-            td = env.step(td)
-            traffic = td["next", "traffic"]
-            near += int(traffic["near_collisions"])
-            collisions += int(traffic["collisions"])
-            speeds.append(float(traffic["mean_speed"]))
-            if bool(td["next", "done"]):
-                break
-            td = td["next"].exclude("traffic").update({"acc": td["acc"], "ttc": td["ttc"]})
+        result = run_episode(env, base_policy)  # Base has no equipped vehicle: the actions reach no one
     finally:
         env.close()
-    return {"merge_inflow": merge_inflow, "seed": seed, "near_collisions": near,
-            "collisions": collisions, "mean_speed": sum(speeds) / len(speeds)}
+    return {"merge_inflow": merge_inflow, "seed": seed, "near_collisions": int(result["near_collisions"]),
+            "collisions": int(result["collisions"]), "mean_speed": result["mean_speed"]}
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    for field in dataclasses.fields(Config):
-        if field.name == "merge_inflows":
-            parser.add_argument("--merge-inflows", type=float, nargs="+", default=list(field.default))
-        else:
-            parser.add_argument(f"--{field.name.replace('_', '-')}", type=type(field.default), default=field.default)
-    cfg = Config(**{k: tuple(v) if isinstance(v, list) else v for k, v in vars(parser.parse_args()).items()})
+def main(cfg: Config) -> None:
     jobs = [(cfg, m, cfg.first_seed + s) for m in cfg.merge_inflows for s in range(cfg.seeds)]
     with mp.get_context("spawn").Pool(cfg.workers) as pool:
-        rows = list(tqdm(pool.imap(run_episode, jobs), total=len(jobs), desc="Base episodes"))
+        rows = list(tqdm(pool.imap(base_episode, jobs), total=len(jobs), desc="Base episodes"))
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "calibration.csv", "w", newline="") as handle:
@@ -88,12 +68,8 @@ def main() -> None:
         summary.append((m, near, speed))
         print(f"{m:>11.0f} {sum(near) / len(near):>18.1f} {sum(coll) / len(coll):>10.1f} {sum(speed) / len(speed):>15.2f}")
 
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax_near, ax_speed) = plt.subplots(1, 2, figsize=(10, 4))
+    fig = Figure(figsize=(10, 4))
+    ax_near, ax_speed = fig.subplots(1, 2)
     for m, near, speed in summary:
         ax_near.scatter([m] * len(near), near, color="tab:red", alpha=0.6)
         ax_speed.scatter([m] * len(speed), speed, color="tab:blue", alpha=0.6)
@@ -111,4 +87,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(tyro.cli(Config, description=__doc__))

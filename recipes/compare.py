@@ -1,57 +1,48 @@
 """The main job: train SAINT-ACC and Zhu briefly, then compare them with Base on held-out seeds.
 
-    python recipes/compare.py                       # ~5 minutes on 2 cores
+    python recipes/compare.py                       # ~4 minutes on 2 cores
     python recipes/compare.py --train-frames 42000 --eval-seeds 10
+    python recipes/compare.py --saint-run docs/results/saint-onramp-s0-policy.pt \\
+        --zhu-run docs/results/zhu-onramp-s0-policy.pt     # evaluate the committed agents
 
-Both methods train on the same scenario and budget (``recipes/saint_acc.py`` with
-``Config`` overrides), then each method, Base included, runs one greedy episode on
-each held-out traffic seed (paired: seed i is the same traffic for every method).
+Both methods train on the same scenario and budget (``saint_torchrl.method.train``),
+then each method, Base and a random policy included, runs one greedy episode on each
+held-out traffic seed (paired: seed i is the same traffic for every method).
 """
+
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import functools
 import json
+import logging
 import statistics
-import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+import tyro
+from tqdm import tqdm
 
-from saint_acc import Config as TrainConfig, train  # noqa: E402
-from tqdm import tqdm  # noqa: E402
-
-from saint_torchrl.evaluation import RandomActions, base_policy, evaluate  # noqa: E402
-from saint_torchrl.training import load_greedy_policy, make_env  # noqa: E402
-
-
-ENV_KEYS = ("scenario", "penetration_rate", "merge_inflow", "exit_inflow", "mainline_inflow",
-            "decision_interval", "episode_length")
+from saint_torchrl.environment import TRAFFIC_SETTINGS, TrafficDemand
+from saint_torchrl.method import TrainConfig, load_greedy_policy, make_env, train
+from saint_torchrl.reproduction import RandomActions, base_policy, evaluate
 
 
 @dataclasses.dataclass
 class Config:
-    scenario: str = "onramp"
-    penetration_rate: float = 0.4
-    merge_inflow: float = 1200.0     # veh/h
-    train_frames: int = 6300         # per method: 15 episodes of 420 decisions
-    seed: int = 0                    # training seed
-    eval_seeds: int = 3              # held-out traffic seeds (paired across methods)
-    first_eval_seed: int = 10_000    # far from the training seeds
-    out_dir: str = "runs/compare"
-    saint_run: str = ""              # evaluate this trained SAINT run instead of training one
-    zhu_run: str = ""                # evaluate this trained Zhu run instead of training one
+    scenario: str = "onramp"  # "onramp" or "offramp"
+    penetration_rate: float = 0.4  # share of equipped vehicles, training and evaluation
+    merge_inflow: float = TrafficDemand.merge_inflow  # veh/h
+    train_frames: int = 6300  # decisions per method: 15 episodes of 420
+    seed: int = 0  # training seed (and the random policy's)
+    eval_seeds: int = 3  # held-out traffic seeds (paired across methods)
+    first_eval_seed: int = 10_000  # far from the training seeds
+    out_dir: str = "runs/compare"  # training runs and results.json
+    saint_run: str = ""  # evaluate this trained SAINT run (folder or policy.pt) instead of training one
+    zhu_run: str = ""  # evaluate this trained Zhu run instead of training one
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    for field in dataclasses.fields(Config):
-        parser.add_argument(f"--{field.name.replace('_', '-')}", type=type(field.default), default=field.default)
-    cfg = Config(**vars(parser.parse_args()))
+def main(cfg: Config) -> None:
     env_kwargs = dict(scenario=cfg.scenario, merge_inflow=cfg.merge_inflow)
-
     policies, trained_frames = {}, {}
     for method, given in (("saint", cfg.saint_run), ("zhu", cfg.zhu_run)):
         if given:
@@ -59,13 +50,13 @@ def main() -> None:
         else:
             run = train(TrainConfig(method=method, total_frames=cfg.train_frames, seed=cfg.seed,
                                     penetration_rate=cfg.penetration_rate, out_dir=f"{cfg.out_dir}/{method}",
-                                    checkpoint_frames=cfg.train_frames, **env_kwargs))
+                                    checkpoint_frames=cfg.train_frames, **env_kwargs), progress=tqdm)
             run_dir = run["run_dir"]
             print(f"trained {method}: {run['frames']} frames in {run['wall_time_s']:.0f} s")
         policy, trained = load_greedy_policy(run_dir)
         trained_frames[method] = trained["trained_frames"]
         evaluated = {**dataclasses.asdict(TrainConfig()), **env_kwargs, "penetration_rate": cfg.penetration_rate}
-        for key in ENV_KEYS:
+        for key in TRAFFIC_SETTINGS:
             if trained[key] != evaluated[key]:
                 print(f"note: {method} was trained with {key}={trained[key]}, is evaluated with {evaluated[key]}")
         policies[method] = (policy, cfg.penetration_rate)
@@ -101,4 +92,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    main(tyro.cli(Config, description=__doc__))

@@ -8,9 +8,12 @@ per episode (``frames_per_episode`` decisions).
 """
 from __future__ import annotations
 
-import argparse
+import dataclasses
 import json
 from pathlib import Path
+
+import tyro
+from matplotlib.figure import Figure
 
 
 def read(run: Path, name: str) -> tuple[list[float], list[float]]:
@@ -34,21 +37,18 @@ def per_episode(run: Path, name: str, frames_per_episode: int) -> tuple[list[int
     return [k + 1 for k in keys], [sum(episodes[k]) / len(episodes[k]) for k in keys]
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--saint", required=True)
-    parser.add_argument("--zhu", default="")
-    parser.add_argument("--out", default="docs/training.png")
-    parser.add_argument("--frames-per-episode", type=int, default=420)
-    args = parser.parse_args()
+@dataclasses.dataclass
+class Config:
+    saint: str  # the SAINT-ACC run directory
+    zhu: str = ""  # the Zhu run directory (optional)
+    out: str = "docs/training.png"  # the figure
+    frames_per_episode: int = 420  # decisions per episode
 
-    import matplotlib
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+def main(args: Config) -> None:
     runs = {"SAINT-ACC": Path(args.saint), **({"Zhu": Path(args.zhu)} if args.zhu else {})}
-    fig, axes = plt.subplots(1, 5, figsize=(22, 4))
+    fig = Figure(figsize=(22, 4))
+    axes = fig.subplots(1, 5)
     for label, run in runs.items():
         summary = json.loads((run / "summary.json").read_text())
         tag = f"{label} ({summary['episodes']} ep., {summary['wall_time_s'] / 60:.0f} min)"
@@ -77,4 +77,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(tyro.cli(Config, description=__doc__))

@@ -3,19 +3,21 @@
     python recipes/zhu.py                      # paper defaults
     python recipes/zhu.py --total-frames 2000  # a short run
 
-Same loop and flags as ``recipes/saint_acc.py`` (see its ``Config``), with
-``method="zhu"``: there is no TTC agent, the ACC agent is rewarded by ``ZhuReward``.
+The same loop and flags as ``recipes/saint_acc.py`` with ``method="zhu"``: there is no
+TTC agent, the ACC agent is rewarded by ``ZhuReward``.
 """
+
 from __future__ import annotations
 
-import sys
-from pathlib import Path
+import logging
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+import tyro
+from tqdm import tqdm
 
-from saint_acc import parse_config, train  # noqa: E402
+from saint_torchrl.method import TrainConfig, train
 
 if __name__ == "__main__":
-    result = train(parse_config(method="zhu"))
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    result = train(tyro.cli(TrainConfig, default=TrainConfig(method="zhu"), description=__doc__), progress=tqdm)
     print(f"trained {result['method']} for {result['frames']} frames ({result['episodes']} episodes) "
           f"in {result['wall_time_s']:.0f} s -> {result['run_dir']}")

@@ -1,9 +1,37 @@
-"""saint-torchrl: SAINT-ACC (Das & Won, ICML 2021) as a TorchRL plugin on SUMO traffic."""
+"""saint-torchrl: SAINT-ACC (Das & Won, ICML 2021) as a TorchRL plugin on SUMO traffic.
+
+Three layers, each importing only the ones before it: :mod:`saint_torchrl.environment`
+(SUMO, scenarios, traffic measurement, ``SumoHighwayEnv``), :mod:`saint_torchrl.method`
+(reward transforms, agents, DQN training) and :mod:`saint_torchrl.reproduction` (the
+paper's experiments, sweeps, statistics, figures and claims; needs the ``harness``
+extra for its figures).
+"""
+
 from __future__ import annotations
 
-from saint_torchrl.demand import AccVehicle, HumanDriver, TrafficDemand
-from saint_torchrl.env import SumoHighwayEnv
-from saint_torchrl.scenarios import Scenario, available_scenarios
+from saint_torchrl.environment import (
+    AccVehicle,
+    HumanDriver,
+    Scenario,
+    SumoError,
+    SumoHighwayEnv,
+    TrafficDemand,
+    available_scenarios,
+)
+from saint_torchrl.method import ACCReward, TTCReward, ZhuReward, make_agents, make_env
 
-__all__ = ["AccVehicle", "HumanDriver", "Scenario", "SumoHighwayEnv", "TrafficDemand", "available_scenarios"]
+__all__ = [
+    "ACCReward",
+    "AccVehicle",
+    "HumanDriver",
+    "Scenario",
+    "SumoError",
+    "SumoHighwayEnv",
+    "TTCReward",
+    "TrafficDemand",
+    "ZhuReward",
+    "available_scenarios",
+    "make_agents",
+    "make_env",
+]
 __version__ = "0.1.0"

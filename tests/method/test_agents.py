@@ -7,7 +7,7 @@ from tensordict import TensorDict
 from torch import nn
 from torchrl.data import Categorical
 
-from saint_torchrl.agents import (
+from saint_torchrl.method.agents import (
     ConstantThreshold, ExponentialEGreedy, InputNorm, TTCHold, make_acc_actor, make_hierarchical_policy,
     make_q_network, make_ttc_actor,
 )
@@ -70,7 +70,7 @@ def test_constant_threshold_stands_in_for_the_ttc_agent():
     td = policy(TensorDict({"observation": torch.rand(5, 13)}, batch_size=[5]))
     assert (td["ttc", "action"] == 8).all() and torch.allclose(td["ttc", "threshold"], torch.tensor(4.0))
     assert torch.allclose(td["acc", "observation"][:, 11], torch.tensor(0.4))
-    with pytest.raises(ValueError, match="threshold must be one of"):
+    with pytest.raises(ValueError, match="threshold must be on the grid 0, 0.5, ..., 10 s"):
         ConstantThreshold(4.2)
     with pytest.raises(ValueError, match="exactly one"):
         make_hierarchical_policy(make_acc_actor())
@@ -87,12 +87,12 @@ def test_ttc_hold_keeps_the_choice_between_decisions():
 
 @pytest.mark.parametrize("method", ["saint", "zhu"])
 def test_fused_greedy_decision_matches_the_composable_policy(method):
-    from saint_torchrl.training import make_agents
+    from saint_torchrl.method.training import make_agents
 
     torch.manual_seed(1)
     agents = make_agents(method)
-    composable = (make_hierarchical_policy(agents.acc_actor, agents.ttc_actor) if method == "saint"
-                  else make_hierarchical_policy(agents.acc_actor, constant_threshold=4.0))
+    composable = (make_hierarchical_policy(agents["acc"].actor, agents["ttc"].actor) if method == "saint"
+                  else make_hierarchical_policy(agents["acc"].actor, constant_threshold=4.0))
     for module in (agents.greedy_policy, composable):
         module.eval()
     observation = torch.rand(200, 13)

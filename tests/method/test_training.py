@@ -1,19 +1,18 @@
-"""Few-hundred-frame runs of the recipes on real SUMO, with wandb offline."""
+"""Few-hundred-frame training runs on real SUMO, with wandb offline."""
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import pytest
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "recipes"))
-
-from saint_acc import Config, parse_config, train  # noqa: E402
-
-from saint_torchrl.training import (  # noqa: E402
-    load_checkpoint, load_greedy_policy, make_env, make_replay_buffer, ttc_transitions,
+from saint_torchrl.environment import MAX_TTC_THRESHOLD, ttc_threshold_of_action
+from saint_torchrl.environment.traffic import TTC_FEATURE
+from saint_torchrl.method import TrainConfig as Config
+from saint_torchrl.method import train
+from saint_torchrl.method.training import (
+    load_checkpoint, load_greedy_policy, make_agents, make_env, make_replay_buffer, ttc_transitions,
 )
 
 SHORT = dict(total_frames=300, episode_length=60.0, warmup_frames=64, checkpoint_frames=100, progress=False)
@@ -71,16 +70,14 @@ def test_resume_with_another_configuration_is_refused(tmp_path):
 
 
 def test_target_network_follows_the_online_normalisation():
-    from saint_torchrl.training import make_agents
-
-    agents = make_agents("zhu", target_update_episodes=2)
-    loss = agents.acc_loss
+    acc = make_agents("zhu", target_update_episodes=2)["acc"]
+    loss = acc.loss
     online = loss.value_network_params
     key = next(k for k, v in online.items(True, True) if "running_mean" in str(k))
     online.get(key).data.fill_(3.0)  # as if the online network had seen data
-    agents.acc_target.step()
+    acc.target.step()
     assert not torch.equal(loss.target_value_network_params.get(key), online.get(key))
-    agents.acc_target.step()  # the 2nd step copies, running statistics included
+    acc.target.step()  # the 2nd step copies, running statistics included
     assert torch.equal(loss.target_value_network_params.get(key), online.get(key))
 
 
@@ -94,11 +91,6 @@ def test_bad_config_fails_before_simulation(tmp_path):
         train(Config(out_dir=str(tmp_path), logger="tensorboardx", **SHORT))
     with pytest.raises(ValueError, match="penetration_rate must be in"):
         train(Config(out_dir=str(tmp_path), penetration_rate=2.0, **SHORT))
-
-
-def test_command_line_overrides():
-    cfg = parse_config(["--method", "zhu", "--total-frames", "50", "--beta", "1", "0.5", "2", "--no-progress"])
-    assert (cfg.method, cfg.total_frames, cfg.beta, cfg.progress) == ("zhu", 50, (1.0, 0.5, 2.0), False)
 
 
 def test_ttc_transitions_aggregate_over_the_ttc_period():
@@ -122,8 +114,6 @@ def test_ttc_transitions_aggregate_over_the_ttc_period():
 def test_hierarchical_keys_flow_through_a_collector():
     from torchrl.collectors import Collector
 
-    from saint_torchrl.training import make_agents
-
     env = make_env("saint", seed=2, episode_length=20.0, max_vehicles=300)
     agents = make_agents("saint")
     collector = Collector(env, agents.policy, frames_per_batch=10, total_frames=10,
@@ -134,10 +124,10 @@ def test_hierarchical_keys_flow_through_a_collector():
         collector.shutdown()
         env.close()
     threshold = data["ttc", "threshold"].squeeze(-1)
-    assert torch.allclose(threshold, 0.5 * data["ttc", "action"].float())
-    assert torch.allclose(data["acc", "observation"][:, 11], threshold / 10)
+    assert torch.allclose(threshold, ttc_threshold_of_action(data["ttc", "action"]))
+    assert torch.allclose(data["acc", "observation"][:, TTC_FEATURE], threshold / MAX_TTC_THRESHOLD)
     # the env reports the TTC* in force as feature 11 of the next observation
-    assert torch.allclose(data["next", "observation"][:, 11], threshold / 10)
+    assert torch.allclose(data["next", "observation"][:, TTC_FEATURE], threshold / MAX_TTC_THRESHOLD)
     assert data["next", "ttc", "reward"].shape == (10, 1) and data["next", "acc", "reward"].shape == (10, 1)
 
 
@@ -150,7 +140,7 @@ def test_recipe_with_two_worker_processes(tmp_path):
 
 
 def test_greedy_evaluation_on_paired_seeds(tmp_path):
-    from saint_torchrl.evaluation import METRICS, RandomActions, base_policy, evaluate
+    from saint_torchrl.reproduction.evaluation import METRICS, RandomActions, base_policy, evaluate
 
     def make(seed):
         return make_env("saint", seed=seed, episode_length=10.0, max_vehicles=300)

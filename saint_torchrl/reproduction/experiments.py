@@ -4,7 +4,7 @@ An :class:`Experiment` varies one setting (``x``) over a list of values with eve
 other setting held; each of its points is evaluated for several methods on the same
 ``runs`` traffic seeds (run ``i`` of every method and point uses seed
 ``first_seed + i``). :func:`paper_experiments` builds the paper's section-3 and
-section-5 experiments; :class:`~saint_torchrl.sweeps.RunSpec` s come out of
+section-5 experiments; :class:`~saint_torchrl.reproduction.sweeps.RunSpec` s come out of
 :meth:`Experiment.run_specs`.
 
 =================  ========  ========================  =====================================
@@ -24,9 +24,14 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Sequence
 
-from saint_torchrl.evaluation import EVALUATION_METHODS
+from saint_torchrl.environment.actions import MAX_TTC_THRESHOLD
+from saint_torchrl.environment.demand import TrafficDemand
+from saint_torchrl.environment.highway import EPISODE_LENGTH
+from saint_torchrl.reproduction.evaluation import EVALUATION_METHODS
+from saint_torchrl.reproduction.sweeps import RunSpec
 
-__all__ = ["Experiment", "paper_experiments", "EXPERIMENT_NAMES", "X_FIELDS", "CHECKPOINT_METHOD"]
+__all__ = ["Experiment", "paper_experiments", "EXPERIMENT_NAMES", "X_FIELDS", "CHECKPOINT_METHOD", "PENETRATION_RATES",
+           "MERGE_INFLOWS", "EXIT_INFLOWS", "DECISION_INTERVALS", "TTC_THRESHOLDS"]
 
 # the swept setting -> (label, allowed range, unit)
 X_FIELDS = {
@@ -34,7 +39,7 @@ X_FIELDS = {
     "merge_inflow": ("merging inflow", (0.0, 3600.0), "veh/h"),
     "exit_inflow": ("exiting inflow", (0.0, 3600.0), "veh/h"),
     "decision_interval": ("update interval", (0.1, 60.0), "s"),
-    "ttc_threshold": ("TTC*", (0.0, 10.0), "s"),
+    "ttc_threshold": ("TTC*", (0.0, MAX_TTC_THRESHOLD), "s"),
     "point": ("", (0.0, 0.0), ""),
 }
 # the trained agent each method evaluates (None: no checkpoint)
@@ -58,9 +63,9 @@ class Experiment:
         keep_latencies: store every decision's latency (the latency CDF).
 
     Examples:
-        >>> exp = Experiment("pr", "onramp", "penetration_rate", (0.2, 0.8), ("base", "saint"))
+        >>> exp = Experiment("pr", "onramp", "penetration_rate", (0.2, 0.8), ("base", "random"))
         >>> exp.validate(runs=2)
-        >>> len(exp.run_specs(runs=2, checkpoints={"saint": "policy.pt"}))
+        >>> len(exp.run_specs(runs=2, checkpoints={}))  # 2 runs x 2 points x 2 methods
         8
     """
 
@@ -106,7 +111,7 @@ class Experiment:
         """(agent, scenario) pairs whose trained checkpoints this experiment evaluates."""
         return {(CHECKPOINT_METHOD[m], self.scenario) for m in self.methods if CHECKPOINT_METHOD[m]}
 
-    def run_specs(self, runs: int, checkpoints: dict[str, str], *, first_seed: int = 10_000) -> list:
+    def run_specs(self, runs: int, checkpoints: dict[str, str], *, first_seed: int = 10_000) -> list[RunSpec]:
         """Every run of the experiment, run-major (run 0 of every point first).
 
         Args:
@@ -114,8 +119,6 @@ class Experiment:
             checkpoints: agent (``"saint"``, ``"zhu"``) -> checkpoint path for this scenario.
             first_seed: traffic seed of run 0 (training uses seed 0's episodes; these differ).
         """
-        from saint_torchrl.sweeps import RunSpec
-
         specs = []
         for run in range(runs):
             for value in self.values:
@@ -135,7 +138,7 @@ PENETRATION_RATES = (0.05, 0.1, 0.2, 0.4, 0.8)
 MERGE_INFLOWS = (200.0, 600.0, 1000.0, 1400.0, 1800.0)
 EXIT_INFLOWS = (400.0, 800.0, 1200.0, 1600.0, 2000.0)
 DECISION_INTERVALS = (1.0, 2.0, 3.0, 5.0, 7.0, 10.0)
-TTC_THRESHOLDS = tuple(float(t) for t in range(11))
+TTC_THRESHOLDS = tuple(float(t) for t in range(int(MAX_TTC_THRESHOLD) + 1))  # s, every whole second
 
 
 def paper_experiments(
@@ -145,10 +148,10 @@ def paper_experiments(
     exit_inflows: Sequence[float] = EXIT_INFLOWS,
     decision_intervals: Sequence[float] = DECISION_INTERVALS,
     ttc_thresholds: Sequence[float] = TTC_THRESHOLDS,
-    penetration_rate: float = 0.2,
-    merge_inflow: float = 1200.0,
-    exit_inflow: float = 1000.0,
-    episode_length: float = 420.0,
+    penetration_rate: float = TrafficDemand.penetration_rate,
+    merge_inflow: float = TrafficDemand.merge_inflow,
+    exit_inflow: float = TrafficDemand.exit_inflow,
+    episode_length: float = EPISODE_LENGTH,
 ) -> dict[str, Experiment]:
     """The paper's experiments (see the module table), with their grids as arguments.
 

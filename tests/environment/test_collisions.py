@@ -4,9 +4,9 @@ from __future__ import annotations
 import pytest
 import torch
 
-from saint_torchrl.scenarios import Scenario
-from saint_torchrl.sumo import IntervalRecord, SumoSimulation, VehicleClass
-from saint_torchrl.traffic import TrafficMeter
+from saint_torchrl.environment.scenarios import Scenario
+from saint_torchrl.environment.sumo import IntervalRecord, SumoSimulation, VehicleClass
+from saint_torchrl.environment.traffic import TrafficMeter
 
 from conftest import MAPPING
 

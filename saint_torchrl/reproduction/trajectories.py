@@ -2,19 +2,16 @@
 
 :func:`record_trajectories` runs one greedy episode and reads, after every decision,
 each mainline vehicle's distance from the start of the segment, its lane and speed.
-It reads SUMO per vehicle (slow next to the env's subscriptions): meant for a
-handful of diagram runs, not for sweeps.
+It reads SUMO per vehicle through
+:meth:`~saint_torchrl.environment.sumo.SumoSimulation.vehicle_positions` (slow next to
+the env's subscriptions): meant for a handful of diagram runs, not for sweeps.
 """
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
-import torch
-from tensordict import TensorDictBase
-from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
-from saint_torchrl.env import SumoHighwayEnv
+from saint_torchrl.environment.highway import SumoHighwayEnv
+from saint_torchrl.reproduction.evaluation import Policy, play_episode
 
 __all__ = ["mainline_offsets", "record_trajectories"]
 
@@ -36,8 +33,7 @@ def mainline_offsets(env: SumoHighwayEnv) -> dict[str, float]:
     return offsets
 
 
-@torch.no_grad()
-def record_trajectories(env: SumoHighwayEnv, policy: Callable[[TensorDictBase], TensorDictBase]) -> dict:
+def record_trajectories(env: SumoHighwayEnv, policy: Policy) -> dict:
     """One episode; returns arrays ``time`` (s), ``position`` (m), ``speed`` (m/s), ``lane``.
 
     One sample per mainline vehicle per decision (vehicles inside junctions are skipped).
@@ -52,20 +48,9 @@ def record_trajectories(env: SumoHighwayEnv, policy: Callable[[TensorDictBase], 
     first_lane = {edge: min(int(lane.rsplit("_", 1)[1]) for lane in network.lanes_of(edge) if lane in mainline_lanes)
                   for edge in offsets}
     samples: list[tuple[float, float, float, int]] = []
-    with set_exploration_type(ExplorationType.DETERMINISTIC):
-        td = env.reset()
-        while True:
-            td = env.step(policy(td))
-            api = env.simulation.api
-            now = env.sim_time
-            for vehicle in api.vehicle.getIDList():
-                edge = api.vehicle.getRoadID(vehicle)
-                if edge in offsets:
-                    lane = api.vehicle.getLaneIndex(vehicle) - first_lane[edge]
-                    samples.append((now, offsets[edge] + api.vehicle.getLanePosition(vehicle),
-                                    api.vehicle.getSpeed(vehicle), lane))
-            if bool(td.get(("next", "done")).any()):
-                break
-            td = step_mdp(td.exclude(("next", "traffic")), exclude_action=False)
+    for _ in play_episode(env, policy):
+        now = env.sim_time
+        for edge, lane, position, speed in env.simulation.vehicle_positions(offsets):
+            samples.append((now, offsets[edge] + position, speed, lane - first_lane[edge]))
     array = np.array(samples, dtype=np.float64).reshape(-1, 4)
     return {"time": array[:, 0], "position": array[:, 1], "speed": array[:, 2], "lane": array[:, 3].astype(int)}

@@ -11,9 +11,11 @@ from torchrl.envs import Compose, ParallelEnv, TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
 from saint_torchrl import SumoHighwayEnv
-from saint_torchrl.transforms import ACCReward, TTCReward, ZhuReward, lognormal_pdf
+from saint_torchrl.method.rewards import ACCReward, TTCReward, ZhuReward, lognormal_pdf
 
 INF = float("inf")
+# what an env would tell a transform: crafted tensordicts have no env to read it from
+PAPER_ENV = dict(decision_interval=1.0, accel_bound=2.6)
 
 
 def crafted(threshold=None, ttc_action=None):
@@ -59,7 +61,7 @@ def test_threshold_falls_back_to_the_ttc_action():
 
 def test_acc_reward_terms():
     td, next_td = crafted(threshold=4.0)
-    acc = ACCReward()
+    acc = ACCReward(**PAPER_ENV)
     traffic = next_td["traffic"]
     assert acc.efficiency(traffic).item() == 1.0  # 60 s <= 83.3 s
     # step 0: ttc 1 <= 4 -> log(1/4); step 1: ttc 2 <= 4 -> log(2/4); averaged over 2 steps
@@ -68,12 +70,12 @@ def test_acc_reward_terms():
     comfort = -((2.0**2 + 4.0**2) / 2) / 27.04
     assert acc.comfort(traffic).item() == pytest.approx(comfort)
     assert reward(acc, td, next_td) == pytest.approx(1.0 + safety + comfort, rel=1e-5)
-    assert reward(ACCReward(beta=(2, 0, 0)), td, next_td) == pytest.approx(2.0)
+    assert reward(ACCReward(beta=(2, 0, 0), **PAPER_ENV), td, next_td) == pytest.approx(2.0)
 
 
 def test_ttc_threshold_reaches_the_acc_reward():
     """The TTC agent's output changes the ACC agent's reward exactly as R_s says."""
-    acc = ACCReward(beta=(0, 1, 0))
+    acc = ACCReward(beta=(0, 1, 0), **PAPER_ENV)
     _, next_td = crafted()
     r = {}
     for threshold in (0.0, 1.5, 4.0, 10.0):
@@ -86,8 +88,26 @@ def test_ttc_threshold_reaches_the_acc_reward():
 
 
 def test_comfort_bound_scales_with_the_interval():
-    assert ACCReward(decision_interval=1.0).jerk_bound == pytest.approx(27.04)
-    assert ACCReward(decision_interval=2.0).jerk_bound == pytest.approx(27.04 / 4)
+    assert ACCReward(**PAPER_ENV).jerk_bound == pytest.approx(27.04)
+    assert ACCReward(decision_interval=2.0, accel_bound=2.6).jerk_bound == pytest.approx(27.04 / 4)
+
+
+def test_transforms_read_the_interval_from_their_env():
+    env = TransformedEnv(SumoHighwayEnv("onramp", seed=0, decision_interval=2.0, episode_length=4.0),
+                         Compose(ACCReward(), ZhuReward(reward_key=("zhu", "reward"))))
+    try:
+        assert [t.jerk_bound for t in env.transform] == [pytest.approx(27.04 / 4)] * 2
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match="disagrees with its env's decision_interval=2.0"):
+        mismatched = TransformedEnv(SumoHighwayEnv("onramp", decision_interval=2.0),
+                                    ACCReward(decision_interval=1.0))
+        try:
+            mismatched.transform.jerk_bound
+        finally:
+            mismatched.close()
+    with pytest.raises(ValueError, match="no env to read decision_interval, accel_bound"):
+        ACCReward().jerk_bound
 
 
 def test_zhu_reward_over_equipped_vehicles():
@@ -96,7 +116,7 @@ def test_zhu_reward_over_equipped_vehicles():
     f_ttc = math.log(1 / 4) / 2
     f_e = lognormal_pdf(torch.tensor(1.5)).item() / 2
     f_jerk = -(2.0**2) / 27.04
-    assert reward(ZhuReward(), td, next_td) == pytest.approx(f_ttc + f_e + f_jerk, rel=1e-5)
+    assert reward(ZhuReward(**PAPER_ENV), td, next_td) == pytest.approx(f_ttc + f_e + f_jerk, rel=1e-5)
 
 
 def test_lognormal_pdf_matches_the_formula():

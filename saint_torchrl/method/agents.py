@@ -3,7 +3,7 @@
 One decision flows through the policy as (DESIGN.md)::
 
     observation -> TTC Q-net -> ("ttc", "action") -> e-greedy -> [hold for K steps]
-                -> ("ttc", "threshold") = 0.5 * action
+                -> ("ttc", "threshold") = TTC* (environment.actions)
     observation with feature 11 := TTC* -> ("acc", "observation") -> ACC Q-net
                 -> ("acc", "action") -> e-greedy
 
@@ -18,8 +18,10 @@ from torch import nn
 from torchrl.data import Categorical
 from torchrl.modules import EGreedyModule, QValueActor
 
-from saint_torchrl.env import GAP_ACTIONS, TTC_ACTIONS, ttc_threshold_of_action
-from saint_torchrl.traffic import FEATURES, OBSERVATION_SIZE, TTC_CAP
+from saint_torchrl.environment.actions import (
+    GAP_ACTIONS, TTC_ACTIONS, action_of_ttc_threshold, ttc_threshold_of_action,
+)
+from saint_torchrl.environment.traffic import OBSERVATION_SIZE, threshold_of_observation, with_threshold
 
 __all__ = [
     "ACC_OBSERVATION_KEY", "ConstantThreshold", "ExponentialEGreedy", "GreedyDecision", "InputNorm",
@@ -29,7 +31,6 @@ __all__ = [
 ]
 
 ACC_OBSERVATION_KEY = ("acc", "observation")
-TTC_FEATURE = FEATURES.index("ttc_threshold")
 
 
 class InputNorm(nn.BatchNorm1d):
@@ -120,12 +121,6 @@ def make_acc_actor(network: nn.Module | None = None) -> QValueActor:
     )
 
 
-def _with_threshold(observation: torch.Tensor, threshold: torch.Tensor) -> torch.Tensor:
-    out = observation.clone()
-    out[..., TTC_FEATURE] = threshold.reshape(observation.shape[:-1]).to(out.dtype) / TTC_CAP
-    return out
-
-
 class ThresholdIntoObservation(TensorDictModule):
     """Writes ("acc", "observation"): the observation with feature 11 set to the new TTC*.
 
@@ -140,7 +135,7 @@ class ThresholdIntoObservation(TensorDictModule):
 
 class _ThresholdFn(nn.Module):
     def forward(self, observation: torch.Tensor, threshold: torch.Tensor) -> torch.Tensor:
-        return _with_threshold(observation, threshold)
+        return with_threshold(observation, threshold)
 
 
 def acc_next_observation(data: TensorDictBase) -> TensorDictBase:
@@ -156,11 +151,11 @@ def acc_next_observation(data: TensorDictBase) -> TensorDictBase:
 
 class _ThresholdOfAction(nn.Module):
     def forward(self, action: torch.Tensor) -> torch.Tensor:
-        return (ttc_threshold_of_action(1) * action.to(torch.float32)).unsqueeze(-1)
+        return ttc_threshold_of_action(action).unsqueeze(-1)
 
 
 def threshold_writer() -> TensorDictModule:
-    """("ttc", "action") -> ("ttc", "threshold") = 0.5 * action seconds."""
+    """("ttc", "action") -> ("ttc", "threshold") in seconds (the action contract)."""
     return TensorDictModule(_ThresholdOfAction(), in_keys=[("ttc", "action")], out_keys=[("ttc", "threshold")])
 
 
@@ -183,11 +178,8 @@ class ConstantThreshold(TensorDictModuleBase):
 
     def __init__(self, threshold: float):
         super().__init__()
-        index = threshold / ttc_threshold_of_action(1)
-        if not 0 <= threshold <= 10 or abs(index - round(index)) > 1e-9:
-            raise ValueError(f"threshold must be one of 0, 0.5, ..., 10 s, got {threshold}")
-        self.threshold = float(threshold)
-        self.index = int(round(index))
+        self.index = action_of_ttc_threshold(threshold, name="threshold")  # raises off the action grid
+        self.threshold = ttc_threshold_of_action(self.index)
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         batch = tensordict.batch_size
@@ -217,7 +209,7 @@ class TTCHold(TensorDictModuleBase):
         if self.period == 1:
             return tensordict
         step = tensordict.get("step_count").reshape(tensordict.batch_size)
-        in_force = torch.round(tensordict.get("observation")[..., TTC_FEATURE] * TTC_CAP / ttc_threshold_of_action(1))
+        in_force = action_of_ttc_threshold(threshold_of_observation(tensordict.get("observation")))
         hold = step % self.period != 0
         action = tensordict.get(("ttc", "action"))
         tensordict.set(("ttc", "action"), torch.where(hold, in_force.to(action.dtype), action))
@@ -247,8 +239,8 @@ def make_hierarchical_policy(
         >>> policy = make_hierarchical_policy(make_acc_actor(), make_ttc_actor())
         >>> from tensordict import TensorDict
         >>> td = policy(TensorDict({"observation": torch.zeros(13)}))
-        >>> sorted(td.keys(include_nested=True, leaves_only=True))[:3]
-        [('acc', 'action'), ('acc', 'action_value'), ('acc', 'chosen_action_value')]
+        >>> td["ttc", "threshold"].shape, td["acc", "action"].shape
+        (torch.Size([1]), torch.Size([]))
     """
     if (ttc_actor is None) == (constant_threshold is None):
         raise ValueError("give exactly one of ttc_actor and constant_threshold")
@@ -307,8 +299,8 @@ class GreedyDecision(TensorDictModuleBase):
             ttc_action = self.ttc_network(observation).argmax(-1)
         else:
             ttc_action = torch.full(observation.shape[:-1], self.constant.index, dtype=torch.int64)
-        threshold = (ttc_threshold_of_action(1) * ttc_action.to(torch.float32)).unsqueeze(-1)
-        acc_input = _with_threshold(observation, threshold)
+        threshold = ttc_threshold_of_action(ttc_action).unsqueeze(-1)
+        acc_input = with_threshold(observation, threshold)
         tensordict.set(("ttc", "action"), ttc_action)
         tensordict.set(("ttc", "threshold"), threshold)
         tensordict.set(ACC_OBSERVATION_KEY, acc_input)

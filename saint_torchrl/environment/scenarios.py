@@ -19,7 +19,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from saint_torchrl.sumo import find_sumo_binary
+from saint_torchrl.environment.sumo import find_sumo_binary
 
 __all__ = [
     "MAINLINE",
@@ -49,10 +49,11 @@ def catalogue_dir() -> Path:
     override = os.environ.get("SAINT_TORCHRL_ENVS")
     if override:
         return Path(override)
-    packaged = Path(__file__).parent / "_envs"
+    package = Path(__file__).resolve().parent.parent  # saint_torchrl/
+    packaged = package / "_envs"
     if packaged.is_dir():
         return packaged
-    return Path(__file__).resolve().parent.parent / "envs"
+    return package.parent / "envs"
 
 
 def available_scenarios() -> list[str]:
@@ -216,7 +217,7 @@ class Scenario:
         acceleration_lane_length: metres, on-ramps only (documentation).
 
     Examples:
-        >>> from saint_torchrl.scenarios import Scenario
+        >>> from saint_torchrl import Scenario
         >>> onramp = Scenario.load("onramp")
         >>> onramp.kind, onramp.segment_length, onramp.ramp_length
         ('onramp', 1500.0, 360.0)

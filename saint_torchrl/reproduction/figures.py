@@ -4,6 +4,10 @@
 figure it stands for; :func:`write_figures` writes every one whose experiment has
 results. Safety is the near-collision event count (a vehicle entering a
 near-collision situation), efficiency the mean speed, comfort the mean |acceleration|.
+
+Figures are drawn on :class:`matplotlib.figure.Figure` objects, never through
+``pyplot``: importing this module selects no backend and opens no window, so it is
+safe in notebooks and on servers alike.
 """
 from __future__ import annotations
 
@@ -11,12 +15,9 @@ import logging
 from collections.abc import Sequence
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")  # files only: no display on servers and in CI
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.ticker import NullFormatter  # noqa: E402
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.ticker import NullFormatter
 
 __all__ = ["PAPER_FIGURES", "METHOD_STYLE", "METRIC_LABELS", "plot_metric", "plot_latency_cdf", "plot_spacetime",
            "write_figures"]
@@ -89,7 +90,8 @@ def plot_metric(summary: Sequence[dict], experiment: str, metric: str, path: str
         raise ValueError(f"no summary rows for experiment {experiment!r} and metric {metric!r}")
     present = [m for m in (methods or METHOD_STYLE) if any(r["method"] == m for r in rows)]
     xs = sorted({r["x"] for r in rows})
-    figure, axis = plt.subplots(figsize=(5.0, 3.4), dpi=110)
+    figure = Figure(figsize=(5.0, 3.4), dpi=110)
+    axis = figure.subplots()
     width = 0.8 / len(present)
     for i, method in enumerate(present):
         by_x = {r["x"]: r for r in rows if r["method"] == method}
@@ -115,13 +117,13 @@ def plot_metric(summary: Sequence[dict], experiment: str, metric: str, path: str
     figure.tight_layout()
     path = Path(path)
     figure.savefig(path)
-    plt.close(figure)
     return path
 
 
 def plot_latency_cdf(latencies: dict[str, Sequence[float]], path: str | Path) -> Path:
     """CDF of per-decision latency (ms) per method (the paper's computational-delay figure)."""
-    figure, axis = plt.subplots(figsize=(5.0, 3.4), dpi=110)
+    figure = Figure(figsize=(5.0, 3.4), dpi=110)
+    axis = figure.subplots()
     for method, values in latencies.items():
         values = np.sort(np.asarray(values, dtype=float))
         label, colour = METHOD_STYLE[method]
@@ -136,7 +138,6 @@ def plot_latency_cdf(latencies: dict[str, Sequence[float]], path: str | Path) ->
     axis.grid(alpha=0.3)
     figure.tight_layout()
     figure.savefig(path)
-    plt.close(figure)
     return Path(path)
 
 
@@ -145,11 +146,11 @@ def plot_spacetime(trajectories: dict[str, dict], path: str | Path, *, lane: int
     """Space-time diagrams side by side, one panel per method, coloured by speed.
 
     Args:
-        trajectories: method -> :func:`~saint_torchrl.trajectories.record_trajectories` output.
+        trajectories: method -> :func:`~saint_torchrl.reproduction.trajectories.record_trajectories` output.
         lane: mainline lane to draw (0: the right-most, beside the ramp).
     """
-    figure, axes = plt.subplots(1, len(trajectories), figsize=(5.0 * len(trajectories), 3.8), dpi=110,
-                                sharey=True, squeeze=False)
+    figure = Figure(figsize=(5.0 * len(trajectories), 3.8), dpi=110)
+    axes = figure.subplots(1, len(trajectories), sharey=True, squeeze=False)
     image = None
     for axis, (method, traj) in zip(axes[0], trajectories.items()):
         keep = traj["lane"] == lane
@@ -160,7 +161,6 @@ def plot_spacetime(trajectories: dict[str, dict], path: str | Path, *, lane: int
     axes[0][0].set_ylabel(f"position on the mainline (m), lane {lane}")
     figure.colorbar(image, ax=axes[0].tolist(), label="speed (m/s)")
     figure.savefig(path)
-    plt.close(figure)
     return Path(path)
 
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from saint_torchrl.scenarios import Scenario
+from saint_torchrl.environment.scenarios import Scenario
 
 __all__ = ["AccVehicle", "HumanDriver", "TrafficDemand", "LENGTH_BINS", "write_routes"]
 

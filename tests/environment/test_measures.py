@@ -6,7 +6,7 @@ import math
 import pytest
 import torch
 
-from saint_torchrl import measures
+from saint_torchrl.environment import measures
 
 INF = float("inf")
 NAN = float("nan")
@@ -73,3 +73,11 @@ def test_density_and_travel_time():
     # 1500 m at 25 m/s -> 60 s; standstill -> inf
     times = measures.travel_time(1500.0, torch.tensor([25.0, 0.0]))
     assert times[0].item() == pytest.approx(60.0) and math.isinf(times[1].item())
+
+
+def test_near_collision_events_count_rises_across_intervals():
+    first = torch.tensor([[1, 0, 1], [1, 0, 0], [0, 1, 1]], dtype=torch.bool)  # [K=3 sub-steps, 3 slots]
+    assert measures.onsets(first).sum() == 4  # slot 0 once, slot 1 once, slot 2 twice
+    second = torch.tensor([[1, 1, 0], [1, 0, 0]], dtype=torch.bool)
+    # slots 1 and 2 were flagged at the end of the first interval: slot 1 goes on, slot 0 rises
+    assert measures.onsets(second, first[-1]).tolist() == [[True, False, False], [False, False, False]]

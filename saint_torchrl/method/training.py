@@ -1,36 +1,68 @@
 """Builders the recipes compose: envs with reward transforms, DQN agents, buffers, checkpoints.
 
 Each function builds one piece from plain arguments so a user can assemble their own
-recipe; ``recipes/saint_acc.py`` shows the whole loop.
+recipe; :func:`saint_torchrl.method.trainer.train` is the whole loop.
 """
 from __future__ import annotations
 
 import dataclasses
 import logging
 import os
+from collections.abc import Mapping
 from pathlib import Path
 
 import torch
 from tensordict import TensorDictBase
 from torchrl.data import Categorical, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import Compose, EnvBase, RewardSum, StepCounter, TransformedEnv
+from torchrl.modules import QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate
 
-from saint_torchrl.agents import (
+from saint_torchrl.environment.actions import GAP_ACTIONS, TTC_ACTIONS
+from saint_torchrl.environment.highway import SumoHighwayEnv
+from saint_torchrl.method.agents import (
     ACC_OBSERVATION_KEY, ExponentialEGreedy, GreedyDecision, make_acc_actor, make_hierarchical_policy, make_q_network,
     make_ttc_actor,
 )
-from saint_torchrl.env import GAP_ACTIONS, TTC_ACTIONS, SumoHighwayEnv
-from saint_torchrl.transforms import ACCReward, TTCReward, ZhuReward
+from saint_torchrl.method.rewards import PAPER_ALPHA, PAPER_BETA, ZHU_TTC_THRESHOLD, ACCReward, TTCReward, ZhuReward
 
 __all__ = [
-    "METHODS", "Agents", "make_agents", "make_env", "make_replay_buffer", "save_checkpoint", "load_checkpoint",
-    "ttc_transitions", "TRANSITION_KEYS", "load_agents", "load_greedy_policy", "policy_state", "HardUpdateWithStatistics",
+    "METHODS", "AgentSettings", "Agents", "Learner", "make_agents", "make_env", "make_replay_buffer", "save_checkpoint",
+    "load_checkpoint", "ttc_transitions", "TRANSITION_KEYS", "load_agents", "load_greedy_policy", "policy_state",
+    "HardUpdateWithStatistics",
 ]
 
 logger = logging.getLogger(__name__)
 
 METHODS = ("saint", "zhu")
+
+
+@dataclasses.dataclass(frozen=True)
+class AgentSettings:
+    """The paper's Table 1 (and section 4) defaults of the DQN agents, written once.
+
+    Args:
+        hidden: units of the Q-networks' hidden layer.
+        gamma: discount per ACC decision.
+        lr: Adam learning rate.
+        target_update_episodes: episodes between hard target-network updates.
+        eps_init, eps_end: e-greedy start and floor.
+        ttc_eps_decay, acc_eps_decay: e-greedy decay per decision (the ACC agent's is
+            "slightly smaller").
+        ttc_period: the TTC agent decides every this many ACC decisions.
+        zhu_threshold: s, Zhu's fixed TTC*.
+    """
+
+    hidden: int = 30
+    gamma: float = 0.95
+    lr: float = 1e-4
+    target_update_episodes: int = 5
+    eps_init: float = 1.0
+    eps_end: float = 0.01
+    ttc_eps_decay: float = 0.99985
+    acc_eps_decay: float = 0.9998
+    ttc_period: int = 1
+    zhu_threshold: float = ZHU_TTC_THRESHOLD
 TRANSITION_KEYS = {
     "ttc": ["observation", ("ttc", "action"), ("next", "observation"), ("next", "ttc", "reward"),
             ("next", "done"), ("next", "terminated")],
@@ -39,12 +71,13 @@ TRANSITION_KEYS = {
 }
 
 
-def make_env(method: str, *, seed: int = 0, alpha=(1.0, 2.0, 10.0), beta=(1.0, 1.0, 1.0),
-             zhu_threshold: float = 4.0, **env_kwargs) -> EnvBase:
+def make_env(method: str, *, seed: int = 0, alpha: tuple[float, float, float] = PAPER_ALPHA,
+             beta: tuple[float, float, float] = PAPER_BETA, zhu_threshold: float = ZHU_TTC_THRESHOLD,
+             **env_kwargs) -> EnvBase:
     """The training env: ``SumoHighwayEnv`` + step counter + the method's rewards + episode sums.
 
     For several SUMO processes, give a multi-process ``Collector`` one ``make_env``
-    per worker with distinct seeds (``recipes/saint_acc.py`` does).
+    per worker with distinct seeds (:func:`~saint_torchrl.method.trainer.train` does).
 
     Args:
         method: ``"saint"`` (TTCReward + ACCReward) or ``"zhu"`` (ZhuReward).
@@ -52,16 +85,21 @@ def make_env(method: str, *, seed: int = 0, alpha=(1.0, 2.0, 10.0), beta=(1.0, 1
         alpha, beta: the SAINT reward weights.
         zhu_threshold: Zhu's fixed TTC* (s).
         **env_kwargs: passed to :class:`SumoHighwayEnv` (scenario, penetration_rate, ...).
+
+    Examples:
+        >>> env = make_env("zhu", seed=1, episode_length=30)
+        >>> env.rollout(2)["next", "acc", "reward"].shape
+        torch.Size([2, 1])
+        >>> env.close()
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     base = SumoHighwayEnv(**env_kwargs)  # validates every argument; starts no SUMO yet
-    interval = env_kwargs.get("decision_interval", 1.0)
     if method == "saint":
-        rewards = [TTCReward(alpha), ACCReward(beta, decision_interval=interval)]
+        rewards = [TTCReward(alpha), ACCReward(beta)]
         keys = [("ttc", "reward"), ("acc", "reward")]
     else:
-        rewards = [ZhuReward(zhu_threshold, decision_interval=interval)]
+        rewards = [ZhuReward(zhu_threshold)]
         keys = [("acc", "reward")]
     episode_keys = [(agent, "episode_reward") for agent, _ in keys]
     env = TransformedEnv(base, Compose(StepCounter(), *rewards, RewardSum(in_keys=keys, out_keys=episode_keys)))
@@ -70,43 +108,64 @@ def make_env(method: str, *, seed: int = 0, alpha=(1.0, 2.0, 10.0), beta=(1.0, 1
 
 
 @dataclasses.dataclass
-class Agents:
-    """Everything that learns: actors, exploration, losses, target updaters, optimisers.
+class Learner:
+    """One DQN agent: its Q-network, actor, exploration, loss, target updater and optimiser.
 
-    ``ttc`` entries are ``None`` for Zhu (constant TTC*).
+    Examples:
+        >>> learner = make_agents("zhu")["acc"]
+        >>> type(learner.loss).__name__, float(learner.explore.eps)
+        ('DQNLoss', 1.0)
     """
 
-    policy: torch.nn.Module
-    greedy_policy: torch.nn.Module
-    acc_actor: torch.nn.Module
-    acc_explore: ExponentialEGreedy
-    acc_loss: DQNLoss
-    acc_target: HardUpdate
-    acc_optimizer: torch.optim.Optimizer
-    ttc_actor: torch.nn.Module | None = None
-    ttc_explore: ExponentialEGreedy | None = None
-    ttc_loss: DQNLoss | None = None
-    ttc_target: HardUpdate | None = None
-    ttc_optimizer: torch.optim.Optimizer | None = None
-
-    def learners(self) -> dict[str, tuple]:
-        """agent name -> (loss, optimizer, target updater, explore)."""
-        out = {"acc": (self.acc_loss, self.acc_optimizer, self.acc_target, self.acc_explore)}
-        if self.ttc_loss is not None:
-            out["ttc"] = (self.ttc_loss, self.ttc_optimizer, self.ttc_target, self.ttc_explore)
-        return out
+    network: torch.nn.Module
+    actor: QValueActor
+    explore: ExponentialEGreedy
+    loss: DQNLoss
+    target: HardUpdate
+    optimizer: torch.optim.Optimizer
 
     def state_dict(self) -> dict:
-        return {name: {"loss": loss.state_dict(), "optimizer": opt.state_dict(), "eps": explore.eps.clone(),
-                       "target_counter": target.counter}
-                for name, (loss, opt, target, explore) in self.learners().items()}
+        """Everything that changes while training (the actor's weights live in the loss)."""
+        return {"loss": self.loss.state_dict(), "optimizer": self.optimizer.state_dict(),
+                "eps": self.explore.eps.clone(), "target_counter": self.target.counter}
 
     def load_state_dict(self, state: dict) -> None:
-        for name, (loss, opt, target, explore) in self.learners().items():
-            loss.load_state_dict(state[name]["loss"])
-            opt.load_state_dict(state[name]["optimizer"])
-            explore.eps.copy_(state[name]["eps"])
-            target.counter = state[name]["target_counter"]
+        self.loss.load_state_dict(state["loss"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.explore.eps.copy_(state["eps"])
+        self.target.counter = state["target_counter"]
+
+
+class Agents(Mapping[str, Learner]):
+    """The learners of a method by agent name (``"ttc"``, ``"acc"``; Zhu has ``"acc"`` only),
+    with the exploring ``policy`` that collects and the ``greedy_policy`` that evaluates.
+
+    Examples:
+        >>> agents = make_agents("saint")
+        >>> sorted(agents), type(agents.greedy_policy).__name__
+        (['acc', 'ttc'], 'GreedyDecision')
+    """
+
+    def __init__(self, learners: dict[str, Learner], policy: torch.nn.Module, greedy_policy: torch.nn.Module):
+        self.learners = dict(learners)
+        self.policy = policy
+        self.greedy_policy = greedy_policy
+
+    def __getitem__(self, name: str) -> Learner:
+        return self.learners[name]
+
+    def __iter__(self):
+        return iter(self.learners)
+
+    def __len__(self) -> int:
+        return len(self.learners)
+
+    def state_dict(self) -> dict:
+        return {name: learner.state_dict() for name, learner in self.learners.items()}
+
+    def load_state_dict(self, state: dict) -> None:
+        for name, learner in self.learners.items():
+            learner.load_state_dict(state[name])
 
 
 class HardUpdateWithStatistics(HardUpdate):
@@ -127,50 +186,48 @@ class HardUpdateWithStatistics(HardUpdate):
                         target.get(key).data.copy_(value.data)
 
 
-def _dqn(actor, agent: str, gamma: float, lr: float, target_update_episodes: int):
+def _learner(agent: str, n_actions: int, *, hidden: int, gamma: float, lr: float, target_update_episodes: int,
+             eps_init: float, eps_end: float, eps_decay: float) -> Learner:
+    network = make_q_network(n_actions, hidden=hidden)
+    actor = make_acc_actor(network) if agent == "acc" else make_ttc_actor(network)
+    explore = ExponentialEGreedy(Categorical(n_actions), eps_init, eps_end, eps_decay, action_key=(agent, "action"))
     loss = DQNLoss(actor, loss_function="l2", delay_value=True, action_space="categorical")
     loss.set_keys(action=(agent, "action"), action_value=(agent, "action_value"),
                   value=(agent, "chosen_action_value"), reward=(agent, "reward"), priority=(agent, "td_error"),
                   done="done", terminated="terminated")
     loss.make_value_estimator(gamma=gamma)
-    # counted in episodes: the recipe calls step() once per finished episode
+    # counted in episodes: the training loop calls step() once per finished episode
     target = HardUpdateWithStatistics(loss, value_network_update_interval=target_update_episodes)
     optimizer = torch.optim.Adam(loss.parameters(), lr=lr)
-    return loss, target, optimizer
+    return Learner(network, actor, explore, loss, target, optimizer)
 
 
-def make_agents(method: str, *, hidden: int = 30, gamma: float = 0.95, lr: float = 1e-4,
-                target_update_episodes: int = 5, eps_init: float = 1.0, eps_end: float = 0.01,
-                ttc_eps_decay: float = 0.99985, acc_eps_decay: float = 0.9998, ttc_period: int = 1,
-                zhu_threshold: float = 4.0) -> Agents:
+def make_agents(method: str, *, hidden: int = AgentSettings.hidden, gamma: float = AgentSettings.gamma,
+                lr: float = AgentSettings.lr, target_update_episodes: int = AgentSettings.target_update_episodes,
+                eps_init: float = AgentSettings.eps_init, eps_end: float = AgentSettings.eps_end,
+                ttc_eps_decay: float = AgentSettings.ttc_eps_decay, acc_eps_decay: float = AgentSettings.acc_eps_decay,
+                ttc_period: int = AgentSettings.ttc_period, zhu_threshold: float = AgentSettings.zhu_threshold) -> Agents:
     """Both DQN agents of SAINT-ACC (Table 1), or Zhu's single ACC agent.
 
-    The paper gives the ACC agent "a slightly smaller" decay: 0.9998 by default.
+    Arguments as in :class:`AgentSettings` (whose values are the defaults).
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    acc_network = make_q_network(GAP_ACTIONS, hidden=hidden)
-    acc_actor = make_acc_actor(acc_network)
-    acc_explore = ExponentialEGreedy(Categorical(GAP_ACTIONS), eps_init, eps_end, acc_eps_decay,
-                                     action_key=("acc", "action"))
-    acc_loss, acc_target, acc_optimizer = _dqn(acc_actor, "acc", gamma, lr, target_update_episodes)
+    shared = dict(hidden=hidden, lr=lr, target_update_episodes=target_update_episodes, eps_init=eps_init,
+                  eps_end=eps_end)
+    acc = _learner("acc", GAP_ACTIONS, gamma=gamma, eps_decay=acc_eps_decay, **shared)
     if method == "zhu":
-        policy = make_hierarchical_policy(acc_actor, constant_threshold=zhu_threshold, acc_explore=acc_explore)
-        greedy = GreedyDecision(acc_network, constant_threshold=zhu_threshold)
-        return Agents(policy, greedy, acc_actor, acc_explore, acc_loss, acc_target, acc_optimizer)
-    ttc_network = make_q_network(TTC_ACTIONS, hidden=hidden)
-    ttc_actor = make_ttc_actor(ttc_network)
-    ttc_explore = ExponentialEGreedy(Categorical(TTC_ACTIONS), eps_init, eps_end, ttc_eps_decay,
-                                     action_key=("ttc", "action"))
+        policy = make_hierarchical_policy(acc.actor, constant_threshold=zhu_threshold, acc_explore=acc.explore)
+        return Agents({"acc": acc}, policy, GreedyDecision(acc.network, constant_threshold=zhu_threshold))
     # one TTC transition spans ttc_period ACC steps: its bootstrap discounts by gamma^K
-    ttc_loss, ttc_target, ttc_optimizer = _dqn(ttc_actor, "ttc", gamma**ttc_period, lr, target_update_episodes)
-    policy = make_hierarchical_policy(acc_actor, ttc_actor, acc_explore=acc_explore, ttc_explore=ttc_explore,
+    ttc = _learner("ttc", TTC_ACTIONS, gamma=gamma**ttc_period, eps_decay=ttc_eps_decay, **shared)
+    policy = make_hierarchical_policy(acc.actor, ttc.actor, acc_explore=acc.explore, ttc_explore=ttc.explore,
                                       ttc_period=ttc_period)
     # the fused greedy decision is the fast path; holding TTC* needs the composable policy
-    greedy = (GreedyDecision(acc_network, ttc_network) if ttc_period == 1
-              else make_hierarchical_policy(acc_actor, ttc_actor, ttc_period=ttc_period))
-    return Agents(policy, greedy, acc_actor, acc_explore, acc_loss, acc_target, acc_optimizer,
-                  ttc_actor, ttc_explore, ttc_loss, ttc_target, ttc_optimizer)
+    greedy = (GreedyDecision(acc.network, ttc.network) if ttc_period == 1
+              else make_hierarchical_policy(acc.actor, ttc.actor, ttc_period=ttc_period))
+    # "acc" first: the order the learners update in, and so draw their replay samples
+    return Agents({"acc": acc, "ttc": ttc}, policy, greedy)
 
 
 def make_replay_buffer(size: int = 100_000, batch_size: int = 64) -> TensorDictReplayBuffer:
@@ -223,9 +280,7 @@ def load_checkpoint(path: str | Path) -> dict:
 
 def policy_state(agents: Agents, config: dict, frames: int) -> dict:
     """The trained actors only (a few KB): enough to rebuild the greedy policy."""
-    actors = {"acc": agents.acc_actor.state_dict()}
-    if agents.ttc_actor is not None:
-        actors["ttc"] = agents.ttc_actor.state_dict()
+    actors = {name: learner.actor.state_dict() for name, learner in agents.items()}
     return {"config": config, "frames": frames, "actors": actors}
 
 
@@ -248,13 +303,13 @@ def load_agents(path: str | Path) -> tuple[Agents, dict]:
     agents = make_agents(cfg["method"], hidden=cfg["hidden"], ttc_period=cfg["ttc_period"],
                          zhu_threshold=cfg["zhu_threshold"])
     if "actors" in state:
-        agents.acc_actor.load_state_dict(state["actors"]["acc"])
-        if agents.ttc_actor is not None:
-            agents.ttc_actor.load_state_dict(state["actors"]["ttc"])
+        for name, learner in agents.items():
+            learner.actor.load_state_dict(state["actors"][name])
     else:
         agents.load_state_dict(state["agents"])
     agents.greedy_policy.eval()
-    agents.acc_actor.eval()
+    for learner in agents.values():
+        learner.actor.eval()
     return agents, cfg
 
 

@@ -32,13 +32,13 @@ from saint_torchrl import SumoHighwayEnv
 def test_bad_input_is_rejected_before_sumo_starts(kwargs, message):
     with pytest.raises(ValueError, match=message):
         SumoHighwayEnv(**kwargs)
-    from saint_torchrl import sumo
+    from saint_torchrl.environment import sumo
 
     assert sumo._libsumo_owner is None  # no simulation was started
 
 
 def test_missing_sumo_binary_on_path(monkeypatch):
-    from saint_torchrl.sumo import find_sumo_binary
+    from saint_torchrl.environment.sumo import find_sumo_binary
 
     monkeypatch.delenv("SUMO_HOME", raising=False)
     with pytest.raises(ValueError, match="SUMO binary 'sumo-nonexistent' not found"):

@@ -9,7 +9,7 @@ from torchrl.envs import ParallelEnv
 from torchrl.envs.utils import check_env_specs
 
 from saint_torchrl import Scenario, SumoHighwayEnv
-from saint_torchrl.sumo import SumoError
+from saint_torchrl.environment.sumo import SumoError
 
 from conftest import MAPPING
 
@@ -32,7 +32,7 @@ def test_check_env_specs(scenario, backend):
 
 
 def test_constructing_starts_no_simulation():
-    from saint_torchrl import sumo
+    from saint_torchrl.environment import sumo
 
     env = SumoHighwayEnv("onramp", **SHORT)
     assert not env._sim.running and sumo._libsumo_owner is None

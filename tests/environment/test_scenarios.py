@@ -5,7 +5,7 @@ import os
 
 import pytest
 
-from saint_torchrl.scenarios import MAINLINE, NON_MAINLINE, Scenario, available_scenarios, build_network
+from saint_torchrl.environment.scenarios import MAINLINE, NON_MAINLINE, Scenario, available_scenarios, build_network
 
 from conftest import MAPPING, write_plain_xml
 

@@ -14,7 +14,8 @@ import itertools
 import logging
 import os
 import shutil
-from collections.abc import Mapping, Sequence
+import time
+from collections.abc import Container, Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -144,8 +145,8 @@ class SumoSimulation:
         extra_args: more SUMO command-line options.
 
     Examples:
-        >>> from saint_torchrl.scenarios import Scenario
-        >>> from saint_torchrl.sumo import SumoSimulation, IntervalRecord
+        >>> from saint_torchrl import Scenario
+        >>> from saint_torchrl.environment.sumo import SumoSimulation, IntervalRecord
         >>> scenario = Scenario.load("onramp")
         >>> sim = SumoSimulation(scenario.net_file, scenario.lane_roles(), {})
         >>> sim.start(route_file, seed=7)  # doctest: +SKIP
@@ -386,6 +387,64 @@ class SumoSimulation:
         record.serial[:] = self._serial
         record.used = self._used
         self._release()
+
+    def raw_episode(self, route_file: str | Path, seed: int, gaps: Sequence[float], steps_per_decision: int,
+                    initial_gap: float) -> float:
+        """Wall time (s) of a bare libsumo loop over one episode: the env's floor.
+
+        Starts the same command line, applies the same gaps at the same decisions and
+        makes the same SUMO calls the env needs (departure/arrival subscription, one
+        subscription per departing vehicle, collisions, all subscription results per
+        sub-step), but builds no arrays, measures nothing and keeps no state. Used by
+        the benchmarks as the reference the env's overhead is measured against.
+        """
+        if self.running:
+            raise RuntimeError("raw_episode needs a closed simulation: close() first")
+        import libsumo
+
+        global _libsumo_owner
+        if _libsumo_owner is not None:
+            raise SumoError("libsumo runs one simulation per process and another one is open")
+        command = self.command(route_file, seed)
+        start = time.perf_counter()
+        libsumo.start(command)
+        try:
+            libsumo.simulation.subscribe([VAR_DEPARTED_VEHICLES_IDS, VAR_ARRIVED_VEHICLES_IDS])
+            gap = initial_gap
+            for vtype in self.equipped_types:
+                libsumo.vehicletype.setMinGap(vtype, gap)
+            for commanded in gaps:
+                if commanded != gap:
+                    gap = commanded
+                    for vtype in self.equipped_types:
+                        libsumo.vehicletype.setMinGap(vtype, gap)
+                for _ in range(steps_per_decision):
+                    libsumo.simulationStep()
+                    events = libsumo.simulation.getSubscriptionResults()
+                    for vehicle in events[VAR_DEPARTED_VEHICLES_IDS]:
+                        libsumo.vehicle.subscribe(vehicle, VEHICLE_VARIABLES, 0.0, 2.0**31,
+                                                  {VAR_LEADER: self.leader_lookahead})
+                        libsumo.vehicle.getTypeID(vehicle)
+                    libsumo.simulation.getCollisions()
+                    libsumo.vehicle.getAllSubscriptionResults()
+            return time.perf_counter() - start
+        finally:
+            libsumo.close()
+
+    def vehicle_positions(self, edges: Container[str]) -> list[tuple[str, int, float, float]]:
+        """(edge, lane index, position on the lane in m, speed in m/s) of every vehicle on ``edges``.
+
+        Per-vehicle getter calls (slow next to the subscriptions): for diagrams of a
+        handful of episodes, not for the hot path. Vehicles inside junctions are on no
+        edge of a scenario and are skipped.
+        """
+        vehicle = self.api.vehicle
+        out = []
+        for vid in vehicle.getIDList():
+            edge = vehicle.getRoadID(vid)
+            if edge in edges:
+                out.append((edge, vehicle.getLaneIndex(vid), vehicle.getLanePosition(vid), vehicle.getSpeed(vid)))
+        return out
 
     def _release(self) -> None:
         for slot in self._leaving:

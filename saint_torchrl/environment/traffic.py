@@ -34,11 +34,21 @@ import dataclasses
 
 import torch
 from tensordict import TensorDict
+from torchrl.data import Binary, Composite, Unbounded
 
-from saint_torchrl import measures
-from saint_torchrl.sumo import IntervalRecord
+from saint_torchrl.environment import measures
+from saint_torchrl.environment.actions import MAX_GAP, MAX_TTC_THRESHOLD
+from saint_torchrl.environment.sumo import IntervalRecord
 
-__all__ = ["FEATURES", "OBSERVATION_SIZE", "TrafficMeter"]
+__all__ = [
+    "FEATURES",
+    "OBSERVATION_SIZE",
+    "TRAFFIC_SCHEMA",
+    "TrafficMeter",
+    "threshold_of_observation",
+    "traffic_spec",
+    "with_threshold",
+]
 
 FEATURES = (
     "accel", "decel", "time_headway", "sigma", "min_gap", "length",
@@ -47,12 +57,55 @@ FEATURES = (
 )
 OBSERVATION_SIZE = len(FEATURES)
 JAM_DENSITY = 200.0  # veh/km/lane
-HEADWAY_CAP, GAP_CAP, TTC_CAP, LENGTH_SCALE, RAMP_SCALE = 10.0, 25.0, 10.0, 5.0, 1000.0
-SCALAR_KEYS = {
-    "near_collisions": torch.int64, "collisions": torch.int64, "vehicles": torch.int64, "arrivals": torch.int64,
-    "mean_speed": torch.float32, "mean_abs_accel": torch.float32, "mean_abs_jerk": torch.float32,
-    "travel_time": torch.float32, "congested_travel_time": torch.float32,
+HEADWAY_CAP, LENGTH_SCALE, RAMP_SCALE = 10.0, 5.0, 1000.0
+GAP_CAP, TTC_CAP = MAX_GAP, MAX_TTC_THRESHOLD  # the action grids' tops
+TTC_FEATURE = FEATURES.index("ttc_threshold")
+
+INF = float("inf")
+# The ``traffic`` tensordict, written once: key -> (shape, dtype, fill). Shapes: "step"
+# is [sub-steps, slots], "slot" is [slots], "decision" is [1]. The fill is what an
+# unused slot (or a reset) holds; ``congested_travel_time`` is filled per scenario.
+TRAFFIC_SCHEMA: dict[str, tuple[str, torch.dtype, float | bool]] = {
+    "ttc": ("step", torch.float32, INF),
+    "near_collision": ("step", torch.bool, False),
+    "valid": ("step", torch.bool, False),
+    "mainline": ("step", torch.bool, False),
+    "speed": ("step", torch.float32, 0.0),
+    "accel": ("step", torch.float32, 0.0),
+    "gap": ("step", torch.float32, INF),
+    "leader_speed": ("step", torch.float32, 0.0),
+    "equipped": ("slot", torch.bool, False),
+    "jerk": ("slot", torch.float32, 0.0),
+    "jerk_valid": ("slot", torch.bool, False),
+    **{key: ("decision", torch.int64, 0) for key in ("near_collisions", "collisions", "vehicles", "arrivals")},
+    **{key: ("decision", torch.float32, 0.0) for key in ("mean_speed", "mean_abs_accel", "mean_abs_jerk",
+                                                         "travel_time", "congested_travel_time")},
 }
+
+
+def _shape(kind: str, steps: int, slots: int) -> tuple[int, ...]:
+    return {"step": (steps, slots), "slot": (slots,), "decision": (1,)}[kind]
+
+
+def traffic_spec(steps: int, slots: int) -> Composite:
+    """The spec of ``traffic`` for ``steps`` sub-steps and ``slots`` vehicle slots."""
+    return Composite({
+        key: Binary(shape=_shape(kind, steps, slots), dtype=dtype) if dtype == torch.bool
+        else Unbounded(_shape(kind, steps, slots), dtype=dtype)
+        for key, (kind, dtype, _) in TRAFFIC_SCHEMA.items()
+    })
+
+
+def threshold_of_observation(observation: torch.Tensor) -> torch.Tensor:
+    """TTC* in s that an observation reports in force (feature 11), shape [...]."""
+    return observation[..., TTC_FEATURE] * TTC_CAP
+
+
+def with_threshold(observation: torch.Tensor, threshold: torch.Tensor) -> torch.Tensor:
+    """A copy of ``observation`` with feature 11 set to ``threshold`` (s, shape [..., 1] or [...])."""
+    out = observation.clone()
+    out[..., TTC_FEATURE] = threshold.reshape(observation.shape[:-1]).to(out.dtype) / TTC_CAP
+    return out
 
 
 @dataclasses.dataclass
@@ -89,17 +142,10 @@ class TrafficMeter:
 
     def empty(self, steps: int, slots: int) -> TensorDict:
         """The ``traffic`` of a reset: no vehicle measured yet."""
-        inf = torch.full((steps, slots), float("inf"))
-        zeros = torch.zeros((steps, slots))
-        false = torch.zeros((steps, slots), dtype=torch.bool)
         td = TensorDict({
-            "ttc": inf, "near_collision": false, "valid": false.clone(), "mainline": false.clone(),
-            "speed": zeros, "accel": zeros.clone(), "gap": inf.clone(), "leader_speed": zeros.clone(),
-            "equipped": torch.zeros(slots, dtype=torch.bool), "jerk": torch.zeros(slots),
-            "jerk_valid": torch.zeros(slots, dtype=torch.bool),
+            key: torch.full(_shape(kind, steps, slots), fill, dtype=dtype)
+            for key, (kind, dtype, fill) in TRAFFIC_SCHEMA.items()
         }, batch_size=[])
-        for key, dtype in SCALAR_KEYS.items():
-            td[key] = torch.zeros(1, dtype=dtype)
         td["congested_travel_time"].fill_(self.segment_length / self.congested_speed)
         return td
 
@@ -142,11 +188,10 @@ class TrafficMeter:
         mean_speed = measures.masked_mean(speed, valid)
         mainline_speed_interval = measures.masked_mean(speed, mainline)
         slots = record.speed.shape[1]
+        per_step = {"ttc": ttc, "near_collision": near, "valid": valid, "mainline": mainline, "speed": speed,
+                    "accel": accel, "gap": gap_m, "leader_speed": leader_speed}
         traffic = TensorDict({
-            "ttc": _pad(ttc, slots, float("inf")), "near_collision": _pad(near, slots, False),
-            "valid": _pad(valid, slots, False), "mainline": _pad(mainline, slots, False),
-            "speed": _pad(speed, slots, 0.0), "accel": _pad(accel, slots, 0.0),
-            "gap": _pad(gap_m, slots, float("inf")), "leader_speed": _pad(leader_speed, slots, 0.0),
+            **{key: _pad(values, slots, TRAFFIC_SCHEMA[key][2]) for key, values in per_step.items()},
             "equipped": torch.from_numpy(record.equipped.copy()), "jerk": jerk, "jerk_valid": jerk_valid,
             "near_collisions": near.sum().reshape(1),
             "collisions": torch.tensor([int(record.collisions.sum())]),

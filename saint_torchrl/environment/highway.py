@@ -9,33 +9,31 @@ from pathlib import Path
 import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Binary, Categorical, Composite, Unbounded
+from torchrl.data import Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from saint_torchrl.demand import (
+from saint_torchrl.environment.actions import (
+    MAX_GAP, MAX_TTC_THRESHOLD, MIN_GAP, action_spec, gap_of_action, ttc_threshold_of_action,
+)
+from saint_torchrl.environment.demand import (
     ACC_PREFIX, HUMAN_PREFIX, LENGTH_BINS, AccVehicle, HumanDriver, TrafficDemand, write_routes,
 )
-from saint_torchrl.measures import NEAR_COLLISION_GAP
-from saint_torchrl.scenarios import Scenario
-from saint_torchrl.sumo import IntervalRecord, SumoSimulation, VehicleClass
-from saint_torchrl.traffic import OBSERVATION_SIZE, SCALAR_KEYS, TrafficMeter
+from saint_torchrl.environment.measures import NEAR_COLLISION_GAP
+from saint_torchrl.environment.scenarios import Scenario
+from saint_torchrl.environment.sumo import IntervalRecord, SumoSimulation, VehicleClass
+from saint_torchrl.environment.traffic import OBSERVATION_SIZE, TrafficMeter, traffic_spec
 
-__all__ = ["SumoHighwayEnv", "GAP_ACTIONS", "TTC_ACTIONS", "gap_of_action", "ttc_threshold_of_action"]
+__all__ = ["DECISION_INTERVAL", "EPISODE_LENGTH", "STEP_LENGTH", "TRAFFIC_SETTINGS", "SumoHighwayEnv"]
 
 logger = logging.getLogger(__name__)
 
-GAP_ACTIONS = 25  # gap = action + 1 m: 1, 2, ..., 25 m
-TTC_ACTIONS = 21  # TTC* = 0.5 * action s: 0, 0.5, ..., 10 s
-
-
-def gap_of_action(action: int) -> float:
-    """The ACC agent's action -> commanded gap in metres."""
-    return float(action) + 1.0
-
-
-def ttc_threshold_of_action(action: int) -> float:
-    """The TTC agent's action -> TTC* in seconds."""
-    return 0.5 * float(action)
+# The paper's timing (section 5); the traffic defaults are TrafficDemand's.
+STEP_LENGTH = 0.1  # s
+DECISION_INTERVAL = 1.0  # s
+EPISODE_LENGTH = 420.0  # s, 7 min
+# The settings that define a traffic condition: what experiments vary and runs record.
+TRAFFIC_SETTINGS = ("scenario", "penetration_rate", "merge_inflow", "exit_inflow", "mainline_inflow",
+                    "decision_interval", "episode_length")
 
 
 class SumoHighwayEnv(EnvBase):
@@ -53,9 +51,9 @@ class SumoHighwayEnv(EnvBase):
     equipped vehicle types (all equipped vehicles, present and future, at once); the
     ACC model regulates the bumper gap to ``minGap + tau * v`` with ``tau = 0.1 s``, so
     at steady speed the gap is the commanded one plus 0.1 s x speed (see
-    :class:`~saint_torchrl.demand.AccVehicle`; tested on a platoon).
+    :class:`~saint_torchrl.environment.demand.AccVehicle`; tested on a platoon).
 
-    Keys: ``observation`` [13] (see :mod:`saint_torchrl.traffic` for each feature);
+    Keys: ``observation`` [13] (see :mod:`saint_torchrl.environment.traffic` for each feature);
     ``traffic`` with per-sub-step ``ttc``, ``near_collision``, ``valid``, ``mainline``,
     ``speed``, ``accel``, ``gap``, ``leader_speed`` of shape [K, S] (K sub-steps,
     S = ``max_vehicles`` slots; ``ttc`` and ``gap`` are +inf where undefined, i.e. no
@@ -69,7 +67,7 @@ class SumoHighwayEnv(EnvBase):
 
     Args:
         scenario: a catalogue name (``"onramp"``, ``"offramp"``) or a
-            :class:`~saint_torchrl.scenarios.Scenario`.
+            :class:`~saint_torchrl.environment.scenarios.Scenario`.
         penetration_rate: share of equipped vehicles in [0, 1].
         seed: base seed. Episode ``e`` draws its traffic and its SUMO ``--seed`` from
             ``(seed, e)``, so the same seed replays the same episodes.
@@ -107,14 +105,14 @@ class SumoHighwayEnv(EnvBase):
         self,
         scenario: str | Scenario = "onramp",
         *,
-        penetration_rate: float = 0.2,
+        penetration_rate: float = TrafficDemand.penetration_rate,
         seed: int = 0,
-        decision_interval: float = 1.0,
-        step_length: float = 0.1,
-        episode_length: float = 420.0,
-        mainline_inflow: float = 1800.0,
-        merge_inflow: float = 1200.0,
-        exit_inflow: float = 1000.0,
+        decision_interval: float = DECISION_INTERVAL,
+        step_length: float = STEP_LENGTH,
+        episode_length: float = EPISODE_LENGTH,
+        mainline_inflow: float = TrafficDemand.mainline_inflow,
+        merge_inflow: float = TrafficDemand.merge_inflow,
+        exit_inflow: float = TrafficDemand.exit_inflow,
         backend: str = "libsumo",
         gui: bool = False,
         sumo_binary: str | Path | None = None,
@@ -145,10 +143,10 @@ class SumoHighwayEnv(EnvBase):
             )
         if not decision_interval <= episode_length <= 86400:
             raise ValueError(f"episode_length must be in [decision_interval, 86400] s, got {episode_length}")
-        if not 1.0 <= initial_gap <= GAP_ACTIONS:
-            raise ValueError(f"initial_gap must be in [1, {GAP_ACTIONS}] m, got {initial_gap}")
-        if not 0.0 <= initial_ttc_threshold <= 10.0:
-            raise ValueError(f"initial_ttc_threshold must be in [0, 10] s, got {initial_ttc_threshold}")
+        if not MIN_GAP <= initial_gap <= MAX_GAP:
+            raise ValueError(f"initial_gap must be in [{MIN_GAP:g}, {MAX_GAP:g}] m, got {initial_gap}")
+        if not 0.0 <= initial_ttc_threshold <= MAX_TTC_THRESHOLD:
+            raise ValueError(f"initial_ttc_threshold must be in [0, {MAX_TTC_THRESHOLD:g}] s, got {initial_ttc_threshold}")
         if not near_collision_gap > 0:
             raise ValueError(f"near_collision_gap must be > 0 m, got {near_collision_gap}")
         if not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -195,24 +193,12 @@ class SumoHighwayEnv(EnvBase):
 
     # ----------------------------------------------------------------- specs
     def _make_specs(self) -> None:
-        k, s = self.steps_per_decision, self.max_vehicles
-        self.action_spec = Composite(
-            acc=Composite(action=Categorical(GAP_ACTIONS, shape=(), dtype=torch.int64)),
-            ttc=Composite(action=Categorical(TTC_ACTIONS, shape=(), dtype=torch.int64)),
-        )
-        per_step_float = {key: Unbounded((k, s), dtype=torch.float32) for key in ("ttc", "speed", "accel", "gap", "leader_speed")}
-        per_step_bool = {key: Binary(shape=(k, s), dtype=torch.bool) for key in ("near_collision", "valid", "mainline")}
-        scalars = {key: Unbounded((1,), dtype=dtype) for key, dtype in SCALAR_KEYS.items()}
-        traffic = Composite(
-            **per_step_float, **per_step_bool, **scalars,
-            equipped=Binary(shape=(s,), dtype=torch.bool),
-            jerk=Unbounded((s,), dtype=torch.float32),
-            jerk_valid=Binary(shape=(s,), dtype=torch.bool),
-        )
+        self.action_spec = action_spec()
         self.observation_spec = Composite(
-            observation=Unbounded((OBSERVATION_SIZE,), dtype=torch.float32), traffic=traffic,
+            observation=Unbounded((OBSERVATION_SIZE,), dtype=torch.float32),
+            traffic=traffic_spec(self.steps_per_decision, self.max_vehicles),
         )
-        # Rewards are transforms (saint_torchrl.transforms); the env itself emits none.
+        # Rewards are transforms (saint_torchrl.method.rewards); the env itself emits none.
         self.reward_spec = Composite()
         self.done_spec = Composite(
             done=Categorical(2, shape=(1,), dtype=torch.bool),
@@ -227,22 +213,31 @@ class SumoHighwayEnv(EnvBase):
         self._base_seed = int(seed)
         self._episode = self.first_episode
 
-    def _episode_seeds(self) -> tuple[np.random.Generator, int]:
+    # ----------------------------------------------------------------- episodes
+    def episode_inputs(self, route_file: str | Path | None = None) -> tuple[Path, int]:
+        """Writes the next episode's route file and returns it with that episode's SUMO seed.
+
+        What a plain SUMO loop needs to replay exactly the episode the next ``reset()``
+        starts (``benchmarks/env_overhead.py`` does). Does not advance the episode count.
+
+        Args:
+            route_file: where to write (default: the env's own route file).
+        """
         sequence = np.random.SeedSequence([self._base_seed, self._episode])
         traffic_sequence, sumo_sequence = sequence.spawn(2)
         sumo_seed = int(sumo_sequence.generate_state(1)[0] & 0x7FFFFFFF)
-        return np.random.default_rng(traffic_sequence), sumo_seed
-
-    # ----------------------------------------------------------------- episodes
-    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
-        rng, sumo_seed = self._episode_seeds()
-        self._episode += 1
+        path = Path(route_file) if route_file is not None else self._route_file
         self._work_dir.mkdir(parents=True, exist_ok=True)
         self.last_episode_counts = write_routes(
-            self._route_file, self.scenario, self.demand, horizon=self.episode_length, rng=rng,
+            path, self.scenario, self.demand, horizon=self.episode_length, rng=np.random.default_rng(traffic_sequence),
             driver=self.driver, acc_vehicle=self.acc_vehicle, initial_gap=self.initial_gap,
         )
-        self._sim.start(self._route_file, sumo_seed)
+        return path, sumo_seed
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        route_file, sumo_seed = self.episode_inputs()
+        self._episode += 1
+        self._sim.start(route_file, sumo_seed)
         self._gap, self._ttc_threshold = self.initial_gap, self.initial_ttc_threshold
         self._sim.set_equipped_gap(self._gap)
         self._meter.reset()
@@ -256,8 +251,8 @@ class SumoHighwayEnv(EnvBase):
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         if not self._sim.running:
             raise RuntimeError("step() before reset(): call env.reset() first")
-        self._gap = gap_of_action(tensordict["acc", "action"])
-        self._ttc_threshold = ttc_threshold_of_action(tensordict["ttc", "action"])
+        self._gap = gap_of_action(int(tensordict["acc", "action"]))
+        self._ttc_threshold = ttc_threshold_of_action(int(tensordict["ttc", "action"]))
         self._sim.set_equipped_gap(self._gap)
         self._sim.run_interval(self._record)
         traffic, observation = self._meter.measure(self._record, self._ttc_threshold, self._gap)
@@ -272,6 +267,11 @@ class SumoHighwayEnv(EnvBase):
     def simulation(self) -> SumoSimulation:
         """The SUMO simulation; its ``api`` (libsumo or TraCI) reads anything else of SUMO's."""
         return self._sim
+
+    @property
+    def accel_bound(self) -> float:
+        """The vehicles' acceleration bound in m/s^2 (the driver's), for comfort scales."""
+        return self.driver.accel
 
     @property
     def sim_time(self) -> float:

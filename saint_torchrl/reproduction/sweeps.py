@@ -25,10 +25,11 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import torch
-from tqdm import tqdm
 
-from saint_torchrl.env import SumoHighwayEnv
-from saint_torchrl.evaluation import ABLATION_THRESHOLD, make_policy, run_episode
+from saint_torchrl.environment.demand import TrafficDemand
+from saint_torchrl.environment.highway import DECISION_INTERVAL, EPISODE_LENGTH, TRAFFIC_SETTINGS, SumoHighwayEnv
+from saint_torchrl.method.trainer import ProgressFactory
+from saint_torchrl.reproduction.evaluation import ABLATION_THRESHOLD, make_policy, run_episode
 
 __all__ = ["HARNESS_VERSION", "RunSpec", "available_cores", "checkpoint_digest", "load_results", "run_sweep",
            "validate_specs"]
@@ -38,8 +39,7 @@ logger = logging.getLogger(__name__)
 # Bump when what a run measures changes (a metric added or redefined): rows of another
 # version are not "done", so the same command reruns them (later lines win on reading).
 HARNESS_VERSION = 1
-_ENV_FIELDS = ("scenario", "penetration_rate", "merge_inflow", "exit_inflow", "mainline_inflow",
-               "decision_interval", "episode_length", "seed")
+_ENV_FIELDS = (*TRAFFIC_SETTINGS, "seed")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,12 +74,13 @@ class RunSpec:
 
     @classmethod
     def make(cls, *, experiment: str, method: str, scenario: str, x: float, run: int, seed: int,
-             checkpoint: str | None = None, penetration_rate: float = 0.2, merge_inflow: float = 1200.0,
-             exit_inflow: float = 1000.0, mainline_inflow: float = 1800.0, decision_interval: float = 1.0,
-             episode_length: float = 420.0, ttc_threshold: float | None = None,
+             checkpoint: str | None = None, penetration_rate: float = TrafficDemand.penetration_rate,
+             merge_inflow: float = TrafficDemand.merge_inflow, exit_inflow: float = TrafficDemand.exit_inflow,
+             mainline_inflow: float = TrafficDemand.mainline_inflow, decision_interval: float = DECISION_INTERVAL,
+             episode_length: float = EPISODE_LENGTH, ttc_threshold: float | None = None,
              keep_latencies: bool = False) -> RunSpec:
         if method == "base":  # no intelligent ACC: the same traffic at every nominal rate and interval
-            penetration_rate, decision_interval = 0.0, 1.0
+            penetration_rate, decision_interval = 0.0, DECISION_INTERVAL
         if method == "ablation":
             ttc_threshold = ABLATION_THRESHOLD
         elif method != "fixed":
@@ -88,11 +89,13 @@ class RunSpec:
         merge_inflow = merge_inflow if scenario == "onramp" else 0.0
         exit_inflow = exit_inflow if scenario == "offramp" else 0.0
         sha = checkpoint_digest(checkpoint) if checkpoint is not None else None
-        return cls(method, scenario, int(seed), float(penetration_rate), float(merge_inflow), float(exit_inflow),
-                   float(mainline_inflow), float(decision_interval), float(episode_length),
-                   str(checkpoint) if checkpoint is not None else None, sha,
-                   None if ttc_threshold is None else float(ttc_threshold), keep_latencies,
-                   experiment, float(x), int(run))
+        return cls(method=method, scenario=scenario, seed=int(seed), penetration_rate=float(penetration_rate),
+                   merge_inflow=float(merge_inflow), exit_inflow=float(exit_inflow),
+                   mainline_inflow=float(mainline_inflow), decision_interval=float(decision_interval),
+                   episode_length=float(episode_length),
+                   checkpoint=str(checkpoint) if checkpoint is not None else None, checkpoint_sha=sha,
+                   ttc_threshold=None if ttc_threshold is None else float(ttc_threshold),
+                   keep_latencies=keep_latencies, experiment=experiment, x=float(x), run=int(run))
 
     @property
     def run_id(self) -> str:
@@ -199,7 +202,7 @@ def execute(spec: RunSpec) -> dict:
 
 
 def run_sweep(specs: Iterable[RunSpec], results_path: str | Path, *, workers: int | None = None,
-              progress: bool = True, torch_threads: int = 1) -> dict[str, dict]:
+              progress: ProgressFactory | None = None, torch_threads: int = 1) -> dict[str, dict]:
     """Runs every spec not yet in ``results_path``; returns run_id -> row for all specs.
 
     Args:
@@ -207,7 +210,7 @@ def run_sweep(specs: Iterable[RunSpec], results_path: str | Path, *, workers: in
         results_path: the JSON-lines results file, appended to as runs finish.
         workers: processes, each with its own SUMO (default: all cores); 1 runs in this
             process.
-        progress: show a progress bar with an ETA.
+        progress: makes a progress bar over the runs to do (e.g. ``tqdm``); none by default.
         torch_threads: torch threads per worker (the policies are tiny MLPs).
     """
     specs = list({spec.run_id: spec for spec in specs}.values())
@@ -223,7 +226,7 @@ def run_sweep(specs: Iterable[RunSpec], results_path: str | Path, *, workers: in
         logger.info("%d of %d runs already in %s: skipped", len(specs) - len(todo), len(specs), results_path)
     if todo:
         validate_specs(todo)
-    bar = tqdm(total=len(todo), desc="runs", unit="run", disable=not progress, smoothing=0.05)
+    bar = progress(total=len(todo), desc="runs", unit="run", smoothing=0.05) if progress is not None else None
     with results_path.open("a") as out:
         if results_path.stat().st_size and not _ends_with_newline(results_path):
             out.write("\n")  # a killed writer's partial line must not swallow the next result
@@ -232,7 +235,8 @@ def run_sweep(specs: Iterable[RunSpec], results_path: str | Path, *, workers: in
             out.flush()
             os.fsync(out.fileno())
             done[row["run_id"]] = row
-            bar.update()
+            if bar is not None:
+                bar.update(1)
 
         if workers == 1 or len(todo) <= 1:
             threads = torch.get_num_threads()
@@ -244,7 +248,8 @@ def run_sweep(specs: Iterable[RunSpec], results_path: str | Path, *, workers: in
                 torch.set_num_threads(threads)
         else:
             _run_in_pool(todo, keep, workers, torch_threads)
-    bar.close()
+    if bar is not None:
+        bar.close()
     return {spec.run_id: done[spec.run_id] for spec in specs}
 
 

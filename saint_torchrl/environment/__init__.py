@@ -1,0 +1,64 @@
+"""The environment layer: SUMO, scenarios, demand, traffic measurement and the env.
+
+Nothing here knows about rewards, agents or experiments (the layers above import this
+one, never the reverse; ``pyproject.toml`` holds the contract that CI checks).
+
+=============  ===================================================================
+ module         job
+=============  ===================================================================
+ actions        the action contract: gap and TTC* grids, both directions, the spec
+ sumo           the only module that talks to SUMO (libsumo or TraCI)
+ scenarios      the catalogue in ``envs/``, bring-your-own networks, netconvert
+ demand         vehicle types and the per-episode route file
+ measures       pure tensor measures: TTC, near collision, headway, jerk, ...
+ traffic        one interval of SUMO arrays -> ``traffic`` and the 13 features
+ highway        ``SumoHighwayEnv``, the TorchRL env
+=============  ===================================================================
+"""
+
+from __future__ import annotations
+
+from saint_torchrl.environment.actions import (
+    GAP_ACTIONS,
+    MAX_GAP,
+    MAX_TTC_THRESHOLD,
+    MIN_GAP,
+    TTC_ACTIONS,
+    action_of_gap,
+    action_of_ttc_threshold,
+    gap_of_action,
+    ttc_threshold_of_action,
+)
+from saint_torchrl.environment.demand import AccVehicle, HumanDriver, TrafficDemand
+from saint_torchrl.environment.highway import (
+    DECISION_INTERVAL,
+    EPISODE_LENGTH,
+    STEP_LENGTH,
+    TRAFFIC_SETTINGS,
+    SumoHighwayEnv,
+)
+from saint_torchrl.environment.scenarios import Scenario, available_scenarios
+from saint_torchrl.environment.sumo import SumoError
+
+__all__ = [
+    "DECISION_INTERVAL",
+    "EPISODE_LENGTH",
+    "GAP_ACTIONS",
+    "MAX_GAP",
+    "MAX_TTC_THRESHOLD",
+    "MIN_GAP",
+    "STEP_LENGTH",
+    "TRAFFIC_SETTINGS",
+    "TTC_ACTIONS",
+    "AccVehicle",
+    "HumanDriver",
+    "Scenario",
+    "SumoError",
+    "SumoHighwayEnv",
+    "TrafficDemand",
+    "action_of_gap",
+    "action_of_ttc_threshold",
+    "available_scenarios",
+    "gap_of_action",
+    "ttc_threshold_of_action",
+]

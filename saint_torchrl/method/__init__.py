@@ -1,0 +1,40 @@
+"""The method layer: SAINT-ACC's reward transforms, agents and DQN training.
+
+It imports the environment layer and nothing above it.
+
+=============  ===================================================================
+ module         job
+=============  ===================================================================
+ rewards        reward transforms ``TTCReward``, ``ACCReward``, ``ZhuReward`` and
+                their shared terms
+ agents         Table 1 Q-networks, e-greedy schedule, the hierarchical policy,
+                constant TTC*, TTC hold, the fused greedy decision
+ training       builders: env + rewards, ``Learner`` per agent, replay buffers,
+                checkpoints and policy files
+ trainer        ``TrainConfig`` and ``train``: the DQN training loop
+=============  ===================================================================
+"""
+
+from __future__ import annotations
+
+from saint_torchrl.method.agents import ConstantThreshold, GreedyDecision, make_hierarchical_policy
+from saint_torchrl.method.rewards import ACCReward, TTCReward, ZhuReward
+from saint_torchrl.method.trainer import TrainConfig, train
+from saint_torchrl.method.training import Agents, Learner, load_agents, load_greedy_policy, make_agents, make_env
+
+__all__ = [
+    "ACCReward",
+    "Agents",
+    "ConstantThreshold",
+    "GreedyDecision",
+    "Learner",
+    "TTCReward",
+    "TrainConfig",
+    "ZhuReward",
+    "load_agents",
+    "load_greedy_policy",
+    "make_agents",
+    "make_env",
+    "make_hierarchical_policy",
+    "train",
+]

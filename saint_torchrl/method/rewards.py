@@ -1,0 +1,321 @@
+"""Reward transforms of SAINT-ACC and of the Zhu et al. (2020) baseline.
+
+The env is reward-agnostic: it writes per-vehicle, per-sub-step measurements under
+``("next", "traffic")``. These transforms turn them into each agent's reward. The ones
+that need TTC* read ``("ttc", "threshold")`` (seconds) from the *time-t* tensordict,
+which is where the TTC policy writes it; when it is absent (a random policy, or a
+transform living inside a ``ParallelEnv`` worker, where only action-spec keys travel)
+it is recomputed from ``("ttc", "action")`` with the action contract
+(:mod:`saint_torchrl.environment.actions`).
+
+What the env knows (its decision interval, the drivers' acceleration bound) the
+transforms read from their parent env, as TorchRL's own transforms do: a transform
+cannot disagree with the env it sits on. A transform used on its own (on crafted
+tensordicts, without an env) takes them as arguments.
+
+Examples:
+    >>> from torchrl.envs import TransformedEnv, Compose
+    >>> from saint_torchrl import SumoHighwayEnv
+    >>> from saint_torchrl.method.rewards import ACCReward, TTCReward
+    >>> env = TransformedEnv(SumoHighwayEnv("onramp", seed=0, episode_length=30), Compose(TTCReward(), ACCReward()))
+    >>> td = env.rollout(3)
+    >>> td["next", "acc", "reward"].shape
+    torch.Size([3, 1])
+    >>> env.close()
+"""
+from __future__ import annotations
+
+import math
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import Composite, Unbounded
+from torchrl.envs import EnvBase, Transform, TransformedEnv
+
+from saint_torchrl.environment import measures
+from saint_torchrl.environment.actions import ttc_threshold_of_action
+
+__all__ = [
+    "ACCReward",
+    "TTCReward",
+    "ZhuReward",
+    "comfort_penalty",
+    "jerk_bound",
+    "lognormal_pdf",
+    "log_ttc_penalty",
+    "read_threshold",
+]
+
+TRAFFIC = "traffic"
+THRESHOLD_KEY = ("ttc", "threshold")
+# Zhu et al. 2020 (TR-C 117:102662): lognormal fit of human time headways, and the fixed TTC*
+ZHU_MU, ZHU_SIGMA = 0.422618, 0.43659
+ZHU_TTC_THRESHOLD = 4.0  # s
+PAPER_ALPHA = (1.0, 2.0, 10.0)  # R_TTC weights of FP, FN, collisions (section 4.1)
+PAPER_BETA = (1.0, 1.0, 1.0)  # R_ACC weights of efficiency, safety, comfort (section 4.2)
+
+
+def read_threshold(tensordict: TensorDictBase) -> torch.Tensor:
+    """TTC* in seconds, shape [..., 1], from the time-t tensordict."""
+    threshold = tensordict.get(THRESHOLD_KEY, None)
+    if threshold is None:
+        action = tensordict.get(("ttc", "action"), None)
+        if action is None:
+            raise KeyError(
+                "the reward needs TTC*: write ('ttc', 'threshold') (seconds) or ('ttc', 'action') "
+                "into the tensordict before env.step()"
+            )
+        threshold = ttc_threshold_of_action(action)
+    return threshold.to(torch.float32).reshape(*tensordict.batch_size, 1)
+
+
+def lognormal_pdf(x: torch.Tensor, mu: float = ZHU_MU, sigma: float = ZHU_SIGMA) -> torch.Tensor:
+    """Lognormal density; 0 for x <= 0 or x = +inf."""
+    positive = (x > 0) & torch.isfinite(x)
+    safe = torch.where(positive, x, torch.ones_like(x))
+    pdf = torch.exp(-((torch.log(safe) - mu) ** 2) / (2 * sigma**2)) / (safe * sigma * math.sqrt(2 * math.pi))
+    return torch.where(positive, pdf, torch.zeros_like(pdf))
+
+
+def jerk_bound(interval: float, accel_bound: float) -> float:
+    """Squared largest jerk over an interval, (2 a / dt)^2: the paper's 27.04 at 1 s and 2.6 m/s^2."""
+    if not interval > 0:
+        raise ValueError(f"decision_interval must be > 0 s, got {interval}")
+    if not accel_bound > 0:
+        raise ValueError(f"accel_bound must be > 0 m/s^2, got {accel_bound}")
+    return round((2.0 * accel_bound / interval) ** 2, 10)
+
+
+def log_ttc_penalty(ttc: torch.Tensor, threshold: torch.Tensor | float, mask: torch.Tensor,
+                    min_ttc: float) -> torch.Tensor:
+    """log(TTC / TTC*) where ``mask`` holds and 0 <= TTC <= TTC*, else 0 (elementwise, <= 0).
+
+    TTC is floored at ``min_ttc`` so a touching vehicle costs log(min_ttc / TTC*), not
+    -inf; a TTC* of 0 gives 0 everywhere. Shared by R_s (SAINT) and F_TTC (Zhu).
+    """
+    star = torch.as_tensor(threshold, dtype=ttc.dtype)
+    inside = mask & (ttc >= 0) & (ttc <= star) & (star > 0)
+    log_ratio = torch.log(ttc.clamp(min=min_ttc) / star.clamp(min=min_ttc))
+    return torch.where(inside, log_ratio, torch.zeros_like(log_ratio))
+
+
+def comfort_penalty(jerk: torch.Tensor, valid: torch.Tensor, bound: float) -> torch.Tensor:
+    """-mean(jerk^2) / bound over the ``valid`` slots, clipped to [-1, 0]: [..., S] -> [..., 1]."""
+    squared = torch.where(valid, jerk**2, torch.zeros_like(jerk))
+    mean = squared.sum(-1, keepdim=True) / valid.sum(-1, keepdim=True).clamp(min=1)
+    return -(mean / bound).clamp(max=1.0)
+
+
+def _sum_per_decision(values: torch.Tensor) -> torch.Tensor:
+    """[..., K, S] -> [..., 1] sum over sub-steps and slots."""
+    return values.flatten(-2).sum(-1, keepdim=True)
+
+
+def _base_env_attribute(env: EnvBase, name: str):
+    """``name`` of the env under every transform; a batched env must agree across its workers."""
+    while isinstance(env, TransformedEnv):
+        env = env.base_env
+    value = getattr(env, name)
+    if callable(value):  # ParallelEnv dispatches attribute reads to its workers
+        value = value()
+    if isinstance(value, list):  # batched envs answer per worker
+        if len(set(value)) != 1:
+            raise ValueError(f"the workers of {type(env).__name__} disagree on {name}: {value}")
+        value = value[0]
+    return value
+
+
+class _RewardTransform(Transform):
+    """Shared plumbing: one reward key added to the reward spec, written at step time."""
+
+    def __init__(self, reward_key):
+        super().__init__(in_keys=[], out_keys=[reward_key])
+        self.reward_key = reward_key
+
+    def _reward(self, tensordict: TensorDictBase, traffic: TensorDictBase) -> torch.Tensor:
+        raise NotImplementedError
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        traffic = next_tensordict.get(TRAFFIC)
+        next_tensordict.set(self.reward_key, self._reward(tensordict, traffic).to(torch.float32))
+        return next_tensordict
+
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+        return tensordict_reset
+
+    def transform_reward_spec(self, reward_spec: Composite) -> Composite:
+        reward_spec[self.reward_key] = Unbounded(shape=(*reward_spec.shape, 1), dtype=torch.float32)
+        return reward_spec
+
+
+class _ComfortReward(_RewardTransform):
+    """A reward with the comfort term: its jerk bound comes from the env (or the arguments)."""
+
+    def __init__(self, reward_key, decision_interval: float | None, accel_bound: float | None):
+        super().__init__(reward_key)
+        self._given = {"decision_interval": decision_interval, "accel_bound": accel_bound}
+        if decision_interval is not None and not decision_interval > 0:  # bad values fail here, not at step
+            raise ValueError(f"decision_interval must be > 0 s, got {decision_interval}")
+        if accel_bound is not None and not accel_bound > 0:
+            raise ValueError(f"accel_bound must be > 0 m/s^2, got {accel_bound}")
+        self._jerk_bound: float | None = None
+
+    @property
+    def jerk_bound(self) -> float:
+        """(2 a / dt)^2 with the parent env's decision interval and acceleration bound."""
+        if self._jerk_bound is None:
+            known = dict(self._given)
+            parent = self.parent
+            if parent is not None:
+                env_values = {"decision_interval": _base_env_attribute(parent, "decision_interval"),
+                              "accel_bound": _base_env_attribute(parent, "accel_bound")}
+                for name, value in env_values.items():
+                    if known[name] is not None and known[name] != value:
+                        raise ValueError(f"{type(self).__name__}({name}={known[name]}) disagrees with its env's "
+                                         f"{name}={value}: leave it out, the transform reads it from the env")
+                    known[name] = value
+            missing = [name for name, value in known.items() if value is None]
+            if missing:
+                raise ValueError(f"{type(self).__name__} has no env to read {', '.join(missing)} from: put it on "
+                                 f"a SumoHighwayEnv or pass {', '.join(missing)}")
+            self._jerk_bound = jerk_bound(known["decision_interval"], known["accel_bound"])
+        return self._jerk_bound
+
+    def set_container(self, container) -> None:
+        super().set_container(container)
+        self._jerk_bound = None  # a new parent: read its values again
+
+
+class TTCReward(_RewardTransform):
+    """The TTC agent's reward: R_TTC = -a1 * FP - a2 * FN - a3 * AC (paper, section 4.1).
+
+    Over every valid (vehicle, sub-step) of the interval: a false positive is TTC < TTC*
+    without a near collision, a false negative is TTC >= TTC* with one; AC counts the
+    interval's new collisions. Undefined TTC (+inf) is never below TTC*.
+
+    Args:
+        alpha: (a1, a2, a3); the paper's (1, 2, 10).
+        reward_key: where the reward goes.
+
+    Examples:
+        >>> from saint_torchrl.method.rewards import TTCReward
+        >>> TTCReward(alpha=(1, 2, 10)).alpha
+        (1.0, 2.0, 10.0)
+    """
+
+    def __init__(self, alpha: tuple[float, float, float] = PAPER_ALPHA, reward_key=("ttc", "reward")):
+        if len(alpha) != 3 or any(a < 0 for a in alpha):
+            raise ValueError(f"alpha must be three non-negative weights, got {alpha}")
+        super().__init__(reward_key)
+        self.alpha = tuple(float(a) for a in alpha)
+
+    def _reward(self, tensordict, traffic):
+        threshold = read_threshold(tensordict).unsqueeze(-1)  # [..., 1, 1]
+        valid, near, ttc = traffic["valid"], traffic["near_collision"], traffic["ttc"]
+        detected = ttc < threshold
+        false_positive = _sum_per_decision(valid & detected & ~near)
+        false_negative = _sum_per_decision(valid & ~detected & near)
+        a1, a2, a3 = self.alpha
+        return -(a1 * false_positive + a2 * false_negative + a3 * traffic["collisions"])
+
+
+class ACCReward(_ComfortReward):
+    """The ACC agent's reward: R_ACC = b1 * R_e + b2 * R_s + b3 * R_c (paper, section 4.2).
+
+    * R_e = +1 if the travel time through the segment is at most
+      ``segment_length / congested_speed`` (``traffic/congested_travel_time``), else -1.
+    * R_s = sum over valid vehicles with 0 <= TTC_i <= TTC* of log(TTC_i / TTC*),
+      averaged over the interval's sub-steps; TTC_i is floored at ``min_ttc`` so a
+      touching vehicle costs log(min_ttc / TTC*), not -inf; 0 when TTC* = 0.
+    * R_c = -mean(jerk^2) / (2 a / dt)^2 over vehicles with a valid jerk, clipped to
+      [-1, 0], with the env's decision interval dt and acceleration bound a;
+      (2 * 2.6 / 1)^2 is the paper's 27.04.
+
+    Args:
+        beta: (b1, b2, b3); the paper's (1, 1, 1).
+        min_ttc: s, floor of TTC_i in the log.
+        reward_key: where the reward goes.
+        decision_interval, accel_bound: s and m/s^2, only for a transform used without an
+            env (on an env they are read from it; a value that disagrees is an error).
+
+    Examples:
+        >>> from saint_torchrl.method.rewards import ACCReward
+        >>> ACCReward(decision_interval=2.0, accel_bound=2.6).jerk_bound
+        6.76
+    """
+
+    def __init__(self, beta: tuple[float, float, float] = PAPER_BETA, *, min_ttc: float = 0.1,
+                 reward_key=("acc", "reward"), decision_interval: float | None = None,
+                 accel_bound: float | None = None):
+        if len(beta) != 3:
+            raise ValueError(f"beta must be three weights, got {beta}")
+        if not min_ttc > 0:
+            raise ValueError(f"min_ttc must be > 0 s, got {min_ttc}")
+        super().__init__(reward_key, decision_interval, accel_bound)
+        self.beta = tuple(float(b) for b in beta)
+        self.min_ttc = float(min_ttc)
+
+    def safety(self, threshold: torch.Tensor, traffic: TensorDictBase) -> torch.Tensor:
+        """R_s, [..., 1]."""
+        star = threshold.unsqueeze(-1)  # [..., 1, 1]
+        per_step = log_ttc_penalty(traffic["ttc"], star, traffic["valid"], self.min_ttc).sum(-1)
+        return per_step.mean(-1, keepdim=True)
+
+    def efficiency(self, traffic: TensorDictBase) -> torch.Tensor:
+        """R_e, [..., 1]."""
+        fast = traffic["travel_time"] <= traffic["congested_travel_time"]
+        return torch.where(fast, 1.0, -1.0)
+
+    def comfort(self, traffic: TensorDictBase) -> torch.Tensor:
+        """R_c, [..., 1]."""
+        return comfort_penalty(traffic["jerk"], traffic["jerk_valid"], self.jerk_bound)
+
+    def _reward(self, tensordict, traffic):
+        b1, b2, b3 = self.beta
+        safety = self.safety(read_threshold(tensordict), traffic)
+        return b1 * self.efficiency(traffic) + b2 * safety + b3 * self.comfort(traffic)
+
+
+class ZhuReward(_ComfortReward):
+    """The Zhu et al. (2020) reward, over the equipped vehicles, for the ACC agent.
+
+    Per equipped vehicle and sub-step: F_TTC = log(TTC / 4) if 0 <= TTC <= 4 else 0
+    (TTC floored at ``min_ttc``) and F_e = lognormal pdf of the time headway
+    (mu = 0.422618, sigma = 0.43659; -1 if the headway is <= 0), both averaged; plus
+    F_jerk = -mean(jerk^2) / (2 a / dt)^2 over equipped vehicles: the paper's
+    interval-scaled comfort bound (Zhu's own -jerk^2/3600 at 0.1 s corresponds to
+    |a| <= 3 m/s^2; ours uses the env's acceleration bound, as SAINT's R_c does, so both
+    methods share one comfort scale). Zero when no equipped vehicle is on the road.
+    The log-TTC and comfort terms are SAINT's (:func:`log_ttc_penalty`,
+    :func:`comfort_penalty`) with Zhu's threshold and vehicles.
+
+    Args:
+        ttc_threshold: s, Zhu's fixed TTC* (4).
+        min_ttc: s.
+        reward_key: where the reward goes.
+        decision_interval, accel_bound: only for a transform used without an env.
+
+    Examples:
+        >>> from saint_torchrl.method.rewards import ZhuReward
+        >>> ZhuReward().ttc_threshold
+        4.0
+    """
+
+    def __init__(self, ttc_threshold: float = ZHU_TTC_THRESHOLD, *, min_ttc: float = 0.1,
+                 reward_key=("acc", "reward"), decision_interval: float | None = None,
+                 accel_bound: float | None = None):
+        if not ttc_threshold > 0:
+            raise ValueError(f"ttc_threshold must be > 0 s, got {ttc_threshold}")
+        super().__init__(reward_key, decision_interval, accel_bound)
+        self.ttc_threshold = float(ttc_threshold)
+        self.min_ttc = float(min_ttc)
+
+    def _reward(self, tensordict, traffic):
+        equipped = traffic["equipped"].unsqueeze(-2) & traffic["valid"]  # [..., K, S]
+        f_ttc = log_ttc_penalty(traffic["ttc"], self.ttc_threshold, equipped, self.min_ttc)
+        headway = measures.time_headway(traffic["gap"], traffic["speed"])
+        f_e = torch.where(headway <= 0, torch.full_like(headway, -1.0), lognormal_pdf(headway))
+        f_e = torch.where(equipped, f_e, torch.zeros_like(f_e))
+        count = _sum_per_decision(equipped).clamp(min=1)
+        f_jerk = comfort_penalty(traffic["jerk"], traffic["jerk_valid"] & traffic["equipped"], self.jerk_bound)
+        return _sum_per_decision(f_ttc) / count + _sum_per_decision(f_e) / count + f_jerk

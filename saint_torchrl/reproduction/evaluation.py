@@ -1,0 +1,206 @@
+"""Greedy evaluation of a policy on paired traffic seeds, and the policies of each method.
+
+Run ``i`` of every method uses the same traffic seed, so methods are compared on the
+same traffic. Metrics per run (:data:`METRICS`): near collisions as flagged
+vehicle-sub-steps (the unit R_TTC counts) and as events (a vehicle entering a
+near-collision situation), collisions, mean speed (m/s), mean |acceleration| (m/s^2),
+mean |jerk| (m/s^3), throughput (vehicles that left the network per hour of episode,
+the fill-up of the initially empty road included), the mean decision latency
+(ms: wall-clock, the one metric a seed does not reproduce), and the episode return of
+every reward the env's transforms write (``ttc_reward``, ``acc_reward``).
+
+Methods (:func:`make_policy`): ``base`` (no intelligent ACC: evaluate it with
+``penetration_rate=0``), ``zhu``, ``saint``, ``ablation`` (SAINT-ACC's ACC agent with a
+constant TTC* instead of its TTC agent), ``fixed`` (the same with any constant TTC*: the
+motivation sweep) and ``random``.
+"""
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.envs import EnvBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
+
+from saint_torchrl.environment import measures
+from saint_torchrl.environment.actions import (
+    GAP_ACTIONS, MAX_TTC_THRESHOLD, TTC_ACTIONS, action_of_gap, action_of_ttc_threshold,
+)
+from saint_torchrl.method.agents import GreedyDecision
+from saint_torchrl.method.rewards import ZHU_TTC_THRESHOLD
+from saint_torchrl.method.training import load_agents
+
+__all__ = [
+    "METRICS", "EVALUATION_METHODS", "ConstantActions", "RandomActions", "base_policy", "evaluate", "make_policy",
+    "play_episode", "run_episode",
+]
+
+Policy = Callable[[TensorDictBase], TensorDictBase]
+METRICS = ("near_collisions", "near_collision_events", "collisions", "mean_speed", "mean_abs_accel",
+           "mean_abs_jerk", "throughput", "decision_ms")
+_SUMMED = {"near_collisions", "collisions"}  # per-decision scalars summed over the episode
+_AVERAGED = ("mean_speed", "mean_abs_accel", "mean_abs_jerk")  # averaged over decisions
+EVALUATION_METHODS = ("base", "zhu", "saint", "ablation", "fixed", "random")
+ABLATION_THRESHOLD = ZHU_TTC_THRESHOLD  # s: the ablation's constant TTC* is Zhu's
+REWARD_AGENTS = ("ttc", "acc")
+
+
+class RandomActions:
+    """Uniform random gap and TTC* per decision, from its own seeded generator.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> td = RandomActions(seed=0)(TensorDict())
+        >>> 0 <= int(td["acc", "action"]) < 25
+        True
+    """
+
+    def __init__(self, seed: int = 0):
+        self.generator = torch.Generator().manual_seed(seed)
+
+    def __call__(self, tensordict: TensorDictBase) -> TensorDictBase:
+        shape = tensordict.batch_size
+        tensordict.set(("acc", "action"), torch.randint(GAP_ACTIONS, shape, generator=self.generator))
+        tensordict.set(("ttc", "action"), torch.randint(TTC_ACTIONS, shape, generator=self.generator))
+        return tensordict
+
+
+class ConstantActions:
+    """The same gap (m) and TTC* (s) at every decision: a fixed-gap ACC, or Base.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> td = ConstantActions(gap=10.0)(TensorDict())
+        >>> int(td["acc", "action"]), int(td["ttc", "action"])
+        (9, 8)
+    """
+
+    def __init__(self, gap: float, ttc_threshold: float = ZHU_TTC_THRESHOLD):
+        self.gap, self.ttc_threshold = float(gap), float(ttc_threshold)
+        self.acc_action = action_of_gap(gap)  # raises off the action grids
+        self.ttc_action = action_of_ttc_threshold(ttc_threshold, name="ttc_threshold")
+
+    def __call__(self, tensordict: TensorDictBase) -> TensorDictBase:
+        shape = tensordict.batch_size
+        tensordict.set(("acc", "action"), torch.full(shape, self.acc_action, dtype=torch.int64))
+        tensordict.set(("ttc", "action"), torch.full(shape, self.ttc_action, dtype=torch.int64))
+        return tensordict
+
+
+# Base has no intelligent ACC: with no equipped vehicle the gap reaches no one. It still
+# writes a TTC* (Zhu's 4 s) so that reward transforms, if any, score Base's traffic on the
+# same footing as Zhu's.
+base_policy = ConstantActions(gap=1.0, ttc_threshold=ZHU_TTC_THRESHOLD)
+
+
+def make_policy(method: str, checkpoint: str | Path | None = None, *,
+                ttc_threshold: float | None = None, seed: int = 0) -> Policy:
+    """The greedy policy of an evaluation method.
+
+    Args:
+        method: one of :data:`EVALUATION_METHODS`.
+        checkpoint: the trained run (``policy.pt``, ``checkpoint.pt`` or a run folder):
+            Zhu's for ``zhu``, SAINT-ACC's for ``saint``, ``ablation`` and ``fixed``.
+        ttc_threshold: the constant TTC* in s for ``fixed`` (``ablation``: 4 s, Zhu's).
+        seed: the action seed of ``random``.
+    """
+    if method not in EVALUATION_METHODS:
+        raise ValueError(f"method must be one of {EVALUATION_METHODS}, got {method!r}")
+    if method == "base":
+        return base_policy
+    if method == "random":
+        return RandomActions(seed)
+    if checkpoint is None:
+        raise ValueError(f"method {method!r} needs a checkpoint")
+    threshold = ABLATION_THRESHOLD if method == "ablation" else ttc_threshold
+    if method == "fixed" and (threshold is None or not 0.0 <= threshold <= MAX_TTC_THRESHOLD):
+        raise ValueError(f"ttc_threshold must be in [0, {MAX_TTC_THRESHOLD:g}] s for method 'fixed', got {threshold}")
+    agents, cfg = load_agents(checkpoint)
+    expected = "zhu" if method == "zhu" else "saint"
+    if cfg["method"] != expected:
+        raise ValueError(f"method {method!r} needs a {expected} checkpoint, {checkpoint} is a {cfg['method']} run")
+    if method in ("zhu", "saint"):
+        return agents.greedy_policy
+    return GreedyDecision(agents["acc"].network, constant_threshold=threshold).eval()
+
+
+def play_episode(env: EnvBase, policy: Policy) -> Iterator[tuple[TensorDictBase, float]]:
+    """One greedy episode, decision by decision: the one episode loop of the package.
+
+    Yields, after every ``env.step``, the step's tensordict (with ``("next", "traffic")``)
+    and the wall time the policy took for that decision (ms). Runs without gradients
+    and with deterministic exploration. The traffic of a decision is not carried into
+    the next one.
+
+    Examples:
+        >>> from saint_torchrl import SumoHighwayEnv
+        >>> env = SumoHighwayEnv("onramp", seed=3, episode_length=5)
+        >>> decisions = [td for td, _ in play_episode(env, base_policy)]
+        >>> len(decisions), bool(decisions[-1]["next", "done"])
+        (5, True)
+        >>> env.close()
+    """
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        td = env.reset()
+        while True:
+            start = time.perf_counter()
+            td = policy(td)
+            latency = (time.perf_counter() - start) * 1e3
+            td = env.step(td)
+            yield td, latency
+            if bool(td.get(("next", "done")).any()):
+                return
+            td = step_mdp(td.exclude(("next", "traffic")), exclude_action=False)
+
+
+def run_episode(env: EnvBase, policy: Policy, *, keep_latencies: bool = False) -> dict[str, float]:
+    """One greedy episode; returns the run's metrics (traffic tensors are not kept).
+
+    Args:
+        env: a :class:`~saint_torchrl.environment.highway.SumoHighwayEnv`, possibly transformed.
+        policy: called once per decision.
+        keep_latencies: also return ``latencies_ms``, the wall time of every decision.
+    """
+    totals = dict.fromkeys(_AVERAGED + tuple(_SUMMED) + ("near_collision_events", "arrivals"), 0.0)
+    returns: dict[str, float] = {}
+    latencies: list[float] = []
+    interval = getattr(env, "base_env", env).decision_interval
+    previous_flags = None
+    for td, latency in play_episode(env, policy):
+        latencies.append(latency)
+        traffic = td.get(("next", "traffic"))
+        for key in _AVERAGED:
+            totals[key] += float(traffic[key].mean())
+        for key in (*_SUMMED, "arrivals"):
+            totals[key] += float(traffic[key].sum())
+        flags = traffic["near_collision"]
+        totals["near_collision_events"] += float(measures.onsets(flags, previous_flags).sum())
+        previous_flags = flags[-1]
+        for agent in REWARD_AGENTS:
+            reward = td.get(("next", agent, "reward"), None)
+            if reward is not None:
+                returns[f"{agent}_reward"] = returns.get(f"{agent}_reward", 0.0) + float(reward.sum())
+    decisions = len(latencies)
+    metrics = {key: totals[key] / decisions for key in _AVERAGED}
+    metrics.update({key: totals[key] for key in (*_SUMMED, "near_collision_events")})
+    metrics["throughput"] = totals["arrivals"] * 3600.0 / (decisions * interval)
+    metrics["decision_ms"] = sum(latencies) / decisions
+    metrics = {key: metrics[key] for key in METRICS}
+    if keep_latencies:
+        metrics["latencies_ms"] = latencies
+    return {**metrics, **returns}
+
+
+def evaluate(make_env: Callable[[int], EnvBase], policy: Policy, seeds: Sequence[int]) -> list[dict[str, float]]:
+    """Runs one greedy episode per seed, each in a fresh env from ``make_env(seed)``."""
+    results = []
+    for seed in seeds:
+        env = make_env(seed)
+        try:
+            results.append({"seed": seed, **run_episode(env, policy)})
+        finally:
+            env.close()
+    return results

@@ -1,0 +1,111 @@
+"""A reproduction sweep from plan to files: runs, statistics, figures, run info.
+
+:func:`run_plan` is what ``recipes/evaluate.py`` runs: it builds the plan's runs
+(everything checked before the first simulation), runs those not yet in
+``results.jsonl`` (resumable), and writes ``summary.csv`` (mean and 95 % bootstrap CI
+per point, method and metric), ``gains.csv`` (paired gains of SAINT-ACC over every other
+method), ``figures/*.png`` and ``run_info.json`` into the plan's ``out_dir``.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import logging
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import torch
+
+from saint_torchrl.environment.highway import SumoHighwayEnv
+from saint_torchrl.method.trainer import ProgressFactory
+from saint_torchrl.reproduction.bootstrap import GAIN_COLUMNS, SUMMARY_COLUMNS, paired_gains, summarize
+from saint_torchrl.reproduction.evaluation import METRICS, make_policy
+from saint_torchrl.reproduction.figures import plot_latency_cdf, plot_spacetime, write_figures
+from saint_torchrl.reproduction.plan import SweepPlan, build_specs, find_checkpoint, points_of
+from saint_torchrl.reproduction.sweeps import HARNESS_VERSION, load_results, run_sweep
+from saint_torchrl.reproduction.trajectories import record_trajectories
+
+__all__ = ["run_plan", "write_csv"]
+
+logger = logging.getLogger(__name__)
+
+
+def write_csv(path: Path, rows: list[dict], columns: Sequence[str]) -> None:
+    with path.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=columns)
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def run_plan(cfg: SweepPlan, progress: ProgressFactory | None = None) -> dict:
+    """Runs the plan's sweep (resuming), then writes its statistics, figures and run info.
+
+    Returns ``summary`` and ``gains`` (the rows of ``summary.csv`` and ``gains.csv``),
+    the written ``figures`` and the run ``info``.
+    """
+    built = build_specs(cfg)  # everything that can be wrong is checked before the first simulation
+    out_dir = Path(cfg.out_dir)
+    figures_dir = out_dir / "figures"
+    figures_dir.mkdir(parents=True, exist_ok=True)
+
+    start = time.perf_counter()
+    all_specs = [spec for _, specs in built.values() for spec in specs]
+    results_file = out_dir / "results.jsonl"
+    done = load_results(results_file)
+    stale = next((r for r in done.values() if not set(METRICS) <= set(r)), None)
+    if stale is not None:
+        raise ValueError(f"{results_file} holds runs without the metrics {sorted(set(METRICS) - set(stale))} "
+                         f"(written before they were added to HARNESS_VERSION {HARNESS_VERSION}): use a new --out-dir")
+    if cfg.summarize_only:
+        rows = {s.run_id: done[s.run_id] for s in all_specs if s.run_id in done}
+        if not rows:
+            raise ValueError(f"none of the {len(all_specs)} runs of this configuration is in {results_file}: "
+                             f"give the grid, --runs and checkpoints of the sweep that wrote it")
+    else:
+        rows = run_sweep(all_specs, results_file, workers=cfg.workers or None, progress=progress if cfg.progress else None)
+    sweep_wall = time.perf_counter() - start
+
+    summary, gains = [], []
+    for experiment, specs in built.values():
+        points = points_of(specs, rows)
+        summary += summarize(points, METRICS, experiment=experiment.name)
+        if "saint" in experiment.methods and len(experiment.methods) > 1:
+            gains += paired_gains(points, METRICS, experiment=experiment.name)
+        if experiment.keep_latencies:
+            latencies = {m: [v for (x, method), rs in points.items() if method == m for r in rs
+                             for v in r["latencies_ms"]] for m in experiment.methods}
+            if all(latencies.values()):
+                plot_latency_cdf(latencies, figures_dir / "fig_latency_cdf.png")
+    write_csv(out_dir / "summary.csv", summary, SUMMARY_COLUMNS)
+    write_csv(out_dir / "gains.csv", gains, GAIN_COLUMNS)
+    figures = write_figures(summary, figures_dir)
+    if cfg.spacetime and not cfg.summarize_only:
+        figures.append(spacetime(cfg, figures_dir / "fig_spacetime.png"))
+
+    unique = {s.run_id: rows[s.run_id] for s in all_specs if s.run_id in rows}
+    info = {"config": dataclasses.asdict(cfg), "runs_total": len(unique),
+            "runs_missing": len({s.run_id for s in all_specs}) - len(unique), "sweep_wall_s": sweep_wall,
+            "mean_run_wall_s": sum(r["wall_s"] for r in unique.values()) / max(len(unique), 1),
+            "torch": torch.__version__}
+    if not cfg.summarize_only:  # run_info describes sweeps
+        (out_dir / "run_info.json").write_text(json.dumps(info, indent=1))
+    logger.info("%d runs (%.0f s for the ones not already done); results in %s", len(unique), sweep_wall, out_dir)
+    return {"summary": summary, "gains": gains, "figures": figures, "info": info}
+
+
+def spacetime(cfg: SweepPlan, path: Path) -> Path:
+    """Base against SAINT-ACC on the on-ramp, one traffic seed: the space-time diagram."""
+    trajectories = {}
+    for method in ("base", "saint"):
+        policy = make_policy(method, find_checkpoint(cfg, "saint", "onramp") if method == "saint" else None)
+        rate = 0.0 if method == "base" else cfg.spacetime_penetration_rate
+        env = SumoHighwayEnv("onramp", penetration_rate=rate, seed=cfg.spacetime_seed, merge_inflow=cfg.merge_inflow,
+                             episode_length=cfg.episode_length)
+        try:
+            trajectories[method] = record_trajectories(env, policy)
+        finally:
+            env.close()
+    return plot_spacetime(trajectories, path)

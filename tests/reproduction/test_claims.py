@@ -1,0 +1,55 @@
+"""The claims engine on crafted results: verdicts and claim arithmetic (no SUMO)."""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from saint_torchrl.reproduction.claims import Claim, evaluate_claim, verdict
+
+
+def test_verdicts():
+    claim = Claim("x", "penetration_on", "near_collision_events", "at", 40.0, x=0.8)
+    result = {"ours": 50.0, "n": 20}
+    assert verdict(claim, {**result, "low": 30.0, "high": 60.0}) == "reproduced"
+    assert verdict(claim, {**result, "low": -5.0, "high": 60.0}).startswith("inconclusive")
+    assert verdict(claim, {**result, "low": 45.0, "high": 60.0}) == "partly (direction; ours larger)"
+    assert verdict(claim, {**result, "low": -5.0, "high": 20.0}).startswith("not reproduced")
+    assert verdict(claim, {**result, "low": -50.0, "high": -20.0}) == "contradicted"
+    assert verdict(claim, {**result, "low": math.nan, "high": math.nan}).startswith("undefined")
+    assert verdict(claim, {**result, "n": 3, "low": 30.0, "high": 60.0}).startswith("too few")
+    assert verdict(claim, {"ours": None}) == "no runs"
+    marginal = Claim("m", "interval", "mean_speed", "direction", x=1.0, x_other=3.0, sign=0)
+    assert verdict(marginal, {**result, "low": -0.5, "high": 0.5}) == "reproduced"
+    assert verdict(marginal, {**result, "low": -0.5, "high": 1.5}) == "inconclusive"
+    assert verdict(marginal, {**result, "low": 1.2, "high": 1.5}) == "not reproduced"
+
+
+def test_claims_on_paired_rows():
+    def rows(method, values):
+        return [{"seed": i, "near_collision_events": v, "mean_speed": 20.0 + v, "method": method}
+                for i, v in enumerate(values)]
+    points = {(0.4, "saint"): rows("saint", [5, 5, 5, 5, 5]), (0.4, "zhu"): rows("zhu", [10, 10, 10, 10, 10]),
+              (0.8, "saint"): rows("saint", [0, 0, 0, 0, 0]), (0.8, "zhu"): rows("zhu", [0, 0, 0, 0, 0])}
+    up_to = evaluate_claim(Claim("u", "e", "near_collision_events", "max", 50.0), points)
+    assert up_to["ours"] == pytest.approx(50.0) and up_to["where"] == 0.4  # 0.8 has no relative gain
+    mean = evaluate_claim(Claim("m", "e", "near_collision_events", "mean", 50.0), points)
+    assert math.isnan(mean["ours"])  # one point undefined: so is the average
+    assert evaluate_claim(Claim("n", "e", "mean_speed", "mean", 1.0), {})["ours"] is None
+
+
+def test_the_committed_sweep_regenerates_its_claims_table():
+    """The claims block of REPRODUCTION.md is what the committed results give (no new runs)."""
+    import json
+    from pathlib import Path
+
+    from saint_torchrl.reproduction import SweepPlan
+    from saint_torchrl.reproduction.claims import claims_table
+
+    root = Path(__file__).resolve().parents[2]
+    results = root / "docs" / "reproduction"
+    plan = SweepPlan.from_dict(json.loads((results / "run_info.json").read_text())["config"])
+    plan = SweepPlan(**{**plan.__dict__, "experiments": ("all",), "methods": ("all",)})
+    committed = (root / "REPRODUCTION.md").read_text()
+    block = committed.split("<!-- claims:begin -->\n", 1)[1].split("\n<!-- claims:end -->", 1)[0]
+    assert claims_table(plan, results) == block

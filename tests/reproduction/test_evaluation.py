@@ -1,0 +1,117 @@
+"""The reproduction harness end to end on a tiny grid: real SUMO, real worker processes."""
+from __future__ import annotations
+
+import csv
+import json
+import os
+from pathlib import Path
+
+import pytest
+import torch
+
+from saint_torchrl.method import TrainConfig, train
+from saint_torchrl.reproduction import METRICS, RunSpec, SweepPlan, load_results, make_policy
+from saint_torchrl.reproduction.pipeline import run_plan
+
+TINY = dict(experiments=("penetration_on", "latency"), methods=("base", "saint"), penetration_rates=(0.2, 0.8),
+            runs=2, workers=2, episode_length=20.0, spacetime=True, progress=False)
+
+
+@pytest.fixture(scope="module")
+def checkpoints(tmp_path_factory):
+    """Tiny trained runs, named as training names them by default."""
+    root = tmp_path_factory.mktemp("checkpoints")
+    train(TrainConfig(method="saint", out_dir=str(root / "saint-onramp-s0"), total_frames=40, episode_length=20.0,
+                      warmup_frames=16, checkpoint_frames=40, logger="none", progress=False))
+    return root
+
+
+def lines(path: Path) -> list[str]:
+    return path.read_text().splitlines()
+
+
+def test_tiny_grid_end_to_end_with_resume(checkpoints, tmp_path):
+    cfg = SweepPlan(checkpoint_dir=str(checkpoints), out_dir=str(tmp_path / "out"), **TINY)
+    run_plan(cfg)
+    out = Path(cfg.out_dir)
+    results = out / "results.jsonl"
+    # Base has no equipped vehicles: one run per seed serves both penetration rates
+    # (2 base + 4 saint + 2 latency runs of saint)
+    rows = [json.loads(line) for line in lines(results)]
+    assert len(rows) == 8 and len({r["run_id"] for r in rows}) == 8
+    assert {r["method"] for r in rows} == {"base", "saint"}
+    assert {r["seed"] for r in rows} == {10_000, 10_001}  # paired: the same seeds for every method
+    assert os.getpid() not in {r["pid"] for r in rows}  # ran in worker processes
+    for row in rows:
+        assert all(key in row for key in METRICS)
+        assert row["mean_speed"] > 0 and row["throughput"] >= 0
+    assert sum("latencies_ms" in r for r in rows) == 2
+
+    with (out / "summary.csv").open() as handle:
+        summary = list(csv.DictReader(handle))
+    assert {"estimate", "ci_low", "ci_high", "n"} <= set(summary[0])
+    speed = [r for r in summary if r["metric"] == "mean_speed" and r["experiment"] == "penetration_on"]
+    assert len(speed) == 4  # 2 points x 2 methods
+    for r in speed:
+        assert int(r["n"]) == 2 and float(r["ci_low"]) <= float(r["estimate"]) <= float(r["ci_high"])
+    with (out / "gains.csv").open() as handle:
+        gains = list(csv.DictReader(handle))
+    assert {g["versus"] for g in gains if g["experiment"] == "penetration_on"} == {"base"}
+    assert {"gain_pct", "gain_pct_ci_low", "gain_pct_ci_high", "difference_ci_low"} <= set(gains[0])
+    for name in ("fig_penetration_on_safety", "fig_penetration_on_efficiency", "fig_latency_cdf", "fig_spacetime"):
+        assert (out / "figures" / f"{name}.png").read_bytes()[:4] == b"\x89PNG", name
+
+    # rerunning skips every finished run
+    before = results.read_text()
+    run_plan(cfg)
+    assert results.read_text() == before
+    # an interrupted sweep: two runs lost, a half-written line left behind
+    kept = lines(results)[:-2]
+    results.write_text("\n".join(kept) + '\n{"run_id": "trunc')
+    run_plan(cfg)
+    finished = load_results(results)
+    assert len(finished) == 8 and set(finished) == {r["run_id"] for r in rows}
+    assert len(lines(results)) == 6 + 1 + 2  # kept, the partial line, the two reruns
+
+
+@pytest.mark.parametrize("change, message", [
+    (dict(penetration_rates=(0.0, 0.5)), "penetration_rate"),
+    (dict(ttc_thresholds=(4.0, 12.0), experiments=("motivation",), methods=("all",)), "ttc_threshold"),
+    (dict(experiments=("penetration_of",)), "experiments"),
+    (dict(methods=("saint", "sant")), "methods"),
+    (dict(runs=0), "runs"),
+    (dict(decision_intervals=(1.0, 0.25), experiments=("interval",), methods=("saint",)), "decision_interval"),
+])
+def test_bad_grids_fail_before_any_simulation(checkpoints, tmp_path, change, message):
+    cfg = SweepPlan(checkpoint_dir=str(checkpoints), out_dir=str(tmp_path / "out"), **{**TINY, **change})
+    with pytest.raises(ValueError, match=message):
+        run_plan(cfg)
+    assert not (tmp_path / "out" / "results.jsonl").exists()
+
+
+def test_missing_checkpoint_fails_fast_and_keeps_results(checkpoints, tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "results.jsonl").write_text('{"run_id": "kept"}\n')
+    cfg = SweepPlan(checkpoint_dir=str(checkpoints), out_dir=str(out),
+                          **{**TINY, "experiments": ("penetration_off",)})
+    with pytest.raises(FileNotFoundError, match="saint_acc.py --method"):
+        run_plan(cfg)
+    assert (out / "results.jsonl").read_text() == '{"run_id": "kept"}\n'
+
+
+def test_run_identity(checkpoints, tmp_path):
+    saint = str(checkpoints / "saint-onramp-s0" / "policy.pt")
+    spec = dict(experiment="e", scenario="onramp", x=0.0, run=0, seed=1)
+    base = [RunSpec.make(method="base", penetration_rate=rate, **spec) for rate in (0.05, 0.8)]
+    assert base[0].run_id == base[1].run_id and base[0].penetration_rate == 0.0
+    assert RunSpec.make(method="saint", checkpoint=saint, **spec).run_id != \
+        RunSpec.make(method="saint", checkpoint=saint, **{**spec, "seed": 2}).run_id
+    copy = tmp_path / "policy.pt"
+    state = torch.load(saint, weights_only=False)
+    state["frames"] += 1  # a different agent under another path
+    torch.save(state, copy)
+    assert RunSpec.make(method="saint", checkpoint=saint, **spec).run_id != \
+        RunSpec.make(method="saint", checkpoint=str(copy), **spec).run_id
+    with pytest.raises(ValueError, match="zhu checkpoint"):
+        make_policy("zhu", saint)

@@ -13,6 +13,7 @@ software, so only the order of magnitude compares).
     python benchmarks/decision_latency.py
     python benchmarks/decision_latency.py --checkpoint runs/saint-onramp-s0
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -26,7 +27,11 @@ from tensordict import TensorDict
 from saint_torchrl.environment import GAP_ACTIONS, MAX_TTC_THRESHOLD, TTC_ACTIONS, ttc_threshold_of_action
 from saint_torchrl.environment.traffic import OBSERVATION_SIZE, TTC_FEATURE
 from saint_torchrl.method.agents import (
-    GreedyDecision, make_acc_actor, make_hierarchical_policy, make_q_network, make_ttc_actor,
+    GreedyDecision,
+    make_acc_actor,
+    make_hierarchical_policy,
+    make_q_network,
+    make_ttc_actor,
 )
 from saint_torchrl.method.rewards import ZHU_TTC_THRESHOLD
 from saint_torchrl.method.training import load_greedy_policy
@@ -82,9 +87,15 @@ def main(args: Config) -> None:
     assert hierarchical() == composable_decision() == bare()  # the same decision three ways
 
     with torch.no_grad():
-        times = {name: statistics.median(timed(fn, args.repeats)) * 1000
-                 for name, fn in (("bare", bare), ("hierarchical", hierarchical), ("zhu", zhu_decision),
-                                   ("composable", composable_decision))}
+        times = {
+            name: statistics.median(timed(fn, args.repeats)) * 1000
+            for name, fn in (
+                ("bare", bare),
+                ("hierarchical", hierarchical),
+                ("zhu", zhu_decision),
+                ("composable", composable_decision),
+            )
+        }
     print(f"bare nn.Sequential TTC + ACC forward: median {times['bare']:.3f} ms")
     print(f"hierarchical SAINT-ACC decision:      median {times['hierarchical']:.3f} ms (paper: 26.9 ms)")
     print(f"Zhu decision (ACC agent only):        median {times['zhu']:.3f} ms (paper: 22.3 ms)")

@@ -10,6 +10,7 @@ over TraCI.
     python benchmarks/env_overhead.py                  # full 420 s episodes, 3 repeats
     python benchmarks/env_overhead.py --episode-length 60 --repeats 1 --traci-repeats 0
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -34,8 +35,13 @@ class Config:
 
 
 def env_episode(args: Config, backend: str, seed: int) -> tuple[float, list[int], int]:
-    env = SumoHighwayEnv(args.scenario, penetration_rate=args.penetration_rate, seed=seed,
-                         episode_length=args.episode_length, backend=backend)
+    env = SumoHighwayEnv(
+        args.scenario,
+        penetration_rate=args.penetration_rate,
+        seed=seed,
+        episode_length=args.episode_length,
+        backend=backend,
+    )
     try:
         torch.manual_seed(seed)
         start = time.perf_counter()
@@ -49,12 +55,14 @@ def env_episode(args: Config, backend: str, seed: int) -> tuple[float, list[int]
 
 def raw_episode(args: Config, seed: int, actions: list[int]) -> float:
     """The same episode straight on libsumo: what the env cannot avoid doing."""
-    env = SumoHighwayEnv(args.scenario, penetration_rate=args.penetration_rate, seed=seed,
-                         episode_length=args.episode_length)
+    env = SumoHighwayEnv(
+        args.scenario, penetration_rate=args.penetration_rate, seed=seed, episode_length=args.episode_length
+    )
     try:
         route_file, sumo_seed = env.episode_inputs()
-        return env.simulation.raw_episode(route_file, sumo_seed, [gap_of_action(a) for a in actions],
-                                          env.steps_per_decision, env.initial_gap)
+        return env.simulation.raw_episode(
+            route_file, sumo_seed, [gap_of_action(a) for a in actions], env.steps_per_decision, env.initial_gap
+        )
     finally:
         env.close()
 

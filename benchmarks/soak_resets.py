@@ -7,6 +7,7 @@ the end; the last line is ``rss_growth_mb=<MB>`` (target < 50 MB over 1000 reset
     python benchmarks/soak_resets.py                 # 1000 resets
     python benchmarks/soak_resets.py --resets 100
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -44,7 +45,8 @@ def main(args: Config) -> None:
                 baseline = rss_mb()
                 print(f"after {args.warmup} resets: rss={baseline:.1f} MB")
             if (i + 1) % 100 == 0:
-                print(f"{i + 1} resets: rss={rss_mb():.1f} MB, {(time.perf_counter() - start) / (i + 1) * 1000:.1f} ms/reset")
+                per_reset = (time.perf_counter() - start) / (i + 1) * 1000
+                print(f"{i + 1} resets: rss={rss_mb():.1f} MB, {per_reset:.1f} ms/reset")
     finally:
         env.close()
     final = rss_mb()

@@ -10,6 +10,7 @@ The last line is ``ratio=<runs/s with 2 workers / runs/s with 1>`` (target >= 1.
     python benchmarks/sweep_scaling.py                 # 16 runs per setting
     python benchmarks/sweep_scaling.py --runs 4 --episode-length 60
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -54,9 +55,20 @@ def raw_seconds(spec: RunSpec) -> float:
 def main(args: Config) -> None:
     torch.set_num_threads(1)
 
-    specs = [RunSpec.make(experiment="scaling", method="saint", scenario=args.scenario, x=0.0, run=i,
-                          seed=args.seed + i, checkpoint=args.checkpoint, penetration_rate=args.penetration_rate,
-                          episode_length=args.episode_length) for i in range(args.runs)]
+    specs = [
+        RunSpec.make(
+            experiment="scaling",
+            method="saint",
+            scenario=args.scenario,
+            x=0.0,
+            run=i,
+            seed=args.seed + i,
+            checkpoint=args.checkpoint,
+            penetration_rate=args.penetration_rate,
+            episode_length=args.episode_length,
+        )
+        for i in range(args.runs)
+    ]
     rates, per_run = {}, {}
     with tempfile.TemporaryDirectory() as tmp:
         for workers in (1, 2):
@@ -65,11 +77,15 @@ def main(args: Config) -> None:
             wall = time.perf_counter() - start
             rates[workers] = len(rows) / wall
             per_run[workers] = sum(r["wall_s"] for r in rows.values()) / len(rows)
-            print(f"{workers} worker(s): {len(rows)} runs in {wall:.1f} s = {rates[workers]:.3f} runs/s "
-                  f"(mean episode {per_run[workers]:.2f} s inside the worker)")
+            print(
+                f"{workers} worker(s): {len(rows)} runs in {wall:.1f} s = {rates[workers]:.3f} runs/s "
+                f"(mean episode {per_run[workers]:.2f} s inside the worker)"
+            )
     raw = raw_seconds(specs[0])
-    print(f"raw libsumo loop of the run-0 episode: {raw:.2f} s; harness per run (1 worker): {per_run[1]:.2f} s "
-          f"= {per_run[1] / raw:.2f} x raw")
+    print(
+        f"raw libsumo loop of the run-0 episode: {raw:.2f} s; harness per run (1 worker): {per_run[1]:.2f} s "
+        f"= {per_run[1] / raw:.2f} x raw"
+    )
     print(f"ratio={rates[2] / rates[1]:.3f}")
 
 

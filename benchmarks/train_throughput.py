@@ -8,6 +8,7 @@ The last line is ``ratio=<train/rollout>`` (target >= 0.5).
     python benchmarks/train_throughput.py
     python benchmarks/train_throughput.py --frames 2100
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -40,8 +41,16 @@ def main(args: Config) -> None:
 
     with tempfile.TemporaryDirectory() as out:
         # warmup_frames=64: learning (1 update per agent per frame) starts almost at once
-        run = train(TrainConfig(total_frames=args.frames, seed=args.seed, out_dir=out, logger="none",
-                                warmup_frames=64, checkpoint_frames=10**9))
+        run = train(
+            TrainConfig(
+                total_frames=args.frames,
+                seed=args.seed,
+                out_dir=out,
+                logger="none",
+                warmup_frames=64,
+                checkpoint_frames=10**9,
+            )
+        )
     train_fps = run["frames"] / run["wall_time_s"]
     print(f"env rollout (random actions, rewards): {rollout_fps:.1f} frames/s")
     print(f"SAINT-ACC training (2 agents, 1 update/frame each): {train_fps:.1f} frames/s")

@@ -9,6 +9,7 @@ inflows and seeds, prints a table and writes ``docs/calibration.png`` and
     python recipes/calibrate_base.py                      # the committed figure
     python recipes/calibrate_base.py --seeds 1 --episode-length 120   # a quick look
 """
+
 from __future__ import annotations
 
 import csv
@@ -38,14 +39,25 @@ class Config:
 
 def base_episode(args: tuple[Config, float, int]) -> dict:
     cfg, merge_inflow, seed = args
-    env = SumoHighwayEnv(cfg.scenario, penetration_rate=0.0, seed=seed, merge_inflow=merge_inflow,
-                         mainline_inflow=cfg.mainline_inflow, episode_length=cfg.episode_length)
+    env = SumoHighwayEnv(
+        cfg.scenario,
+        penetration_rate=0.0,
+        seed=seed,
+        merge_inflow=merge_inflow,
+        mainline_inflow=cfg.mainline_inflow,
+        episode_length=cfg.episode_length,
+    )
     try:
         result = run_episode(env, base_policy)  # Base has no equipped vehicle: the actions reach no one
     finally:
         env.close()
-    return {"merge_inflow": merge_inflow, "seed": seed, "near_collisions": int(result["near_collisions"]),
-            "collisions": int(result["collisions"]), "mean_speed": result["mean_speed"]}
+    return {
+        "merge_inflow": merge_inflow,
+        "seed": seed,
+        "near_collisions": int(result["near_collisions"]),
+        "collisions": int(result["collisions"]),
+        "mean_speed": result["mean_speed"],
+    }
 
 
 def main(cfg: Config) -> None:
@@ -66,7 +78,9 @@ def main(cfg: Config) -> None:
         speed = [r["mean_speed"] for r in group]
         coll = [r["collisions"] for r in group]
         summary.append((m, near, speed))
-        print(f"{m:>11.0f} {sum(near) / len(near):>18.1f} {sum(coll) / len(coll):>10.1f} {sum(speed) / len(speed):>15.2f}")
+        print(
+            f"{m:>11.0f} {sum(near) / len(near):>18.1f} {sum(coll) / len(coll):>10.1f} {sum(speed) / len(speed):>15.2f}"
+        )
 
     fig = Figure(figsize=(10, 4))
     ax_near, ax_speed = fig.subplots(1, 2)
@@ -75,12 +89,21 @@ def main(cfg: Config) -> None:
         ax_speed.scatter([m] * len(speed), speed, color="tab:blue", alpha=0.6)
     ax_near.plot([s[0] for s in summary], [sum(s[1]) / len(s[1]) for s in summary], color="tab:red")
     ax_speed.plot([s[0] for s in summary], [sum(s[2]) / len(s[2]) for s in summary], color="tab:blue")
-    ax_near.set(xlabel="merging inflow (veh/h)", ylabel="near-collision vehicle-steps per episode",
-                title="Base: safety vs merging density")
-    ax_speed.set(xlabel="merging inflow (veh/h)", ylabel="mean speed (m/s)", ylim=(0, 35),
-                 title="Base: efficiency vs merging density")
-    fig.suptitle(f"{cfg.scenario}, mainline {cfg.mainline_inflow:g} veh/h/lane, {cfg.seeds} seeds, "
-                 f"{cfg.episode_length:g} s episodes")
+    ax_near.set(
+        xlabel="merging inflow (veh/h)",
+        ylabel="near-collision vehicle-steps per episode",
+        title="Base: safety vs merging density",
+    )
+    ax_speed.set(
+        xlabel="merging inflow (veh/h)",
+        ylabel="mean speed (m/s)",
+        ylim=(0, 35),
+        title="Base: efficiency vs merging density",
+    )
+    fig.suptitle(
+        f"{cfg.scenario}, mainline {cfg.mainline_inflow:g} veh/h/lane, {cfg.seeds} seeds, "
+        f"{cfg.episode_length:g} s episodes"
+    )
     fig.tight_layout()
     fig.savefig(out / "calibration.png", dpi=120)
     print(f"wrote {out / 'calibration.png'} and {out / 'calibration.csv'}")

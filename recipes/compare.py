@@ -48,9 +48,18 @@ def main(cfg: Config) -> None:
         if given:
             run_dir = given
         else:
-            run = train(TrainConfig(method=method, total_frames=cfg.train_frames, seed=cfg.seed,
-                                    penetration_rate=cfg.penetration_rate, out_dir=f"{cfg.out_dir}/{method}",
-                                    checkpoint_frames=cfg.train_frames, **env_kwargs), progress=tqdm)
+            run = train(
+                TrainConfig(
+                    method=method,
+                    total_frames=cfg.train_frames,
+                    seed=cfg.seed,
+                    penetration_rate=cfg.penetration_rate,
+                    out_dir=f"{cfg.out_dir}/{method}",
+                    checkpoint_frames=cfg.train_frames,
+                    **env_kwargs,
+                ),
+                progress=tqdm,
+            )
             run_dir = run["run_dir"]
             print(f"trained {method}: {run['frames']} frames in {run['wall_time_s']:.0f} s")
         policy, trained = load_greedy_policy(run_dir)
@@ -69,17 +78,24 @@ def main(cfg: Config) -> None:
         policy, rate = policies[name]
         # every env scores SAINT-ACC's rewards, so they can be compared across methods
         make = functools.partial(make_env, "saint", penetration_rate=rate, **env_kwargs)
-        results[name] = evaluate(lambda seed: make(seed=seed), policy, seeds)
+        results[name] = evaluate(lambda seed, make=make: make(seed=seed), policy, seeds)
 
     Path(cfg.out_dir).mkdir(parents=True, exist_ok=True)
     (Path(cfg.out_dir) / "results.json").write_text(json.dumps(results, indent=1))
     labels = {"saint": "SAINT-ACC", "zhu": "Zhu", "random": "random", "base": "Base"}
-    print(f"\n{cfg.scenario}, penetration {cfg.penetration_rate:.0%}, merging {cfg.merge_inflow:g} veh/h; "
-          f"trained decisions: SAINT {trained_frames['saint']}, Zhu {trained_frames['zhu']}; "
-          f"{cfg.eval_seeds} held-out seeds (mean ± sd)")
-    columns = [("near_collisions", "near coll.", 0), ("collisions", "collisions", 1),
-               ("mean_speed", "speed m/s", 2), ("mean_abs_accel", "|accel| m/s2", 3),
-               ("ttc_reward", "SAINT R_TTC", 0), ("acc_reward", "SAINT R_ACC", 0)]
+    print(
+        f"\n{cfg.scenario}, penetration {cfg.penetration_rate:.0%}, merging {cfg.merge_inflow:g} veh/h; "
+        f"trained decisions: SAINT {trained_frames['saint']}, Zhu {trained_frames['zhu']}; "
+        f"{cfg.eval_seeds} held-out seeds (mean ± sd)"
+    )
+    columns = [
+        ("near_collisions", "near coll.", 0),
+        ("collisions", "collisions", 1),
+        ("mean_speed", "speed m/s", 2),
+        ("mean_abs_accel", "|accel| m/s2", 3),
+        ("ttc_reward", "SAINT R_TTC", 0),
+        ("acc_reward", "SAINT R_ACC", 0),
+    ]
     print("(R_TTC and R_ACC: SAINT-ACC's own episode rewards, computed for every method's traffic)")
     print(f"{'method':<10}" + "".join(f"{title:>20}" for _, title, _ in columns))
     for name, runs in results.items():

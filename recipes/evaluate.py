@@ -16,6 +16,7 @@ end: rerunning the same command skips them), ``summary.csv`` (mean and 95 % boot
 CI per point, method and metric), ``gains.csv`` (paired gains of SAINT-ACC over every
 other method), ``figures/*.png`` (one per paper figure) and ``run_info.json``.
 """
+
 from __future__ import annotations
 
 import logging
@@ -29,8 +30,9 @@ from saint_torchrl.reproduction.pipeline import run_plan
 
 def print_table(summary: list[dict], gains: list[dict]) -> None:
     by_key = {(r["experiment"], r["x"], r["method"], r["metric"]): r for r in summary}
-    print(f"{'experiment':16} {'x':>7} {'method':9} {'near-coll. events':>22} {'mean speed m/s':>20} "
-          f"{'|accel| m/s2':>18}")
+    print(
+        f"{'experiment':16} {'x':>7} {'method':9} {'near-coll. events':>22} {'mean speed m/s':>20} {'|accel| m/s2':>18}"
+    )
     for experiment, x, method, metric in by_key:
         if metric != "near_collision_events":
             continue
@@ -41,8 +43,10 @@ def print_table(summary: list[dict], gains: list[dict]) -> None:
         print(f"{experiment:16} {x:7g} {method:9} {cells[0]:>22} {cells[1]:>20} {cells[2]:>18}")
     for g in gains:
         if g["metric"] in ("near_collision_events", "mean_speed") and g["versus"] in ("zhu", "base"):
-            print(f"gain SAINT vs {g['versus']:5} {g['experiment']:16} x={g['x']:<6g} {g['metric']:22} "
-                  f"{g['gain_pct']:+7.1f} % [{g['gain_pct_ci_low']:+.1f}, {g['gain_pct_ci_high']:+.1f}]")
+            print(
+                f"gain SAINT vs {g['versus']:5} {g['experiment']:16} x={g['x']:<6g} {g['metric']:22} "
+                f"{g['gain_pct']:+7.1f} % [{g['gain_pct_ci_low']:+.1f}, {g['gain_pct_ci_high']:+.1f}]"
+            )
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ Reads the csv logs: episode returns of each agent (TTC and ACC rewards for SAINT
 the Zhu reward for Zhu) and the per-decision mean speed and near collisions, averaged
 per episode (``frames_per_episode`` decisions).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -57,8 +58,12 @@ def main(args: Config) -> None:
             axes[0].plot([s / args.frames_per_episode for s in steps], values, label=tag)
         steps, values = read(run, "acc/episode_reward")
         reward_axis = axes[1] if label == "SAINT-ACC" else axes[2]  # different rewards, own axes
-        reward_axis.plot([s / args.frames_per_episode for s in steps], values, label=tag,
-                         color="tab:blue" if label == "SAINT-ACC" else "tab:orange")
+        reward_axis.plot(
+            [s / args.frames_per_episode for s in steps],
+            values,
+            label=tag,
+            color="tab:blue" if label == "SAINT-ACC" else "tab:orange",
+        )
         for ax, name in ((axes[3], "mean_speed"), (axes[4], "near_collisions")):
             episodes, values = per_episode(run, name, args.frames_per_episode)
             ax.plot(episodes, values, label=label)

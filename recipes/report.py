@@ -9,6 +9,7 @@ number, ours with its 95 % paired-bootstrap CI, the number of paired runs and a
 mechanical verdict (the rule is printed under the table). The table replaces the text
 between ``<!-- claims:begin -->`` and ``<!-- claims:end -->`` of the markdown file.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -36,13 +37,16 @@ def main(cfg: Config) -> None:
     if info.is_file():
         plan = SweepPlan.from_dict(json.loads(info.read_text())["config"])
     elif cfg.runs is None:
-        raise FileNotFoundError(f"{info} not found (the sweep has not finished once): give the sweep's --runs "
-                                f"(and run from the checkout that holds its checkpoints)")
+        raise FileNotFoundError(
+            f"{info} not found (the sweep has not finished once): give the sweep's --runs "
+            f"(and run from the checkout that holds its checkpoints)"
+        )
     else:
         plan = SweepPlan()
     # every claim is looked up, whatever subset the last sweep call ran; missing runs show as such
-    plan = dataclasses.replace(plan, experiments=("all",), methods=("all",),
-                               runs=cfg.runs if cfg.runs is not None else plan.runs)
+    plan = dataclasses.replace(
+        plan, experiments=("all",), methods=("all",), runs=cfg.runs if cfg.runs is not None else plan.runs
+    )
     text = claims_table(plan, results_dir)
     path = Path(cfg.markdown)
     document = path.read_text() if path.is_file() else f"{BEGIN}\n{END}\n"

@@ -47,14 +47,18 @@ def main(cfg: Config) -> None:
             env.close()
         for key in ("near_collisions", "collisions", "mean_speed", "mean_abs_accel"):
             rows.setdefault(name, {}).setdefault(key, []).append(result[key])
-    print(f"\n{cfg.scenario}: {cfg.episode_length:g} s, {cfg.seeds} paired seeds, "
-          f"penetration {cfg.penetration_rate:.0%} (Base: 0 %)")
+    print(
+        f"\n{cfg.scenario}: {cfg.episode_length:g} s, {cfg.seeds} paired seeds, "
+        f"penetration {cfg.penetration_rate:.0%} (Base: 0 %)"
+    )
     header = f"{'policy':<18} {'near coll.':>10} {'collisions':>10} {'speed m/s':>10} {'|accel| m/s2':>12}"
     print(header + "\n" + "-" * len(header))
     for name, metrics in rows.items():
         mean = {k: sum(v) / len(v) for k, v in metrics.items()}
-        print(f"{name:<18} {mean['near_collisions']:>10.0f} {mean['collisions']:>10.1f} "
-              f"{mean['mean_speed']:>10.2f} {mean['mean_abs_accel']:>12.3f}")
+        print(
+            f"{name:<18} {mean['near_collisions']:>10.0f} {mean['collisions']:>10.1f} "
+            f"{mean['mean_speed']:>10.2f} {mean['mean_abs_accel']:>12.3f}"
+        )
 
 
 if __name__ == "__main__":

@@ -25,5 +25,7 @@ from saint_torchrl.method import TrainConfig, train
 if __name__ == "__main__":
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     result = train(tyro.cli(TrainConfig, description=__doc__), progress=tqdm)
-    print(f"trained {result['method']} for {result['frames']} frames ({result['episodes']} episodes) "
-          f"in {result['wall_time_s']:.0f} s -> {result['run_dir']}")
+    print(
+        f"trained {result['method']} for {result['frames']} frames ({result['episodes']} episodes) "
+        f"in {result['wall_time_s']:.0f} s -> {result['run_dir']}"
+    )

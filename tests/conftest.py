@@ -1,4 +1,5 @@
 """Shared fixtures: small networks that tests build themselves with netconvert."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -31,8 +32,12 @@ def write_plain_xml(folder: Path, length: float = 3000.0, lanes: int = 1) -> tup
 
 
 MAPPING = {
-    "kind": "onramp", "mainline": ["up", "down"], "non_mainline": ["side"],
-    "entry_edge": "up", "exit_edge": "down", "ramp_edge": "side",
+    "kind": "onramp",
+    "mainline": ["up", "down"],
+    "non_mainline": ["side"],
+    "entry_edge": "up",
+    "exit_edge": "down",
+    "ramp_edge": "side",
 }
 
 

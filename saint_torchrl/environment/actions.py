@@ -87,13 +87,16 @@ def _index(value, low: float, step: float, count: int, name: str, unit: str):
         index = torch.round(position)
         on_grid = (position - index).abs() <= _TOLERANCE
         if not bool((on_grid & (index >= 0) & (index < count)).all()):
-            raise ValueError(f"{name} must be on the grid {low:g}, {low + step:g}, ..., {low + step * (count - 1):g} "
-                             f"{unit}, got {value}")
+            raise ValueError(
+                f"{name} must be on the grid {low:g}, {low + step:g}, ..., {low + step * (count - 1):g} "
+                f"{unit}, got {value}"
+            )
         return index.to(torch.int64)
     index = round(position) if math.isfinite(position) else -1
     if not (0 <= index < count and abs(position - index) <= _TOLERANCE):
-        raise ValueError(f"{name} must be on the grid {low:g}, {low + step:g}, ..., {low + step * (count - 1):g} "
-                         f"{unit}, got {value}")
+        raise ValueError(
+            f"{name} must be on the grid {low:g}, {low + step:g}, ..., {low + step * (count - 1):g} {unit}, got {value}"
+        )
     return int(index)
 
 

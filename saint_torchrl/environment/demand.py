@@ -9,6 +9,7 @@ which mainline vehicles exit. Two vehicle families are written:
 * ``acc_*`` (equipped): SUMO's ACC car-following model (Milanés & Shladover 2014)
   holding the gap the ACC agent commands, see :class:`AccVehicle`.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -68,16 +69,21 @@ class HumanDriver:
         """Lane changing, desired speed and bounds: what the driver keeps in an equipped car."""
         return {
             "laneChangeModel": "LC2013",
-            "lcAssertive": f"{self.lc_assertive}", "lcCooperative": f"{self.lc_cooperative}",
+            "lcAssertive": f"{self.lc_assertive}",
+            "lcCooperative": f"{self.lc_cooperative}",
             "speedDev": f"{self.speed_dev}",
-            "accel": f"{self.accel}", "decel": f"{self.decel}",
+            "accel": f"{self.accel}",
+            "decel": f"{self.decel}",
             "emergencyDecel": f"{self.emergency_decel}",
         }
 
     def vtype_attributes(self) -> dict[str, str]:
         return {
-            "carFollowModel": "Krauss", "sigma": f"{self.sigma}", "tau": f"{self.tau}",
-            "actionStepLength": f"{self.reaction_time}", **self.steering_attributes(),
+            "carFollowModel": "Krauss",
+            "sigma": f"{self.sigma}",
+            "tau": f"{self.tau}",
+            "actionStepLength": f"{self.reaction_time}",
+            **self.steering_attributes(),
         }
 
 
@@ -110,8 +116,10 @@ class AccVehicle:
     def vtype_attributes(self, driver: HumanDriver, initial_gap: float) -> dict[str, str]:
         return {
             "carFollowModel": "ACC",
-            "tau": f"{self.time_headway}", "actionStepLength": f"{self.control_period}",
-            "minGap": f"{initial_gap}", "sigma": "0",
+            "tau": f"{self.time_headway}",
+            "actionStepLength": f"{self.control_period}",
+            "minGap": f"{initial_gap}",
+            "sigma": "0",
             "gapControlGainSpace": f"{self.gap_control_gains[0]}",
             "gapControlGainSpeed": f"{self.gap_control_gains[1]}",
             "gapClosingControlGainSpace": f"{self.gap_closing_gains[0]}",
@@ -145,9 +153,7 @@ class TrafficDemand:
         if not 0.0 <= self.penetration_rate <= 1.0 or math.isnan(self.penetration_rate):
             raise ValueError(f"penetration_rate must be in [0, 1], got {self.penetration_rate}")
         if not 0.0 < self.mainline_inflow <= MAX_LANE_FLOW:
-            raise ValueError(
-                f"mainline_inflow must be in (0, {MAX_LANE_FLOW}] veh/h/lane, got {self.mainline_inflow}"
-            )
+            raise ValueError(f"mainline_inflow must be in (0, {MAX_LANE_FLOW}] veh/h/lane, got {self.mainline_inflow}")
         if not 0.0 <= self.merge_inflow <= MAX_LANE_FLOW:
             raise ValueError(f"merge_inflow must be in [0, {MAX_LANE_FLOW}] veh/h, got {self.merge_inflow}")
         total = self.mainline_inflow * scenario.entry_lanes

@@ -1,4 +1,5 @@
 """``SumoHighwayEnv``: a TorchRL environment over SUMO highway traffic."""
+
 from __future__ import annotations
 
 import logging
@@ -13,10 +14,21 @@ from torchrl.data import Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from saint_torchrl.environment.actions import (
-    MAX_GAP, MAX_TTC_THRESHOLD, MIN_GAP, action_spec, gap_of_action, ttc_threshold_of_action,
+    MAX_GAP,
+    MAX_TTC_THRESHOLD,
+    MIN_GAP,
+    action_spec,
+    gap_of_action,
+    ttc_threshold_of_action,
 )
 from saint_torchrl.environment.demand import (
-    ACC_PREFIX, HUMAN_PREFIX, LENGTH_BINS, AccVehicle, HumanDriver, TrafficDemand, write_routes,
+    ACC_PREFIX,
+    HUMAN_PREFIX,
+    LENGTH_BINS,
+    AccVehicle,
+    HumanDriver,
+    TrafficDemand,
+    write_routes,
 )
 from saint_torchrl.environment.measures import NEAR_COLLISION_GAP
 from saint_torchrl.environment.scenarios import Scenario
@@ -32,8 +44,15 @@ STEP_LENGTH = 0.1  # s
 DECISION_INTERVAL = 1.0  # s
 EPISODE_LENGTH = 420.0  # s, 7 min
 # The settings that define a traffic condition: what experiments vary and runs record.
-TRAFFIC_SETTINGS = ("scenario", "penetration_rate", "merge_inflow", "exit_inflow", "mainline_inflow",
-                    "decision_interval", "episode_length")
+TRAFFIC_SETTINGS = (
+    "scenario",
+    "penetration_rate",
+    "merge_inflow",
+    "exit_inflow",
+    "mainline_inflow",
+    "decision_interval",
+    "episode_length",
+)
 
 
 class SumoHighwayEnv(EnvBase):
@@ -146,7 +165,9 @@ class SumoHighwayEnv(EnvBase):
         if not MIN_GAP <= initial_gap <= MAX_GAP:
             raise ValueError(f"initial_gap must be in [{MIN_GAP:g}, {MAX_GAP:g}] m, got {initial_gap}")
         if not 0.0 <= initial_ttc_threshold <= MAX_TTC_THRESHOLD:
-            raise ValueError(f"initial_ttc_threshold must be in [0, {MAX_TTC_THRESHOLD:g}] s, got {initial_ttc_threshold}")
+            raise ValueError(
+                f"initial_ttc_threshold must be in [0, {MAX_TTC_THRESHOLD:g}] s, got {initial_ttc_threshold}"
+            )
         if not near_collision_gap > 0:
             raise ValueError(f"near_collision_gap must be > 0 m, got {near_collision_gap}")
         if not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -171,15 +192,27 @@ class SumoHighwayEnv(EnvBase):
         # Constructing the env starts no SUMO (ParallelEnv builds one in the parent
         # just to read specs); the simulation starts at the first reset.
         self._sim = SumoSimulation(
-            scenario.net_file, scenario.lane_roles(), classes, backend=backend, gui=gui,
-            sumo_binary=sumo_binary, step_length=self.step_length, max_vehicles=self.max_vehicles,
-            leader_lookahead=leader_lookahead, time_to_teleport=time_to_teleport,
+            scenario.net_file,
+            scenario.lane_roles(),
+            classes,
+            backend=backend,
+            gui=gui,
+            sumo_binary=sumo_binary,
+            step_length=self.step_length,
+            max_vehicles=self.max_vehicles,
+            leader_lookahead=leader_lookahead,
+            time_to_teleport=time_to_teleport,
         )
         self._meter = TrafficMeter(
-            decision_interval=self.decision_interval, segment_length=scenario.segment_length,
-            congested_speed=scenario.congested_speed, speed_limit=scenario.speed_limit,
-            lane_km=scenario.role_lane_length_km(), ramp_length=scenario.ramp_length,
-            max_accel=driver.accel, max_decel=driver.decel, near_collision_gap=near_collision_gap,
+            decision_interval=self.decision_interval,
+            segment_length=scenario.segment_length,
+            congested_speed=scenario.congested_speed,
+            speed_limit=scenario.speed_limit,
+            lane_km=scenario.role_lane_length_km(),
+            ramp_length=scenario.ramp_length,
+            max_accel=driver.accel,
+            max_decel=driver.decel,
+            near_collision_gap=near_collision_gap,
         )
         self._record = IntervalRecord(self.steps_per_decision, self.max_vehicles)
         self._own_work_dir = work_dir is None
@@ -229,8 +262,14 @@ class SumoHighwayEnv(EnvBase):
         path = Path(route_file) if route_file is not None else self._route_file
         self._work_dir.mkdir(parents=True, exist_ok=True)
         self.last_episode_counts = write_routes(
-            path, self.scenario, self.demand, horizon=self.episode_length, rng=np.random.default_rng(traffic_sequence),
-            driver=self.driver, acc_vehicle=self.acc_vehicle, initial_gap=self.initial_gap,
+            path,
+            self.scenario,
+            self.demand,
+            horizon=self.episode_length,
+            rng=np.random.default_rng(traffic_sequence),
+            driver=self.driver,
+            acc_vehicle=self.acc_vehicle,
+            initial_gap=self.initial_gap,
         )
         return path, sumo_seed
 
@@ -242,11 +281,16 @@ class SumoHighwayEnv(EnvBase):
         self._sim.set_equipped_gap(self._gap)
         self._meter.reset()
         false = torch.zeros(1, dtype=torch.bool)
-        return TensorDict({
-            "observation": self._meter.initial_observation(self._ttc_threshold, self._gap),
-            "traffic": self._meter.empty(self.steps_per_decision, self.max_vehicles),
-            "done": false, "terminated": false.clone(), "truncated": false.clone(),
-        }, batch_size=[])
+        return TensorDict(
+            {
+                "observation": self._meter.initial_observation(self._ttc_threshold, self._gap),
+                "traffic": self._meter.empty(self.steps_per_decision, self.max_vehicles),
+                "done": false,
+                "terminated": false.clone(),
+                "truncated": false.clone(),
+            },
+            batch_size=[],
+        )
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         if not self._sim.running:
@@ -257,11 +301,16 @@ class SumoHighwayEnv(EnvBase):
         self._sim.run_interval(self._record)
         traffic, observation = self._meter.measure(self._record, self._ttc_threshold, self._gap)
         truncated = self._sim.time >= self.episode_length - 1e-6
-        return TensorDict({
-            "observation": observation, "traffic": traffic,
-            "done": torch.tensor([truncated]), "terminated": torch.zeros(1, dtype=torch.bool),
-            "truncated": torch.tensor([truncated]),
-        }, batch_size=[])
+        return TensorDict(
+            {
+                "observation": observation,
+                "traffic": traffic,
+                "done": torch.tensor([truncated]),
+                "terminated": torch.zeros(1, dtype=torch.bool),
+                "truncated": torch.tensor([truncated]),
+            },
+            batch_size=[],
+        )
 
     @property
     def simulation(self) -> SumoSimulation:
@@ -286,7 +335,8 @@ class SumoHighwayEnv(EnvBase):
         super().close(raise_if_closed=raise_if_closed)
 
     def __repr__(self) -> str:
-        return (f"{type(self).__name__}(scenario={self.scenario.name!r}, "
-                f"penetration_rate={self.demand.penetration_rate}, decision_interval={self.decision_interval}, "
-                f"backend={self._sim.backend!r})")
-
+        return (
+            f"{type(self).__name__}(scenario={self.scenario.name!r}, "
+            f"penetration_rate={self.demand.penetration_rate}, decision_interval={self.decision_interval}, "
+            f"backend={self._sim.backend!r})"
+        )

@@ -4,6 +4,7 @@ Every function works elementwise on tensors of any matching shape (typically
 ``[sub-steps, slots]``) and needs no simulator, so each is unit-tested on
 hand-computed cases.
 """
+
 from __future__ import annotations
 
 import torch
@@ -105,5 +106,4 @@ def travel_time(length: float, mean_speed: torch.Tensor) -> torch.Tensor:
     ``length / congested_speed``; this is that delay, estimated from the current
     space-mean speed.
     """
-    return torch.where(mean_speed > 0, length / mean_speed.clamp(min=1e-6),
-                       torch.full_like(mean_speed, float("inf")))
+    return torch.where(mean_speed > 0, length / mean_speed.clamp(min=1e-6), torch.full_like(mean_speed, float("inf")))

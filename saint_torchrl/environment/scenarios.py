@@ -6,6 +6,7 @@ traffic enters and leaves, and the segment constants of the paper (lengths, the
 congested speed of the efficiency reward). Networks are always built by SUMO's own
 ``netconvert`` from plain-XML sources and cached by content hash.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -121,7 +122,9 @@ def build_network(
     try:
         result = subprocess.run(
             [*command, *NETCONVERT_OPTIONS, "--output-file", tmp],
-            capture_output=True, text=True, check=False,
+            capture_output=True,
+            text=True,
+            check=False,
         )
         if result.returncode != 0:
             raise ValueError(f"netconvert failed to build {name!r}:\n{result.stderr.strip()}")
@@ -171,8 +174,9 @@ class RoadNetwork:
         return set(self.lane_edge.values())
 
     def lanes_of(self, edge: str) -> list[str]:
-        return sorted((lane for lane, e in self.lane_edge.items() if e == edge),
-                      key=lambda lane: int(lane.rsplit("_", 1)[1]))
+        return sorted(
+            (lane for lane, e in self.lane_edge.items() if e == edge), key=lambda lane: int(lane.rsplit("_", 1)[1])
+        )
 
 
 ROAD_EDGE_FIELDS = ("entry_edge", "exit_edge", "ramp_edge")
@@ -182,8 +186,7 @@ def _require_edges(network: RoadNetwork, fields: Mapping[str, str], net_file) ->
     for field in ROAD_EDGE_FIELDS:
         if fields[field] not in network.edges:
             raise ValueError(
-                f"{field} {fields[field]!r} is not an edge of {net_file}; "
-                f"its edges are {sorted(network.edges)}"
+                f"{field} {fields[field]!r} is not an edge of {net_file}; its edges are {sorted(network.edges)}"
             )
 
 
@@ -251,8 +254,7 @@ class Scenario:
                 raise ValueError(f"{field} must be > 0, got {value}")
         if self.congested_speed >= self.speed_limit:
             raise ValueError(
-                f"congested_speed must be below speed_limit ({self.speed_limit} m/s), "
-                f"got {self.congested_speed}"
+                f"congested_speed must be below speed_limit ({self.speed_limit} m/s), got {self.congested_speed}"
             )
         network = self.network or RoadNetwork.read(self.net_file)
         object.__setattr__(self, "network", network)
@@ -322,13 +324,18 @@ class Scenario:
             meta = tomllib.load(handle)
         sources = meta["sources"]
         net_file = build_network(
-            folder / sources["nodes"], folder / sources["edges"],
+            folder / sources["nodes"],
+            folder / sources["edges"],
             folder / sources["connections"] if "connections" in sources else None,
             name=name,
         )
         return cls(
-            name=meta.get("name", name), kind=meta["kind"], net_file=net_file,
-            **meta["roads"], **meta["geometry"], **meta.get("traffic", {}),
+            name=meta.get("name", name),
+            kind=meta["kind"],
+            net_file=net_file,
+            **meta["roads"],
+            **meta["geometry"],
+            **meta.get("traffic", {}),
         )
 
     @classmethod
@@ -365,8 +372,9 @@ class Scenario:
             mainline = _expand_lanes(network, known)
             lanes = len(network.lanes_of(fields["entry_edge"]))
             fields["segment_length"] = sum(network.lane_length[lane] for lane in mainline) / lanes
-        return cls(name=name or Path(net_file).stem.removesuffix(".net"),
-                   net_file=Path(net_file), network=network, **fields)
+        return cls(
+            name=name or Path(net_file).stem.removesuffix(".net"), net_file=Path(net_file), network=network, **fields
+        )
 
     @classmethod
     def from_plain_xml(

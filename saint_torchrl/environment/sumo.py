@@ -7,6 +7,7 @@ reads all of them per sim step from the subscription results into fixed-size arr
 their array slot from departure to the end of the decision interval in which they
 arrive, so a slot means one vehicle for a whole interval.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -212,13 +213,28 @@ class SumoSimulation:
     def command(self, route_file: str | Path, seed: int) -> list[str]:
         """The SUMO command line for one episode."""
         args = [
-            self.binary, "--net-file", self.net_file, "--route-files", str(route_file),
-            "--step-length", repr(self.step_length), "--seed", str(int(seed)),
+            self.binary,
+            "--net-file",
+            self.net_file,
+            "--route-files",
+            str(route_file),
+            "--step-length",
+            repr(self.step_length),
+            "--seed",
+            str(int(seed)),
             # count only physical overlap (minGap changes would create phantom collisions)
-            "--collision.mingap-factor", "0", "--collision.action", "warn",
-            "--collision.check-junctions", "true",
-            "--time-to-teleport", repr(float(self.time_to_teleport)),
-            "--no-step-log", "true", "--no-warnings", "true",
+            "--collision.mingap-factor",
+            "0",
+            "--collision.action",
+            "warn",
+            "--collision.check-junctions",
+            "true",
+            "--time-to-teleport",
+            repr(float(self.time_to_teleport)),
+            "--no-step-log",
+            "true",
+            "--no-warnings",
+            "true",
         ]
         if self.gui:
             args += ["--start", "true", "--quit-on-end", "true"]
@@ -265,7 +281,7 @@ class SumoSimulation:
         self._reset_vehicle_state()
         # the route file sets the equipped types' minGap again: forget what was commanded
         self._equipped_gap = float("nan")
-        self._api.simulation.subscribe([VAR_DEPARTED_VEHICLES_IDS, VAR_ARRIVED_VEHICLES_IDS])
+        self.api.simulation.subscribe([VAR_DEPARTED_VEHICLES_IDS, VAR_ARRIVED_VEHICLES_IDS])
 
     def close(self) -> None:
         """Closes SUMO. Safe to call twice, or before :meth:`start`."""
@@ -301,7 +317,7 @@ class SumoSimulation:
 
     @property
     def time(self) -> float:
-        return self._api.simulation.getTime()
+        return self.api.simulation.getTime()
 
     @property
     def equipped_types(self) -> list[str]:
@@ -316,7 +332,7 @@ class SumoSimulation:
         if gap == self._equipped_gap:
             return
         for vtype in self.equipped_types:
-            self._api.vehicletype.setMinGap(vtype, gap)
+            self.api.vehicletype.setMinGap(vtype, gap)
         self._equipped_gap = gap
         self._min_gap[self._equipped] = gap
 
@@ -330,9 +346,8 @@ class SumoSimulation:
         slot = self._free.pop()
         self._used = max(self._used, slot + 1)
         self._slot_of[vehicle] = slot
-        api = self._api
-        api.vehicle.subscribe(vehicle, VEHICLE_VARIABLES, 0.0, 2.0**31,
-                              {VAR_LEADER: self._leader_parameter})
+        api = self.api
+        api.vehicle.subscribe(vehicle, VEHICLE_VARIABLES, 0.0, 2.0**31, {VAR_LEADER: self._leader_parameter})
         cls = self.vehicle_classes.get(api.vehicle.getTypeID(vehicle))
         if cls is None:  # a type this package did not write: read it once
             cls = VehicleClass(False, api.vehicle.getLength(vehicle), 0.0, api.vehicle.getMinGap(vehicle))
@@ -348,7 +363,7 @@ class SumoSimulation:
 
     def run_interval(self, record: IntervalRecord) -> None:
         """Advances ``record``'s sub-steps, filling it; frees the slots of arrived vehicles."""
-        api = self._api
+        api = self.api
         roles = self.lane_roles
         slot_of = self._slot_of
         min_gap = self._min_gap
@@ -368,8 +383,16 @@ class SumoSimulation:
             results = api.vehicle.getAllSubscriptionResults()
             if not results:
                 continue
-            rows = [(slot_of[v], r[VAR_SPEED], r[VAR_ACCELERATION], roles.get(r[VAR_LANE_ID], -1),
-                     *(r[VAR_LEADER] or NO_LEADER)) for v, r in results.items()]
+            rows = [
+                (
+                    slot_of[v],
+                    r[VAR_SPEED],
+                    r[VAR_ACCELERATION],
+                    roles.get(r[VAR_LANE_ID], -1),
+                    *(r[VAR_LEADER] or NO_LEADER),
+                )
+                for v, r in results.items()
+            ]
             slots, speed, accel, role, leader, distance = zip(*rows)
             idx = np.array(slots)
             record.speed[k, idx] = speed
@@ -388,8 +411,9 @@ class SumoSimulation:
         record.used = self._used
         self._release()
 
-    def raw_episode(self, route_file: str | Path, seed: int, gaps: Sequence[float], steps_per_decision: int,
-                    initial_gap: float) -> float:
+    def raw_episode(
+        self, route_file: str | Path, seed: int, gaps: Sequence[float], steps_per_decision: int, initial_gap: float
+    ) -> float:
         """Wall time (s) of a bare libsumo loop over one episode: the env's floor.
 
         Starts the same command line, applies the same gaps at the same decisions and
@@ -422,8 +446,9 @@ class SumoSimulation:
                     libsumo.simulationStep()
                     events = libsumo.simulation.getSubscriptionResults()
                     for vehicle in events[VAR_DEPARTED_VEHICLES_IDS]:
-                        libsumo.vehicle.subscribe(vehicle, VEHICLE_VARIABLES, 0.0, 2.0**31,
-                                                  {VAR_LEADER: self.leader_lookahead})
+                        libsumo.vehicle.subscribe(
+                            vehicle, VEHICLE_VARIABLES, 0.0, 2.0**31, {VAR_LEADER: self.leader_lookahead}
+                        )
                         libsumo.vehicle.getTypeID(vehicle)
                     libsumo.simulation.getCollisions()
                     libsumo.vehicle.getAllSubscriptionResults()

@@ -28,6 +28,7 @@ interval; "end" means at its last sub-step.
 Densities are per lane: vehicles divided by the total lane length of their role.
 200 veh/km/lane is about the jam density of 4-5 m vehicles at zero gap.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -51,9 +52,19 @@ __all__ = [
 ]
 
 FEATURES = (
-    "accel", "decel", "time_headway", "sigma", "min_gap", "length",
-    "mainline_density", "mainline_speed", "non_mainline_density", "non_mainline_speed",
-    "ramp_length", "ttc_threshold", "gap",
+    "accel",
+    "decel",
+    "time_headway",
+    "sigma",
+    "min_gap",
+    "length",
+    "mainline_density",
+    "mainline_speed",
+    "non_mainline_density",
+    "non_mainline_speed",
+    "ramp_length",
+    "ttc_threshold",
+    "gap",
 )
 OBSERVATION_SIZE = len(FEATURES)
 JAM_DENSITY = 200.0  # veh/km/lane
@@ -78,8 +89,10 @@ TRAFFIC_SCHEMA: dict[str, tuple[str, torch.dtype, float | bool]] = {
     "jerk": ("slot", torch.float32, 0.0),
     "jerk_valid": ("slot", torch.bool, False),
     **{key: ("decision", torch.int64, 0) for key in ("near_collisions", "collisions", "vehicles", "arrivals")},
-    **{key: ("decision", torch.float32, 0.0) for key in ("mean_speed", "mean_abs_accel", "mean_abs_jerk",
-                                                         "travel_time", "congested_travel_time")},
+    **{
+        key: ("decision", torch.float32, 0.0)
+        for key in ("mean_speed", "mean_abs_accel", "mean_abs_jerk", "travel_time", "congested_travel_time")
+    },
 }
 
 
@@ -89,11 +102,14 @@ def _shape(kind: str, steps: int, slots: int) -> tuple[int, ...]:
 
 def traffic_spec(steps: int, slots: int) -> Composite:
     """The spec of ``traffic`` for ``steps`` sub-steps and ``slots`` vehicle slots."""
-    return Composite({
-        key: Binary(shape=_shape(kind, steps, slots), dtype=dtype) if dtype == torch.bool
-        else Unbounded(_shape(kind, steps, slots), dtype=dtype)
-        for key, (kind, dtype, _) in TRAFFIC_SCHEMA.items()
-    })
+    return Composite(
+        {
+            key: Binary(shape=_shape(kind, steps, slots), dtype=dtype)
+            if dtype == torch.bool
+            else Unbounded(_shape(kind, steps, slots), dtype=dtype)
+            for key, (kind, dtype, _) in TRAFFIC_SCHEMA.items()
+        }
+    )
 
 
 def threshold_of_observation(observation: torch.Tensor) -> torch.Tensor:
@@ -142,10 +158,13 @@ class TrafficMeter:
 
     def empty(self, steps: int, slots: int) -> TensorDict:
         """The ``traffic`` of a reset: no vehicle measured yet."""
-        td = TensorDict({
-            key: torch.full(_shape(kind, steps, slots), fill, dtype=dtype)
-            for key, (kind, dtype, fill) in TRAFFIC_SCHEMA.items()
-        }, batch_size=[])
+        td = TensorDict(
+            {
+                key: torch.full(_shape(kind, steps, slots), fill, dtype=dtype)
+                for key, (kind, dtype, fill) in TRAFFIC_SCHEMA.items()
+            },
+            batch_size=[],
+        )
         td["congested_travel_time"].fill_(self.segment_length / self.congested_speed)
         return td
 
@@ -175,38 +194,52 @@ class TrafficMeter:
         serial = torch.from_numpy(record.serial.copy())
         end_accel = torch.full(serial.shape, float("nan"))
         end_accel[:n] = torch.where(valid[-1], accel[-1], torch.full((), float("nan")))
-        if self._last_serial is None:
+        last_accel, last_serial = self._last_accel, self._last_serial
+        if last_serial is None or last_accel is None:  # the first interval of an episode
             jerk_valid = torch.zeros_like(serial, dtype=torch.bool)
             jerk = torch.zeros_like(end_accel)
         else:
-            jerk_valid = (serial >= 0) & (serial == self._last_serial)
-            jerk_valid &= torch.isfinite(end_accel) & torch.isfinite(self._last_accel)
-            jerk = measures.jerk(self._last_accel, end_accel, self.decision_interval)
+            jerk_valid = (serial >= 0) & (serial == last_serial)
+            jerk_valid &= torch.isfinite(end_accel) & torch.isfinite(last_accel)
+            jerk = measures.jerk(last_accel, end_accel, self.decision_interval)
             jerk = torch.where(jerk_valid, jerk, zero)
         self._last_accel, self._last_serial = end_accel, serial
 
         mean_speed = measures.masked_mean(speed, valid)
         mainline_speed_interval = measures.masked_mean(speed, mainline)
         slots = record.speed.shape[1]
-        per_step = {"ttc": ttc, "near_collision": near, "valid": valid, "mainline": mainline, "speed": speed,
-                    "accel": accel, "gap": gap_m, "leader_speed": leader_speed}
-        traffic = TensorDict({
-            **{key: _pad(values, slots, TRAFFIC_SCHEMA[key][2]) for key, values in per_step.items()},
-            "equipped": torch.from_numpy(record.equipped.copy()), "jerk": jerk, "jerk_valid": jerk_valid,
-            "near_collisions": near.sum().reshape(1),
-            "collisions": torch.tensor([int(record.collisions.sum())]),
-            "vehicles": valid[-1].sum().reshape(1),
-            "arrivals": torch.tensor([int(record.arrivals.sum())]),
-            "mean_speed": mean_speed.reshape(1),
-            "mean_abs_accel": measures.masked_mean(accel.abs(), valid).reshape(1),
-            "mean_abs_jerk": measures.masked_mean(jerk.abs(), jerk_valid).reshape(1),
-            # an empty mainline flows freely: its travel time is the free-flow one
-            "travel_time": measures.travel_time(
-                self.segment_length,
-                mainline_speed_interval if mainline.any() else torch.tensor(self.speed_limit),
-            ).reshape(1),
-            "congested_travel_time": torch.tensor([self.segment_length / self.congested_speed]),
-        }, batch_size=[])
+        per_step = {
+            "ttc": ttc,
+            "near_collision": near,
+            "valid": valid,
+            "mainline": mainline,
+            "speed": speed,
+            "accel": accel,
+            "gap": gap_m,
+            "leader_speed": leader_speed,
+        }
+        traffic = TensorDict(
+            {
+                **{key: _pad(values, slots, TRAFFIC_SCHEMA[key][2]) for key, values in per_step.items()},
+                "equipped": torch.from_numpy(record.equipped.copy()),
+                "jerk": jerk,
+                "jerk_valid": jerk_valid,
+                "near_collisions": near.sum().reshape(1),
+                "collisions": torch.tensor([int(record.collisions.sum())]),
+                "vehicles": valid[-1].sum().reshape(1),
+                "arrivals": torch.tensor([int(record.arrivals.sum())]),
+                "mean_speed": mean_speed.reshape(1),
+                "mean_abs_accel": measures.masked_mean(accel.abs(), valid).reshape(1),
+                "mean_abs_jerk": measures.masked_mean(jerk.abs(), jerk_valid).reshape(1),
+                # an empty mainline flows freely: its travel time is the free-flow one
+                "travel_time": measures.travel_time(
+                    self.segment_length,
+                    mainline_speed_interval if mainline.any() else torch.tensor(self.speed_limit),
+                ).reshape(1),
+                "congested_travel_time": torch.tensor([self.segment_length / self.congested_speed]),
+            },
+            batch_size=[],
+        )
         observation = self._features(record, valid, mainline, speed, accel, gap_m, ttc_threshold, gap)
         return traffic, observation
 
@@ -222,22 +255,27 @@ class TrafficMeter:
         sigma = torch.from_numpy(record.sigma[:n])
         length = torch.from_numpy(record.length[:n])
         mainline_km, non_mainline_km = self.lane_km
-        features = torch.stack([
-            measures.masked_mean(accel.clamp(min=0), valid) / self.max_accel,
-            measures.masked_mean((-accel).clamp(min=0), valid) / self.max_decel,
-            measures.masked_mean(headway, has_headway) / HEADWAY_CAP,
-            measures.masked_mean(sigma, end_valid),
-            min_gap.clamp(max=GAP_CAP) / GAP_CAP,
-            measures.masked_mean(length, end_valid) / LENGTH_SCALE,
-            torch.as_tensor(measures.density(end_mainline.sum(), mainline_km) / JAM_DENSITY),
-            measures.masked_mean(speed[-1], end_mainline) / self.speed_limit,
-            torch.as_tensor(measures.density(end_non_mainline.sum(), non_mainline_km) / JAM_DENSITY
-                            if non_mainline_km > 0 else 0.0),
-            measures.masked_mean(speed[-1], end_non_mainline) / self.speed_limit,
-            torch.tensor(self.ramp_length / RAMP_SCALE),
-            torch.tensor(ttc_threshold / TTC_CAP),
-            torch.tensor(gap / GAP_CAP),
-        ]).to(torch.float32)
+        features = torch.stack(
+            [
+                measures.masked_mean(accel.clamp(min=0), valid) / self.max_accel,
+                measures.masked_mean((-accel).clamp(min=0), valid) / self.max_decel,
+                measures.masked_mean(headway, has_headway) / HEADWAY_CAP,
+                measures.masked_mean(sigma, end_valid),
+                min_gap.clamp(max=GAP_CAP) / GAP_CAP,
+                measures.masked_mean(length, end_valid) / LENGTH_SCALE,
+                torch.as_tensor(measures.density(end_mainline.sum(), mainline_km) / JAM_DENSITY),
+                measures.masked_mean(speed[-1], end_mainline) / self.speed_limit,
+                torch.as_tensor(
+                    measures.density(end_non_mainline.sum(), non_mainline_km) / JAM_DENSITY
+                    if non_mainline_km > 0
+                    else 0.0
+                ),
+                measures.masked_mean(speed[-1], end_non_mainline) / self.speed_limit,
+                torch.tensor(self.ramp_length / RAMP_SCALE),
+                torch.tensor(ttc_threshold / TTC_CAP),
+                torch.tensor(gap / GAP_CAP),
+            ]
+        ).to(torch.float32)
         return features
 
     def initial_observation(self, ttc_threshold: float, gap: float) -> torch.Tensor:

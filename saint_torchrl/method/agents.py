@@ -9,6 +9,7 @@ One decision flows through the policy as (DESIGN.md)::
 
 Zhu and the ablation replace the TTC part with :class:`ConstantThreshold`.
 """
+
 from __future__ import annotations
 
 import torch
@@ -19,14 +20,25 @@ from torchrl.data import Categorical
 from torchrl.modules import EGreedyModule, QValueActor
 
 from saint_torchrl.environment.actions import (
-    GAP_ACTIONS, TTC_ACTIONS, action_of_ttc_threshold, ttc_threshold_of_action,
+    GAP_ACTIONS,
+    TTC_ACTIONS,
+    action_of_ttc_threshold,
+    ttc_threshold_of_action,
 )
 from saint_torchrl.environment.traffic import OBSERVATION_SIZE, threshold_of_observation, with_threshold
 
 __all__ = [
-    "ACC_OBSERVATION_KEY", "ConstantThreshold", "ExponentialEGreedy", "GreedyDecision", "InputNorm",
+    "ACC_OBSERVATION_KEY",
+    "ConstantThreshold",
+    "ExponentialEGreedy",
+    "GreedyDecision",
+    "InputNorm",
     "ThresholdIntoObservation",
-    "TTCHold", "acc_next_observation", "make_acc_actor", "make_hierarchical_policy", "make_q_network",
+    "TTCHold",
+    "acc_next_observation",
+    "make_acc_actor",
+    "make_hierarchical_policy",
+    "make_q_network",
     "make_ttc_actor",
 ]
 
@@ -49,21 +61,29 @@ class InputNorm(nn.BatchNorm1d):
         online = self.weight is None or self.weight.requires_grad
         use_batch = self.training and torch.is_grad_enabled() and online and flat.shape[0] > 1
         out = nn.functional.batch_norm(
-            flat, self.running_mean, self.running_var, self.weight, self.bias,
-            training=use_batch, momentum=self.momentum, eps=self.eps,
+            flat,
+            self.running_mean,
+            self.running_var,
+            self.weight,
+            self.bias,
+            training=use_batch,
+            momentum=self.momentum,
+            eps=self.eps,
         )
         return out.reshape(x.shape)
 
 
-def make_q_network(n_actions: int, observation_size: int = OBSERVATION_SIZE, hidden: int = 30,
-                   init_std: float = 0.05) -> nn.Sequential:
+def make_q_network(
+    n_actions: int, observation_size: int = OBSERVATION_SIZE, hidden: int = 30, init_std: float = 0.05
+) -> nn.Sequential:
     """Table 1: input batch-norm, 13 -> 30 ReLU -> actions (linear), normal init.
 
     ``init_std`` 0.05 is Keras' ``random_normal`` default, the paper's initialiser.
     """
     network = nn.Sequential(
         InputNorm(observation_size),
-        nn.Linear(observation_size, hidden), nn.ReLU(),
+        nn.Linear(observation_size, hidden),
+        nn.ReLU(),
         nn.Linear(hidden, n_actions),
     )
     for layer in network:
@@ -88,8 +108,15 @@ class ExponentialEGreedy(EGreedyModule):
         0.25
     """
 
-    def __init__(self, spec, eps_init: float = 1.0, eps_end: float = 0.01, decay: float = 0.99985, *,
-                 action_key=("acc", "action")):
+    def __init__(
+        self,
+        spec,
+        eps_init: float = 1.0,
+        eps_end: float = 0.01,
+        decay: float = 0.99985,
+        *,
+        action_key=("acc", "action"),
+    ):
         if not 0 < decay <= 1:
             raise ValueError(f"decay must be in (0, 1], got {decay}")
         if not 0 <= eps_end <= eps_init <= 1:
@@ -105,8 +132,11 @@ def make_ttc_actor(network: nn.Module | None = None) -> QValueActor:
     """The TTC agent's greedy policy: observation -> ("ttc", "action") in 0..20."""
     return QValueActor(
         network if network is not None else make_q_network(TTC_ACTIONS),
-        in_keys=["observation"], spec=Categorical(TTC_ACTIONS), action_space="categorical",
-        action_key=("ttc", "action"), action_value_key=("ttc", "action_value"),
+        in_keys=["observation"],
+        spec=Categorical(TTC_ACTIONS),
+        action_space="categorical",
+        action_key=("ttc", "action"),
+        action_value_key=("ttc", "action_value"),
         chosen_action_value_key=("ttc", "chosen_action_value"),
     )
 
@@ -115,8 +145,11 @@ def make_acc_actor(network: nn.Module | None = None) -> QValueActor:
     """The ACC agent's greedy policy: ("acc", "observation") -> ("acc", "action") in 0..24."""
     return QValueActor(
         network if network is not None else make_q_network(GAP_ACTIONS),
-        in_keys=[ACC_OBSERVATION_KEY], spec=Categorical(GAP_ACTIONS), action_space="categorical",
-        action_key=("acc", "action"), action_value_key=("acc", "action_value"),
+        in_keys=[ACC_OBSERVATION_KEY],
+        spec=Categorical(GAP_ACTIONS),
+        action_space="categorical",
+        action_key=("acc", "action"),
+        action_value_key=("acc", "action_value"),
         chosen_action_value_key=("acc", "chosen_action_value"),
     )
 
@@ -129,8 +162,7 @@ class ThresholdIntoObservation(TensorDictModule):
     """
 
     def __init__(self):
-        super().__init__(_ThresholdFn(), in_keys=["observation", ("ttc", "threshold")],
-                         out_keys=[ACC_OBSERVATION_KEY])
+        super().__init__(_ThresholdFn(), in_keys=["observation", ("ttc", "threshold")], out_keys=[ACC_OBSERVATION_KEY])
 
 
 class _ThresholdFn(nn.Module):
@@ -244,7 +276,7 @@ def make_hierarchical_policy(
     """
     if (ttc_actor is None) == (constant_threshold is None):
         raise ValueError("give exactly one of ttc_actor and constant_threshold")
-    if ttc_actor is None:
+    if constant_threshold is not None:
         modules: list = [ConstantThreshold(constant_threshold)]
     else:
         modules = [ttc_actor]
@@ -285,8 +317,9 @@ class GreedyDecision(TensorDictModuleBase):
     in_keys = ["observation"]
     out_keys = [("ttc", "action"), ("ttc", "threshold"), ACC_OBSERVATION_KEY, ("acc", "action")]
 
-    def __init__(self, acc_network: nn.Module, ttc_network: nn.Module | None = None, *,
-                 constant_threshold: float | None = None):
+    def __init__(
+        self, acc_network: nn.Module, ttc_network: nn.Module | None = None, *, constant_threshold: float | None = None
+    ):
         super().__init__()
         if (ttc_network is None) == (constant_threshold is None):
             raise ValueError("give exactly one of ttc_network and constant_threshold")
@@ -295,10 +328,10 @@ class GreedyDecision(TensorDictModuleBase):
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         observation = tensordict.get("observation")
-        if self.ttc_network is not None:
-            ttc_action = self.ttc_network(observation).argmax(-1)
-        else:
+        if self.constant is not None:
             ttc_action = torch.full(observation.shape[:-1], self.constant.index, dtype=torch.int64)
+        else:
+            ttc_action = self.ttc_network(observation).argmax(-1)
         threshold = ttc_threshold_of_action(ttc_action).unsqueeze(-1)
         acc_input = with_threshold(observation, threshold)
         tensordict.set(("ttc", "action"), ttc_action)

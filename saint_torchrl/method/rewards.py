@@ -23,9 +23,11 @@ Examples:
     torch.Size([3, 1])
     >>> env.close()
 """
+
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import torch
 from tensordict import TensorDictBase
@@ -86,8 +88,9 @@ def jerk_bound(interval: float, accel_bound: float) -> float:
     return round((2.0 * accel_bound / interval) ** 2, 10)
 
 
-def log_ttc_penalty(ttc: torch.Tensor, threshold: torch.Tensor | float, mask: torch.Tensor,
-                    min_ttc: float) -> torch.Tensor:
+def log_ttc_penalty(
+    ttc: torch.Tensor, threshold: torch.Tensor | float, mask: torch.Tensor, min_ttc: float
+) -> torch.Tensor:
     """log(TTC / TTC*) where ``mask`` holds and 0 <= TTC <= TTC*, else 0 (elementwise, <= 0).
 
     TTC is floored at ``min_ttc`` so a touching vehicle costs log(min_ttc / TTC*), not
@@ -164,21 +167,27 @@ class _ComfortReward(_RewardTransform):
     def jerk_bound(self) -> float:
         """(2 a / dt)^2 with the parent env's decision interval and acceleration bound."""
         if self._jerk_bound is None:
-            known = dict(self._given)
+            known: dict[str, Any] = dict(self._given)
             parent = self.parent
             if parent is not None:
-                env_values = {"decision_interval": _base_env_attribute(parent, "decision_interval"),
-                              "accel_bound": _base_env_attribute(parent, "accel_bound")}
+                env_values = {
+                    "decision_interval": _base_env_attribute(parent, "decision_interval"),
+                    "accel_bound": _base_env_attribute(parent, "accel_bound"),
+                }
                 for name, value in env_values.items():
                     if known[name] is not None and known[name] != value:
-                        raise ValueError(f"{type(self).__name__}({name}={known[name]}) disagrees with its env's "
-                                         f"{name}={value}: leave it out, the transform reads it from the env")
+                        raise ValueError(
+                            f"{type(self).__name__}({name}={known[name]}) disagrees with its env's "
+                            f"{name}={value}: leave it out, the transform reads it from the env"
+                        )
                     known[name] = value
             missing = [name for name, value in known.items() if value is None]
             if missing:
-                raise ValueError(f"{type(self).__name__} has no env to read {', '.join(missing)} from: put it on "
-                                 f"a SumoHighwayEnv or pass {', '.join(missing)}")
-            self._jerk_bound = jerk_bound(known["decision_interval"], known["accel_bound"])
+                raise ValueError(
+                    f"{type(self).__name__} has no env to read {', '.join(missing)} from: put it on "
+                    f"a SumoHighwayEnv or pass {', '.join(missing)}"
+                )
+            self._jerk_bound = jerk_bound(float(known["decision_interval"]), float(known["accel_bound"]))
         return self._jerk_bound
 
     def set_container(self, container) -> None:
@@ -244,9 +253,15 @@ class ACCReward(_ComfortReward):
         6.76
     """
 
-    def __init__(self, beta: tuple[float, float, float] = PAPER_BETA, *, min_ttc: float = 0.1,
-                 reward_key=("acc", "reward"), decision_interval: float | None = None,
-                 accel_bound: float | None = None):
+    def __init__(
+        self,
+        beta: tuple[float, float, float] = PAPER_BETA,
+        *,
+        min_ttc: float = 0.1,
+        reward_key=("acc", "reward"),
+        decision_interval: float | None = None,
+        accel_bound: float | None = None,
+    ):
         if len(beta) != 3:
             raise ValueError(f"beta must be three weights, got {beta}")
         if not min_ttc > 0:
@@ -301,9 +316,15 @@ class ZhuReward(_ComfortReward):
         4.0
     """
 
-    def __init__(self, ttc_threshold: float = ZHU_TTC_THRESHOLD, *, min_ttc: float = 0.1,
-                 reward_key=("acc", "reward"), decision_interval: float | None = None,
-                 accel_bound: float | None = None):
+    def __init__(
+        self,
+        ttc_threshold: float = ZHU_TTC_THRESHOLD,
+        *,
+        min_ttc: float = 0.1,
+        reward_key=("acc", "reward"),
+        decision_interval: float | None = None,
+        accel_bound: float | None = None,
+    ):
         if not ttc_threshold > 0:
             raise ValueError(f"ttc_threshold must be > 0 s, got {ttc_threshold}")
         super().__init__(reward_key, decision_interval, accel_bound)

@@ -31,8 +31,16 @@ from saint_torchrl.environment.highway import DECISION_INTERVAL, EPISODE_LENGTH
 from saint_torchrl.method.agents import acc_next_observation
 from saint_torchrl.method.rewards import PAPER_ALPHA, PAPER_BETA
 from saint_torchrl.method.training import (
-    METHODS, TRANSITION_KEYS, AgentSettings, load_checkpoint, make_agents, make_env, make_replay_buffer,
-    policy_state, save_checkpoint, ttc_transitions,
+    METHODS,
+    TRANSITION_KEYS,
+    AgentSettings,
+    load_checkpoint,
+    make_agents,
+    make_env,
+    make_replay_buffer,
+    policy_state,
+    save_checkpoint,
+    ttc_transitions,
 )
 
 __all__ = ["ProgressBar", "ProgressFactory", "TrainConfig", "train"]
@@ -99,9 +107,15 @@ class TrainConfig:
 
     def env_kwargs(self) -> dict:
         """The env settings of this run (for :func:`~saint_torchrl.method.training.make_env`)."""
-        return dict(scenario=self.scenario, penetration_rate=self.penetration_rate, merge_inflow=self.merge_inflow,
-                    exit_inflow=self.exit_inflow, mainline_inflow=self.mainline_inflow,
-                    decision_interval=self.decision_interval, episode_length=self.episode_length)
+        return dict(
+            scenario=self.scenario,
+            penetration_rate=self.penetration_rate,
+            merge_inflow=self.merge_inflow,
+            exit_inflow=self.exit_inflow,
+            mainline_inflow=self.mainline_inflow,
+            decision_interval=self.decision_interval,
+            episode_length=self.episode_length,
+        )
 
     def validate(self) -> None:
         """Raises ``ValueError`` naming the field and its allowed values."""
@@ -109,16 +123,26 @@ class TrainConfig:
             raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
         if self.logger not in LOGGERS:
             raise ValueError(f"logger must be one of {LOGGERS}, got {self.logger!r}")
-        for name in ("total_frames", "frames_per_batch", "batch_size", "buffer_size", "checkpoint_frames",
-                     "workers", "ttc_period"):
+        for name in (
+            "total_frames",
+            "frames_per_batch",
+            "batch_size",
+            "buffer_size",
+            "checkpoint_frames",
+            "workers",
+            "ttc_period",
+        ):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.frames_per_batch % self.workers:
-            raise ValueError(f"frames_per_batch ({self.frames_per_batch}) must be a multiple of workers "
-                             f"({self.workers})")
+            raise ValueError(
+                f"frames_per_batch ({self.frames_per_batch}) must be a multiple of workers ({self.workers})"
+            )
         if (self.frames_per_batch // self.workers) % self.ttc_period:
-            raise ValueError(f"frames_per_batch / workers ({self.frames_per_batch // self.workers}) must be a "
-                             f"multiple of ttc_period ({self.ttc_period})")
+            raise ValueError(
+                f"frames_per_batch / workers ({self.frames_per_batch // self.workers}) must be a "
+                f"multiple of ttc_period ({self.ttc_period})"
+            )
         if self.updates_per_frame < 0:
             raise ValueError(f"updates_per_frame must be >= 0, got {self.updates_per_frame}")
 
@@ -131,23 +155,44 @@ def make_loggers(cfg: TrainConfig, run_dir: Path) -> list:
     if cfg.logger in ("wandb", "both"):
         # offline unless the user has an API key: a run never blocks on the network
         offline = not os.environ.get("WANDB_API_KEY") or os.environ.get("WANDB_MODE") == "offline"
-        loggers.append(WandbLogger(name, offline=offline, save_dir=str(run_dir), project="saint-torchrl",
-                                   config=dataclasses.asdict(cfg), log_env_packages=False))
+        loggers.append(
+            WandbLogger(
+                name,
+                offline=offline,
+                save_dir=str(run_dir),
+                project="saint-torchrl",
+                config=dataclasses.asdict(cfg),
+                log_env_packages=False,
+            )
+        )
     return loggers
 
 
 # what may differ between a run and its resumption
-RESUME_FREE = {"total_frames", "resume", "progress", "logger", "out_dir", "checkpoint_frames", "torch_threads", "workers",
-               "frames_per_batch"}
+RESUME_FREE = {
+    "total_frames",
+    "resume",
+    "progress",
+    "logger",
+    "out_dir",
+    "checkpoint_frames",
+    "torch_threads",
+    "workers",
+    "frames_per_batch",
+}
 
 
 def check_resumable(saved: dict, cfg: TrainConfig) -> None:
     """Raises ``ValueError`` when ``cfg`` changes what a resumed run must keep."""
+
     def same(old, new) -> bool:
         return (tuple(old) if isinstance(old, list) else old) == new
 
-    changed = {k: (saved[k], v) for k, v in dataclasses.asdict(cfg).items()
-               if k not in RESUME_FREE and k in saved and not same(saved[k], v)}
+    changed = {
+        k: (saved[k], v)
+        for k, v in dataclasses.asdict(cfg).items()
+        if k not in RESUME_FREE and k in saved and not same(saved[k], v)
+    }
     if changed:
         detail = ", ".join(f"{k}: {old!r} -> {new!r}" for k, (old, new) in changed.items())
         raise ValueError(f"--resume with a different configuration ({detail}); start a new run instead")
@@ -177,13 +222,23 @@ def train(cfg: TrainConfig, progress: ProgressFactory | None = None) -> dict:
     run_dir.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(cfg.seed)
     torch.set_num_threads(cfg.torch_threads)
-    make = functools.partial(make_env, cfg.method, alpha=cfg.alpha, beta=cfg.beta, zhu_threshold=cfg.zhu_threshold,
-                             **cfg.env_kwargs())
+    make = functools.partial(
+        make_env, cfg.method, alpha=cfg.alpha, beta=cfg.beta, zhu_threshold=cfg.zhu_threshold, **cfg.env_kwargs()
+    )
     make(seed=cfg.seed).close()  # bad arguments fail here, before any SUMO or worker starts
-    agents = make_agents(cfg.method, hidden=cfg.hidden, gamma=cfg.gamma, lr=cfg.lr,
-                         target_update_episodes=cfg.target_update_episodes, eps_init=cfg.eps_init,
-                         eps_end=cfg.eps_end, ttc_eps_decay=cfg.ttc_eps_decay, acc_eps_decay=cfg.acc_eps_decay,
-                         ttc_period=cfg.ttc_period, zhu_threshold=cfg.zhu_threshold)
+    agents = make_agents(
+        cfg.method,
+        hidden=cfg.hidden,
+        gamma=cfg.gamma,
+        lr=cfg.lr,
+        target_update_episodes=cfg.target_update_episodes,
+        eps_init=cfg.eps_init,
+        eps_end=cfg.eps_end,
+        ttc_eps_decay=cfg.ttc_eps_decay,
+        acc_eps_decay=cfg.acc_eps_decay,
+        ttc_period=cfg.ttc_period,
+        zhu_threshold=cfg.zhu_threshold,
+    )
     buffers = {name: make_replay_buffer(cfg.buffer_size, cfg.batch_size) for name in agents}
 
     frames = episodes = 0
@@ -201,13 +256,20 @@ def train(cfg: TrainConfig, progress: ProgressFactory | None = None) -> dict:
         logger.info("resumed from %s at frame %d (episode %d)", checkpoint_path, frames, episodes)
 
     def checkpoint() -> None:
-        save_checkpoint(checkpoint_path, {
-            "config": dataclasses.asdict(cfg), "frames": frames, "episodes": episodes,
-            "agents": agents.state_dict(), "torch_rng": torch.get_rng_state(),
-            "buffers": {name: buffer.state_dict() for name, buffer in buffers.items()},
-            "updates_owed": updates_owed, "history": history,
-            "wall_time_s": earlier_wall + time.perf_counter() - start,
-        })
+        save_checkpoint(
+            checkpoint_path,
+            {
+                "config": dataclasses.asdict(cfg),
+                "frames": frames,
+                "episodes": episodes,
+                "agents": agents.state_dict(),
+                "torch_rng": torch.get_rng_state(),
+                "buffers": {name: buffer.state_dict() for name, buffer in buffers.items()},
+                "updates_owed": updates_owed,
+                "history": history,
+                "wall_time_s": earlier_wall + time.perf_counter() - start,
+            },
+        )
 
     remaining = cfg.total_frames - frames
     if remaining <= 0:
@@ -217,21 +279,39 @@ def train(cfg: TrainConfig, progress: ProgressFactory | None = None) -> dict:
     # a resumed run goes on with its seeds' next episodes
     first_episode = episodes // cfg.workers
     if cfg.workers == 1:
-        collector = Collector(make(seed=cfg.seed, first_episode=first_episode), agents.policy,
-                              frames_per_batch=cfg.frames_per_batch, total_frames=remaining,
-                              auto_register_policy_transforms=False)
+        collector = Collector(
+            make(seed=cfg.seed, first_episode=first_episode),
+            agents.policy,
+            frames_per_batch=cfg.frames_per_batch,
+            total_frames=remaining,
+            auto_register_policy_transforms=False,
+        )
     else:  # one SUMO per worker process, distinct seeds, synchronous batches
-        makers = [functools.partial(make, seed=cfg.seed + WORKER_SEED_STRIDE * i, first_episode=first_episode)
-                  for i in range(cfg.workers)]
-        collector = Collector(makers, agents.policy, backend="process", num_collectors=cfg.workers, sync=True,
-                              frames_per_batch=cfg.frames_per_batch, total_frames=remaining)
-    bar = (progress(total=cfg.total_frames, initial=frames, desc=f"{cfg.method} {cfg.scenario}", unit="frame")
-           if progress is not None and cfg.progress else None)
+        makers = [
+            functools.partial(make, seed=cfg.seed + WORKER_SEED_STRIDE * i, first_episode=first_episode)
+            for i in range(cfg.workers)
+        ]
+        collector = Collector(
+            makers,
+            agents.policy,
+            backend="process",
+            num_collectors=cfg.workers,
+            sync=True,
+            frames_per_batch=cfg.frames_per_batch,
+            total_frames=remaining,
+        )
+    bar = (
+        progress(total=cfg.total_frames, initial=frames, desc=f"{cfg.method} {cfg.scenario}", unit="frame")
+        if progress is not None and cfg.progress
+        else None
+    )
     start, last_checkpoint, first_frame = time.perf_counter(), frames, frames
     for data in collector:
         traffic = data.get(("next", "traffic"))
-        metrics = {key: traffic[key].float().mean().item()
-                   for key in ("near_collisions", "collisions", "mean_speed", "mean_abs_accel", "mean_abs_jerk")}
+        metrics = {
+            key: traffic[key].float().mean().item()
+            for key in ("near_collisions", "collisions", "mean_speed", "mean_abs_accel", "mean_abs_jerk")
+        }
         data = data.exclude("traffic", ("next", "traffic"))
         acc_next_observation(data)
         buffers["acc"].extend(data.reshape(-1).select(*TRANSITION_KEYS["acc"]))
@@ -274,8 +354,9 @@ def train(cfg: TrainConfig, progress: ProgressFactory | None = None) -> dict:
             for key, value in metrics.items():
                 log.log_scalar(key, value, step=frames)
         if done.any():
-            history.append({"frames": frames, "episodes": episodes,
-                            **{k: v for k, v in metrics.items() if "episode_reward" in k}})
+            history.append(
+                {"frames": frames, "episodes": episodes, **{k: v for k, v in metrics.items() if "episode_reward" in k}}
+            )
         if frames - last_checkpoint >= cfg.checkpoint_frames:
             checkpoint()
             last_checkpoint = frames
@@ -288,8 +369,15 @@ def train(cfg: TrainConfig, progress: ProgressFactory | None = None) -> dict:
     checkpoint()
     save_checkpoint(run_dir / "policy.pt", policy_state(agents, dataclasses.asdict(cfg), frames))
     wall = earlier_wall + time.perf_counter() - start
-    summary = {"method": cfg.method, "scenario": cfg.scenario, "frames": frames, "episodes": episodes,
-               "wall_time_s": wall, "run_dir": str(run_dir), "episode_rewards": history}
+    summary = {
+        "method": cfg.method,
+        "scenario": cfg.scenario,
+        "frames": frames,
+        "episodes": episodes,
+        "wall_time_s": wall,
+        "run_dir": str(run_dir),
+        "episode_rewards": history,
+    }
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
     for log in loggers:
         if isinstance(log, WandbLogger):

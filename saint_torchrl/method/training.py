@@ -3,6 +3,7 @@
 Each function builds one piece from plain arguments so a user can assemble their own
 recipe; :func:`saint_torchrl.method.trainer.train` is the whole loop.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -21,14 +22,31 @@ from torchrl.objectives import DQNLoss, HardUpdate
 from saint_torchrl.environment.actions import GAP_ACTIONS, TTC_ACTIONS
 from saint_torchrl.environment.highway import SumoHighwayEnv
 from saint_torchrl.method.agents import (
-    ACC_OBSERVATION_KEY, ExponentialEGreedy, GreedyDecision, make_acc_actor, make_hierarchical_policy, make_q_network,
+    ACC_OBSERVATION_KEY,
+    ExponentialEGreedy,
+    GreedyDecision,
+    make_acc_actor,
+    make_hierarchical_policy,
+    make_q_network,
     make_ttc_actor,
 )
 from saint_torchrl.method.rewards import PAPER_ALPHA, PAPER_BETA, ZHU_TTC_THRESHOLD, ACCReward, TTCReward, ZhuReward
 
 __all__ = [
-    "METHODS", "AgentSettings", "Agents", "Learner", "make_agents", "make_env", "make_replay_buffer", "save_checkpoint",
-    "load_checkpoint", "ttc_transitions", "TRANSITION_KEYS", "load_agents", "load_greedy_policy", "policy_state",
+    "METHODS",
+    "AgentSettings",
+    "Agents",
+    "Learner",
+    "make_agents",
+    "make_env",
+    "make_replay_buffer",
+    "save_checkpoint",
+    "load_checkpoint",
+    "ttc_transitions",
+    "TRANSITION_KEYS",
+    "load_agents",
+    "load_greedy_policy",
+    "policy_state",
     "HardUpdateWithStatistics",
 ]
 
@@ -63,17 +81,37 @@ class AgentSettings:
     acc_eps_decay: float = 0.9998
     ttc_period: int = 1
     zhu_threshold: float = ZHU_TTC_THRESHOLD
+
+
 TRANSITION_KEYS = {
-    "ttc": ["observation", ("ttc", "action"), ("next", "observation"), ("next", "ttc", "reward"),
-            ("next", "done"), ("next", "terminated")],
-    "acc": [ACC_OBSERVATION_KEY, ("acc", "action"), ("next", *ACC_OBSERVATION_KEY), ("next", "acc", "reward"),
-            ("next", "done"), ("next", "terminated")],
+    "ttc": [
+        "observation",
+        ("ttc", "action"),
+        ("next", "observation"),
+        ("next", "ttc", "reward"),
+        ("next", "done"),
+        ("next", "terminated"),
+    ],
+    "acc": [
+        ACC_OBSERVATION_KEY,
+        ("acc", "action"),
+        ("next", *ACC_OBSERVATION_KEY),
+        ("next", "acc", "reward"),
+        ("next", "done"),
+        ("next", "terminated"),
+    ],
 }
 
 
-def make_env(method: str, *, seed: int = 0, alpha: tuple[float, float, float] = PAPER_ALPHA,
-             beta: tuple[float, float, float] = PAPER_BETA, zhu_threshold: float = ZHU_TTC_THRESHOLD,
-             **env_kwargs) -> EnvBase:
+def make_env(
+    method: str,
+    *,
+    seed: int = 0,
+    alpha: tuple[float, float, float] = PAPER_ALPHA,
+    beta: tuple[float, float, float] = PAPER_BETA,
+    zhu_threshold: float = ZHU_TTC_THRESHOLD,
+    **env_kwargs,
+) -> EnvBase:
     """The training env: ``SumoHighwayEnv`` + step counter + the method's rewards + episode sums.
 
     For several SUMO processes, give a multi-process ``Collector`` one ``make_env``
@@ -126,8 +164,12 @@ class Learner:
 
     def state_dict(self) -> dict:
         """Everything that changes while training (the actor's weights live in the loss)."""
-        return {"loss": self.loss.state_dict(), "optimizer": self.optimizer.state_dict(),
-                "eps": self.explore.eps.clone(), "target_counter": self.target.counter}
+        return {
+            "loss": self.loss.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "eps": self.explore.eps.clone(),
+            "target_counter": self.target.counter,
+        }
 
     def load_state_dict(self, state: dict) -> None:
         self.loss.load_state_dict(state["loss"])
@@ -186,15 +228,31 @@ class HardUpdateWithStatistics(HardUpdate):
                         target.get(key).data.copy_(value.data)
 
 
-def _learner(agent: str, n_actions: int, *, hidden: int, gamma: float, lr: float, target_update_episodes: int,
-             eps_init: float, eps_end: float, eps_decay: float) -> Learner:
+def _learner(
+    agent: str,
+    n_actions: int,
+    *,
+    hidden: int,
+    gamma: float,
+    lr: float,
+    target_update_episodes: int,
+    eps_init: float,
+    eps_end: float,
+    eps_decay: float,
+) -> Learner:
     network = make_q_network(n_actions, hidden=hidden)
     actor = make_acc_actor(network) if agent == "acc" else make_ttc_actor(network)
     explore = ExponentialEGreedy(Categorical(n_actions), eps_init, eps_end, eps_decay, action_key=(agent, "action"))
     loss = DQNLoss(actor, loss_function="l2", delay_value=True, action_space="categorical")
-    loss.set_keys(action=(agent, "action"), action_value=(agent, "action_value"),
-                  value=(agent, "chosen_action_value"), reward=(agent, "reward"), priority=(agent, "td_error"),
-                  done="done", terminated="terminated")
+    loss.set_keys(
+        action=(agent, "action"),
+        action_value=(agent, "action_value"),
+        value=(agent, "chosen_action_value"),
+        reward=(agent, "reward"),
+        priority=(agent, "td_error"),
+        done="done",
+        terminated="terminated",
+    )
     loss.make_value_estimator(gamma=gamma)
     # counted in episodes: the training loop calls step() once per finished episode
     target = HardUpdateWithStatistics(loss, value_network_update_interval=target_update_episodes)
@@ -202,30 +260,55 @@ def _learner(agent: str, n_actions: int, *, hidden: int, gamma: float, lr: float
     return Learner(network, actor, explore, loss, target, optimizer)
 
 
-def make_agents(method: str, *, hidden: int = AgentSettings.hidden, gamma: float = AgentSettings.gamma,
-                lr: float = AgentSettings.lr, target_update_episodes: int = AgentSettings.target_update_episodes,
-                eps_init: float = AgentSettings.eps_init, eps_end: float = AgentSettings.eps_end,
-                ttc_eps_decay: float = AgentSettings.ttc_eps_decay, acc_eps_decay: float = AgentSettings.acc_eps_decay,
-                ttc_period: int = AgentSettings.ttc_period, zhu_threshold: float = AgentSettings.zhu_threshold) -> Agents:
+def make_agents(
+    method: str,
+    *,
+    hidden: int = AgentSettings.hidden,
+    gamma: float = AgentSettings.gamma,
+    lr: float = AgentSettings.lr,
+    target_update_episodes: int = AgentSettings.target_update_episodes,
+    eps_init: float = AgentSettings.eps_init,
+    eps_end: float = AgentSettings.eps_end,
+    ttc_eps_decay: float = AgentSettings.ttc_eps_decay,
+    acc_eps_decay: float = AgentSettings.acc_eps_decay,
+    ttc_period: int = AgentSettings.ttc_period,
+    zhu_threshold: float = AgentSettings.zhu_threshold,
+) -> Agents:
     """Both DQN agents of SAINT-ACC (Table 1), or Zhu's single ACC agent.
 
     Arguments as in :class:`AgentSettings` (whose values are the defaults).
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    shared = dict(hidden=hidden, lr=lr, target_update_episodes=target_update_episodes, eps_init=eps_init,
-                  eps_end=eps_end)
-    acc = _learner("acc", GAP_ACTIONS, gamma=gamma, eps_decay=acc_eps_decay, **shared)
+
+    def learner(agent: str, n_actions: int, gamma: float, eps_decay: float) -> Learner:
+        return _learner(
+            agent,
+            n_actions,
+            hidden=hidden,
+            gamma=gamma,
+            lr=lr,
+            target_update_episodes=target_update_episodes,
+            eps_init=eps_init,
+            eps_end=eps_end,
+            eps_decay=eps_decay,
+        )
+
+    acc = learner("acc", GAP_ACTIONS, gamma, acc_eps_decay)
     if method == "zhu":
         policy = make_hierarchical_policy(acc.actor, constant_threshold=zhu_threshold, acc_explore=acc.explore)
         return Agents({"acc": acc}, policy, GreedyDecision(acc.network, constant_threshold=zhu_threshold))
     # one TTC transition spans ttc_period ACC steps: its bootstrap discounts by gamma^K
-    ttc = _learner("ttc", TTC_ACTIONS, gamma=gamma**ttc_period, eps_decay=ttc_eps_decay, **shared)
-    policy = make_hierarchical_policy(acc.actor, ttc.actor, acc_explore=acc.explore, ttc_explore=ttc.explore,
-                                      ttc_period=ttc_period)
+    ttc = learner("ttc", TTC_ACTIONS, gamma**ttc_period, ttc_eps_decay)
+    policy = make_hierarchical_policy(
+        acc.actor, ttc.actor, acc_explore=acc.explore, ttc_explore=ttc.explore, ttc_period=ttc_period
+    )
     # the fused greedy decision is the fast path; holding TTC* needs the composable policy
-    greedy = (GreedyDecision(acc.network, ttc.network) if ttc_period == 1
-              else make_hierarchical_policy(acc.actor, ttc.actor, ttc_period=ttc_period))
+    greedy = (
+        GreedyDecision(acc.network, ttc.network)
+        if ttc_period == 1
+        else make_hierarchical_policy(acc.actor, ttc.actor, ttc_period=ttc_period)
+    )
     # "acc" first: the order the learners update in, and so draw their replay samples
     return Agents({"acc": acc, "ttc": ttc}, policy, greedy)
 
@@ -300,8 +383,9 @@ def load_agents(path: str | Path) -> tuple[Agents, dict]:
         path = path / "checkpoint.pt" if (path / "checkpoint.pt").is_file() else path / "policy.pt"
     state = load_checkpoint(path)
     cfg = {**state["config"], "trained_frames": state["frames"]}
-    agents = make_agents(cfg["method"], hidden=cfg["hidden"], ttc_period=cfg["ttc_period"],
-                         zhu_threshold=cfg["zhu_threshold"])
+    agents = make_agents(
+        cfg["method"], hidden=cfg["hidden"], ttc_period=cfg["ttc_period"], zhu_threshold=cfg["zhu_threshold"]
+    )
     if "actors" in state:
         for name, learner in agents.items():
             learner.actor.load_state_dict(state["actors"][name])

@@ -12,6 +12,7 @@ SAINT-ACC for lower-is-better metrics, SAINT-ACC minus other otherwise, in the m
 unit). The paper's "gain over Zhu" is ``(Zhu - SAINT) / Zhu``
 for near collisions and ``(SAINT - Base) / Base`` for speed.
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -19,16 +20,43 @@ from collections.abc import Sequence
 import torch
 from torchrl.collectors import bootstrap_estimate, paired_comparison
 
-__all__ = ["LOWER_IS_BETTER", "HIGHER_IS_BETTER", "summarize", "paired_gains", "relative_gain",
-           "relative_gain_samples", "percentile_interval", "SUMMARY_COLUMNS", "GAIN_COLUMNS"]
+__all__ = [
+    "LOWER_IS_BETTER",
+    "HIGHER_IS_BETTER",
+    "summarize",
+    "paired_gains",
+    "relative_gain",
+    "relative_gain_samples",
+    "percentile_interval",
+    "SUMMARY_COLUMNS",
+    "GAIN_COLUMNS",
+]
 
-LOWER_IS_BETTER = ("near_collisions", "near_collision_events", "collisions", "mean_abs_accel", "mean_abs_jerk",
-                   "decision_ms")
+LOWER_IS_BETTER = (
+    "near_collisions",
+    "near_collision_events",
+    "collisions",
+    "mean_abs_accel",
+    "mean_abs_jerk",
+    "decision_ms",
+)
 HIGHER_IS_BETTER = ("mean_speed", "throughput")
 SUMMARY_COLUMNS = ("experiment", "x", "method", "metric", "n", "estimate", "ci_low", "ci_high", "sd")
-GAIN_COLUMNS = ("experiment", "x", "metric", "method", "versus", "n", "gain_pct", "gain_pct_ci_low",
-                "gain_pct_ci_high", "difference", "difference_ci_low", "difference_ci_high",
-                "probability_of_improvement")
+GAIN_COLUMNS = (
+    "experiment",
+    "x",
+    "metric",
+    "method",
+    "versus",
+    "n",
+    "gain_pct",
+    "gain_pct_ci_low",
+    "gain_pct_ci_high",
+    "difference",
+    "difference_ci_low",
+    "difference_ci_high",
+    "probability_of_improvement",
+)
 CONFIDENCE = 0.95
 RESAMPLES = 2000
 
@@ -37,8 +65,9 @@ def _generator(seed: int) -> torch.Generator:
     return torch.Generator().manual_seed(seed)
 
 
-def relative_gain_samples(candidate: torch.Tensor, reference: torch.Tensor, indices: torch.Tensor, *,
-                          higher_is_better: bool) -> tuple[torch.Tensor, torch.Tensor]:
+def relative_gain_samples(
+    candidate: torch.Tensor, reference: torch.Tensor, indices: torch.Tensor, *, higher_is_better: bool
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Relative gain in % (positive: candidate better), on the full sample and per resample.
 
     Args:
@@ -69,9 +98,15 @@ def percentile_interval(samples: torch.Tensor, confidence: float = CONFIDENCE) -
     return float(low), float(high)
 
 
-def relative_gain(candidate: torch.Tensor, reference: torch.Tensor, *, higher_is_better: bool,
-                  confidence: float = CONFIDENCE, num_resamples: int = RESAMPLES,
-                  generator: torch.Generator | None = None) -> tuple[float, float, float]:
+def relative_gain(
+    candidate: torch.Tensor,
+    reference: torch.Tensor,
+    *,
+    higher_is_better: bool,
+    confidence: float = CONFIDENCE,
+    num_resamples: int = RESAMPLES,
+    generator: torch.Generator | None = None,
+) -> tuple[float, float, float]:
     """Gain of ``candidate`` over ``reference`` in % of the reference mean, paired, with a CI.
 
     Pairs (run i of both) are resampled together, and the ratio of the resampled means
@@ -83,8 +118,9 @@ def relative_gain(candidate: torch.Tensor, reference: torch.Tensor, *, higher_is
         have a zero reference mean (see :func:`percentile_interval`).
     """
     if candidate.shape != reference.shape or candidate.ndim != 1:
-        raise ValueError(f"candidate and reference must be paired 1-d samples, got {candidate.shape} "
-                         f"and {reference.shape}")
+        raise ValueError(
+            f"candidate and reference must be paired 1-d samples, got {candidate.shape} and {reference.shape}"
+        )
     n = candidate.numel()
     indices = torch.randint(n, (num_resamples, n), generator=generator)
     gain, samples = relative_gain_samples(candidate, reference, indices, higher_is_better=higher_is_better)
@@ -95,8 +131,9 @@ def _metric_values(rows: Sequence[dict], metric: str) -> torch.Tensor:
     return torch.tensor([float(row[metric]) for row in rows], dtype=torch.float64)
 
 
-def summarize(points: dict[tuple[float, str], list[dict]], metrics: Sequence[str], *, experiment: str = "",
-              seed: int = 0) -> list[dict]:
+def summarize(
+    points: dict[tuple[float, str], list[dict]], metrics: Sequence[str], *, experiment: str = "", seed: int = 0
+) -> list[dict]:
     """Mean and 95 % bootstrap CI per (x, method) and metric.
 
     Args:
@@ -111,17 +148,33 @@ def summarize(points: dict[tuple[float, str], list[dict]], metrics: Sequence[str
             continue
         for metric in metrics:
             values = _metric_values(rows, metric)
-            stats = bootstrap_estimate(values, statistic="mean", confidence=CONFIDENCE, num_resamples=RESAMPLES,
-                                       generator=_generator(seed))
-            out.append({"experiment": experiment, "x": x, "method": method, "metric": metric, "n": len(rows),
-                        "estimate": float(stats["estimate"]), "ci_low": float(stats["ci_low"]),
-                        "ci_high": float(stats["ci_high"]),
-                        "sd": float(values.std()) if len(rows) > 1 else 0.0})
+            stats = bootstrap_estimate(
+                values, statistic="mean", confidence=CONFIDENCE, num_resamples=RESAMPLES, generator=_generator(seed)
+            )
+            out.append(
+                {
+                    "experiment": experiment,
+                    "x": x,
+                    "method": method,
+                    "metric": metric,
+                    "n": len(rows),
+                    "estimate": float(stats["estimate"]),
+                    "ci_low": float(stats["ci_low"]),
+                    "ci_high": float(stats["ci_high"]),
+                    "sd": float(values.std()) if len(rows) > 1 else 0.0,
+                }
+            )
     return out
 
 
-def paired_gains(points: dict[tuple[float, str], list[dict]], metrics: Sequence[str], *, method: str = "saint",
-                 experiment: str = "", seed: int = 0) -> list[dict]:
+def paired_gains(
+    points: dict[tuple[float, str], list[dict]],
+    metrics: Sequence[str],
+    *,
+    method: str = "saint",
+    experiment: str = "",
+    seed: int = 0,
+) -> list[dict]:
     """Paired gains of ``method`` over every other method at each x, on the seeds both finished.
 
     Rows are paired by their ``seed``; a seed finished by only one side is left out.
@@ -144,16 +197,32 @@ def paired_gains(points: dict[tuple[float, str], list[dict]], metrics: Sequence[
                 candidate = _metric_values([mine[s] for s in seeds], metric)
                 reference = _metric_values([theirs[s] for s in seeds], metric)
                 better, worse = (candidate, reference) if higher else (reference, candidate)
-                difference = paired_comparison(better, worse, statistic="mean", confidence=CONFIDENCE,
-                                               num_resamples=RESAMPLES, generator=_generator(seed))
-                gain, low, high = relative_gain(candidate, reference, higher_is_better=higher,
-                                                generator=_generator(seed))
-                out.append({
-                    "experiment": experiment, "x": x, "metric": metric, "method": method, "versus": versus,
-                    "n": len(seeds), "gain_pct": gain, "gain_pct_ci_low": low, "gain_pct_ci_high": high,
-                    "difference": float(difference["estimate"]),
-                    "difference_ci_low": float(difference["ci_low"]),
-                    "difference_ci_high": float(difference["ci_high"]),
-                    "probability_of_improvement": float(difference["probability_of_improvement"]),
-                })
+                difference = paired_comparison(
+                    better,
+                    worse,
+                    statistic="mean",
+                    confidence=CONFIDENCE,
+                    num_resamples=RESAMPLES,
+                    generator=_generator(seed),
+                )
+                gain, low, high = relative_gain(
+                    candidate, reference, higher_is_better=higher, generator=_generator(seed)
+                )
+                out.append(
+                    {
+                        "experiment": experiment,
+                        "x": x,
+                        "metric": metric,
+                        "method": method,
+                        "versus": versus,
+                        "n": len(seeds),
+                        "gain_pct": gain,
+                        "gain_pct_ci_low": low,
+                        "gain_pct_ci_high": high,
+                        "difference": float(difference["estimate"]),
+                        "difference_ci_low": float(difference["ci_low"]),
+                        "difference_ci_high": float(difference["ci_high"]),
+                        "probability_of_improvement": float(difference["probability_of_improvement"]),
+                    }
+                )
     return out

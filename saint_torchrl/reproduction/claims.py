@@ -22,18 +22,20 @@ from saint_torchrl.reproduction.sweeps import load_results
 __all__ = ["CLAIMS", "Claim", "VERDICT_RULE", "claims_table", "evaluate_claim", "verdict"]
 
 SAFETY, SPEED, COMFORT = "near_collision_events", "mean_speed", "mean_abs_accel"
-MIN_RUNS = 5      # fewer paired runs get no verdict: a bootstrap CI of 1-4 runs means little
-MARGINAL = 1.0    # m/s: a "marginal" speed difference (the update-interval claim)
-VERDICT_RULE = ("Verdict rule (mechanical): *reproduced* when our 95 % CI contains the paper's number and excludes 0 "
-              "(for a direction claim: excludes 0 on the claimed side); *inconclusive* when it contains both; "
-              "*partly (direction)* when it excludes 0 on the paper's side but misses its number (larger or "
-              "smaller); *not reproduced* when it contains 0 but not the paper's number; *contradicted* when it "
-              "excludes 0 on the other side. Gains are in % of the reference method's mean, positive = SAINT-ACC "
-              "better; safety = near-collision events; comfort = mean |acceleration|; direction claims are "
-              "differences in the metric's unit (m/s, events), and *≈ 0* counts as reproduced when the CI lies "
-              "within ±1 m/s, *not reproduced* when it lies beyond, *inconclusive* otherwise. Fewer than 5 paired "
-              "runs get no verdict. \"Up to\" claims give our best grid point (a maximum over points, so biased "
-              "upwards like the paper's).")
+MIN_RUNS = 5  # fewer paired runs get no verdict: a bootstrap CI of 1-4 runs means little
+MARGINAL = 1.0  # m/s: a "marginal" speed difference (the update-interval claim)
+VERDICT_RULE = (
+    "Verdict rule (mechanical): *reproduced* when our 95 % CI contains the paper's number and excludes 0 "
+    "(for a direction claim: excludes 0 on the claimed side); *inconclusive* when it contains both; "
+    "*partly (direction)* when it excludes 0 on the paper's side but misses its number (larger or "
+    "smaller); *not reproduced* when it contains 0 but not the paper's number; *contradicted* when it "
+    "excludes 0 on the other side. Gains are in % of the reference method's mean, positive = SAINT-ACC "
+    "better; safety = near-collision events; comfort = mean |acceleration|; direction claims are "
+    "differences in the metric's unit (m/s, events), and *≈ 0* counts as reproduced when the CI lies "
+    "within ±1 m/s, *not reproduced* when it lies beyond, *inconclusive* otherwise. Fewer than 5 paired "
+    'runs get no verdict. "Up to" claims give our best grid point (a maximum over points, so biased '
+    "upwards like the paper's)."
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -46,24 +48,51 @@ class Claim:
     experiment: str
     metric: str
     kind: str
-    paper: float | None = None      # % (gains) or the paper's number
+    paper: float | None = None  # % (gains) or the paper's number
     versus: str = "zhu"
     x: float | None = None
     x_other: float | None = None
     method: str = "saint"
     sign: int = 1
 
+    def __post_init__(self):
+        if self.kind not in ("at", "max", "mean", "direction"):
+            raise ValueError(f"kind must be 'at', 'max', 'mean' or 'direction', got {self.kind!r}")
+        if self.kind in ("at", "direction") and self.x is None:
+            raise ValueError(f"a claim of kind {self.kind!r} needs x")
+        if self.kind == "direction" and self.x_other is None:
+            raise ValueError("a direction claim needs x_other")
+
 
 CLAIMS = [
-    *[Claim(f"on-ramp safety gain over Zhu at {int(x * 100)} % penetration (Table 2)", "penetration_on", SAFETY,
-            "at", p, x=x) for x, p in zip((0.05, 0.1, 0.2, 0.4, 0.8), (2.6, 8.5, 7.1, 27.7, 42.4))],
-    Claim("on-ramp safety gain over Zhu, average over the 5 penetration rates", "penetration_on", SAFETY, "mean",
-          17.5),
+    *[
+        Claim(
+            f"on-ramp safety gain over Zhu at {int(x * 100)} % penetration (Table 2)",
+            "penetration_on",
+            SAFETY,
+            "at",
+            p,
+            x=x,
+        )
+        for x, p in zip((0.05, 0.1, 0.2, 0.4, 0.8), (2.6, 8.5, 7.1, 27.7, 42.4))
+    ],
+    Claim("on-ramp safety gain over Zhu, average over the 5 penetration rates", "penetration_on", SAFETY, "mean", 17.5),
     Claim("on-ramp safety gain over Base, up to (at 80 %)", "penetration_on", SAFETY, "max", 99.2, "base"),
     Claim("on-ramp mean-speed gain over Base at 80 %", "penetration_on", SPEED, "at", 36.2, "base", x=0.8),
     Claim("on-ramp comfort gain over Zhu at 80 %", "penetration_on", COMFORT, "at", 18.2, x=0.8),
-    *[Claim(f"on-ramp comfort of SAINT-ACC below Base's at {int(x * 100)} % (< 40 %)", "penetration_on",
-            COMFORT, "at", None, "base", x=x, sign=-1) for x in (0.05, 0.1, 0.2)],
+    *[
+        Claim(
+            f"on-ramp comfort of SAINT-ACC below Base's at {int(x * 100)} % (< 40 %)",
+            "penetration_on",
+            COMFORT,
+            "at",
+            None,
+            "base",
+            x=x,
+            sign=-1,
+        )
+        for x in (0.05, 0.1, 0.2)
+    ],
     Claim("off-ramp safety gain over Base, up to", "penetration_off", SAFETY, "max", 98.7, "base"),
     Claim("off-ramp safety gain over Zhu at 5 % (its maximum)", "penetration_off", SAFETY, "at", 13.8, x=0.05),
     Claim("off-ramp mean-speed gain over Base, up to", "penetration_off", SPEED, "max", 134.2, "base"),
@@ -79,31 +108,70 @@ CLAIMS = [
     Claim("exiting: comfort gain over Base, up to", "exiting", COMFORT, "max", 41.3, "base"),
     Claim("exiting: comfort gain over Zhu, up to", "exiting", COMFORT, "max", 7.6),
     # the paper's "17 % higher" is (26.9 - 22.3) / 26.9; as a gain over Zhu it is (22.3 - 26.9) / 22.3
-    Claim("latency: SAINT-ACC's decision is slower than Zhu's (26.9 vs 22.3 ms: gain over Zhu -20.6 %)", "latency",
-          "decision_ms", "at", -20.6, x=0.0),
-    Claim("update interval: mean speed at 1 s minus at 10 s is positive", "interval", SPEED, "direction", x=1.0,
-          x_other=10.0),
-    Claim("update interval: below 3 s the gain is marginal (speed at 1 s minus at 3 s)", "interval", SPEED,
-          "direction", x=1.0, x_other=3.0, sign=0),
-    Claim("motivation: near collisions at TTC* = 0 s minus at 10 s is positive (small TTC* is less safe)",
-          "motivation", SAFETY, "direction", x=0.0, x_other=10.0, method="fixed"),
-    Claim("motivation: mean speed at TTC* = 0 s minus at 10 s is positive", "motivation", SPEED, "direction",
-          x=0.0, x_other=10.0, method="fixed"),
+    Claim(
+        "latency: SAINT-ACC's decision is slower than Zhu's (26.9 vs 22.3 ms: gain over Zhu -20.6 %)",
+        "latency",
+        "decision_ms",
+        "at",
+        -20.6,
+        x=0.0,
+    ),
+    Claim(
+        "update interval: mean speed at 1 s minus at 10 s is positive",
+        "interval",
+        SPEED,
+        "direction",
+        x=1.0,
+        x_other=10.0,
+    ),
+    Claim(
+        "update interval: below 3 s the gain is marginal (speed at 1 s minus at 3 s)",
+        "interval",
+        SPEED,
+        "direction",
+        x=1.0,
+        x_other=3.0,
+        sign=0,
+    ),
+    Claim(
+        "motivation: near collisions at TTC* = 0 s minus at 10 s is positive (small TTC* is less safe)",
+        "motivation",
+        SAFETY,
+        "direction",
+        x=0.0,
+        x_other=10.0,
+        method="fixed",
+    ),
+    Claim(
+        "motivation: mean speed at TTC* = 0 s minus at 10 s is positive",
+        "motivation",
+        SPEED,
+        "direction",
+        x=0.0,
+        x_other=10.0,
+        method="fixed",
+    ),
 ]
 
 
-def paired(points: Points, x: float, method: str, versus: str, metric: str,
-           x_other: float | None = None) -> tuple[torch.Tensor, torch.Tensor]:
-    """(candidate, reference) values on the seeds both finished."""
+def paired(
+    points: Points, x: float | None, method: str, versus: str, metric: str, x_other: float | None = None
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """(candidate, reference) values on the seeds both finished (none without an ``x``)."""
+    if x is None:
+        return torch.empty(0, dtype=torch.float64), torch.empty(0, dtype=torch.float64)
     mine = {r["seed"]: r[metric] for r in points.get((x, method), [])}
     theirs = {r["seed"]: r[metric] for r in points.get((x if x_other is None else x_other, versus), [])}
     seeds = sorted(set(mine) & set(theirs))
-    return (torch.tensor([mine[s] for s in seeds], dtype=torch.float64),
-            torch.tensor([theirs[s] for s in seeds], dtype=torch.float64))
+    return (
+        torch.tensor([mine[s] for s in seeds], dtype=torch.float64),
+        torch.tensor([theirs[s] for s in seeds], dtype=torch.float64),
+    )
 
 
-def gain_samples(candidate: torch.Tensor, reference: torch.Tensor, metric: str,
-                 indices: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def gain_samples(
+    candidate: torch.Tensor, reference: torch.Tensor, metric: str, indices: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
     return relative_gain_samples(candidate, reference, indices, higher_is_better=metric in HIGHER_IS_BETTER)
 
 
@@ -118,11 +186,17 @@ def evaluate_claim(claim: Claim, points: Points) -> dict:
         idx = torch.randint(len(a), (RESAMPLES, len(a)), generator=generator)
         diff = a - b
         low, high = percentile_interval(diff[idx].mean(-1))
-        return {"ours": float(diff.mean()), "low": low, "high": high, "n": len(a), "unit": "",
-                "where": f"{claim.x:g} vs {claim.x_other:g}"}
+        return {
+            "ours": float(diff.mean()),
+            "low": low,
+            "high": high,
+            "n": len(a),
+            "unit": "",
+            "where": f"{claim.x:g} vs {claim.x_other:g}",
+        }
     if claim.kind in ("at", "max"):
         best = None
-        for x in ([claim.x] if claim.kind == "at" else xs):
+        for x in [claim.x] if claim.kind == "at" else xs:
             c, r = paired(points, x, claim.method, claim.versus, claim.metric)
             if not len(c):
                 continue
@@ -137,8 +211,9 @@ def evaluate_claim(claim: Claim, points: Points) -> dict:
     if claim.kind == "mean":  # the average of the per-point gains, resampling seeds jointly
         if not xs:
             return {"ours": None}
-        common = set.intersection(*({r["seed"] for r in points.get((x, m), [])}
-                                    for x in xs for m in (claim.method, claim.versus)))
+        common = set.intersection(
+            *({r["seed"] for r in points.get((x, m), [])} for x in xs for m in (claim.method, claim.versus))
+        )
         subset = {key: [r for r in rs if r["seed"] in common] for key, rs in points.items()}
         pairs = [paired(subset, x, claim.method, claim.versus, claim.metric) for x in xs]
         n = len(common)
@@ -147,8 +222,14 @@ def evaluate_claim(claim: Claim, points: Points) -> dict:
         idx = torch.randint(n, (RESAMPLES, n), generator=generator)
         estimates, resamples = zip(*(gain_samples(c, r, claim.metric, idx) for c, r in pairs))
         low, high = percentile_interval(torch.stack(resamples).mean(0))
-        return {"ours": float(torch.stack(estimates).mean()), "low": low, "high": high, "n": n, "unit": "%",
-                "where": "mean of " + ", ".join(f"{x:g}" for x in xs)}
+        return {
+            "ours": float(torch.stack(estimates).mean()),
+            "low": low,
+            "high": high,
+            "n": n,
+            "unit": "%",
+            "where": "mean of " + ", ".join(f"{x:g}" for x in xs),
+        }
     raise ValueError(f"unknown claim kind {claim.kind!r}")
 
 
@@ -189,8 +270,10 @@ def claims_table(plan: SweepPlan, results_dir: Path) -> str:
     rows = load_results(results_dir / "results.jsonl")
     built = build_specs(plan)
     points = {name: points_of(specs, rows) for name, (_, specs) in built.items()}
-    lines = ["| # | claim (paper) | paper | ours [95 % CI] | paired runs | where | verdict | command |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| # | claim (paper) | paper | ours [95 % CI] | paired runs | where | verdict | command |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for number, claim in enumerate(CLAIMS, 1):
         result = evaluate_claim(claim, points[claim.experiment])
         paper = f"{claim.paper:+g} %" if claim.paper is not None else {1: "> 0", -1: "< 0", 0: "≈ 0"}[claim.sign]
@@ -202,7 +285,8 @@ def claims_table(plan: SweepPlan, results_dir: Path) -> str:
             n, where = result["n"], result["where"]
         where = f"{where:g}" if isinstance(where, float) else where
         command = f"`evaluate.py --experiments {claim.experiment} --runs {plan.runs}`"
-        lines.append(f"| {number} | {claim.text} | {paper} | {ours} | {n} | {where} | {verdict(claim, result)} "
-                     f"| {command} |")
+        lines.append(
+            f"| {number} | {claim.text} | {paper} | {ours} | {n} | {where} | {verdict(claim, result)} | {command} |"
+        )
     lines += ["", VERDICT_RULE]
     return "\n".join(lines)

@@ -14,11 +14,13 @@ Methods (:func:`make_policy`): ``base`` (no intelligent ACC: evaluate it with
 constant TTC* instead of its TTC agent), ``fixed`` (the same with any constant TTC*: the
 motivation sweep) and ``random``.
 """
+
 from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
+from typing import Any
 
 import torch
 from tensordict import TensorDictBase
@@ -27,20 +29,39 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
 from saint_torchrl.environment import measures
 from saint_torchrl.environment.actions import (
-    GAP_ACTIONS, MAX_TTC_THRESHOLD, TTC_ACTIONS, action_of_gap, action_of_ttc_threshold,
+    GAP_ACTIONS,
+    MAX_TTC_THRESHOLD,
+    TTC_ACTIONS,
+    action_of_gap,
+    action_of_ttc_threshold,
 )
 from saint_torchrl.method.agents import GreedyDecision
 from saint_torchrl.method.rewards import ZHU_TTC_THRESHOLD
 from saint_torchrl.method.training import load_agents
 
 __all__ = [
-    "METRICS", "EVALUATION_METHODS", "ConstantActions", "RandomActions", "base_policy", "evaluate", "make_policy",
-    "play_episode", "run_episode",
+    "METRICS",
+    "EVALUATION_METHODS",
+    "ConstantActions",
+    "RandomActions",
+    "base_policy",
+    "evaluate",
+    "make_policy",
+    "play_episode",
+    "run_episode",
 ]
 
 Policy = Callable[[TensorDictBase], TensorDictBase]
-METRICS = ("near_collisions", "near_collision_events", "collisions", "mean_speed", "mean_abs_accel",
-           "mean_abs_jerk", "throughput", "decision_ms")
+METRICS = (
+    "near_collisions",
+    "near_collision_events",
+    "collisions",
+    "mean_speed",
+    "mean_abs_accel",
+    "mean_abs_jerk",
+    "throughput",
+    "decision_ms",
+)
 _SUMMED = {"near_collisions", "collisions"}  # per-decision scalars summed over the episode
 _AVERAGED = ("mean_speed", "mean_abs_accel", "mean_abs_jerk")  # averaged over decisions
 EVALUATION_METHODS = ("base", "zhu", "saint", "ablation", "fixed", "random")
@@ -96,8 +117,9 @@ class ConstantActions:
 base_policy = ConstantActions(gap=1.0, ttc_threshold=ZHU_TTC_THRESHOLD)
 
 
-def make_policy(method: str, checkpoint: str | Path | None = None, *,
-                ttc_threshold: float | None = None, seed: int = 0) -> Policy:
+def make_policy(
+    method: str, checkpoint: str | Path | None = None, *, ttc_threshold: float | None = None, seed: int = 0
+) -> Policy:
     """The greedy policy of an evaluation method.
 
     Args:
@@ -156,7 +178,7 @@ def play_episode(env: EnvBase, policy: Policy) -> Iterator[tuple[TensorDictBase,
             td = step_mdp(td.exclude(("next", "traffic")), exclude_action=False)
 
 
-def run_episode(env: EnvBase, policy: Policy, *, keep_latencies: bool = False) -> dict[str, float]:
+def run_episode(env: EnvBase, policy: Policy, *, keep_latencies: bool = False) -> dict[str, Any]:
     """One greedy episode; returns the run's metrics (traffic tensors are not kept).
 
     Args:
@@ -167,7 +189,7 @@ def run_episode(env: EnvBase, policy: Policy, *, keep_latencies: bool = False) -
     totals = dict.fromkeys(_AVERAGED + tuple(_SUMMED) + ("near_collision_events", "arrivals"), 0.0)
     returns: dict[str, float] = {}
     latencies: list[float] = []
-    interval = getattr(env, "base_env", env).decision_interval
+    interval = float(getattr(env, "base_env", env).decision_interval)
     previous_flags = None
     for td, latency in play_episode(env, policy):
         latencies.append(latency)
@@ -184,7 +206,7 @@ def run_episode(env: EnvBase, policy: Policy, *, keep_latencies: bool = False) -
             if reward is not None:
                 returns[f"{agent}_reward"] = returns.get(f"{agent}_reward", 0.0) + float(reward.sum())
     decisions = len(latencies)
-    metrics = {key: totals[key] / decisions for key in _AVERAGED}
+    metrics: dict[str, Any] = {key: totals[key] / decisions for key in _AVERAGED}
     metrics.update({key: totals[key] for key in (*_SUMMED, "near_collision_events")})
     metrics["throughput"] = totals["arrivals"] * 3600.0 / (decisions * interval)
     metrics["decision_ms"] = sum(latencies) / decisions

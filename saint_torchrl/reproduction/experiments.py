@@ -19,6 +19,7 @@ section-5 experiments; :class:`~saint_torchrl.reproduction.sweeps.RunSpec` s com
  latency            onramp    (none)                    zhu, saint
 =================  ========  ========================  =====================================
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -30,8 +31,18 @@ from saint_torchrl.environment.highway import EPISODE_LENGTH
 from saint_torchrl.reproduction.evaluation import EVALUATION_METHODS
 from saint_torchrl.reproduction.sweeps import RunSpec
 
-__all__ = ["Experiment", "paper_experiments", "EXPERIMENT_NAMES", "X_FIELDS", "CHECKPOINT_METHOD", "PENETRATION_RATES",
-           "MERGE_INFLOWS", "EXIT_INFLOWS", "DECISION_INTERVALS", "TTC_THRESHOLDS"]
+__all__ = [
+    "Experiment",
+    "paper_experiments",
+    "EXPERIMENT_NAMES",
+    "X_FIELDS",
+    "CHECKPOINT_METHOD",
+    "PENETRATION_RATES",
+    "MERGE_INFLOWS",
+    "EXIT_INFLOWS",
+    "DECISION_INTERVALS",
+    "TTC_THRESHOLDS",
+]
 
 # the swept setting -> (label, allowed range, unit)
 X_FIELDS = {
@@ -43,8 +54,14 @@ X_FIELDS = {
     "point": ("", (0.0, 0.0), ""),
 }
 # the trained agent each method evaluates (None: no checkpoint)
-CHECKPOINT_METHOD = {"base": None, "random": None, "zhu": "zhu", "saint": "saint", "ablation": "saint",
-                     "fixed": "saint"}
+CHECKPOINT_METHOD = {
+    "base": None,
+    "random": None,
+    "zhu": "zhu",
+    "saint": "saint",
+    "ablation": "saint",
+    "fixed": "saint",
+}
 EXPERIMENT_NAMES = ("penetration_on", "penetration_off", "merging", "exiting", "interval", "motivation", "latency")
 
 
@@ -93,17 +110,21 @@ class Experiment:
             inside = low < value <= high if self.x == "penetration_rate" else low <= value <= high
             if not inside:
                 bracket = "(" if self.x == "penetration_rate" else "["
-                raise ValueError(f"{self.name}: every {self.x} must be in {bracket}{low:g}, {high:g}] {unit}, "
-                                 f"got {value}")
+                raise ValueError(
+                    f"{self.name}: every {self.x} must be in {bracket}{low:g}, {high:g}] {unit}, got {value}"
+                )
         if len(set(self.values)) != len(self.values):
             raise ValueError(f"{self.name}: the grid of {self.x} repeats a value: {self.values}")
         unknown = set(self.methods) - set(EVALUATION_METHODS)
         if not self.methods or unknown:
-            raise ValueError(f"{self.name}: methods must be a non-empty subset of {EVALUATION_METHODS}, "
-                             f"got {self.methods}")
+            raise ValueError(
+                f"{self.name}: methods must be a non-empty subset of {EVALUATION_METHODS}, got {self.methods}"
+            )
         if (self.x == "ttc_threshold") != (self.methods == ("fixed",)):
-            raise ValueError(f"{self.name}: a sweep of ttc_threshold evaluates method 'fixed' only, and 'fixed' "
-                             f"needs a ttc_threshold sweep")
+            raise ValueError(
+                f"{self.name}: a sweep of ttc_threshold evaluates method 'fixed' only, and 'fixed' "
+                f"needs a ttc_threshold sweep"
+            )
         if not isinstance(runs, int) or not 1 <= runs <= 100_000:
             raise ValueError(f"runs must be an integer in [1, 100000], got {runs!r}")
 
@@ -127,10 +148,19 @@ class Experiment:
                     if self.x != "point":
                         settings[self.x] = value
                     agent = CHECKPOINT_METHOD[method]
-                    specs.append(RunSpec.make(
-                        experiment=self.name, method=method, scenario=self.scenario, x=value, run=run,
-                        seed=first_seed + run, checkpoint=checkpoints[agent] if agent else None,
-                        keep_latencies=self.keep_latencies, **settings))
+                    specs.append(
+                        RunSpec.make(
+                            experiment=self.name,
+                            method=method,
+                            scenario=self.scenario,
+                            x=value,
+                            run=run,
+                            seed=first_seed + run,
+                            checkpoint=checkpoints[agent] if agent else None,
+                            keep_latencies=self.keep_latencies,
+                            **settings,
+                        )
+                    )
         return specs
 
 
@@ -169,19 +199,52 @@ def paper_experiments(
     off = {**held, "exit_inflow": exit_inflow}
     comparison = ("base", "zhu", "saint")
     experiments = [
-        Experiment("penetration_on", "onramp", "penetration_rate", tuple(penetration_rates),
-                   (*comparison, "ablation"), on),
-        Experiment("penetration_off", "offramp", "penetration_rate", tuple(penetration_rates),
-                   (*comparison, "ablation"), off),
-        Experiment("merging", "onramp", "merge_inflow", tuple(merge_inflows), comparison,
-                   {**held, "penetration_rate": penetration_rate}),
-        Experiment("exiting", "offramp", "exit_inflow", tuple(exit_inflows), comparison,
-                   {**held, "penetration_rate": penetration_rate}),
-        Experiment("interval", "onramp", "decision_interval", tuple(decision_intervals), ("saint",),
-                   {**on, "penetration_rate": penetration_rate}),
-        Experiment("motivation", "onramp", "ttc_threshold", tuple(ttc_thresholds), ("fixed",),
-                   {**on, "penetration_rate": penetration_rate}),
-        Experiment("latency", "onramp", "point", (0.0,), ("zhu", "saint"),
-                   {**on, "penetration_rate": penetration_rate}, keep_latencies=True),
+        Experiment(
+            "penetration_on", "onramp", "penetration_rate", tuple(penetration_rates), (*comparison, "ablation"), on
+        ),
+        Experiment(
+            "penetration_off", "offramp", "penetration_rate", tuple(penetration_rates), (*comparison, "ablation"), off
+        ),
+        Experiment(
+            "merging",
+            "onramp",
+            "merge_inflow",
+            tuple(merge_inflows),
+            comparison,
+            {**held, "penetration_rate": penetration_rate},
+        ),
+        Experiment(
+            "exiting",
+            "offramp",
+            "exit_inflow",
+            tuple(exit_inflows),
+            comparison,
+            {**held, "penetration_rate": penetration_rate},
+        ),
+        Experiment(
+            "interval",
+            "onramp",
+            "decision_interval",
+            tuple(decision_intervals),
+            ("saint",),
+            {**on, "penetration_rate": penetration_rate},
+        ),
+        Experiment(
+            "motivation",
+            "onramp",
+            "ttc_threshold",
+            tuple(ttc_thresholds),
+            ("fixed",),
+            {**on, "penetration_rate": penetration_rate},
+        ),
+        Experiment(
+            "latency",
+            "onramp",
+            "point",
+            (0.0,),
+            ("zhu", "saint"),
+            {**on, "penetration_rate": penetration_rate},
+            keep_latencies=True,
+        ),
     ]
     return {experiment.name: experiment for experiment in experiments}

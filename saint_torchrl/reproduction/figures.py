@@ -9,6 +9,7 @@ Figures are drawn on :class:`matplotlib.figure.Figure` objects, never through
 ``pyplot``: importing this module selects no backend and opens no window, so it is
 safe in notebooks and on servers alike.
 """
+
 from __future__ import annotations
 
 import logging
@@ -19,45 +20,85 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import NullFormatter
 
-__all__ = ["PAPER_FIGURES", "METHOD_STYLE", "METRIC_LABELS", "plot_metric", "plot_latency_cdf", "plot_spacetime",
-           "write_figures"]
+__all__ = [
+    "PAPER_FIGURES",
+    "METHOD_STYLE",
+    "METRIC_LABELS",
+    "plot_metric",
+    "plot_latency_cdf",
+    "plot_spacetime",
+    "write_figures",
+]
 
 logger = logging.getLogger(__name__)
 
 METHOD_STYLE = {  # label, colour
-    "base": ("Base", "0.55"), "zhu": ("Zhu", "tab:orange"), "saint": ("SAINT-ACC", "tab:blue"),
-    "ablation": ("SAINT ACC agent, TTC* = 4 s", "tab:green"), "fixed": ("fixed TTC*", "tab:purple"),
+    "base": ("Base", "0.55"),
+    "zhu": ("Zhu", "tab:orange"),
+    "saint": ("SAINT-ACC", "tab:blue"),
+    "ablation": ("SAINT ACC agent, TTC* = 4 s", "tab:green"),
+    "fixed": ("fixed TTC*", "tab:purple"),
     "random": ("random", "tab:red"),
 }
 METRIC_LABELS = {
     "near_collisions": "near collisions (vehicle-sub-steps / run)",
     "near_collision_events": "near collisions (events / run)",
-    "collisions": "collisions / run", "mean_speed": "mean speed (m/s)",
-    "mean_abs_accel": "mean |acceleration| (m/s$^2$)", "mean_abs_jerk": "mean |jerk| (m/s$^3$)",
-    "throughput": "throughput (veh/h)", "decision_ms": "decision latency (ms)",
+    "collisions": "collisions / run",
+    "mean_speed": "mean speed (m/s)",
+    "mean_abs_accel": "mean |acceleration| (m/s$^2$)",
+    "mean_abs_jerk": "mean |jerk| (m/s$^3$)",
+    "throughput": "throughput (veh/h)",
+    "decision_ms": "decision latency (ms)",
 }
 X_LABELS = {
-    "penetration_on": "penetration rate (%)", "penetration_off": "penetration rate (%)",
-    "merging": "merging inflow (veh/h)", "exiting": "exiting inflow (veh/h)",
-    "interval": "update interval (s)", "motivation": "TTC* (s)",
+    "penetration_on": "penetration rate (%)",
+    "penetration_off": "penetration rate (%)",
+    "merging": "merging inflow (veh/h)",
+    "exiting": "exiting inflow (veh/h)",
+    "interval": "update interval (s)",
+    "motivation": "TTC* (s)",
 }
 SAFETY, EFFICIENCY, COMFORT = "near_collision_events", "mean_speed", "mean_abs_accel"
 # file stem -> (experiment, metric, the paper's figure, methods or None for all)
 PAPER_FIGURES = {
     "fig_motivation_safety": ("motivation", SAFETY, "Fig. 1: effect of TTC* on driving safety", None),
     "fig_motivation_speed": ("motivation", EFFICIENCY, "Fig. 2: effect of TTC* on traffic efficiency", None),
-    "fig_penetration_on_safety": ("penetration_on", SAFETY, "on-ramp: driving safety vs penetration",
-                                  ("base", "zhu", "saint")),
-    "fig_penetration_on_efficiency": ("penetration_on", EFFICIENCY, "on-ramp: traffic efficiency vs penetration",
-                                      ("base", "zhu", "saint")),
-    "fig_penetration_on_comfort": ("penetration_on", COMFORT, "on-ramp: driving comfort vs penetration",
-                                   ("base", "zhu", "saint")),
-    "fig_penetration_off_safety": ("penetration_off", SAFETY, "off-ramp: driving safety vs penetration",
-                                   ("base", "zhu", "saint")),
-    "fig_penetration_off_efficiency": ("penetration_off", EFFICIENCY,
-                                       "off-ramp: traffic efficiency vs penetration", ("base", "zhu", "saint")),
-    "fig_penetration_off_comfort": ("penetration_off", COMFORT, "off-ramp: driving comfort vs penetration",
-                                    ("base", "zhu", "saint")),
+    "fig_penetration_on_safety": (
+        "penetration_on",
+        SAFETY,
+        "on-ramp: driving safety vs penetration",
+        ("base", "zhu", "saint"),
+    ),
+    "fig_penetration_on_efficiency": (
+        "penetration_on",
+        EFFICIENCY,
+        "on-ramp: traffic efficiency vs penetration",
+        ("base", "zhu", "saint"),
+    ),
+    "fig_penetration_on_comfort": (
+        "penetration_on",
+        COMFORT,
+        "on-ramp: driving comfort vs penetration",
+        ("base", "zhu", "saint"),
+    ),
+    "fig_penetration_off_safety": (
+        "penetration_off",
+        SAFETY,
+        "off-ramp: driving safety vs penetration",
+        ("base", "zhu", "saint"),
+    ),
+    "fig_penetration_off_efficiency": (
+        "penetration_off",
+        EFFICIENCY,
+        "off-ramp: traffic efficiency vs penetration",
+        ("base", "zhu", "saint"),
+    ),
+    "fig_penetration_off_comfort": (
+        "penetration_off",
+        COMFORT,
+        "off-ramp: driving comfort vs penetration",
+        ("base", "zhu", "saint"),
+    ),
     "fig_merging_safety": ("merging", SAFETY, "effect of merging traffic on driving safety", None),
     "fig_merging_efficiency": ("merging", EFFICIENCY, "effect of merging traffic on traffic efficiency", None),
     "fig_merging_comfort": ("merging", COMFORT, "effect of merging traffic on driving comfort", None),
@@ -65,14 +106,30 @@ PAPER_FIGURES = {
     "fig_exiting_efficiency": ("exiting", EFFICIENCY, "effect of exiting traffic on traffic efficiency", None),
     "fig_exiting_comfort": ("exiting", COMFORT, "effect of exiting traffic on driving comfort", None),
     "fig_interval_efficiency": ("interval", EFFICIENCY, "effect of the update interval", None),
-    "fig_ablation_on_safety": ("penetration_on", SAFETY, "ablation (on-ramp): TTC agent vs constant TTC*",
-                               ("zhu", "ablation", "saint")),
-    "fig_ablation_on_efficiency": ("penetration_on", EFFICIENCY, "ablation (on-ramp): traffic efficiency",
-                                   ("zhu", "ablation", "saint")),
-    "fig_ablation_off_safety": ("penetration_off", SAFETY, "ablation (off-ramp): TTC agent vs constant TTC*",
-                                ("zhu", "ablation", "saint")),
-    "fig_ablation_off_efficiency": ("penetration_off", EFFICIENCY, "ablation (off-ramp): traffic efficiency",
-                                    ("zhu", "ablation", "saint")),
+    "fig_ablation_on_safety": (
+        "penetration_on",
+        SAFETY,
+        "ablation (on-ramp): TTC agent vs constant TTC*",
+        ("zhu", "ablation", "saint"),
+    ),
+    "fig_ablation_on_efficiency": (
+        "penetration_on",
+        EFFICIENCY,
+        "ablation (on-ramp): traffic efficiency",
+        ("zhu", "ablation", "saint"),
+    ),
+    "fig_ablation_off_safety": (
+        "penetration_off",
+        SAFETY,
+        "ablation (off-ramp): TTC agent vs constant TTC*",
+        ("zhu", "ablation", "saint"),
+    ),
+    "fig_ablation_off_efficiency": (
+        "penetration_off",
+        EFFICIENCY,
+        "ablation (off-ramp): traffic efficiency",
+        ("zhu", "ablation", "saint"),
+    ),
 }
 CATEGORICAL = {"penetration_on", "penetration_off", "merging", "exiting"}  # grouped bars, as in the paper
 
@@ -81,11 +138,21 @@ def _x_tick(experiment: str, x: float) -> str:
     return f"{x * 100:g}" if experiment.startswith("penetration") else f"{x:g}"
 
 
-def plot_metric(summary: Sequence[dict], experiment: str, metric: str, path: str | Path, *, title: str = "",
-                methods: Sequence[str] | None = None) -> Path:
+def plot_metric(
+    summary: Sequence[dict],
+    experiment: str,
+    metric: str,
+    path: str | Path,
+    *,
+    title: str = "",
+    methods: Sequence[str] | None = None,
+) -> Path:
     """One metric of one experiment: grouped bars (grids) or lines (continuous x), CI bars."""
-    rows = [r for r in summary if r["experiment"] == experiment and r["metric"] == metric
-            and (methods is None or r["method"] in methods)]
+    rows = [
+        r
+        for r in summary
+        if r["experiment"] == experiment and r["metric"] == metric and (methods is None or r["method"] in methods)
+    ]
     if not rows:
         raise ValueError(f"no summary rows for experiment {experiment!r} and metric {metric!r}")
     present = [m for m in (methods or METHOD_STYLE) if any(r["method"] == m for r in rows)]
@@ -97,8 +164,12 @@ def plot_metric(summary: Sequence[dict], experiment: str, metric: str, path: str
         by_x = {r["x"]: r for r in rows if r["method"] == method}
         points = [x for x in xs if x in by_x]
         estimate = np.array([by_x[x]["estimate"] for x in points])
-        error = np.array([[by_x[x]["estimate"] - by_x[x]["ci_low"] for x in points],
-                          [by_x[x]["ci_high"] - by_x[x]["estimate"] for x in points]])
+        error = np.array(
+            [
+                [by_x[x]["estimate"] - by_x[x]["ci_low"] for x in points],
+                [by_x[x]["ci_high"] - by_x[x]["estimate"] for x in points],
+            ]
+        )
         label, colour = METHOD_STYLE[method]
         if experiment in CATEGORICAL:
             where = np.array([xs.index(x) for x in points]) + (i - (len(present) - 1) / 2) * width
@@ -110,8 +181,9 @@ def plot_metric(summary: Sequence[dict], experiment: str, metric: str, path: str
     axis.set_xlabel(X_LABELS.get(experiment, "x"))
     axis.set_ylabel(METRIC_LABELS.get(metric, metric))
     n = min(r["n"] for r in rows)
-    axis.set_title(f"{title}\n(mean, 95 % bootstrap CI, {n} runs / point)" if title else f"{n} runs / point",
-                   fontsize=8)
+    axis.set_title(
+        f"{title}\n(mean, 95 % bootstrap CI, {n} runs / point)" if title else f"{n} runs / point", fontsize=8
+    )
     axis.legend(fontsize=7)
     axis.grid(alpha=0.3)
     figure.tight_layout()
@@ -127,8 +199,13 @@ def plot_latency_cdf(latencies: dict[str, Sequence[float]], path: str | Path) ->
     for method, values in latencies.items():
         values = np.sort(np.asarray(values, dtype=float))
         label, colour = METHOD_STYLE[method]
-        axis.step(values, np.arange(1, len(values) + 1) / len(values), where="post", color=colour,
-                  label=f"{label} (mean {values.mean():.3f} ms, {len(values)} decisions)")
+        axis.step(
+            values,
+            np.arange(1, len(values) + 1) / len(values),
+            where="post",
+            color=colour,
+            label=f"{label} (mean {values.mean():.3f} ms, {len(values)} decisions)",
+        )
     axis.set_xscale("log")
     axis.xaxis.set_minor_formatter(NullFormatter())  # labelled minor ticks overlap on a log axis
     axis.set_xlabel("decision latency (ms)")
@@ -141,8 +218,9 @@ def plot_latency_cdf(latencies: dict[str, Sequence[float]], path: str | Path) ->
     return Path(path)
 
 
-def plot_spacetime(trajectories: dict[str, dict], path: str | Path, *, lane: int = 0,
-                   speed_limit: float = 33.33) -> Path:
+def plot_spacetime(
+    trajectories: dict[str, dict], path: str | Path, *, lane: int = 0, speed_limit: float = 33.33
+) -> Path:
     """Space-time diagrams side by side, one panel per method, coloured by speed.
 
     Args:
@@ -154,8 +232,16 @@ def plot_spacetime(trajectories: dict[str, dict], path: str | Path, *, lane: int
     image = None
     for axis, (method, traj) in zip(axes[0], trajectories.items()):
         keep = traj["lane"] == lane
-        image = axis.scatter(traj["time"][keep], traj["position"][keep], c=traj["speed"][keep], s=0.6,
-                             cmap="RdYlGn", vmin=0.0, vmax=speed_limit, rasterized=True)
+        image = axis.scatter(
+            traj["time"][keep],
+            traj["position"][keep],
+            c=traj["speed"][keep],
+            s=0.6,
+            cmap="RdYlGn",
+            vmin=0.0,
+            vmax=speed_limit,
+            rasterized=True,
+        )
         axis.set_title(METHOD_STYLE[method][0], fontsize=9)
         axis.set_xlabel("time (s)")
     axes[0][0].set_ylabel(f"position on the mainline (m), lane {lane}")
@@ -175,7 +261,6 @@ def write_figures(summary: Sequence[dict], out_dir: str | Path) -> list[Path]:
             continue
         if methods is not None and stem.startswith("fig_ablation") and (experiment, "ablation") not in have:
             continue
-        written.append(plot_metric(summary, experiment, metric, out_dir / f"{stem}.png", title=title,
-                                   methods=methods))
+        written.append(plot_metric(summary, experiment, metric, out_dir / f"{stem}.png", title=title, methods=methods))
     logger.info("wrote %d figures to %s", len(written), out_dir)
     return written

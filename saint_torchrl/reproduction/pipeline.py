@@ -57,15 +57,21 @@ def run_plan(cfg: SweepPlan, progress: ProgressFactory | None = None) -> dict:
     done = load_results(results_file)
     stale = next((r for r in done.values() if not set(METRICS) <= set(r)), None)
     if stale is not None:
-        raise ValueError(f"{results_file} holds runs without the metrics {sorted(set(METRICS) - set(stale))} "
-                         f"(written before they were added to HARNESS_VERSION {HARNESS_VERSION}): use a new --out-dir")
+        raise ValueError(
+            f"{results_file} holds runs without the metrics {sorted(set(METRICS) - set(stale))} "
+            f"(written before they were added to HARNESS_VERSION {HARNESS_VERSION}): use a new --out-dir"
+        )
     if cfg.summarize_only:
         rows = {s.run_id: done[s.run_id] for s in all_specs if s.run_id in done}
         if not rows:
-            raise ValueError(f"none of the {len(all_specs)} runs of this configuration is in {results_file}: "
-                             f"give the grid, --runs and checkpoints of the sweep that wrote it")
+            raise ValueError(
+                f"none of the {len(all_specs)} runs of this configuration is in {results_file}: "
+                f"give the grid, --runs and checkpoints of the sweep that wrote it"
+            )
     else:
-        rows = run_sweep(all_specs, results_file, workers=cfg.workers or None, progress=progress if cfg.progress else None)
+        rows = run_sweep(
+            all_specs, results_file, workers=cfg.workers or None, progress=progress if cfg.progress else None
+        )
     sweep_wall = time.perf_counter() - start
 
     summary, gains = [], []
@@ -75,8 +81,10 @@ def run_plan(cfg: SweepPlan, progress: ProgressFactory | None = None) -> dict:
         if "saint" in experiment.methods and len(experiment.methods) > 1:
             gains += paired_gains(points, METRICS, experiment=experiment.name)
         if experiment.keep_latencies:
-            latencies = {m: [v for (x, method), rs in points.items() if method == m for r in rs
-                             for v in r["latencies_ms"]] for m in experiment.methods}
+            latencies = {
+                m: [v for (x, method), rs in points.items() if method == m for r in rs for v in r["latencies_ms"]]
+                for m in experiment.methods
+            }
             if all(latencies.values()):
                 plot_latency_cdf(latencies, figures_dir / "fig_latency_cdf.png")
     write_csv(out_dir / "summary.csv", summary, SUMMARY_COLUMNS)
@@ -86,10 +94,14 @@ def run_plan(cfg: SweepPlan, progress: ProgressFactory | None = None) -> dict:
         figures.append(spacetime(cfg, figures_dir / "fig_spacetime.png"))
 
     unique = {s.run_id: rows[s.run_id] for s in all_specs if s.run_id in rows}
-    info = {"config": dataclasses.asdict(cfg), "runs_total": len(unique),
-            "runs_missing": len({s.run_id for s in all_specs}) - len(unique), "sweep_wall_s": sweep_wall,
-            "mean_run_wall_s": sum(r["wall_s"] for r in unique.values()) / max(len(unique), 1),
-            "torch": torch.__version__}
+    info = {
+        "config": dataclasses.asdict(cfg),
+        "runs_total": len(unique),
+        "runs_missing": len({s.run_id for s in all_specs}) - len(unique),
+        "sweep_wall_s": sweep_wall,
+        "mean_run_wall_s": sum(r["wall_s"] for r in unique.values()) / max(len(unique), 1),
+        "torch": torch.__version__,
+    }
     if not cfg.summarize_only:  # run_info describes sweeps
         (out_dir / "run_info.json").write_text(json.dumps(info, indent=1))
     logger.info("%d runs (%.0f s for the ones not already done); results in %s", len(unique), sweep_wall, out_dir)
@@ -102,8 +114,13 @@ def spacetime(cfg: SweepPlan, path: Path) -> Path:
     for method in ("base", "saint"):
         policy = make_policy(method, find_checkpoint(cfg, "saint", "onramp") if method == "saint" else None)
         rate = 0.0 if method == "base" else cfg.spacetime_penetration_rate
-        env = SumoHighwayEnv("onramp", penetration_rate=rate, seed=cfg.spacetime_seed, merge_inflow=cfg.merge_inflow,
-                             episode_length=cfg.episode_length)
+        env = SumoHighwayEnv(
+            "onramp",
+            penetration_rate=rate,
+            seed=cfg.spacetime_seed,
+            merge_inflow=cfg.merge_inflow,
+            episode_length=cfg.episode_length,
+        )
         try:
             trajectories[method] = record_trajectories(env, policy)
         finally:

@@ -12,12 +12,19 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from saint_torchrl.environment.demand import TrafficDemand
 from saint_torchrl.environment.highway import EPISODE_LENGTH
 from saint_torchrl.reproduction.evaluation import EVALUATION_METHODS
 from saint_torchrl.reproduction.experiments import (
-    DECISION_INTERVALS, EXIT_INFLOWS, EXPERIMENT_NAMES, MERGE_INFLOWS, PENETRATION_RATES, TTC_THRESHOLDS, Experiment,
+    DECISION_INTERVALS,
+    EXIT_INFLOWS,
+    EXPERIMENT_NAMES,
+    MERGE_INFLOWS,
+    PENETRATION_RATES,
+    TTC_THRESHOLDS,
+    Experiment,
     paper_experiments,
 )
 from saint_torchrl.reproduction.sweeps import RunSpec
@@ -73,7 +80,10 @@ class SweepPlan:
         unknown = set(saved) - names
         if unknown:
             raise ValueError(f"not fields of SweepPlan: {sorted(unknown)}")
-        return cls(**{key: tuple(value) if isinstance(value, list) else value for key, value in saved.items()})
+        values: dict[str, Any] = {
+            key: tuple(value) if isinstance(value, list) else value for key, value in saved.items()
+        }
+        return cls(**values)
 
     def selected(self) -> list[str]:
         names = EXPERIMENT_NAMES if "all" in self.experiments else self.experiments
@@ -92,8 +102,10 @@ class SweepPlan:
         if not methods and "all" in self.experiments:
             return None  # "all experiments" means those that evaluate one of these methods
         if not methods:
-            raise ValueError(f"methods={self.methods} leaves experiment {experiment.name!r} (methods "
-                             f"{experiment.methods}) with none; drop it from experiments")
+            raise ValueError(
+                f"methods={self.methods} leaves experiment {experiment.name!r} (methods "
+                f"{experiment.methods}) with none; drop it from experiments"
+            )
         return dataclasses.replace(experiment, methods=methods)
 
 
@@ -107,16 +119,23 @@ def find_checkpoint(plan: SweepPlan, agent: str, scenario: str) -> Path:
     raise FileNotFoundError(
         f"no {agent} checkpoint for the {scenario} in {plan.checkpoint_dir} (looked for "
         f"{', '.join(str(c) for c in candidates)}); train one with "
-        f"`python recipes/saint_acc.py --method {agent} --scenario {scenario} --seed {plan.checkpoint_seed}`")
+        f"`python recipes/saint_acc.py --method {agent} --scenario {scenario} --seed {plan.checkpoint_seed}`"
+    )
 
 
 def build_specs(plan: SweepPlan) -> dict[str, tuple[Experiment, list[RunSpec]]]:
     """experiment name -> (Experiment, its RunSpecs); raises on any bad setting, simulating nothing."""
     experiments = paper_experiments(
-        penetration_rates=plan.penetration_rates, merge_inflows=plan.merge_inflows, exit_inflows=plan.exit_inflows,
-        decision_intervals=plan.decision_intervals, ttc_thresholds=plan.ttc_thresholds,
-        penetration_rate=plan.penetration_rate, merge_inflow=plan.merge_inflow, exit_inflow=plan.exit_inflow,
-        episode_length=plan.episode_length)
+        penetration_rates=plan.penetration_rates,
+        merge_inflows=plan.merge_inflows,
+        exit_inflows=plan.exit_inflows,
+        decision_intervals=plan.decision_intervals,
+        ttc_thresholds=plan.ttc_thresholds,
+        penetration_rate=plan.penetration_rate,
+        merge_inflow=plan.merge_inflow,
+        exit_inflow=plan.exit_inflow,
+        episode_length=plan.episode_length,
+    )
     if plan.workers < 0:
         raise ValueError(f"workers must be >= 0 (0: all cores), got {plan.workers}")
     built = {}
@@ -125,8 +144,9 @@ def build_specs(plan: SweepPlan) -> dict[str, tuple[Experiment, list[RunSpec]]]:
         if experiment is None:
             continue
         experiment.validate(plan.runs)
-        checkpoints = {agent: str(find_checkpoint(plan, agent, scenario))
-                       for agent, scenario in experiment.checkpoints_needed()}
+        checkpoints = {
+            agent: str(find_checkpoint(plan, agent, scenario)) for agent, scenario in experiment.checkpoints_needed()
+        }
         built[name] = (experiment, experiment.run_specs(plan.runs, checkpoints, first_seed=plan.first_seed))
     if not built:
         raise ValueError(f"methods={plan.methods} leaves no experiment to run")

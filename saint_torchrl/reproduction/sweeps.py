@@ -10,6 +10,7 @@ interrupted sweep, rerun with the same command, loses only the runs that were in
 The results file is JSON lines, one finished run a line, appended and flushed as each
 run ends (a partial last line from a killed writer is ignored on reading).
 """
+
 from __future__ import annotations
 
 import concurrent.futures
@@ -31,8 +32,15 @@ from saint_torchrl.environment.highway import DECISION_INTERVAL, EPISODE_LENGTH,
 from saint_torchrl.method.trainer import ProgressFactory
 from saint_torchrl.reproduction.evaluation import ABLATION_THRESHOLD, make_policy, run_episode
 
-__all__ = ["HARNESS_VERSION", "RunSpec", "available_cores", "checkpoint_digest", "load_results", "run_sweep",
-           "validate_specs"]
+__all__ = [
+    "HARNESS_VERSION",
+    "RunSpec",
+    "available_cores",
+    "checkpoint_digest",
+    "load_results",
+    "run_sweep",
+    "validate_specs",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -73,12 +81,25 @@ class RunSpec:
     run: int = 0
 
     @classmethod
-    def make(cls, *, experiment: str, method: str, scenario: str, x: float, run: int, seed: int,
-             checkpoint: str | None = None, penetration_rate: float = TrafficDemand.penetration_rate,
-             merge_inflow: float = TrafficDemand.merge_inflow, exit_inflow: float = TrafficDemand.exit_inflow,
-             mainline_inflow: float = TrafficDemand.mainline_inflow, decision_interval: float = DECISION_INTERVAL,
-             episode_length: float = EPISODE_LENGTH, ttc_threshold: float | None = None,
-             keep_latencies: bool = False) -> RunSpec:
+    def make(
+        cls,
+        *,
+        experiment: str,
+        method: str,
+        scenario: str,
+        x: float,
+        run: int,
+        seed: int,
+        checkpoint: str | None = None,
+        penetration_rate: float = TrafficDemand.penetration_rate,
+        merge_inflow: float = TrafficDemand.merge_inflow,
+        exit_inflow: float = TrafficDemand.exit_inflow,
+        mainline_inflow: float = TrafficDemand.mainline_inflow,
+        decision_interval: float = DECISION_INTERVAL,
+        episode_length: float = EPISODE_LENGTH,
+        ttc_threshold: float | None = None,
+        keep_latencies: bool = False,
+    ) -> RunSpec:
         if method == "base":  # no intelligent ACC: the same traffic at every nominal rate and interval
             penetration_rate, decision_interval = 0.0, DECISION_INTERVAL
         if method == "ablation":
@@ -89,18 +110,32 @@ class RunSpec:
         merge_inflow = merge_inflow if scenario == "onramp" else 0.0
         exit_inflow = exit_inflow if scenario == "offramp" else 0.0
         sha = checkpoint_digest(checkpoint) if checkpoint is not None else None
-        return cls(method=method, scenario=scenario, seed=int(seed), penetration_rate=float(penetration_rate),
-                   merge_inflow=float(merge_inflow), exit_inflow=float(exit_inflow),
-                   mainline_inflow=float(mainline_inflow), decision_interval=float(decision_interval),
-                   episode_length=float(episode_length),
-                   checkpoint=str(checkpoint) if checkpoint is not None else None, checkpoint_sha=sha,
-                   ttc_threshold=None if ttc_threshold is None else float(ttc_threshold),
-                   keep_latencies=keep_latencies, experiment=experiment, x=float(x), run=int(run))
+        return cls(
+            method=method,
+            scenario=scenario,
+            seed=int(seed),
+            penetration_rate=float(penetration_rate),
+            merge_inflow=float(merge_inflow),
+            exit_inflow=float(exit_inflow),
+            mainline_inflow=float(mainline_inflow),
+            decision_interval=float(decision_interval),
+            episode_length=float(episode_length),
+            checkpoint=str(checkpoint) if checkpoint is not None else None,
+            checkpoint_sha=sha,
+            ttc_threshold=None if ttc_threshold is None else float(ttc_threshold),
+            keep_latencies=keep_latencies,
+            experiment=experiment,
+            x=float(x),
+            run=int(run),
+        )
 
     @property
     def run_id(self) -> str:
-        identity = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-                    if f.name not in ("experiment", "x", "run", "checkpoint")}
+        identity = {
+            f.name: getattr(self, f.name)
+            for f in dataclasses.fields(self)
+            if f.name not in ("experiment", "x", "run", "checkpoint")
+        }
         return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:16]
 
     def env_kwargs(self) -> dict:
@@ -123,7 +158,7 @@ def checkpoint_digest(path: str | os.PathLike) -> str:
     return _digest(str(path.resolve()), stat.st_mtime_ns, stat.st_size)  # a retrained file is hashed again
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _digest(path: str, mtime_ns: int, size: int) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
 
@@ -201,8 +236,14 @@ def execute(spec: RunSpec) -> dict:
     return {**spec.record(), **metrics, "wall_s": wall, "pid": os.getpid()}
 
 
-def run_sweep(specs: Iterable[RunSpec], results_path: str | Path, *, workers: int | None = None,
-              progress: ProgressFactory | None = None, torch_threads: int = 1) -> dict[str, dict]:
+def run_sweep(
+    specs: Iterable[RunSpec],
+    results_path: str | Path,
+    *,
+    workers: int | None = None,
+    progress: ProgressFactory | None = None,
+    torch_threads: int = 1,
+) -> dict[str, dict]:
     """Runs every spec not yet in ``results_path``; returns run_id -> row for all specs.
 
     Args:
@@ -230,6 +271,7 @@ def run_sweep(specs: Iterable[RunSpec], results_path: str | Path, *, workers: in
     with results_path.open("a") as out:
         if results_path.stat().st_size and not _ends_with_newline(results_path):
             out.write("\n")  # a killed writer's partial line must not swallow the next result
+
         def keep(row: dict) -> None:
             out.write(json.dumps(row) + "\n")
             out.flush()
@@ -257,8 +299,9 @@ def _run_in_pool(todo: list[RunSpec], keep, workers: int, torch_threads: int) ->
     """Runs ``todo`` in ``workers`` processes; on a failure, stops submitting, keeps the
     runs already in flight that finish, then raises naming the failed run."""
     context = multiprocessing.get_context("spawn")  # libsumo holds one simulation per process
-    pool = concurrent.futures.ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,
-                                                  initargs=(torch_threads,))
+    pool = concurrent.futures.ProcessPoolExecutor(
+        workers, mp_context=context, initializer=_init_worker, initargs=(torch_threads,)
+    )
     failure: tuple[RunSpec, BaseException] | None = None
     try:
         futures = {pool.submit(execute, spec): spec for spec in todo}
@@ -276,6 +319,8 @@ def _run_in_pool(todo: list[RunSpec], keep, workers: int, torch_threads: int) ->
         pool.shutdown(wait=True, cancel_futures=True)
     if failure is not None:
         spec, error = failure
-        raise RuntimeError(f"run {spec.method} of {spec.experiment} at x={spec.x:g}, run {spec.run} (seed "
-                           f"{spec.seed}, {spec.scenario}) failed: {error}; the finished runs are kept, rerun "
-                           f"the same command to go on") from error
+        raise RuntimeError(
+            f"run {spec.method} of {spec.experiment} at x={spec.x:g}, run {spec.run} (seed "
+            f"{spec.seed}, {spec.scenario}) failed: {error}; the finished runs are kept, rerun "
+            f"the same command to go on"
+        ) from error

@@ -6,6 +6,7 @@ It reads SUMO per vehicle through
 :meth:`~saint_torchrl.environment.sumo.SumoSimulation.vehicle_positions` (slow next to
 the env's subscriptions): meant for a handful of diagram runs, not for sweeps.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -45,8 +46,10 @@ def record_trajectories(env: SumoHighwayEnv, policy: Policy) -> dict:
     # the right-most lane of an edge that is mainline (the on-ramp's merge edge has the
     # acceleration lane below it)
     mainline_lanes = set(env.scenario.lanes_by_role()[0])
-    first_lane = {edge: min(int(lane.rsplit("_", 1)[1]) for lane in network.lanes_of(edge) if lane in mainline_lanes)
-                  for edge in offsets}
+    first_lane = {
+        edge: min(int(lane.rsplit("_", 1)[1]) for lane in network.lanes_of(edge) if lane in mainline_lanes)
+        for edge in offsets
+    }
     samples: list[tuple[float, float, float, int]] = []
     for _ in play_episode(env, policy):
         now = env.sim_time

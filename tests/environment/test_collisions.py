@@ -1,14 +1,14 @@
 """Scripted SUMO encounters: a near collision and a real collision, each counted right."""
+
 from __future__ import annotations
 
 import pytest
 import torch
+from conftest import MAPPING
 
 from saint_torchrl.environment.scenarios import Scenario
 from saint_torchrl.environment.sumo import IntervalRecord, SumoSimulation, VehicleClass
 from saint_torchrl.environment.traffic import TrafficMeter
-
-from conftest import MAPPING
 
 STEP = 0.1
 
@@ -27,11 +27,17 @@ def two_vehicle_routes(path, follower_pos: float, leader_pos: float):
 @pytest.fixture
 def scripted(road_net, tmp_path):
     scenario = Scenario.from_network(road_net, MAPPING, name="road")
-    sim = SumoSimulation(road_net, scenario.lane_roles(), {"probe": VehicleClass(False, 4.5, 0.0)},
-                         step_length=STEP, max_vehicles=8)
-    meter = TrafficMeter(decision_interval=STEP, segment_length=scenario.segment_length, congested_speed=10.0,
-                         speed_limit=scenario.speed_limit, lane_km=scenario.role_lane_length_km(),
-                         ramp_length=scenario.ramp_length)
+    sim = SumoSimulation(
+        road_net, scenario.lane_roles(), {"probe": VehicleClass(False, 4.5, 0.0)}, step_length=STEP, max_vehicles=8
+    )
+    meter = TrafficMeter(
+        decision_interval=STEP,
+        segment_length=scenario.segment_length,
+        congested_speed=10.0,
+        speed_limit=scenario.speed_limit,
+        lane_km=scenario.role_lane_length_km(),
+        ramp_length=scenario.ramp_length,
+    )
     yield sim, meter, tmp_path / "two.rou.xml"
     sim.close()
 

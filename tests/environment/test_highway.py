@@ -1,17 +1,17 @@
 """SumoHighwayEnv on real SUMO: specs, episodes, seeds, backends, parallel workers."""
+
 from __future__ import annotations
 
 import functools
 
 import pytest
 import torch
+from conftest import MAPPING
 from torchrl.envs import ParallelEnv
 from torchrl.envs.utils import check_env_specs
 
 from saint_torchrl import Scenario, SumoHighwayEnv
 from saint_torchrl.environment.sumo import SumoError
-
-from conftest import MAPPING
 
 SHORT = dict(episode_length=20.0, max_vehicles=400)
 

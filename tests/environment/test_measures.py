@@ -1,4 +1,5 @@
 """Pure measures on hand-computed cases (no SUMO)."""
+
 from __future__ import annotations
 
 import math

@@ -1,13 +1,13 @@
 """Scenario catalogue, net building and bring-your-own networks (real netconvert)."""
+
 from __future__ import annotations
 
 import os
 
 import pytest
+from conftest import MAPPING, write_plain_xml
 
 from saint_torchrl.environment.scenarios import MAINLINE, NON_MAINLINE, Scenario, available_scenarios, build_network
-
-from conftest import MAPPING, write_plain_xml
 
 
 def test_catalogue_lists_both_ramps():

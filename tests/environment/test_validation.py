@@ -1,4 +1,5 @@
 """Bad input gets a clear ValueError naming the parameter, before SUMO starts."""
+
 from __future__ import annotations
 
 import pytest

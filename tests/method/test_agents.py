@@ -1,4 +1,5 @@
 """Table 1 networks, exploration schedules and the hierarchical policy's key flow."""
+
 from __future__ import annotations
 
 import pytest
@@ -8,8 +9,14 @@ from torch import nn
 from torchrl.data import Categorical
 
 from saint_torchrl.method.agents import (
-    ConstantThreshold, ExponentialEGreedy, InputNorm, TTCHold, make_acc_actor, make_hierarchical_policy,
-    make_q_network, make_ttc_actor,
+    ConstantThreshold,
+    ExponentialEGreedy,
+    InputNorm,
+    TTCHold,
+    make_acc_actor,
+    make_hierarchical_policy,
+    make_q_network,
+    make_ttc_actor,
 )
 
 
@@ -80,8 +87,14 @@ def test_ttc_hold_keeps_the_choice_between_decisions():
     hold = TTCHold(3)
     observation = torch.zeros(4, 13)
     observation[:, 11] = 0.35  # TTC* in force: 3.5 s -> action 7
-    td = TensorDict({"observation": observation, "step_count": torch.tensor([[0], [1], [2], [3]]),
-                     "ttc": {"action": torch.tensor([15, 15, 15, 15])}}, batch_size=[4])
+    td = TensorDict(
+        {
+            "observation": observation,
+            "step_count": torch.tensor([[0], [1], [2], [3]]),
+            "ttc": {"action": torch.tensor([15, 15, 15, 15])},
+        },
+        batch_size=[4],
+    )
     assert hold(td)["ttc", "action"].tolist() == [15, 7, 7, 15]
 
 
@@ -91,8 +104,11 @@ def test_fused_greedy_decision_matches_the_composable_policy(method):
 
     torch.manual_seed(1)
     agents = make_agents(method)
-    composable = (make_hierarchical_policy(agents["acc"].actor, agents["ttc"].actor) if method == "saint"
-                  else make_hierarchical_policy(agents["acc"].actor, constant_threshold=4.0))
+    composable = (
+        make_hierarchical_policy(agents["acc"].actor, agents["ttc"].actor)
+        if method == "saint"
+        else make_hierarchical_policy(agents["acc"].actor, constant_threshold=4.0)
+    )
     for module in (agents.greedy_policy, composable):
         module.eval()
     observation = torch.rand(200, 13)

@@ -1,4 +1,5 @@
 """Reward transforms on hand-computed tensordicts, and inside real envs."""
+
 from __future__ import annotations
 
 import functools
@@ -20,19 +21,22 @@ PAPER_ENV = dict(decision_interval=1.0, accel_bound=2.6)
 
 def crafted(threshold=None, ttc_action=None):
     """Two sub-steps, three slots: slot 2 is empty."""
-    traffic = TensorDict({
-        "valid": torch.tensor([[True, True, False], [True, True, False]]),
-        "ttc": torch.tensor([[1.0, 5.0, 0.5], [INF, 2.0, 0.5]]),
-        "near_collision": torch.tensor([[False, True, True], [True, False, False]]),
-        "speed": torch.tensor([[10.0, 20.0, 0.0], [10.0, 20.0, 0.0]]),
-        "gap": torch.tensor([[15.0, 30.0, INF], [INF, 40.0, INF]]),
-        "equipped": torch.tensor([True, False, False]),
-        "jerk": torch.tensor([2.0, 4.0, 0.0]),
-        "jerk_valid": torch.tensor([True, True, False]),
-        "collisions": torch.tensor([1]),
-        "travel_time": torch.tensor([60.0]),
-        "congested_travel_time": torch.tensor([1500.0 / 18.0]),
-    }, batch_size=[])
+    traffic = TensorDict(
+        {
+            "valid": torch.tensor([[True, True, False], [True, True, False]]),
+            "ttc": torch.tensor([[1.0, 5.0, 0.5], [INF, 2.0, 0.5]]),
+            "near_collision": torch.tensor([[False, True, True], [True, False, False]]),
+            "speed": torch.tensor([[10.0, 20.0, 0.0], [10.0, 20.0, 0.0]]),
+            "gap": torch.tensor([[15.0, 30.0, INF], [INF, 40.0, INF]]),
+            "equipped": torch.tensor([True, False, False]),
+            "jerk": torch.tensor([2.0, 4.0, 0.0]),
+            "jerk_valid": torch.tensor([True, True, False]),
+            "collisions": torch.tensor([1]),
+            "travel_time": torch.tensor([60.0]),
+            "congested_travel_time": torch.tensor([1500.0 / 18.0]),
+        },
+        batch_size=[],
+    )
     td = TensorDict({}, batch_size=[])
     if threshold is not None:
         td["ttc", "threshold"] = torch.tensor([threshold])
@@ -93,21 +97,22 @@ def test_comfort_bound_scales_with_the_interval():
 
 
 def test_transforms_read_the_interval_from_their_env():
-    env = TransformedEnv(SumoHighwayEnv("onramp", seed=0, decision_interval=2.0, episode_length=4.0),
-                         Compose(ACCReward(), ZhuReward(reward_key=("zhu", "reward"))))
+    env = TransformedEnv(
+        SumoHighwayEnv("onramp", seed=0, decision_interval=2.0, episode_length=4.0),
+        Compose(ACCReward(), ZhuReward(reward_key=("zhu", "reward"))),
+    )
     try:
         assert [t.jerk_bound for t in env.transform] == [pytest.approx(27.04 / 4)] * 2
     finally:
         env.close()
     with pytest.raises(ValueError, match="disagrees with its env's decision_interval=2.0"):
-        mismatched = TransformedEnv(SumoHighwayEnv("onramp", decision_interval=2.0),
-                                    ACCReward(decision_interval=1.0))
+        mismatched = TransformedEnv(SumoHighwayEnv("onramp", decision_interval=2.0), ACCReward(decision_interval=1.0))
         try:
-            mismatched.transform.jerk_bound
+            _ = mismatched.transform.jerk_bound
         finally:
             mismatched.close()
     with pytest.raises(ValueError, match="no env to read decision_interval, accel_bound"):
-        ACCReward().jerk_bound
+        _ = ACCReward().jerk_bound
 
 
 def test_zhu_reward_over_equipped_vehicles():
@@ -137,8 +142,10 @@ def test_bad_weights_are_rejected():
 
 
 def test_rewards_in_a_transformed_env():
-    env = TransformedEnv(SumoHighwayEnv("onramp", seed=0, episode_length=10.0, max_vehicles=300),
-                         Compose(TTCReward(), ACCReward(), ZhuReward(reward_key=("zhu", "reward"))))
+    env = TransformedEnv(
+        SumoHighwayEnv("onramp", seed=0, episode_length=10.0, max_vehicles=300),
+        Compose(TTCReward(), ACCReward(), ZhuReward(reward_key=("zhu", "reward"))),
+    )
     try:
         check_env_specs(env)
         td = env.rollout(10)
@@ -150,8 +157,10 @@ def test_rewards_in_a_transformed_env():
 
 def test_rewards_over_a_parallel_env():
     make = functools.partial(SumoHighwayEnv, "onramp", episode_length=10.0, max_vehicles=300)
-    for env in (TransformedEnv(ParallelEnv(2, make), Compose(TTCReward(), ACCReward())),
-                ParallelEnv(2, lambda: TransformedEnv(make(), Compose(TTCReward(), ACCReward())))):
+    for env in (
+        TransformedEnv(ParallelEnv(2, make), Compose(TTCReward(), ACCReward())),
+        ParallelEnv(2, lambda: TransformedEnv(make(), Compose(TTCReward(), ACCReward()))),
+    ):
         try:
             env.set_seed(3)
             td = env.rollout(5)

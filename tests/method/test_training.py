@@ -1,4 +1,5 @@
 """Few-hundred-frame training runs on real SUMO, with wandb offline."""
+
 from __future__ import annotations
 
 import json
@@ -12,7 +13,12 @@ from saint_torchrl.environment.traffic import TTC_FEATURE
 from saint_torchrl.method import TrainConfig as Config
 from saint_torchrl.method import train
 from saint_torchrl.method.training import (
-    load_checkpoint, load_greedy_policy, make_agents, make_env, make_replay_buffer, ttc_transitions,
+    load_checkpoint,
+    load_greedy_policy,
+    make_agents,
+    make_env,
+    make_replay_buffer,
+    ttc_transitions,
 )
 
 SHORT = dict(total_frames=300, episode_length=60.0, warmup_frames=64, checkpoint_frames=100, progress=False)
@@ -31,8 +37,16 @@ def test_recipe_logs_metrics_to_csv_and_offline_wandb(method, tmp_path):
     run_dir = Path(run["run_dir"])
     assert run["frames"] == 300 and run["episodes"] == 5
     scalars = run_dir / "csv" / method / "scalars"
-    for name in ("mean_speed", "near_collisions", "collisions", "mean_abs_accel", "frames_per_second",
-                 "acc/loss", "acc/eps", "acc/episode_reward"):
+    for name in (
+        "mean_speed",
+        "near_collisions",
+        "collisions",
+        "mean_abs_accel",
+        "frames_per_second",
+        "acc/loss",
+        "acc/eps",
+        "acc/episode_reward",
+    ):
         rows = (scalars / f"{name}.csv").read_text().splitlines()
         assert len(rows) >= 5, name
     if method == "saint":
@@ -116,8 +130,9 @@ def test_hierarchical_keys_flow_through_a_collector():
 
     env = make_env("saint", seed=2, episode_length=20.0, max_vehicles=300)
     agents = make_agents("saint")
-    collector = Collector(env, agents.policy, frames_per_batch=10, total_frames=10,
-                          auto_register_policy_transforms=False)
+    collector = Collector(
+        env, agents.policy, frames_per_batch=10, total_frames=10, auto_register_policy_transforms=False
+    )
     try:
         data = next(iter(collector))
     finally:
@@ -132,8 +147,15 @@ def test_hierarchical_keys_flow_through_a_collector():
 
 
 def test_recipe_with_two_worker_processes(tmp_path):
-    run = train(Config(out_dir=str(tmp_path / "two"), logger="csv", workers=2, frames_per_batch=20,
-                       **{**SHORT, "total_frames": 240}))
+    run = train(
+        Config(
+            out_dir=str(tmp_path / "two"),
+            logger="csv",
+            workers=2,
+            frames_per_batch=20,
+            **{**SHORT, "total_frames": 240},
+        )
+    )
     assert run["frames"] == 240 and run["episodes"] == 4  # 2 workers x 2 episodes of 60 decisions
     with pytest.raises(ValueError, match="multiple of workers"):
         Config(workers=2, frames_per_batch=15).validate()
@@ -149,6 +171,7 @@ def test_greedy_evaluation_on_paired_seeds(tmp_path):
     again = evaluate(make, base_policy, [5])
     assert [run["seed"] for run in base] == [5, 6]
     assert set(METRICS) | {"ttc_reward", "acc_reward"} <= set(base[0])
+
     def traffic(run):  # everything but the wall-clock latency
         return {key: value for key, value in run.items() if key != "decision_ms"}
 

@@ -1,4 +1,5 @@
 """Relative and paired gains, summaries: the statistics on crafted rows (no SUMO)."""
+
 from __future__ import annotations
 
 import pytest
@@ -18,8 +19,11 @@ def test_relative_gain_and_paired_signs():
     assert low < gain < high
 
     def rows(values, method):
-        return [{"seed": i, "near_collision_events": v, "mean_speed": 30 - v, "method": method}
-                for i, v in enumerate(values)]
+        return [
+            {"seed": i, "near_collision_events": v, "mean_speed": 30 - v, "method": method}
+            for i, v in enumerate(values)
+        ]
+
     points = {(0.5, "saint"): rows([1, 2, 3, 2], "saint"), (0.5, "zhu"): rows([4, 4, 5, 3], "zhu")}
     gains = {g["metric"]: g for g in paired_gains(points, ["near_collision_events", "mean_speed"])}
     safety = gains["near_collision_events"]

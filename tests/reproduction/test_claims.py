@@ -1,4 +1,5 @@
 """The claims engine on crafted results: verdicts and claim arithmetic (no SUMO)."""
+
 from __future__ import annotations
 
 import math
@@ -27,10 +28,17 @@ def test_verdicts():
 
 def test_claims_on_paired_rows():
     def rows(method, values):
-        return [{"seed": i, "near_collision_events": v, "mean_speed": 20.0 + v, "method": method}
-                for i, v in enumerate(values)]
-    points = {(0.4, "saint"): rows("saint", [5, 5, 5, 5, 5]), (0.4, "zhu"): rows("zhu", [10, 10, 10, 10, 10]),
-              (0.8, "saint"): rows("saint", [0, 0, 0, 0, 0]), (0.8, "zhu"): rows("zhu", [0, 0, 0, 0, 0])}
+        return [
+            {"seed": i, "near_collision_events": v, "mean_speed": 20.0 + v, "method": method}
+            for i, v in enumerate(values)
+        ]
+
+    points = {
+        (0.4, "saint"): rows("saint", [5, 5, 5, 5, 5]),
+        (0.4, "zhu"): rows("zhu", [10, 10, 10, 10, 10]),
+        (0.8, "saint"): rows("saint", [0, 0, 0, 0, 0]),
+        (0.8, "zhu"): rows("zhu", [0, 0, 0, 0, 0]),
+    }
     up_to = evaluate_claim(Claim("u", "e", "near_collision_events", "max", 50.0), points)
     assert up_to["ours"] == pytest.approx(50.0) and up_to["where"] == 0.4  # 0.8 has no relative gain
     mean = evaluate_claim(Claim("m", "e", "near_collision_events", "mean", 50.0), points)

@@ -1,4 +1,5 @@
 """The reproduction harness end to end on a tiny grid: real SUMO, real worker processes."""
+
 from __future__ import annotations
 
 import csv
@@ -13,16 +14,34 @@ from saint_torchrl.method import TrainConfig, train
 from saint_torchrl.reproduction import METRICS, RunSpec, SweepPlan, load_results, make_policy
 from saint_torchrl.reproduction.pipeline import run_plan
 
-TINY = dict(experiments=("penetration_on", "latency"), methods=("base", "saint"), penetration_rates=(0.2, 0.8),
-            runs=2, workers=2, episode_length=20.0, spacetime=True, progress=False)
+TINY = dict(
+    experiments=("penetration_on", "latency"),
+    methods=("base", "saint"),
+    penetration_rates=(0.2, 0.8),
+    runs=2,
+    workers=2,
+    episode_length=20.0,
+    spacetime=True,
+    progress=False,
+)
 
 
 @pytest.fixture(scope="module")
 def checkpoints(tmp_path_factory):
     """Tiny trained runs, named as training names them by default."""
     root = tmp_path_factory.mktemp("checkpoints")
-    train(TrainConfig(method="saint", out_dir=str(root / "saint-onramp-s0"), total_frames=40, episode_length=20.0,
-                      warmup_frames=16, checkpoint_frames=40, logger="none", progress=False))
+    train(
+        TrainConfig(
+            method="saint",
+            out_dir=str(root / "saint-onramp-s0"),
+            total_frames=40,
+            episode_length=20.0,
+            warmup_frames=16,
+            checkpoint_frames=40,
+            logger="none",
+            progress=False,
+        )
+    )
     return root
 
 
@@ -74,14 +93,17 @@ def test_tiny_grid_end_to_end_with_resume(checkpoints, tmp_path):
     assert len(lines(results)) == 6 + 1 + 2  # kept, the partial line, the two reruns
 
 
-@pytest.mark.parametrize("change, message", [
-    (dict(penetration_rates=(0.0, 0.5)), "penetration_rate"),
-    (dict(ttc_thresholds=(4.0, 12.0), experiments=("motivation",), methods=("all",)), "ttc_threshold"),
-    (dict(experiments=("penetration_of",)), "experiments"),
-    (dict(methods=("saint", "sant")), "methods"),
-    (dict(runs=0), "runs"),
-    (dict(decision_intervals=(1.0, 0.25), experiments=("interval",), methods=("saint",)), "decision_interval"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (dict(penetration_rates=(0.0, 0.5)), "penetration_rate"),
+        (dict(ttc_thresholds=(4.0, 12.0), experiments=("motivation",), methods=("all",)), "ttc_threshold"),
+        (dict(experiments=("penetration_of",)), "experiments"),
+        (dict(methods=("saint", "sant")), "methods"),
+        (dict(runs=0), "runs"),
+        (dict(decision_intervals=(1.0, 0.25), experiments=("interval",), methods=("saint",)), "decision_interval"),
+    ],
+)
 def test_bad_grids_fail_before_any_simulation(checkpoints, tmp_path, change, message):
     cfg = SweepPlan(checkpoint_dir=str(checkpoints), out_dir=str(tmp_path / "out"), **{**TINY, **change})
     with pytest.raises(ValueError, match=message):
@@ -93,8 +115,7 @@ def test_missing_checkpoint_fails_fast_and_keeps_results(checkpoints, tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     (out / "results.jsonl").write_text('{"run_id": "kept"}\n')
-    cfg = SweepPlan(checkpoint_dir=str(checkpoints), out_dir=str(out),
-                          **{**TINY, "experiments": ("penetration_off",)})
+    cfg = SweepPlan(checkpoint_dir=str(checkpoints), out_dir=str(out), **{**TINY, "experiments": ("penetration_off",)})
     with pytest.raises(FileNotFoundError, match="saint_acc.py --method"):
         run_plan(cfg)
     assert (out / "results.jsonl").read_text() == '{"run_id": "kept"}\n'
@@ -105,13 +126,17 @@ def test_run_identity(checkpoints, tmp_path):
     spec = dict(experiment="e", scenario="onramp", x=0.0, run=0, seed=1)
     base = [RunSpec.make(method="base", penetration_rate=rate, **spec) for rate in (0.05, 0.8)]
     assert base[0].run_id == base[1].run_id and base[0].penetration_rate == 0.0
-    assert RunSpec.make(method="saint", checkpoint=saint, **spec).run_id != \
-        RunSpec.make(method="saint", checkpoint=saint, **{**spec, "seed": 2}).run_id
+    assert (
+        RunSpec.make(method="saint", checkpoint=saint, **spec).run_id
+        != RunSpec.make(method="saint", checkpoint=saint, **{**spec, "seed": 2}).run_id
+    )
     copy = tmp_path / "policy.pt"
     state = torch.load(saint, weights_only=False)
     state["frames"] += 1  # a different agent under another path
     torch.save(state, copy)
-    assert RunSpec.make(method="saint", checkpoint=saint, **spec).run_id != \
-        RunSpec.make(method="saint", checkpoint=str(copy), **spec).run_id
+    assert (
+        RunSpec.make(method="saint", checkpoint=saint, **spec).run_id
+        != RunSpec.make(method="saint", checkpoint=str(copy), **spec).run_id
+    )
     with pytest.raises(ValueError, match="zhu checkpoint"):
         make_policy("zhu", saint)

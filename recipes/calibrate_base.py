@@ -22,6 +22,7 @@ from matplotlib.figure import Figure
 from tqdm import tqdm
 
 from saint_torchrl import SumoHighwayEnv, TrafficDemand
+from saint_torchrl.environment import EPISODE_LENGTH
 from saint_torchrl.reproduction import base_policy, run_episode
 
 
@@ -32,7 +33,7 @@ class Config:
     mainline_inflow: float = TrafficDemand.mainline_inflow  # veh/h/lane (paper)
     seeds: int = 3  # Base episodes per merging inflow
     first_seed: int = 1000  # traffic seed of the first episode
-    episode_length: float = 420.0  # s (paper: 7 min)
+    episode_length: float = EPISODE_LENGTH  # s (paper: 7 min)
     workers: int = 2  # processes, one SUMO each
     out_dir: str = "docs"  # where calibration.csv and calibration.png go
 

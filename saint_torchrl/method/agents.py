@@ -1,6 +1,6 @@
 """SAINT-ACC's agents: Table 1 Q-networks, exploration, and the hierarchical policy.
 
-One decision flows through the policy as (DESIGN.md)::
+One decision flows through the policy as (docs/design.md)::
 
     observation -> TTC Q-net -> ("ttc", "action") -> e-greedy -> [hold for K steps]
                 -> ("ttc", "threshold") = TTC* (environment.actions)
@@ -103,7 +103,8 @@ class ExponentialEGreedy(EGreedyModule):
 
     Examples:
         >>> from torchrl.data import Categorical
-        >>> explore = ExponentialEGreedy(Categorical(25), decay=0.5, action_key=("acc", "action"))
+        >>> from saint_torchrl.environment import GAP_ACTIONS
+        >>> explore = ExponentialEGreedy(Categorical(GAP_ACTIONS), decay=0.5, action_key=("acc", "action"))
         >>> explore.step(2); round(float(explore.eps), 2)
         0.25
     """
@@ -309,7 +310,8 @@ class GreedyDecision(TensorDictModuleBase):
     Examples:
         >>> import torch
         >>> from tensordict import TensorDict
-        >>> decide = GreedyDecision(make_q_network(25), make_q_network(21)).eval()
+        >>> from saint_torchrl.environment import GAP_ACTIONS, TTC_ACTIONS
+        >>> decide = GreedyDecision(make_q_network(GAP_ACTIONS), make_q_network(TTC_ACTIONS)).eval()
         >>> decide(TensorDict({"observation": torch.rand(13)}))["acc", "action"].shape
         torch.Size([])
     """

@@ -45,6 +45,7 @@ __all__ = [
     "FEATURES",
     "OBSERVATION_SIZE",
     "TRAFFIC_SCHEMA",
+    "TTC_FEATURE",
     "TrafficMeter",
     "threshold_of_observation",
     "traffic_spec",

@@ -17,6 +17,8 @@ import os
 import shutil
 import time
 from collections.abc import Container, Mapping, Sequence
+from itertools import repeat
+from operator import itemgetter
 from pathlib import Path
 
 import numpy as np
@@ -30,10 +32,18 @@ logger = logging.getLogger(__name__)
 VAR_SPEED, VAR_ACCELERATION, VAR_LANE_ID, VAR_LEADER = 0x40, 0x72, 0x51, 0x68
 VAR_DEPARTED_VEHICLES_IDS, VAR_ARRIVED_VEHICLES_IDS = 0x74, 0x7A
 VEHICLE_VARIABLES = (VAR_SPEED, VAR_ACCELERATION, VAR_LANE_ID, VAR_LEADER)
+_READ_VEHICLE = itemgetter(*VEHICLE_VARIABLES)  # one vehicle's subscription dict -> its values
 BACKENDS = ("libsumo", "traci")
 NO_LEADER = ("", -1.0)  # libsumo reports this; TraCI reports None
 _label_counter = itertools.count()
 _libsumo_owner: SumoSimulation | None = None
+
+
+class _LaneRoles(dict):
+    """lane id -> role, -1 for any other lane; lookups stay in C for the lanes it holds."""
+
+    def __missing__(self, lane: str) -> int:
+        return -1
 
 
 class SumoError(RuntimeError):
@@ -118,12 +128,14 @@ class IntervalRecord:
         self.serial = np.full(slots, -1, np.int64)
         self.used = 0  # slots [0, used) may hold vehicles; the rest are empty
 
-    def clear(self) -> None:
-        self.speed.fill(np.nan)
-        self.accel.fill(np.nan)
-        self.gap.fill(np.inf)
-        self.leader_speed.fill(np.nan)
-        self.role.fill(-1)
+    def clear(self, columns: int | None = None) -> None:
+        """Empties the record; ``columns``: only the first ones (the rest was never written)."""
+        used = slice(None) if columns is None else slice(0, columns)
+        self.speed[:, used] = np.nan
+        self.accel[:, used] = np.nan
+        self.gap[:, used] = np.inf
+        self.leader_speed[:, used] = np.nan
+        self.role[:, used] = -1
         self.collisions.fill(0)
         self.arrivals.fill(0)
 
@@ -181,6 +193,7 @@ class SumoSimulation:
             raise ValueError(f"leader_lookahead must be > 0 m, got {leader_lookahead}")
         self.net_file = str(net_file)
         self.lane_roles = dict(lane_roles)
+        self._roles = _LaneRoles(self.lane_roles)
         self.vehicle_classes = dict(vehicle_classes)
         self.backend = backend
         self.gui = gui
@@ -362,12 +375,20 @@ class SumoSimulation:
         self._next_serial += 1
 
     def run_interval(self, record: IntervalRecord) -> None:
-        """Advances ``record``'s sub-steps, filling it; frees the slots of arrived vehicles."""
+        """Advances ``record``'s sub-steps, filling it; frees the slots of arrived vehicles.
+
+        The per-sub-step work is kept small (SUMO itself runs slower beside a heavy
+        loop): values leave libsumo's dicts through ``map``/``itemgetter`` in C, and only
+        the columns in use are cleared.
+        """
         api = self.api
-        roles = self.lane_roles
         slot_of = self._slot_of
+        slot_get = slot_of.get
+        role_of = self._roles.__getitem__
+        read = _READ_VEHICLE
         min_gap = self._min_gap
-        record.clear()
+        record.clear(record.used)
+        no_leader = repeat(-1)
         for k in range(record.speed.shape[0]):
             api.simulationStep()
             events = api.simulation.getSubscriptionResults()
@@ -381,24 +402,18 @@ class SumoSimulation:
             if collisions:
                 record.collisions[k] = self._count_new_collisions(collisions)
             results = api.vehicle.getAllSubscriptionResults()
-            if not results:
+            n = len(results)
+            if not n:
                 continue
-            rows = [
-                (
-                    slot_of[v],
-                    r[VAR_SPEED],
-                    r[VAR_ACCELERATION],
-                    roles.get(r[VAR_LANE_ID], -1),
-                    *(r[VAR_LEADER] or NO_LEADER),
-                )
-                for v, r in results.items()
-            ]
-            slots, speed, accel, role, leader, distance = zip(*rows)
-            idx = np.array(slots)
+            idx = np.fromiter(map(slot_of.__getitem__, results), np.intp, n)
+            speed, accel, lanes, leaders = zip(*map(read, results.values()))
             record.speed[k, idx] = speed
             record.accel[k, idx] = accel
-            record.role[k, idx] = role
-            leader_slot = np.array([slot_of.get(v, -1) for v in leader])
+            record.role[k, idx] = np.fromiter(map(role_of, lanes), np.int8, n)
+            if self.backend != "libsumo":  # TraCI reports None where libsumo reports ("", -1)
+                leaders = [leader or NO_LEADER for leader in leaders]
+            leader_ids, distance = zip(*leaders)
+            leader_slot = np.fromiter(map(slot_get, leader_ids, no_leader), np.intp, n)
             has_leader = leader_slot >= 0
             followers = idx[has_leader]
             # SUMO's leader distance excludes the follower's own minGap

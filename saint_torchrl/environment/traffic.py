@@ -78,7 +78,7 @@ INF = float("inf")
 # is [sub-steps, slots], "slot" is [slots], "decision" is [1]. The fill is what an
 # unused slot (or a reset) holds; ``congested_travel_time`` is filled per scenario.
 TRAFFIC_SCHEMA: dict[str, tuple[str, torch.dtype, float | bool]] = {
-    "ttc": ("step", torch.float32, INF),
+    "time_to_collision": ("step", torch.float32, INF),
     "near_collision": ("step", torch.bool, False),
     "valid": ("step", torch.bool, False),
     "mainline": ("step", torch.bool, False),
@@ -210,7 +210,7 @@ class TrafficMeter:
         mainline_speed_interval = measures.masked_mean(speed, mainline)
         slots = record.speed.shape[1]
         per_step = {
-            "ttc": ttc,
+            "time_to_collision": ttc,
             "near_collision": near,
             "valid": valid,
             "mainline": mainline,

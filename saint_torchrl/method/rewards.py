@@ -220,7 +220,7 @@ class TTCReward(_RewardTransform):
 
     def _reward(self, tensordict, traffic):
         threshold = read_threshold(tensordict).unsqueeze(-1)  # [..., 1, 1]
-        valid, near, ttc = traffic["valid"], traffic["near_collision"], traffic["ttc"]
+        valid, near, ttc = traffic["valid"], traffic["near_collision"], traffic["time_to_collision"]
         detected = ttc < threshold
         false_positive = _sum_per_decision(valid & detected & ~near)
         false_negative = _sum_per_decision(valid & ~detected & near)
@@ -273,7 +273,7 @@ class ACCReward(_ComfortReward):
     def safety(self, threshold: torch.Tensor, traffic: TensorDictBase) -> torch.Tensor:
         """R_s, [..., 1]."""
         star = threshold.unsqueeze(-1)  # [..., 1, 1]
-        per_step = log_ttc_penalty(traffic["ttc"], star, traffic["valid"], self.min_ttc).sum(-1)
+        per_step = log_ttc_penalty(traffic["time_to_collision"], star, traffic["valid"], self.min_ttc).sum(-1)
         return per_step.mean(-1, keepdim=True)
 
     def efficiency(self, traffic: TensorDictBase) -> torch.Tensor:
@@ -333,7 +333,7 @@ class ZhuReward(_ComfortReward):
 
     def _reward(self, tensordict, traffic):
         equipped = traffic["equipped"].unsqueeze(-2) & traffic["valid"]  # [..., K, S]
-        f_ttc = log_ttc_penalty(traffic["ttc"], self.ttc_threshold, equipped, self.min_ttc)
+        f_ttc = log_ttc_penalty(traffic["time_to_collision"], self.ttc_threshold, equipped, self.min_ttc)
         headway = measures.time_headway(traffic["gap"], traffic["speed"])
         f_e = torch.where(headway <= 0, torch.full_like(headway, -1.0), lognormal_pdf(headway))
         f_e = torch.where(equipped, f_e, torch.zeros_like(f_e))

@@ -22,8 +22,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Protocol
 
+import numpy as np
 import torch
 from torchrl.collectors import Collector
+from torchrl.envs import EnvBase
 from torchrl.record.loggers import CSVLogger, WandbLogger
 
 from saint_torchrl.environment.demand import TrafficDemand
@@ -145,6 +147,25 @@ class TrainConfig:
             )
         if self.updates_per_frame < 0:
             raise ValueError(f"updates_per_frame must be >= 0, got {self.updates_per_frame}")
+
+
+def _exploration_seed(seed: int, worker: int, first_episode: int) -> int:
+    """The torch seed of a collector worker: its own e-greedy stream, the same on every rerun."""
+    return int(np.random.SeedSequence([seed, worker, first_episode]).generate_state(1)[0])
+
+
+def _worker_env(
+    make: Callable[..., EnvBase], *, seed: int, first_episode: int, exploration_seed: int, trainer_pid: int
+) -> EnvBase:
+    """A collector worker's env; in the worker process, it also seeds the worker's exploration.
+
+    Worker processes draw their e-greedy decisions from torch's global generator, which
+    TorchRL leaves unseeded there: seeding it here makes a multi-worker run reproducible.
+    The trainer's own process (which may build an env for specs) keeps its generator.
+    """
+    if os.getpid() != trainer_pid:
+        torch.manual_seed(exploration_seed)
+    return make(seed=seed, first_episode=first_episode)
 
 
 def make_loggers(cfg: TrainConfig, run_dir: Path) -> list:
@@ -288,7 +309,14 @@ def train(cfg: TrainConfig, progress: ProgressFactory | None = None) -> dict:
         )
     else:  # one SUMO per worker process, distinct seeds, synchronous batches
         makers = [
-            functools.partial(make, seed=cfg.seed + WORKER_SEED_STRIDE * i, first_episode=first_episode)
+            functools.partial(
+                _worker_env,
+                make,
+                seed=cfg.seed + WORKER_SEED_STRIDE * i,
+                first_episode=first_episode,
+                exploration_seed=_exploration_seed(cfg.seed, i, first_episode),
+                trainer_pid=os.getpid(),
+            )
             for i in range(cfg.workers)
         ]
         collector = Collector(

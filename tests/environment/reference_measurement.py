@@ -130,7 +130,7 @@ class ReferenceMeter(TrafficMeter):
         mainline_speed_interval = measures.masked_mean(speed, mainline)
         slots = record.speed.shape[1]
         per_step = {
-            "ttc": ttc,
+            "time_to_collision": ttc,  # named "ttc" before issue 10 (it collided with the action group)
             "near_collision": near,
             "valid": valid,
             "mainline": mainline,

@@ -73,7 +73,7 @@ def test_near_collision_is_flagged_only_while_closing_in(scripted):
     assert int(holding["near_collisions"].sum()) == 0
     assert int(closing["collisions"].sum() + holding["collisions"].sum()) == 0
     # TTC while closing in at 1 m/s equals the gap in metres
-    ttc = closing["ttc"][closing["valid"] & torch.isfinite(closing["ttc"])]
+    ttc = closing["time_to_collision"][closing["valid"] & torch.isfinite(closing["time_to_collision"])]
     assert ttc.min().item() == pytest.approx(1.5, abs=0.15)
 
 

@@ -47,12 +47,12 @@ def test_step_shapes_and_traffic_measurements():
         env.close()
     traffic = td["next", "traffic"]
     assert td["next", "observation"].shape == (20, 13)
-    assert traffic["ttc"].shape == (20, 10, 400) and traffic["ttc"].dtype == torch.float32
+    assert traffic["time_to_collision"].shape == (20, 10, 400) and traffic["time_to_collision"].dtype == torch.float32
     assert traffic["near_collision"].dtype == torch.bool and traffic["valid"].dtype == torch.bool
     assert traffic["valid"][-1].any()
     # TTC is +inf wherever it is undefined, and finite values are non-negative
-    assert torch.isinf(traffic["ttc"][~traffic["valid"]]).all()
-    finite = traffic["ttc"][torch.isfinite(traffic["ttc"])]
+    assert torch.isinf(traffic["time_to_collision"][~traffic["valid"]]).all()
+    finite = traffic["time_to_collision"][torch.isfinite(traffic["time_to_collision"])]
     assert (finite >= 0).all()
     # near collisions are counted per flagged vehicle-sub-step
     assert torch.equal(traffic["near_collisions"].squeeze(-1), traffic["near_collision"].flatten(1).sum(-1))

@@ -24,7 +24,7 @@ def crafted(threshold=None, ttc_action=None):
     traffic = TensorDict(
         {
             "valid": torch.tensor([[True, True, False], [True, True, False]]),
-            "ttc": torch.tensor([[1.0, 5.0, 0.5], [INF, 2.0, 0.5]]),
+            "time_to_collision": torch.tensor([[1.0, 5.0, 0.5], [INF, 2.0, 0.5]]),
             "near_collision": torch.tensor([[False, True, True], [True, False, False]]),
             "speed": torch.tensor([[10.0, 20.0, 0.0], [10.0, 20.0, 0.0]]),
             "gap": torch.tensor([[15.0, 30.0, INF], [INF, 40.0, INF]]),

@@ -146,17 +146,25 @@ def test_hierarchical_keys_flow_through_a_collector():
     assert data["next", "ttc", "reward"].shape == (10, 1) and data["next", "acc", "reward"].shape == (10, 1)
 
 
-def test_recipe_with_two_worker_processes(tmp_path):
-    run = train(
-        Config(
-            out_dir=str(tmp_path / "two"),
-            logger="csv",
-            workers=2,
-            frames_per_batch=20,
-            **{**SHORT, "total_frames": 240},
+def test_two_worker_processes_train_reproducibly(tmp_path):
+    def run(name):
+        return train(
+            Config(
+                out_dir=str(tmp_path / name),
+                logger="csv",
+                workers=2,
+                frames_per_batch=20,
+                **{**SHORT, "total_frames": 240},
+            )
         )
-    )
-    assert run["frames"] == 240 and run["episodes"] == 4  # 2 workers x 2 episodes of 60 decisions
+
+    first = run("two")
+    assert first["frames"] == 240 and first["episodes"] == 4  # 2 workers x 2 episodes of 60 decisions
+    run("again")
+    weights = [torch.load(tmp_path / name / "policy.pt", weights_only=False)["actors"] for name in ("two", "again")]
+    for agent, tensors in weights[0].items():  # every worker's exploration is seeded
+        for key, value in tensors.items():
+            assert torch.equal(value, weights[1][agent][key]), (agent, key)
     with pytest.raises(ValueError, match="multiple of workers"):
         Config(workers=2, frames_per_batch=15).validate()
 

@@ -77,7 +77,7 @@ def main(cfg: Config) -> None:
     for name in tqdm(policies, desc="evaluating methods"):
         policy, rate = policies[name]
         # every env scores SAINT-ACC's rewards, so they can be compared across methods
-        make = functools.partial(make_env, "saint", penetration_rate=rate, **env_kwargs)
+        make = functools.partial(make_env, "saint", penetration_rate=rate, keep_traffic=True, **env_kwargs)
         results[name] = evaluate(lambda seed, make=make: make(seed=seed), policy, seeds)
 
     Path(cfg.out_dir).mkdir(parents=True, exist_ok=True)

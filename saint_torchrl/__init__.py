@@ -16,19 +16,22 @@ from saint_torchrl.environment import (
     SumoError,
     SumoHighwayEnv,
     TrafficDemand,
+    TrafficSummary,
     available_scenarios,
 )
-from saint_torchrl.method import ACCReward, TTCReward, ZhuReward, make_agents, make_env
+from saint_torchrl.method import ACCReward, RewardTransform, TTCReward, ZhuReward, make_agents, make_env
 
 __all__ = [
     "ACCReward",
     "AccVehicle",
     "HumanDriver",
+    "RewardTransform",
     "Scenario",
     "SumoError",
     "SumoHighwayEnv",
     "TTCReward",
     "TrafficDemand",
+    "TrafficSummary",
     "ZhuReward",
     "available_scenarios",
     "make_agents",

@@ -39,6 +39,7 @@ from saint_torchrl.environment.highway import (
 )
 from saint_torchrl.environment.scenarios import Scenario, available_scenarios
 from saint_torchrl.environment.sumo import SumoError
+from saint_torchrl.environment.traffic import TrafficSummary
 
 __all__ = [
     "DECISION_INTERVAL",
@@ -56,6 +57,7 @@ __all__ = [
     "SumoError",
     "SumoHighwayEnv",
     "TrafficDemand",
+    "TrafficSummary",
     "action_of_gap",
     "action_of_ttc_threshold",
     "available_scenarios",

@@ -34,19 +34,22 @@ from __future__ import annotations
 import dataclasses
 
 import torch
-from tensordict import TensorDict
+from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Composite, Unbounded
+from torchrl.envs import Transform
 
 from saint_torchrl.environment import measures
 from saint_torchrl.environment.actions import MAX_GAP, MAX_TTC_THRESHOLD
 from saint_torchrl.environment.sumo import IntervalRecord
 
 __all__ = [
+    "DECISION_KEYS",
     "FEATURES",
     "OBSERVATION_SIZE",
     "TRAFFIC_SCHEMA",
     "TTC_FEATURE",
     "TrafficMeter",
+    "TrafficSummary",
     "threshold_of_observation",
     "traffic_spec",
     "with_threshold",
@@ -111,6 +114,51 @@ def traffic_spec(steps: int, slots: int) -> Composite:
             for key, (kind, dtype, _) in TRAFFIC_SCHEMA.items()
         }
     )
+
+
+DECISION_KEYS = tuple(key for key, (kind, _, _) in TRAFFIC_SCHEMA.items() if kind == "decision")
+
+
+class TrafficSummary(Transform):
+    """Keeps only the per-decision scalars of ``traffic`` (counts, mean speed, ...): what learners may see.
+
+    The per-vehicle, per-sub-step tensors (``[K, S]`` and ``[S]``, about 0.5 MB a decision
+    at the default 1024 slots) are what reward transforms read; a replay buffer or a
+    pipe has no use for them. Place this transform after the rewards:
+    :func:`~saint_torchrl.method.training.make_env` does unless ``keep_traffic=True``.
+    The scalars (:data:`DECISION_KEYS`, 4-8 bytes each) stay for logging.
+
+    Examples:
+        >>> from torchrl.envs import TransformedEnv
+        >>> from saint_torchrl import SumoHighwayEnv
+        >>> env = TransformedEnv(SumoHighwayEnv("onramp", seed=0, episode_length=5), TrafficSummary())
+        >>> sorted(env.rollout(2)["next", "traffic"].keys())[:3]
+        ['arrivals', 'collisions', 'congested_travel_time']
+        >>> env.close()
+    """
+
+    def __init__(self):
+        super().__init__(in_keys=[], out_keys=[])
+
+    def _summarize(self, tensordict: TensorDictBase) -> TensorDictBase:
+        traffic = tensordict.get("traffic", None)
+        if traffic is not None:
+            tensordict.set("traffic", traffic.select(*DECISION_KEYS))
+        return tensordict
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        return self._summarize(next_tensordict)
+
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+        return self._summarize(tensordict_reset)
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        if "traffic" in observation_spec.keys():
+            traffic = observation_spec["traffic"]
+            for key in list(traffic.keys()):
+                if key not in DECISION_KEYS:
+                    del traffic[key]
+        return observation_spec
 
 
 def threshold_of_observation(observation: torch.Tensor) -> torch.Tensor:

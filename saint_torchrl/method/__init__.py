@@ -18,7 +18,7 @@ It imports the environment layer and nothing above it.
 from __future__ import annotations
 
 from saint_torchrl.method.agents import ConstantThreshold, GreedyDecision, make_hierarchical_policy
-from saint_torchrl.method.rewards import ACCReward, TTCReward, ZhuReward
+from saint_torchrl.method.rewards import ACCReward, RewardTransform, TTCReward, ZhuReward
 from saint_torchrl.method.trainer import TrainConfig, train
 from saint_torchrl.method.training import Agents, Learner, load_agents, load_greedy_policy, make_agents, make_env
 
@@ -28,6 +28,7 @@ __all__ = [
     "ConstantThreshold",
     "GreedyDecision",
     "Learner",
+    "RewardTransform",
     "TTCReward",
     "TrainConfig",
     "ZhuReward",

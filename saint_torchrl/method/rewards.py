@@ -39,6 +39,7 @@ from saint_torchrl.environment.actions import ttc_threshold_of_action
 
 __all__ = [
     "ACCReward",
+    "RewardTransform",
     "TTCReward",
     "ZhuReward",
     "comfort_penalty",
@@ -128,19 +129,41 @@ def _base_env_attribute(env: EnvBase, name: str):
     return value
 
 
-class _RewardTransform(Transform):
-    """Shared plumbing: one reward key added to the reward spec, written at step time."""
+class RewardTransform(Transform):
+    """The base of a reward computed from one decision's ``traffic``: subclass it and write ``reward``.
 
-    def __init__(self, reward_key):
+    The transform adds ``reward_key`` (shape ``[..., 1]``, float32) to the env's reward
+    spec and writes it at every step from ``reward(tensordict, traffic)``, where
+    ``tensordict`` is the time-t tensordict (actions, ``("ttc", "threshold")``; see
+    :func:`read_threshold`) and ``traffic`` the step's ``("next", "traffic")``. Put it
+    before anything that drops ``traffic`` (``TrafficSummary``).
+
+    Examples:
+        >>> import torch
+        >>> from torchrl.envs import TransformedEnv
+        >>> from saint_torchrl import SumoHighwayEnv
+        >>> class SpeedReward(RewardTransform):
+        ...     def reward(self, tensordict, traffic):
+        ...         return traffic["mean_speed"] / 33.33  # faster is better
+        >>> env = TransformedEnv(SumoHighwayEnv("onramp", seed=0, episode_length=5), SpeedReward(("acc", "reward")))
+        >>> env.rollout(3)["next", "acc", "reward"].shape
+        torch.Size([3, 1])
+        >>> env.close()
+    """
+
+    def __init__(self, reward_key: str | tuple[str, ...] = "reward"):
         super().__init__(in_keys=[], out_keys=[reward_key])
         self.reward_key = reward_key
 
-    def _reward(self, tensordict: TensorDictBase, traffic: TensorDictBase) -> torch.Tensor:
-        raise NotImplementedError
+    def reward(self, tensordict: TensorDictBase, traffic: TensorDictBase) -> torch.Tensor:
+        """The reward of one decision, ``[..., 1]``."""
+        raise NotImplementedError(f"{type(self).__name__} must implement reward(tensordict, traffic)")
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
-        traffic = next_tensordict.get(TRAFFIC)
-        next_tensordict.set(self.reward_key, self._reward(tensordict, traffic).to(torch.float32))
+        traffic = next_tensordict.get(TRAFFIC, None)
+        if traffic is None:
+            raise KeyError(f"{type(self).__name__} reads ('next', 'traffic'): put it before TrafficSummary")
+        next_tensordict.set(self.reward_key, self.reward(tensordict, traffic).to(torch.float32))
         return next_tensordict
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
@@ -151,7 +174,7 @@ class _RewardTransform(Transform):
         return reward_spec
 
 
-class _ComfortReward(_RewardTransform):
+class _ComfortReward(RewardTransform):
     """A reward with the comfort term: its jerk bound comes from the env (or the arguments)."""
 
     def __init__(self, reward_key, decision_interval: float | None, accel_bound: float | None):
@@ -195,7 +218,7 @@ class _ComfortReward(_RewardTransform):
         self._jerk_bound = None  # a new parent: read its values again
 
 
-class TTCReward(_RewardTransform):
+class TTCReward(RewardTransform):
     """The TTC agent's reward: R_TTC = -a1 * FP - a2 * FN - a3 * AC (paper, section 4.1).
 
     Over every valid (vehicle, sub-step) of the interval: a false positive is TTC < TTC*
@@ -218,7 +241,7 @@ class TTCReward(_RewardTransform):
         super().__init__(reward_key)
         self.alpha = tuple(float(a) for a in alpha)
 
-    def _reward(self, tensordict, traffic):
+    def reward(self, tensordict, traffic):
         threshold = read_threshold(tensordict).unsqueeze(-1)  # [..., 1, 1]
         valid, near, ttc = traffic["valid"], traffic["near_collision"], traffic["time_to_collision"]
         detected = ttc < threshold
@@ -285,7 +308,7 @@ class ACCReward(_ComfortReward):
         """R_c, [..., 1]."""
         return comfort_penalty(traffic["jerk"], traffic["jerk_valid"], self.jerk_bound)
 
-    def _reward(self, tensordict, traffic):
+    def reward(self, tensordict, traffic):
         b1, b2, b3 = self.beta
         safety = self.safety(read_threshold(tensordict), traffic)
         return b1 * self.efficiency(traffic) + b2 * safety + b3 * self.comfort(traffic)
@@ -331,7 +354,7 @@ class ZhuReward(_ComfortReward):
         self.ttc_threshold = float(ttc_threshold)
         self.min_ttc = float(min_ttc)
 
-    def _reward(self, tensordict, traffic):
+    def reward(self, tensordict, traffic):
         equipped = traffic["equipped"].unsqueeze(-2) & traffic["valid"]  # [..., K, S]
         f_ttc = log_ttc_penalty(traffic["time_to_collision"], self.ttc_threshold, equipped, self.min_ttc)
         headway = measures.time_headway(traffic["gap"], traffic["speed"])

@@ -21,6 +21,7 @@ from torchrl.objectives import DQNLoss, HardUpdate
 
 from saint_torchrl.environment.actions import GAP_ACTIONS, TTC_ACTIONS
 from saint_torchrl.environment.highway import SumoHighwayEnv
+from saint_torchrl.environment.traffic import TrafficSummary
 from saint_torchrl.method.agents import (
     ACC_OBSERVATION_KEY,
     ExponentialEGreedy,
@@ -110,6 +111,7 @@ def make_env(
     alpha: tuple[float, float, float] = PAPER_ALPHA,
     beta: tuple[float, float, float] = PAPER_BETA,
     zhu_threshold: float = ZHU_TTC_THRESHOLD,
+    keep_traffic: bool = False,
     **env_kwargs,
 ) -> EnvBase:
     """The training env: ``SumoHighwayEnv`` + step counter + the method's rewards + episode sums.
@@ -122,6 +124,10 @@ def make_env(
         seed: base seed of the env's episodes.
         alpha, beta: the SAINT reward weights.
         zhu_threshold: Zhu's fixed TTC* (s).
+        keep_traffic: keep the per-vehicle ``traffic`` tensors after the rewards (for
+            metrics that need them, e.g. near-collision events). By default only the
+            per-decision scalars remain (:class:`~saint_torchrl.environment.traffic.TrafficSummary`),
+            so collectors, pipes and replay buffers never carry the 0.5 MB a decision.
         **env_kwargs: passed to :class:`SumoHighwayEnv` (scenario, penetration_rate, ...).
 
     Examples:
@@ -140,7 +146,8 @@ def make_env(
         rewards = [ZhuReward(zhu_threshold)]
         keys = [("acc", "reward")]
     episode_keys = [(agent, "episode_reward") for agent, _ in keys]
-    env = TransformedEnv(base, Compose(StepCounter(), *rewards, RewardSum(in_keys=keys, out_keys=episode_keys)))
+    tail = [] if keep_traffic else [TrafficSummary()]
+    env = TransformedEnv(base, Compose(StepCounter(), *rewards, RewardSum(in_keys=keys, out_keys=episode_keys), *tail))
     env.set_seed(seed)
     return env
 

@@ -198,7 +198,12 @@ def run_episode(env: EnvBase, policy: Policy, *, keep_latencies: bool = False) -
             totals[key] += float(traffic[key].mean())
         for key in (*_SUMMED, "arrivals"):
             totals[key] += float(traffic[key].sum())
-        flags = traffic["near_collision"]
+        flags = traffic.get("near_collision", None)
+        if flags is None:
+            raise KeyError(
+                "run_episode counts near-collision events from the per-vehicle traffic, which this env drops: "
+                "build it with make_env(..., keep_traffic=True) (or without TrafficSummary)"
+            )
         totals["near_collision_events"] += float(measures.onsets(flags, previous_flags).sum())
         previous_flags = flags[-1]
         for agent in REWARD_AGENTS:

@@ -157,3 +157,28 @@ def test_parallel_env_workers_are_distinct_and_reproducible():
     assert speed.shape[:2] == (2, 8)
     assert not torch.equal(speed[0], speed[1])  # distinct SUMO seeds and traffic per worker
     assert torch.equal(speed, again["next", "traffic", "speed"])
+
+
+def test_traffic_summary_keeps_only_the_decision_scalars():
+    from torchrl.envs import TransformedEnv
+
+    from saint_torchrl import TrafficSummary
+    from saint_torchrl.environment.traffic import DECISION_KEYS
+
+    summary = TransformedEnv(SumoHighwayEnv("onramp", seed=0, episode_length=5.0), TrafficSummary())
+    try:
+        torch.manual_seed(0)
+        small = summary.rollout(5)
+        check_env_specs(summary)
+    finally:
+        summary.close()
+    full = SumoHighwayEnv("onramp", seed=0, episode_length=5.0)  # libsumo: one simulation at a time
+    try:
+        torch.manual_seed(0)
+        large = full.rollout(5)
+    finally:
+        full.close()
+    assert set(small["next", "traffic"].keys()) == set(DECISION_KEYS)
+    for key in DECISION_KEYS:  # the scalars are the full env's, untouched
+        assert torch.equal(small["next", "traffic", key], large["next", "traffic", key])
+    assert small[0].bytes() < 2_000 < 400_000 < large[0].bytes()  # one frame, 1024 slots

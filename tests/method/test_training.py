@@ -173,7 +173,7 @@ def test_greedy_evaluation_on_paired_seeds(tmp_path):
     from saint_torchrl.reproduction.evaluation import METRICS, RandomActions, base_policy, evaluate
 
     def make(seed):
-        return make_env("saint", seed=seed, episode_length=10.0, max_vehicles=300)
+        return make_env("saint", seed=seed, episode_length=10.0, max_vehicles=300, keep_traffic=True)
 
     base = evaluate(make, base_policy, [5, 6])
     again = evaluate(make, base_policy, [5])

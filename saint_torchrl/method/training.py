@@ -43,6 +43,7 @@ __all__ = [
     "make_replay_buffer",
     "save_checkpoint",
     "load_checkpoint",
+    "ttc_periods",
     "ttc_transitions",
     "TRANSITION_KEYS",
     "load_agents",
@@ -325,32 +326,41 @@ def make_replay_buffer(size: int = 100_000, batch_size: int = 64) -> TensorDictR
     return TensorDictReplayBuffer(storage=LazyTensorStorage(size), batch_size=batch_size)
 
 
-def ttc_transitions(data: TensorDictBase, period: int, gamma: float = 0.95) -> TensorDictBase:
-    """The TTC agent's transitions from a batch of ACC steps ``[..., T]``.
+def ttc_periods(data: TensorDictBase, period: int, gamma: float = 0.95, extra_keys: tuple = ()) -> TensorDictBase:
+    """The TTC agent's steps from a batch of ACC steps ``[..., T]``, as ``[envs, T / K]``.
 
-    With ``period`` K > 1 the TTC agent acts every K steps, so one of its transitions
-    spans K ACC steps: the observation and action at its decision step, the discounted
-    sum of the K TTC rewards (sum of gamma^i r_i; its loss bootstraps with gamma^K), and
-    the next observation and done flags of the K-th step. Periods must line up with the
-    batch (``T`` a multiple of K, episodes a multiple of K steps).
+    With ``period`` K > 1 the TTC agent acts every K steps, so one of its steps spans K
+    ACC steps: the observation and action (and ``extra_keys``, e.g. the action's
+    log-probability) at its decision step, the discounted sum of the K TTC rewards (sum
+    of gamma^i r_i; its bootstrap discounts by gamma^K), and the next observation and
+    done flags of the K-th step. Periods must line up with the batch (``T`` a multiple
+    of K, episodes a multiple of K steps). The time dimension is kept (for GAE).
     """
     flat = data.reshape(-1, data.shape[-1]) if data.ndim > 1 else data.unsqueeze(0)
+    keys = ["observation", ("ttc", "action"), *extra_keys]
     if period == 1:
-        return flat.reshape(-1).select(*TRANSITION_KEYS["ttc"])
+        return flat.select(
+            *keys, ("next", "observation"), ("next", "ttc", "reward"), ("next", "done"), ("next", "terminated")
+        )
     steps = flat.shape[-1]
     if steps % period:
         raise ValueError(f"frames per batch per env ({steps}) must be a multiple of ttc_period={period}")
     first = flat[:, ::period]
     if not (first.get("step_count").squeeze(-1) % period == 0).all():
         raise ValueError(f"ttc_period={period} does not divide the episode length in decisions")
-    out = first.select("observation", ("ttc", "action")).clone()
+    out = first.select(*keys).clone()
     grouped = flat.reshape(flat.shape[0], steps // period, period)
     discount = gamma ** torch.arange(period, dtype=torch.float32).unsqueeze(-1)  # [K, 1]
     out.set(("next", "ttc", "reward"), (grouped.get(("next", "ttc", "reward")) * discount).sum(-2))
     last = grouped[..., -1]
     for key in (("next", "observation"), ("next", "done"), ("next", "terminated")):
         out.set(key, last.get(key))
-    return out.reshape(-1)
+    return out
+
+
+def ttc_transitions(data: TensorDictBase, period: int, gamma: float = 0.95) -> TensorDictBase:
+    """The TTC agent's replay transitions (:func:`ttc_periods`, flat) from a batch of ACC steps."""
+    return ttc_periods(data, period, gamma).reshape(-1).select(*TRANSITION_KEYS["ttc"])
 
 
 def save_checkpoint(path: str | Path, state: dict) -> None:
@@ -383,16 +393,23 @@ def load_agents(path: str | Path) -> tuple[Agents, dict]:
 
     Returns:
         the :class:`Agents` (greedy policy in eval mode) and the run's config plus
-        ``trained_frames``.
+        ``trained_frames``; ``algorithm`` says how they were trained (``"dqn"``, ``"ppo"``).
     """
     path = Path(path)
     if path.is_dir():
         path = path / "checkpoint.pt" if (path / "checkpoint.pt").is_file() else path / "policy.pt"
     state = load_checkpoint(path)
-    cfg = {**state["config"], "trained_frames": state["frames"]}
-    agents = make_agents(
-        cfg["method"], hidden=cfg["hidden"], ttc_period=cfg["ttc_period"], zhu_threshold=cfg["zhu_threshold"]
-    )
+    cfg = {"algorithm": "dqn", **state["config"], "trained_frames": state["frames"]}
+    if cfg["algorithm"] == "ppo":
+        from saint_torchrl.method.ppo import make_ppo_agents  # ppo builds on this module
+
+        agents = make_ppo_agents(
+            cfg["method"], hidden=cfg["hidden"], ttc_period=cfg["ttc_period"], zhu_threshold=cfg["zhu_threshold"]
+        )
+    else:
+        agents = make_agents(
+            cfg["method"], hidden=cfg["hidden"], ttc_period=cfg["ttc_period"], zhu_threshold=cfg["zhu_threshold"]
+        )
     if "actors" in state:
         for name, learner in agents.items():
             learner.actor.load_state_dict(state["actors"][name])

@@ -12,7 +12,8 @@ every reward the env's transforms write (``ttc_reward``, ``acc_reward``).
 Methods (:func:`make_policy`): ``base`` (no intelligent ACC: evaluate it with
 ``penetration_rate=0``), ``zhu``, ``saint``, ``ablation`` (SAINT-ACC's ACC agent with a
 constant TTC* instead of its TTC agent), ``fixed`` (the same with any constant TTC*: the
-motivation sweep) and ``random``.
+motivation sweep), ``random`` and ``ppo`` (SAINT-ACC's two agents trained with PPO,
+``recipes/saint_ppo.py``).
 """
 
 from __future__ import annotations
@@ -64,7 +65,7 @@ METRICS = (
 )
 _SUMMED = {"near_collisions", "collisions"}  # per-decision scalars summed over the episode
 _AVERAGED = ("mean_speed", "mean_abs_accel", "mean_abs_jerk")  # averaged over decisions
-EVALUATION_METHODS = ("base", "zhu", "saint", "ablation", "fixed", "random")
+EVALUATION_METHODS = ("base", "zhu", "saint", "ablation", "fixed", "random", "ppo")
 ABLATION_THRESHOLD = ZHU_TTC_THRESHOLD  # s: the ablation's constant TTC* is Zhu's
 REWARD_AGENTS = ("ttc", "acc")
 
@@ -125,7 +126,8 @@ def make_policy(
     Args:
         method: one of :data:`EVALUATION_METHODS`.
         checkpoint: the trained run (``policy.pt``, ``checkpoint.pt`` or a run folder):
-            Zhu's for ``zhu``, SAINT-ACC's for ``saint``, ``ablation`` and ``fixed``.
+            Zhu's for ``zhu``, SAINT-ACC's for ``saint``, ``ablation`` and ``fixed``, the
+            PPO-trained SAINT-ACC's for ``ppo``.
         ttc_threshold: the constant TTC* in s for ``fixed`` (``ablation``: 4 s, Zhu's).
         seed: the action seed of ``random``.
     """
@@ -142,9 +144,13 @@ def make_policy(
         raise ValueError(f"ttc_threshold must be in [0, {MAX_TTC_THRESHOLD:g}] s for method 'fixed', got {threshold}")
     agents, cfg = load_agents(checkpoint)
     expected = "zhu" if method == "zhu" else "saint"
-    if cfg["method"] != expected:
-        raise ValueError(f"method {method!r} needs a {expected} checkpoint, {checkpoint} is a {cfg['method']} run")
-    if method in ("zhu", "saint"):
+    algorithm = "ppo" if method == "ppo" else "dqn"
+    if cfg["method"] != expected or cfg["algorithm"] != algorithm:
+        raise ValueError(
+            f"method {method!r} needs a {algorithm} {expected} checkpoint, {checkpoint} is a "
+            f"{cfg['algorithm']} {cfg['method']} run"
+        )
+    if method in ("zhu", "saint", "ppo"):
         return agents.greedy_policy
     return GreedyDecision(agents["acc"].network, constant_threshold=threshold).eval()
 

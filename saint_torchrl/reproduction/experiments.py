@@ -17,6 +17,7 @@ section-5 experiments; :class:`~saint_torchrl.reproduction.sweeps.RunSpec` s com
  interval           onramp    decision interval (s)     saint
  motivation         onramp    constant TTC* (s)         fixed
  latency            onramp    (none)                    zhu, saint
+ algorithms         onramp    penetration rate (20, 80 %) zhu, saint, ppo  (optional: DQN vs PPO)
 =================  ========  ========================  =====================================
 """
 
@@ -35,6 +36,7 @@ __all__ = [
     "Experiment",
     "paper_experiments",
     "EXPERIMENT_NAMES",
+    "OPTIONAL_EXPERIMENTS",
     "X_FIELDS",
     "CHECKPOINT_METHOD",
     "PENETRATION_RATES",
@@ -55,6 +57,7 @@ X_FIELDS = {
 }
 # the trained agent each method evaluates (None: no checkpoint)
 CHECKPOINT_METHOD = {
+    "ppo": "ppo",
     "base": None,
     "random": None,
     "zhu": "zhu",
@@ -62,7 +65,10 @@ CHECKPOINT_METHOD = {
     "ablation": "saint",
     "fixed": "saint",
 }
+# the paper's experiments ("all"); OPTIONAL_EXPERIMENTS run only when named
 EXPERIMENT_NAMES = ("penetration_on", "penetration_off", "merging", "exiting", "interval", "motivation", "latency")
+OPTIONAL_EXPERIMENTS = ("algorithms",)
+ALGORITHM_RATES = (0.2, 0.8)  # penetration rates of the DQN-vs-PPO comparison
 
 
 @dataclasses.dataclass(frozen=True)
@@ -246,5 +252,7 @@ def paper_experiments(
             {**on, "penetration_rate": penetration_rate},
             keep_latencies=True,
         ),
+        # not the paper's: DQN against PPO for the same agents (run by name, not by "all")
+        Experiment("algorithms", "onramp", "penetration_rate", ALGORITHM_RATES, ("zhu", "saint", "ppo"), on),
     ]
     return {experiment.name: experiment for experiment in experiments}

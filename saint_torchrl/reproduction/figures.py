@@ -39,6 +39,7 @@ METHOD_STYLE = {  # label, colour
     "ablation": ("SAINT ACC agent, TTC* = 4 s", "tab:green"),
     "fixed": ("fixed TTC*", "tab:purple"),
     "random": ("random", "tab:red"),
+    "ppo": ("SAINT-ACC (PPO)", "tab:brown"),
 }
 METRIC_LABELS = {
     "near_collisions": "near collisions (vehicle-sub-steps / run)",
@@ -57,6 +58,7 @@ X_LABELS = {
     "exiting": "exiting inflow (veh/h)",
     "interval": "update interval (s)",
     "motivation": "TTC* (s)",
+    "algorithms": "penetration rate (%)",
 }
 SAFETY, EFFICIENCY, COMFORT = "near_collision_events", "mean_speed", "mean_abs_accel"
 # file stem -> (experiment, metric, the paper's figure, methods or None for all)
@@ -130,12 +132,15 @@ PAPER_FIGURES = {
         "ablation (off-ramp): traffic efficiency",
         ("zhu", "ablation", "saint"),
     ),
+    "fig_algorithms_safety": ("algorithms", SAFETY, "SAINT-ACC trained with DQN vs PPO: driving safety", None),
+    "fig_algorithms_efficiency": ("algorithms", EFFICIENCY, "SAINT-ACC trained with DQN vs PPO: efficiency", None),
 }
-CATEGORICAL = {"penetration_on", "penetration_off", "merging", "exiting"}  # grouped bars, as in the paper
+CATEGORICAL = {"penetration_on", "penetration_off", "merging", "exiting", "algorithms"}  # grouped bars
+PERCENT_X = {"penetration_on", "penetration_off", "algorithms"}  # x is a share, drawn in %
 
 
 def _x_tick(experiment: str, x: float) -> str:
-    return f"{x * 100:g}" if experiment.startswith("penetration") else f"{x:g}"
+    return f"{x * 100:g}" if experiment in PERCENT_X else f"{x:g}"
 
 
 def plot_metric(

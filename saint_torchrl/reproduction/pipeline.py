@@ -20,7 +20,7 @@ from pathlib import Path
 import torch
 
 from saint_torchrl.environment.highway import SumoHighwayEnv
-from saint_torchrl.method.trainer import ProgressFactory
+from saint_torchrl.method.runs import ProgressFactory
 from saint_torchrl.reproduction.bootstrap import GAIN_COLUMNS, SUMMARY_COLUMNS, paired_gains, summarize
 from saint_torchrl.reproduction.evaluation import METRICS, make_policy
 from saint_torchrl.reproduction.figures import plot_latency_cdf, plot_spacetime, write_figures

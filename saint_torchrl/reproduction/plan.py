@@ -22,6 +22,7 @@ from saint_torchrl.reproduction.experiments import (
     EXIT_INFLOWS,
     EXPERIMENT_NAMES,
     MERGE_INFLOWS,
+    OPTIONAL_EXPERIMENTS,
     PENETRATION_RATES,
     TTC_THRESHOLDS,
     Experiment,
@@ -86,11 +87,14 @@ class SweepPlan:
         return cls(**values)
 
     def selected(self) -> list[str]:
-        names = EXPERIMENT_NAMES if "all" in self.experiments else self.experiments
-        unknown = set(names) - set(EXPERIMENT_NAMES)
+        """The experiments to run: "all" is the paper's; optional ones run when named (also beside "all")."""
+        known = (*EXPERIMENT_NAMES, *OPTIONAL_EXPERIMENTS)
+        unknown = set(self.experiments) - {"all", *known}
         if unknown:
-            raise ValueError(f"experiments must be among {EXPERIMENT_NAMES} or 'all', got {sorted(unknown)}")
-        return list(names)
+            raise ValueError(f"experiments must be among {known} or 'all', got {sorted(unknown)}")
+        if "all" in self.experiments:
+            return [*EXPERIMENT_NAMES, *(name for name in self.experiments if name in OPTIONAL_EXPERIMENTS)]
+        return list(self.experiments)
 
     def keep_methods(self, experiment: Experiment) -> Experiment | None:
         unknown = set(self.methods) - {"all", *EVALUATION_METHODS}

@@ -29,7 +29,7 @@ import torch
 
 from saint_torchrl.environment.demand import TrafficDemand
 from saint_torchrl.environment.highway import DECISION_INTERVAL, EPISODE_LENGTH, TRAFFIC_SETTINGS, SumoHighwayEnv
-from saint_torchrl.method.trainer import ProgressFactory
+from saint_torchrl.method.runs import ProgressFactory
 from saint_torchrl.reproduction.evaluation import ABLATION_THRESHOLD, make_policy, run_episode
 
 __all__ = [

@@ -1,0 +1,31 @@
+"""Train SAINT-ACC's two agents (or Zhu's ACC agent) with PPO instead of DQN.
+
+    python recipes/saint_ppo.py                                   # both agents, 42,000 decisions
+    python recipes/saint_ppo.py --method zhu --total-frames 8400  # Zhu's agent with PPO
+    python recipes/saint_ppo.py --resume --out-dir runs/ppo-saint-onramp-s0
+    python recipes/saint_ppo.py --help                            # every hyperparameter
+
+The same env, rewards and run flags as ``recipes/saint_acc.py`` (``--total-frames``,
+``--episode-length``, ``--seed``, ``--logger``, ``--out-dir``, ``--resume``,
+``--workers``, ...), with PPO's own (``--epochs``, ``--clip-epsilon``, ...): the fields of
+``saint_torchrl.method.ppo.PPOConfig``. The run directory is laid out as the DQN one;
+its ``policy.pt`` evaluates in the harness as method ``ppo``
+(``recipes/evaluate.py --experiments algorithms``).
+"""
+
+from __future__ import annotations
+
+import logging
+
+import tyro
+from tqdm import tqdm
+
+from saint_torchrl.method.ppo import PPOConfig, train_ppo
+
+if __name__ == "__main__":
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    result = train_ppo(tyro.cli(PPOConfig, description=__doc__), progress=tqdm)
+    print(
+        f"trained {result['method']} with PPO for {result['frames']} frames ({result['episodes']} episodes) "
+        f"in {result['wall_time_s']:.0f} s -> {result['run_dir']}"
+    )

@@ -1,0 +1,278 @@
+"""SAINT-ACC's two agents (or Zhu's ACC agent) trained with PPO instead of DQN.
+
+The same env, reward transforms, hierarchy and run plumbing as the DQN recipe; what
+changes is the learner of each agent: a categorical ``ProbabilisticActor`` (the policy
+samples while collecting and takes the mode when evaluated), a value network, TorchRL's
+``ClipPPOLoss`` with ``GAE``, all on the agent's nested keys (``set_keys``). The TTC agent
+with a period K > 1 learns from its own steps, each spanning K ACC decisions
+(:func:`~saint_torchrl.method.training.ttc_periods`). ``recipes/saint_ppo.py`` is the
+command line; ``policy.pt`` loads in the evaluation harness as method ``ppo``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule
+from torch import nn
+from torch.distributions import Categorical
+from torchrl.modules import ProbabilisticActor, ValueOperator
+from torchrl.objectives import ClipPPOLoss
+
+from saint_torchrl.environment.actions import GAP_ACTIONS, TTC_ACTIONS
+from saint_torchrl.environment.traffic import OBSERVATION_SIZE
+from saint_torchrl.method.agents import (
+    ACC_OBSERVATION_KEY,
+    GreedyDecision,
+    acc_next_observation,
+    make_hierarchical_policy,
+)
+from saint_torchrl.method.rewards import ZHU_TTC_THRESHOLD
+from saint_torchrl.method.runs import ProgressFactory, RunConfig, TrainingRun
+from saint_torchrl.method.training import METHODS, Agents, ttc_periods
+
+__all__ = ["PPOConfig", "PPOLearner", "make_ppo_agents", "ppo_update", "train_ppo"]
+
+PPO_KEYS = ("action_log_prob", "state_value", "advantage", "value_target")
+LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")
+
+
+@dataclasses.dataclass
+class PPOConfig(RunConfig):
+    """Every hyperparameter of a PPO training run; the fields before ``epochs`` are the DQN recipe's.
+
+    Examples:
+        >>> PPOConfig(seed=3).run_dir()
+        PosixPath('runs/ppo-saint-onramp-s3')
+    """
+
+    frames_per_batch: int = 840  # decisions per on-policy batch, all workers together (2 episodes)
+    epochs: int = 10  # passes over each batch
+    minibatch_size: int = 64  # decisions per gradient step
+    hidden: int = 64  # units of the policy's and the value network's hidden layer
+    gamma: float = 0.95  # discount per ACC decision (the DQN agents' Table 1 value)
+    lmbda: float = 0.95  # GAE's lambda
+    lr: float = 3e-4  # Adam learning rate, actor and critic
+    clip_epsilon: float = 0.2  # PPO's ratio clip
+    entropy_coef: float = 0.01  # weight of the entropy bonus
+    critic_coef: float = 1.0  # weight of the value loss
+    max_grad_norm: float = 0.5  # gradient clipping per step
+
+    run_prefix = "ppo"
+
+    def validate(self) -> None:
+        """Raises ``ValueError`` naming the field and its allowed values."""
+        super().validate()
+        for name in ("epochs", "minibatch_size", "hidden"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        for name in ("gamma", "lmbda"):
+            if not 0 < getattr(self, name) <= 1:
+                raise ValueError(f"{name} must be in (0, 1], got {getattr(self, name)}")
+        for name in ("lr", "clip_epsilon", "max_grad_norm"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+
+
+@dataclasses.dataclass
+class PPOLearner:
+    """One PPO agent: its logits network, the actor over it, the value network, loss and optimiser."""
+
+    network: nn.Module
+    actor: ProbabilisticActor
+    critic: ValueOperator
+    loss: ClipPPOLoss
+    optimizer: torch.optim.Optimizer
+
+    def state_dict(self) -> dict:
+        return {"loss": self.loss.state_dict(), "optimizer": self.optimizer.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.loss.load_state_dict(state["loss"])
+        self.optimizer.load_state_dict(state["optimizer"])
+
+
+def _mlp(outputs: int, hidden: int) -> nn.Sequential:
+    return nn.Sequential(
+        nn.Linear(OBSERVATION_SIZE, hidden), nn.Tanh(), nn.Linear(hidden, hidden), nn.Tanh(), nn.Linear(hidden, outputs)
+    )
+
+
+def _learner(
+    agent: str,
+    n_actions: int,
+    observation_key,
+    *,
+    hidden: int,
+    gamma: float,
+    lmbda: float,
+    clip_epsilon: float,
+    entropy_coef: float,
+    critic_coef: float,
+    lr: float,
+) -> PPOLearner:
+    network = _mlp(n_actions, hidden)
+    logits = TensorDictModule(network, in_keys=[observation_key], out_keys=[(agent, "logits")])
+    actor = ProbabilisticActor(
+        logits,
+        in_keys={"logits": (agent, "logits")},
+        out_keys=[(agent, "action")],
+        distribution_class=Categorical,
+        return_log_prob=True,
+        log_prob_key=(agent, "action_log_prob"),
+    )
+    critic = ValueOperator(_mlp(1, hidden), in_keys=[observation_key], out_keys=[(agent, "state_value")])
+    loss = ClipPPOLoss(
+        actor,
+        critic,
+        clip_epsilon=clip_epsilon,
+        entropy_coeff=entropy_coef,
+        critic_coeff=critic_coef,
+        normalize_advantage=True,
+    )
+    loss.set_keys(
+        action=(agent, "action"),
+        sample_log_prob=(agent, "action_log_prob"),
+        value=(agent, "state_value"),
+        advantage=(agent, "advantage"),
+        value_target=(agent, "value_target"),
+        reward=(agent, "reward"),
+        done="done",
+        terminated="terminated",
+    )
+    loss.make_value_estimator(gamma=gamma, lmbda=lmbda)
+    optimizer = torch.optim.Adam(loss.parameters(), lr=lr)
+    return PPOLearner(network, actor, critic, loss, optimizer)
+
+
+def make_ppo_agents(
+    method: str,
+    *,
+    hidden: int = PPOConfig.hidden,
+    gamma: float = PPOConfig.gamma,
+    lmbda: float = PPOConfig.lmbda,
+    clip_epsilon: float = PPOConfig.clip_epsilon,
+    entropy_coef: float = PPOConfig.entropy_coef,
+    critic_coef: float = PPOConfig.critic_coef,
+    lr: float = PPOConfig.lr,
+    ttc_period: int = 1,
+    zhu_threshold: float = ZHU_TTC_THRESHOLD,
+) -> Agents:
+    """SAINT-ACC's TTC and ACC agents (or Zhu's ACC agent) as PPO learners.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> agents = make_ppo_agents("saint")
+        >>> td = agents.policy(TensorDict({"observation": torch.zeros(13)}))
+        >>> sorted(agents), td["ttc", "action_log_prob"].shape
+        (['acc', 'ttc'], torch.Size([]))
+    """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    shared = dict(
+        hidden=hidden, lmbda=lmbda, clip_epsilon=clip_epsilon, entropy_coef=entropy_coef, critic_coef=critic_coef, lr=lr
+    )
+    acc = _learner("acc", GAP_ACTIONS, ACC_OBSERVATION_KEY, gamma=gamma, **shared)
+    if method == "zhu":
+        policy = make_hierarchical_policy(acc.actor, constant_threshold=zhu_threshold)
+        return Agents({"acc": acc}, policy, GreedyDecision(acc.network, constant_threshold=zhu_threshold))
+    # one TTC step spans ttc_period ACC steps: it discounts by gamma^K
+    ttc = _learner("ttc", TTC_ACTIONS, "observation", gamma=gamma**ttc_period, **shared)
+    policy = make_hierarchical_policy(acc.actor, ttc.actor, ttc_period=ttc_period)
+    # the mode of a categorical is the argmax of its logits: the fused greedy decision applies
+    greedy = GreedyDecision(acc.network, ttc.network) if ttc_period == 1 else policy
+    return Agents({"acc": acc, "ttc": ttc}, policy, greedy)
+
+
+def _agent_steps(data: TensorDictBase, name: str, cfg: PPOConfig) -> TensorDictBase:
+    """An agent's steps with the time dimension last (GAE runs along it)."""
+    if name == "acc":
+        batch = data.reshape(-1, data.shape[-1]) if data.ndim > 1 else data.unsqueeze(0)
+        keys = [
+            ACC_OBSERVATION_KEY,
+            ("acc", "action"),
+            ("acc", "action_log_prob"),
+            ("next", *ACC_OBSERVATION_KEY),
+            ("next", "acc", "reward"),
+            ("next", "done"),
+            ("next", "terminated"),
+        ]
+        return batch.select(*keys)
+    return ttc_periods(data, cfg.ttc_period, cfg.gamma, extra_keys=(("ttc", "action_log_prob"),))
+
+
+def ppo_update(learner: PPOLearner, steps: TensorDictBase, cfg: PPOConfig) -> dict[str, float]:
+    """GAE along the steps' last (time) dimension, then ``cfg.epochs`` passes of shuffled minibatches.
+
+    Returns the mean ``loss`` (objective + critic + entropy terms), ``loss_critic`` and
+    ``entropy`` over the updates.
+    """
+    with torch.no_grad():
+        learner.loss.value_estimator(
+            steps, params=learner.loss.critic_network_params, target_params=learner.loss.target_critic_network_params
+        )
+    flat = steps.reshape(-1)
+    sums = dict.fromkeys(LOSS_TERMS, 0.0)
+    updates = 0
+    for _ in range(cfg.epochs):
+        for indices in torch.randperm(flat.numel()).split(cfg.minibatch_size):
+            terms = learner.loss(flat[indices])
+            loss = terms["loss_objective"] + terms["loss_critic"] + terms["loss_entropy"]
+            learner.optimizer.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(learner.loss.parameters(), cfg.max_grad_norm)
+            learner.optimizer.step()
+            for key in LOSS_TERMS:
+                sums[key] += terms[key].item()
+            updates += 1
+    entropy = -sums["loss_entropy"] / updates / cfg.entropy_coef if cfg.entropy_coef else float("nan")
+    return {"loss": sum(sums.values()) / updates, "loss_critic": sums["loss_critic"] / updates, "entropy": entropy}
+
+
+def train_ppo(cfg: PPOConfig, progress: ProgressFactory | None = None) -> dict:
+    """Trains the agents of ``cfg.method`` with PPO; returns the run's summary (also in ``summary.json``).
+
+    Per batch: GAE per agent along each worker's time axis (once, before the epochs),
+    then ``epochs`` passes of shuffled minibatches through each agent's ``ClipPPOLoss``.
+
+    Args:
+        cfg: the run.
+        progress: makes the progress bar (e.g. ``tqdm``), shown when ``cfg.progress``.
+    """
+    run = TrainingRun(cfg, progress)  # seeds torch, checks the env's arguments, makes the run folder
+    agents = make_ppo_agents(
+        cfg.method,
+        hidden=cfg.hidden,
+        gamma=cfg.gamma,
+        lmbda=cfg.lmbda,
+        clip_epsilon=cfg.clip_epsilon,
+        entropy_coef=cfg.entropy_coef,
+        critic_coef=cfg.critic_coef,
+        lr=cfg.lr,
+        ttc_period=cfg.ttc_period,
+        zhu_threshold=cfg.zhu_threshold,
+    )
+    state = run.resume()
+    if state is not None:
+        agents.load_state_dict(state["agents"])
+
+    def checkpoint() -> dict:
+        return {"agents": agents.state_dict()}
+
+    if run.remaining <= 0:
+        return run.done_summary()
+    collector = run.collector(agents.policy)
+    for data in collector:
+        metrics = run.traffic_metrics(data)
+        data = data.exclude("traffic", ("next", "traffic"))
+        acc_next_observation(data)
+        for name, learner in agents.items():
+            for key, value in ppo_update(learner, _agent_steps(data, name, cfg), cfg).items():
+                metrics[f"{name}/{key}"] = value
+        if cfg.workers > 1:
+            collector.update_policy_weights_()  # the new policy to the worker processes
+        run.episodes_ended(data)
+        run.record(data, metrics, agents, checkpoint, postfix={"speed": f"{metrics['mean_speed']:.1f}"})
+    return run.finish(collector, checkpoint, agents)

@@ -1,0 +1,389 @@
+"""What every training run shares, whatever its algorithm: config, collection, logs, checkpoints.
+
+:class:`RunConfig` holds the fields of a run that do not depend on the algorithm (what
+to train, the budget, the output); ``TrainConfig`` (DQN) and ``PPOConfig`` add their
+own. :class:`TrainingRun` is the plumbing of one run: its folder, the collector (one
+SUMO per worker process when ``workers > 1``, each worker's exploration seeded), the
+csv/wandb loggers, the per-batch traffic metrics and episode counts, atomic
+checkpoints and ``resume``, ``policy.pt`` and ``summary.json``. The algorithms' loops
+(``trainer.train``, ``ppo.train_ppo``) read top to bottom around it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import logging
+import os
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+from torchrl.collectors import Collector
+from torchrl.envs import EnvBase
+from torchrl.record.loggers import CSVLogger, WandbLogger
+
+from saint_torchrl.environment.demand import TrafficDemand
+from saint_torchrl.environment.highway import DECISION_INTERVAL, EPISODE_LENGTH
+from saint_torchrl.method.rewards import PAPER_ALPHA, PAPER_BETA, ZHU_TTC_THRESHOLD
+from saint_torchrl.method.training import METHODS, load_checkpoint, make_env, policy_state, save_checkpoint
+
+__all__ = ["ProgressBar", "ProgressFactory", "RunConfig", "TrainingRun"]
+
+logger = logging.getLogger(__name__)
+
+LOGGERS = ("csv", "wandb", "both", "none")
+# worker i of a multi-worker run draws its episodes from seed + WORKER_SEED_STRIDE * i
+WORKER_SEED_STRIDE = 1_000_003
+TRAFFIC_METRICS = ("near_collisions", "collisions", "mean_speed", "mean_abs_accel", "mean_abs_jerk")
+
+
+class ProgressBar(Protocol):
+    """What the library needs of a progress bar (``tqdm`` is one)."""
+
+    def update(self, n: int) -> object: ...
+    def set_postfix(self, **values: object) -> object: ...
+    def close(self) -> object: ...
+
+
+# Called like tqdm(total=..., initial=..., desc=..., unit=...): the library draws no bar itself.
+ProgressFactory = Callable[..., ProgressBar]
+
+
+@dataclasses.dataclass
+class RunConfig:
+    """The fields every training run has, whatever the algorithm (see ``TrainConfig``, ``PPOConfig``)."""
+
+    # what to train
+    method: str = "saint"  # "saint" (TTC + ACC agents) or "zhu" (ACC agent, TTC* = 4 s)
+    scenario: str = "onramp"  # a catalogue scenario: "onramp" or "offramp"
+    penetration_rate: float = TrafficDemand.penetration_rate  # share of equipped vehicles, 0..1
+    merge_inflow: float = TrafficDemand.merge_inflow  # veh/h entering from the on-ramp
+    exit_inflow: float = TrafficDemand.exit_inflow  # veh/h leaving by the off-ramp
+    mainline_inflow: float = TrafficDemand.mainline_inflow  # veh/h per mainline lane (paper)
+    decision_interval: float = DECISION_INTERVAL  # s between ACC decisions (paper)
+    episode_length: float = EPISODE_LENGTH  # s of simulated time per episode (paper: 7 min)
+    seed: int = 0  # seeds torch and the env's episodes
+    # budget and collection
+    total_frames: int = 42_000  # ACC decisions in all (100 episodes of 420)
+    frames_per_batch: int = 10  # decisions per collector iteration, all workers together
+    workers: int = 1  # > 1: one SUMO per worker process
+    # rewards and hierarchy
+    alpha: tuple[float, float, float] = PAPER_ALPHA  # R_TTC weights: false positives, false negatives, collisions
+    beta: tuple[float, float, float] = PAPER_BETA  # R_ACC weights: efficiency, safety, comfort
+    ttc_period: int = 1  # the TTC agent decides every K ACC decisions
+    zhu_threshold: float = ZHU_TTC_THRESHOLD  # s, Zhu's fixed TTC*
+    # output
+    logger: str = "csv"  # "csv", "wandb" (offline without an API key), "both" or "none"
+    out_dir: str = ""  # run directory; default runs/<method>-<scenario>-s<seed> (PPO: runs/ppo-...)
+    checkpoint_frames: int = 4200  # decisions between checkpoints (and one at the end)
+    resume: bool = False  # go on from out_dir's checkpoint.pt
+    progress: bool = True  # show a progress bar (drawn by the recipe, through train's progress)
+    torch_threads: int = 1  # tiny MLPs: more threads only contend with SUMO for cores
+
+    # the folder name's prefix: the method for DQN runs, the algorithm for others
+    run_prefix = ""
+
+    def run_dir(self) -> Path:
+        prefix = f"{self.run_prefix}-" if self.run_prefix else ""
+        return Path(self.out_dir or f"runs/{prefix}{self.method}-{self.scenario}-s{self.seed}")
+
+    def env_kwargs(self) -> dict:
+        """The env settings of this run (for :func:`~saint_torchrl.method.training.make_env`)."""
+        return dict(
+            scenario=self.scenario,
+            penetration_rate=self.penetration_rate,
+            merge_inflow=self.merge_inflow,
+            exit_inflow=self.exit_inflow,
+            mainline_inflow=self.mainline_inflow,
+            decision_interval=self.decision_interval,
+            episode_length=self.episode_length,
+        )
+
+    def validate(self) -> None:
+        """Raises ``ValueError`` naming the field and its allowed values."""
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+        if self.logger not in LOGGERS:
+            raise ValueError(f"logger must be one of {LOGGERS}, got {self.logger!r}")
+        for name in ("total_frames", "frames_per_batch", "checkpoint_frames", "workers", "ttc_period"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.frames_per_batch % self.workers:
+            raise ValueError(
+                f"frames_per_batch ({self.frames_per_batch}) must be a multiple of workers ({self.workers})"
+            )
+        if (self.frames_per_batch // self.workers) % self.ttc_period:
+            raise ValueError(
+                f"frames_per_batch / workers ({self.frames_per_batch // self.workers}) must be a "
+                f"multiple of ttc_period ({self.ttc_period})"
+            )
+
+
+# what may differ between a run and its resumption
+RESUME_FREE = {
+    "total_frames",
+    "resume",
+    "progress",
+    "logger",
+    "out_dir",
+    "checkpoint_frames",
+    "torch_threads",
+    "workers",
+    "frames_per_batch",
+}
+
+
+def check_resumable(saved: dict, cfg: RunConfig) -> None:
+    """Raises ``ValueError`` when ``cfg`` changes what a resumed run must keep."""
+    algorithm, saved_algorithm = cfg.run_prefix or "dqn", saved.get("algorithm", "dqn")
+    if algorithm != saved_algorithm:
+        raise ValueError(f"--resume of a {saved_algorithm} run with the {algorithm} recipe; start a new run instead")
+
+    def same(old, new) -> bool:
+        return (tuple(old) if isinstance(old, list) else old) == new
+
+    changed = {
+        k: (saved[k], v)
+        for k, v in dataclasses.asdict(cfg).items()
+        if k not in RESUME_FREE and k in saved and not same(saved[k], v)
+    }
+    if changed:
+        detail = ", ".join(f"{k}: {old!r} -> {new!r}" for k, (old, new) in changed.items())
+        raise ValueError(f"--resume with a different configuration ({detail}); start a new run instead")
+
+
+def make_loggers(cfg: RunConfig, run_dir: Path) -> list:
+    name = run_dir.name
+    loggers = []
+    if cfg.logger in ("csv", "both"):
+        loggers.append(CSVLogger(name, log_dir=str(run_dir / "csv")))
+    if cfg.logger in ("wandb", "both"):
+        # offline unless the user has an API key: a run never blocks on the network
+        offline = not os.environ.get("WANDB_API_KEY") or os.environ.get("WANDB_MODE") == "offline"
+        loggers.append(
+            WandbLogger(
+                name,
+                offline=offline,
+                save_dir=str(run_dir),
+                project="saint-torchrl",
+                config=dataclasses.asdict(cfg),
+                log_env_packages=False,
+            )
+        )
+    return loggers
+
+
+def _exploration_seed(seed: int, worker: int, first_episode: int) -> int:
+    """The torch seed of a collector worker: its own exploration stream, the same on every rerun."""
+    return int(np.random.SeedSequence([seed, worker, first_episode]).generate_state(1)[0])
+
+
+def _worker_env(
+    make: Callable[..., EnvBase], *, seed: int, first_episode: int, exploration_seed: int, trainer_pid: int
+) -> EnvBase:
+    """A collector worker's env; in the worker process, it also seeds the worker's exploration.
+
+    Worker processes draw their exploration from torch's global generator, which TorchRL
+    leaves unseeded there: seeding it here makes a multi-worker run reproducible. The
+    trainer's own process (which may build an env for specs) keeps its generator.
+    """
+    if os.getpid() != trainer_pid:
+        torch.manual_seed(exploration_seed)
+    return make(seed=seed, first_episode=first_episode)
+
+
+class TrainingRun:
+    """The plumbing of one training run around an algorithm's loop.
+
+    Construct it first (it seeds torch, checks the env's arguments before any SUMO
+    starts, and makes the run folder), build the agents, then :meth:`resume` (a no-op
+    unless ``cfg.resume``), iterate :meth:`collector` and call :meth:`record` per batch;
+    :meth:`finish` writes the last checkpoint, ``policy.pt`` and ``summary.json``.
+
+    Args:
+        cfg: the run's config.
+        progress: makes the progress bar (e.g. ``tqdm``), shown when ``cfg.progress``.
+    """
+
+    def __init__(self, cfg: RunConfig, progress: ProgressFactory | None = None):
+        cfg.validate()
+        self.cfg = cfg
+        self.dir = cfg.run_dir()
+        self.dir.mkdir(parents=True, exist_ok=True)
+        torch.manual_seed(cfg.seed)
+        torch.set_num_threads(cfg.torch_threads)
+        self.make_env = functools.partial(
+            make_env, cfg.method, alpha=cfg.alpha, beta=cfg.beta, zhu_threshold=cfg.zhu_threshold, **cfg.env_kwargs()
+        )
+        self.make_env(seed=cfg.seed).close()  # bad arguments fail here, before any SUMO or worker starts
+        self.progress = progress
+        self.frames = self.episodes = 0
+        self.history: list[dict] = []
+        self.earlier_wall = 0.0
+        self.checkpoint_path = self.dir / "checkpoint.pt"
+        self._start = time.perf_counter()
+        self._last_checkpoint = 0
+        self._first_frame = 0
+        self._bar: ProgressBar | None = None
+        self._loggers: list = []
+
+    def resume(self) -> dict | None:
+        """The checkpoint's state when ``cfg.resume`` (frames, episodes, history and torch's RNG restored)."""
+        if not self.cfg.resume:
+            return None
+        state = load_checkpoint(self.checkpoint_path)
+        check_resumable(state["config"], self.cfg)
+        self.frames, self.episodes = state["frames"], state["episodes"]
+        self.history, self.earlier_wall = state["history"], state["wall_time_s"]
+        torch.set_rng_state(state["torch_rng"])
+        logger.info("resumed from %s at frame %d (episode %d)", self.checkpoint_path, self.frames, self.episodes)
+        return state
+
+    @property
+    def remaining(self) -> int:
+        return self.cfg.total_frames - self.frames
+
+    def done_summary(self) -> dict:
+        """The summary of a run that already holds its budget."""
+        logger.info("%s already holds %d frames >= total_frames: nothing to train", self.checkpoint_path, self.frames)
+        return json.loads((self.dir / "summary.json").read_text())
+
+    def collector(self, policy: torch.nn.Module) -> Collector:
+        """TorchRL's collector over this run's envs; starts the loggers and the progress bar."""
+        cfg = self.cfg
+        self._loggers = make_loggers(cfg, self.dir)
+        first_episode = self.episodes // cfg.workers  # a resumed run goes on with its seeds' next episodes
+        if cfg.workers == 1:
+            collector = Collector(
+                self.make_env(seed=cfg.seed, first_episode=first_episode),
+                policy,
+                frames_per_batch=cfg.frames_per_batch,
+                total_frames=self.remaining,
+                auto_register_policy_transforms=False,
+            )
+        else:  # one SUMO per worker process, distinct seeds, synchronous batches
+            makers = [
+                functools.partial(
+                    _worker_env,
+                    self.make_env,
+                    seed=cfg.seed + WORKER_SEED_STRIDE * i,
+                    first_episode=first_episode,
+                    exploration_seed=_exploration_seed(cfg.seed, i, first_episode),
+                    trainer_pid=os.getpid(),
+                )
+                for i in range(cfg.workers)
+            ]
+            collector = Collector(
+                makers,
+                policy,
+                backend="process",
+                num_collectors=cfg.workers,
+                sync=True,
+                frames_per_batch=cfg.frames_per_batch,
+                total_frames=self.remaining,
+            )
+        if self.progress is not None and cfg.progress:
+            self._bar = self.progress(
+                total=cfg.total_frames,
+                initial=self.frames,
+                desc=f"{cfg.run_prefix or cfg.method} {cfg.scenario}",
+                unit="frame",
+            )
+        self._start, self._last_checkpoint, self._first_frame = time.perf_counter(), self.frames, self.frames
+        return collector
+
+    @staticmethod
+    def traffic_metrics(data: TensorDictBase) -> dict[str, float]:
+        """The batch's mean per-decision traffic scalars."""
+        traffic = data.get(("next", "traffic"))
+        return {key: traffic[key].float().mean().item() for key in TRAFFIC_METRICS}
+
+    def episodes_ended(self, data: TensorDictBase) -> int:
+        """Counts the batch's finished episodes (and its frames)."""
+        self.frames += data.numel()
+        ended = int(data.get(("next", "done")).sum())
+        self.episodes += ended
+        return ended
+
+    def record(
+        self,
+        data: TensorDictBase,
+        metrics: dict[str, Any],
+        agents,
+        checkpoint: Callable[[], dict],
+        postfix: dict[str, str],
+    ) -> None:
+        """Per batch, after the updates: rewards and episode returns, logs, history, checkpoint, bar."""
+        done = data.get(("next", "done")).squeeze(-1)
+        for name in agents:
+            metrics[f"{name}/reward"] = data.get(("next", name, "reward")).mean().item()
+            if done.any():
+                metrics[f"{name}/episode_reward"] = data.get(("next", name, "episode_reward"))[done].mean().item()
+        metrics["episodes"] = self.episodes
+        metrics["frames_per_second"] = (self.frames - self._first_frame) / (time.perf_counter() - self._start)
+        for log in self._loggers:
+            for key, value in metrics.items():
+                log.log_scalar(key, value, step=self.frames)
+        if done.any():
+            self.history.append(
+                {
+                    "frames": self.frames,
+                    "episodes": self.episodes,
+                    **{k: v for k, v in metrics.items() if "episode_reward" in k},
+                }
+            )
+        if self.frames - self._last_checkpoint >= self.cfg.checkpoint_frames:
+            self.save(checkpoint())
+            self._last_checkpoint = self.frames
+        if self._bar is not None:
+            self._bar.update(data.numel())
+            self._bar.set_postfix(**postfix)
+
+    def config_record(self) -> dict:
+        """The run's config as files store it, with the algorithm that trained it."""
+        return {**dataclasses.asdict(self.cfg), "algorithm": self.cfg.run_prefix or "dqn"}
+
+    def save(self, algorithm_state: dict) -> None:
+        """An atomic checkpoint: the algorithm's state plus the run's own."""
+        save_checkpoint(
+            self.checkpoint_path,
+            {
+                "config": self.config_record(),
+                "frames": self.frames,
+                "episodes": self.episodes,
+                "torch_rng": torch.get_rng_state(),
+                "history": self.history,
+                "wall_time_s": self.earlier_wall + time.perf_counter() - self._start,
+                **algorithm_state,
+            },
+        )
+
+    def finish(self, collector: Collector, checkpoint: Callable[[], dict], agents) -> dict:
+        """Closes collection; writes the last checkpoint, ``policy.pt`` and ``summary.json``."""
+        if self._bar is not None:
+            self._bar.close()
+        collector.shutdown()
+        self.save(checkpoint())
+        save_checkpoint(self.dir / "policy.pt", policy_state(agents, self.config_record(), self.frames))
+        summary = {
+            "method": self.cfg.method,
+            "scenario": self.cfg.scenario,
+            "frames": self.frames,
+            "episodes": self.episodes,
+            "wall_time_s": self.earlier_wall + time.perf_counter() - self._start,
+            "run_dir": str(self.dir),
+            "episode_rewards": self.history,
+        }
+        if self.cfg.run_prefix:
+            summary["algorithm"] = self.cfg.run_prefix
+        (self.dir / "summary.json").write_text(json.dumps(summary, indent=1))
+        for log in self._loggers:
+            if isinstance(log, WandbLogger):
+                log.experiment.finish()
+        return summary

@@ -271,7 +271,7 @@ def train_ppo(cfg: PPOConfig, progress: ProgressFactory | None = None) -> dict:
         for name, learner in agents.items():
             for key, value in ppo_update(learner, _agent_steps(data, name, cfg), cfg).items():
                 metrics[f"{name}/{key}"] = value
-        if cfg.workers > 1:
+        if cfg.remote_workers:
             collector.update_policy_weights_()  # the new policy to the worker processes
         run.episodes_ended(data)
         run.record(data, metrics, agents, checkpoint, postfix={"speed": f"{metrics['mean_speed']:.1f}"})

@@ -38,6 +38,7 @@ __all__ = ["ProgressBar", "ProgressFactory", "RunConfig", "TrainingRun"]
 logger = logging.getLogger(__name__)
 
 LOGGERS = ("csv", "wandb", "both", "none")
+BACKENDS = ("process", "ray")
 # worker i of a multi-worker run draws its episodes from seed + WORKER_SEED_STRIDE * i
 WORKER_SEED_STRIDE = 1_000_003
 TRAFFIC_METRICS = ("near_collisions", "collisions", "mean_speed", "mean_abs_accel", "mean_abs_jerk")
@@ -73,6 +74,8 @@ class RunConfig:
     total_frames: int = 42_000  # ACC decisions in all (100 episodes of 420)
     frames_per_batch: int = 10  # decisions per collector iteration, all workers together
     workers: int = 1  # > 1: one SUMO per worker process
+    backend: str = "process"  # where workers run: "process" (this machine) or "ray" (pip install -e ".[ray]")
+    ray_address: str = ""  # the Ray cluster ("auto", "ray://head:10001"); empty: a local one
     # rewards and hierarchy
     alpha: tuple[float, float, float] = PAPER_ALPHA  # R_TTC weights: false positives, false negatives, collisions
     beta: tuple[float, float, float] = PAPER_BETA  # R_ACC weights: efficiency, safety, comfort
@@ -88,6 +91,11 @@ class RunConfig:
 
     # the folder name's prefix: the method for DQN runs, the algorithm for others
     run_prefix = ""
+
+    @property
+    def remote_workers(self) -> bool:
+        """Whether the envs (and the policy's copies) live in other processes than the learner."""
+        return self.workers > 1 or self.backend == "ray"
 
     def run_dir(self) -> Path:
         prefix = f"{self.run_prefix}-" if self.run_prefix else ""
@@ -111,6 +119,8 @@ class RunConfig:
             raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
         if self.logger not in LOGGERS:
             raise ValueError(f"logger must be one of {LOGGERS}, got {self.logger!r}")
+        if self.backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
         for name in ("total_frames", "frames_per_batch", "checkpoint_frames", "workers", "ttc_period"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -136,6 +146,8 @@ RESUME_FREE = {
     "torch_threads",
     "workers",
     "frames_per_batch",
+    "backend",
+    "ray_address",
 }
 
 
@@ -259,7 +271,7 @@ class TrainingRun:
         cfg = self.cfg
         self._loggers = make_loggers(cfg, self.dir)
         first_episode = self.episodes // cfg.workers  # a resumed run goes on with its seeds' next episodes
-        if cfg.workers == 1:
+        if not cfg.remote_workers:
             collector = Collector(
                 self.make_env(seed=cfg.seed, first_episode=first_episode),
                 policy,
@@ -279,15 +291,24 @@ class TrainingRun:
                 )
                 for i in range(cfg.workers)
             ]
+            options = {}
+            if cfg.backend == "ray":  # one Ray actor per worker, each with its SUMO
+                options = {
+                    "remote_configs": {"num_cpus": 1},
+                    "ray_init_config": {"address": cfg.ray_address} if cfg.ray_address else {},
+                }
             collector = Collector(
                 makers,
                 policy,
-                backend="process",
+                backend=cfg.backend,
                 num_collectors=cfg.workers,
                 sync=True,
                 frames_per_batch=cfg.frames_per_batch,
                 total_frames=self.remaining,
+                backend_options=options or None,
             )
+            if cfg.backend == "ray":
+                collector.update_policy_weights_()  # the remote copies start from the learner's weights
         if self.progress is not None and cfg.progress:
             self._bar = self.progress(
                 total=cfg.total_frames,

@@ -124,7 +124,7 @@ def train(cfg: TrainConfig, progress: ProgressFactory | None = None) -> dict:
         for name, learner in agents.items():
             # epsilon decays per decision of that agent: the TTC agent decides every ttc_period
             learner.explore.step(data.numel() // (cfg.ttc_period if name == "ttc" else 1))
-        if cfg.workers > 1:
+        if cfg.remote_workers:
             collector.update_policy_weights_()  # new weights and epsilon to the worker processes
 
         for _ in range(run.episodes_ended(data)):

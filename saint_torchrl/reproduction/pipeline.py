@@ -70,7 +70,12 @@ def run_plan(cfg: SweepPlan, progress: ProgressFactory | None = None) -> dict:
             )
     else:
         rows = run_sweep(
-            all_specs, results_file, workers=cfg.workers or None, progress=progress if cfg.progress else None
+            all_specs,
+            results_file,
+            workers=cfg.workers or None,
+            progress=progress if cfg.progress else None,
+            backend=cfg.backend,
+            ray_address=cfg.ray_address or None,
         )
     sweep_wall = time.perf_counter() - start
 

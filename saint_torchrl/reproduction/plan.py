@@ -28,7 +28,7 @@ from saint_torchrl.reproduction.experiments import (
     Experiment,
     paper_experiments,
 )
-from saint_torchrl.reproduction.sweeps import RunSpec
+from saint_torchrl.reproduction.sweeps import BACKENDS, RunSpec
 
 __all__ = ["SweepPlan", "build_specs", "find_checkpoint", "points_of"]
 
@@ -49,7 +49,9 @@ class SweepPlan:
     experiments: tuple[str, ...] = ("all",)  # names from saint_torchrl.reproduction.experiments, or "all"
     methods: tuple[str, ...] = ("all",)  # keep only these methods in every experiment, or "all"
     runs: int = 10  # runs per point and method (paper: 200)
-    workers: int = 0  # processes, one SUMO each; 0 = all cores
+    workers: int = 0  # processes, one SUMO each; 0 = all cores (Ray with --ray-address: the cluster's CPUs)
+    backend: str = "process"  # "process" (a local pool) or "ray" (Ray tasks; pip install -e ".[ray]")
+    ray_address: str = ""  # the Ray cluster ("auto", "ray://head:10001"); empty: a local one
     first_seed: int = 10_000  # traffic seed of run 0 (training episodes come from seed 0)
     # the agents
     checkpoint_dir: str = "docs/results"  # holds <agent>-<scenario>-s<seed>-policy.pt or <agent>-<scenario>-s<seed>/
@@ -142,6 +144,8 @@ def build_specs(plan: SweepPlan) -> dict[str, tuple[Experiment, list[RunSpec]]]:
     )
     if plan.workers < 0:
         raise ValueError(f"workers must be >= 0 (0: all cores), got {plan.workers}")
+    if plan.backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {plan.backend!r}")
     built = {}
     for name in plan.selected():
         experiment = plan.keep_methods(experiments[name])

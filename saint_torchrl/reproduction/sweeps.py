@@ -47,6 +47,7 @@ logger = logging.getLogger(__name__)
 # Bump when what a run measures changes (a metric added or redefined): rows of another
 # version are not "done", so the same command reruns them (later lines win on reading).
 HARNESS_VERSION = 1
+BACKENDS = ("process", "ray")
 _ENV_FIELDS = (*TRAFFIC_SETTINGS, "seed")
 
 
@@ -243,20 +244,28 @@ def run_sweep(
     workers: int | None = None,
     progress: ProgressFactory | None = None,
     torch_threads: int = 1,
+    backend: str = "process",
+    ray_address: str | None = None,
 ) -> dict[str, dict]:
     """Runs every spec not yet in ``results_path``; returns run_id -> row for all specs.
 
     Args:
         specs: the runs (duplicates by ``run_id`` run once).
         results_path: the JSON-lines results file, appended to as runs finish.
-        workers: processes, each with its own SUMO (default: all cores); 1 runs in this
-            process.
+        workers: processes, each with its own SUMO (default: all cores; on Ray with an
+            ``ray_address``, the cluster's CPUs); 1 runs in this process (``process``).
         progress: makes a progress bar over the runs to do (e.g. ``tqdm``); none by default.
         torch_threads: torch threads per worker (the policies are tiny MLPs).
+        backend: ``"process"`` (a local pool) or ``"ray"`` (Ray tasks, see
+            :mod:`~saint_torchrl.reproduction.ray_backend`): the same rows either way.
+        ray_address: the Ray cluster to use (default: start a local one).
     """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     specs = list({spec.run_id: spec for spec in specs}.values())
-    workers = available_cores() if workers is None else workers
-    if not isinstance(workers, int) or workers < 1:
+    if workers is None and not (backend == "ray" and ray_address):
+        workers = available_cores()
+    if workers is not None and (not isinstance(workers, int) or workers < 1):
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
     results_path = Path(results_path)
     results_path.parent.mkdir(parents=True, exist_ok=True)
@@ -280,7 +289,11 @@ def run_sweep(
             if bar is not None:
                 bar.update(1)
 
-        if workers == 1 or len(todo) <= 1:
+        if backend == "ray":
+            from saint_torchrl.reproduction.ray_backend import run_on_ray  # Ray is an optional extra
+
+            run_on_ray(todo, keep, workers, torch_threads, ray_address)
+        elif workers == 1 or len(todo) <= 1:
             threads = torch.get_num_threads()
             _init_worker(torch_threads)
             try:
@@ -289,7 +302,7 @@ def run_sweep(
             finally:
                 torch.set_num_threads(threads)
         else:
-            _run_in_pool(todo, keep, workers, torch_threads)
+            _run_in_pool(todo, keep, workers or available_cores(), torch_threads)
     if bar is not None:
         bar.close()
     return {spec.run_id: done[spec.run_id] for spec in specs}
@@ -318,9 +331,13 @@ def _run_in_pool(todo: list[RunSpec], keep, workers: int, torch_threads: int) ->
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
     if failure is not None:
-        spec, error = failure
-        raise RuntimeError(
-            f"run {spec.method} of {spec.experiment} at x={spec.x:g}, run {spec.run} (seed "
-            f"{spec.seed}, {spec.scenario}) failed: {error}; the finished runs are kept, rerun "
-            f"the same command to go on"
-        ) from error
+        raise failed_run_error(*failure) from failure[1]
+
+
+def failed_run_error(spec: RunSpec, error: BaseException) -> RuntimeError:
+    """The error a sweep raises for its first failed run (the finished ones are kept)."""
+    return RuntimeError(
+        f"run {spec.method} of {spec.experiment} at x={spec.x:g}, run {spec.run} (seed "
+        f"{spec.seed}, {spec.scenario}) failed: {error}; the finished runs are kept, rerun "
+        f"the same command to go on"
+    )

@@ -1,0 +1,81 @@
+"""The sweep's runs as Ray tasks: the same results file and resume, past one machine.
+
+:func:`run_on_ray` is what ``run_sweep(..., backend="ray")`` calls. Each task is one
+episode (:func:`~saint_torchrl.reproduction.sweeps.execute`) in a Ray worker process,
+one SUMO per process; at most ``workers`` tasks are in flight, finished rows are written
+by the caller as they arrive, and a failed run stops new submissions, lets the runs in
+flight finish and is then raised, exactly as with the local process pool.
+
+Ray is an optional extra (``pip install -e ".[ray]"``). Without ``address`` a local
+cluster of ``workers`` CPUs is started (and stopped afterwards) unless one is already
+running in this process; with ``address`` (``"auto"``, ``"ray://host:10001"``, ...) the
+tasks go to that cluster, which must have this package and its scenarios installed on
+every node.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable, Sequence
+
+import torch
+
+from saint_torchrl.reproduction.sweeps import RunSpec, execute, failed_run_error
+
+__all__ = ["run_on_ray"]
+
+logger = logging.getLogger(__name__)
+
+
+def _import_ray():
+    try:
+        import ray
+    except ImportError as error:
+        raise ImportError("backend='ray' needs Ray: pip install -e \".[ray]\" (or pip install ray)") from error
+    return ray
+
+
+def _execute(spec: RunSpec, torch_threads: int) -> dict:
+    torch.set_num_threads(torch_threads)
+    return execute(spec)
+
+
+def run_on_ray(
+    todo: Sequence[RunSpec],
+    keep: Callable[[dict], None],
+    workers: int | None,
+    torch_threads: int,
+    address: str | None = None,
+) -> None:
+    """Runs ``todo`` as Ray tasks, ``keep``-ing each row as it arrives (see the module doc)."""
+    ray = _import_ray()
+    started = not ray.is_initialized()
+    if started:
+        ray.init(
+            address=address or None,
+            num_cpus=None if address else workers,
+            include_dashboard=False,
+            log_to_driver=False,
+            configure_logging=False,
+        )
+    try:
+        in_flight = workers or max(int(ray.cluster_resources().get("CPU", 1)), 1)
+        task = ray.remote(num_cpus=1, max_retries=0)(_execute)
+        queue, pending = list(todo), {}
+        failure: tuple[RunSpec, BaseException] | None = None
+        while queue or pending:
+            while queue and failure is None and len(pending) < in_flight:
+                spec = queue.pop(0)
+                pending[task.remote(spec, torch_threads)] = spec
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            spec = pending.pop(ready[0])
+            try:
+                keep(ray.get(ready[0]))
+            except Exception as error:  # the task's own exception, re-raised by Ray
+                if failure is None:
+                    failure, queue = (spec, error), []  # nothing new starts; the runs in flight finish
+    finally:
+        if started:
+            ray.shutdown()
+    if failure is not None:
+        raise failed_run_error(*failure) from failure[1]

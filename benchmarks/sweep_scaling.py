@@ -34,6 +34,7 @@ class Config:
     episode_length: float = EPISODE_LENGTH  # s of simulated time per run
     runs: int = 16  # runs per worker setting
     seed: int = 20_000  # traffic seed of run 0
+    backend: str = "process"  # "process" (a local pool) or "ray" (a local Ray cluster of 1, then 2 CPUs)
 
 
 def raw_seconds(spec: RunSpec) -> float:
@@ -73,7 +74,7 @@ def main(args: Config) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for workers in (1, 2):
             start = time.perf_counter()
-            rows = run_sweep(specs, Path(tmp) / f"results-{workers}.jsonl", workers=workers)
+            rows = run_sweep(specs, Path(tmp) / f"results-{workers}.jsonl", workers=workers, backend=args.backend)
             wall = time.perf_counter() - start
             rates[workers] = len(rows) / wall
             per_run[workers] = sum(r["wall_s"] for r in rows.values()) / len(rows)

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from saint_torchrl.method import TrainConfig, train
-from saint_torchrl.reproduction import METRICS, RunSpec, SweepPlan, load_results, make_policy
+from saint_torchrl.reproduction import METRICS, RunSpec, SweepPlan, build_specs, load_results, make_policy
 from saint_torchrl.reproduction.pipeline import run_plan
 
 TINY = dict(
@@ -140,3 +140,15 @@ def test_run_identity(checkpoints, tmp_path):
     )
     with pytest.raises(ValueError, match="zhu checkpoint"):
         make_policy("zhu", saint)
+
+
+def test_optional_experiments_run_only_when_named():
+    from saint_torchrl.reproduction.experiments import EXPERIMENT_NAMES
+
+    assert SweepPlan().selected() == list(EXPERIMENT_NAMES)  # "all" is the paper's
+    assert SweepPlan(experiments=("all", "algorithms")).selected() == [*EXPERIMENT_NAMES, "algorithms"]
+    assert SweepPlan(experiments=("algorithms",)).selected() == ["algorithms"]
+    with pytest.raises(ValueError, match="algorithms"):
+        SweepPlan(experiments=("algorithm",)).selected()
+    with pytest.raises(ValueError, match="backend must be one of"):
+        build_specs(SweepPlan(experiments=("latency",), backend="dask"))

@@ -31,7 +31,7 @@ from saint_torchrl.method.agents import (
 )
 from saint_torchrl.method.rewards import ZHU_TTC_THRESHOLD
 from saint_torchrl.method.runs import ProgressFactory, RunConfig, TrainingRun
-from saint_torchrl.method.training import METHODS, Agents, ttc_periods
+from saint_torchrl.method.training import METHODS, Agents, AgentSettings, ttc_periods
 
 __all__ = ["PPOConfig", "PPOLearner", "make_ppo_agents", "ppo_update", "train_ppo"]
 
@@ -52,7 +52,7 @@ class PPOConfig(RunConfig):
     epochs: int = 10  # passes over each batch
     minibatch_size: int = 64  # decisions per gradient step
     hidden: int = 64  # units of the policy's and the value network's hidden layer
-    gamma: float = 0.95  # discount per ACC decision (the DQN agents' Table 1 value)
+    gamma: float = AgentSettings.gamma  # discount per ACC decision (Table 1, as the DQN agents)
     lmbda: float = 0.95  # GAE's lambda
     lr: float = 3e-4  # Adam learning rate, actor and critic
     clip_epsilon: float = 0.2  # PPO's ratio clip

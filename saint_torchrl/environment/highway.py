@@ -14,9 +14,11 @@ from torchrl.data import Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from saint_torchrl.environment.actions import (
+    GAP_ACTIONS,
     MAX_GAP,
     MAX_TTC_THRESHOLD,
     MIN_GAP,
+    TTC_ACTIONS,
     action_spec,
     gap_of_action,
     ttc_threshold_of_action,
@@ -295,8 +297,8 @@ class SumoHighwayEnv(EnvBase):
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         if not self._sim.running:
             raise RuntimeError("step() before reset(): call env.reset() first")
-        self._gap = gap_of_action(int(tensordict["acc", "action"]))
-        self._ttc_threshold = ttc_threshold_of_action(int(tensordict["ttc", "action"]))
+        self._gap = gap_of_action(self._action(tensordict, "acc"))
+        self._ttc_threshold = ttc_threshold_of_action(self._action(tensordict, "ttc"))
         self._sim.set_equipped_gap(self._gap)
         self._sim.run_interval(self._record)
         traffic, observation = self._meter.measure(self._record, self._ttc_threshold, self._gap)
@@ -311,6 +313,23 @@ class SumoHighwayEnv(EnvBase):
             },
             batch_size=[],
         )
+
+    def _action(self, tensordict: TensorDictBase, group: str) -> int:
+        """The ``(group, "action")`` index, checked against the action spec (its ``is_in`` decides)."""
+        action = tensordict.get((group, "action"), None)
+        spec = self.full_action_spec[group, "action"]
+        top = (GAP_ACTIONS if group == "acc" else TTC_ACTIONS) - 1
+        if action is None:
+            raise KeyError(
+                f"step() needs ({group!r}, 'action'): an int64 index in [0, {top}] "
+                f"(see saint_torchrl.environment.actions)"
+            )
+        if not spec.is_in(action):
+            raise ValueError(
+                f"({group!r}, 'action') must be an int64 index in [0, {top}] "
+                f"(saint_torchrl.environment.actions), got {action!r}"
+            )
+        return int(action)
 
     @property
     def simulation(self) -> SumoSimulation:
@@ -333,6 +352,12 @@ class SumoHighwayEnv(EnvBase):
         if self._own_work_dir and self._work_dir.exists():
             shutil.rmtree(self._work_dir, ignore_errors=True)
         super().close(raise_if_closed=raise_if_closed)
+
+    def __enter__(self) -> SumoHighwayEnv:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close(raise_if_closed=False)
 
     def __repr__(self) -> str:
         return (

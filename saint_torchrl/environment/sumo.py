@@ -16,6 +16,7 @@ import logging
 import os
 import shutil
 import time
+import weakref
 from collections.abc import Container, Mapping, Sequence
 from itertools import repeat
 from operator import itemgetter
@@ -23,7 +24,15 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["IntervalRecord", "SumoError", "SumoSimulation", "VehicleClass", "find_sumo_binary"]
+__all__ = [
+    "IntervalRecord",
+    "SumoError",
+    "SumoSimulation",
+    "VehicleClass",
+    "close_libsumo",
+    "find_sumo_binary",
+    "libsumo_simulation",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -36,7 +45,22 @@ _READ_VEHICLE = itemgetter(*VEHICLE_VARIABLES)  # one vehicle's subscription dic
 BACKENDS = ("libsumo", "traci")
 NO_LEADER = ("", -1.0)  # libsumo reports this; TraCI reports None
 _label_counter = itertools.count()
-_libsumo_owner: SumoSimulation | None = None
+# The simulation that holds libsumo (one per process). A weak reference: an env dropped
+# without close() is collected, closes SUMO in __del__ and frees the process for the next.
+_libsumo_owner: weakref.ref[SumoSimulation] | None = None
+
+
+def libsumo_simulation() -> SumoSimulation | None:
+    """The simulation that holds this process's libsumo, or ``None`` (libsumo is free)."""
+    owner = _libsumo_owner() if _libsumo_owner is not None else None
+    return owner if owner is not None and owner.running else None
+
+
+def close_libsumo() -> None:
+    """Closes whatever simulation holds this process's libsumo (e.g. one a notebook lost track of)."""
+    owner = libsumo_simulation()
+    if owner is not None:
+        owner.close()
 
 
 class _LaneRoles(dict):
@@ -264,16 +288,18 @@ class SumoSimulation:
         try:
             if self._api is None:
                 if self.backend == "libsumo":
-                    if _libsumo_owner is not None and _libsumo_owner is not self:
+                    owner = libsumo_simulation()
+                    if owner is not None and owner is not self:
                         raise SumoError(
                             "libsumo runs one simulation per process and another one is open: "
-                            "close it first, use backend='traci', or run envs in separate "
+                            "close it first (saint_torchrl.environment.sumo.close_libsumo() closes "
+                            "whichever it is), use backend='traci', or run envs in separate "
                             "processes (ParallelEnv)"
                         )
                     import libsumo
 
                     libsumo.start(command)
-                    self._api, _libsumo_owner = libsumo, self
+                    self._api, _libsumo_owner = libsumo, weakref.ref(self)
                     self._leader_parameter = self.leader_lookahead
                 else:
                     import traci
@@ -288,7 +314,7 @@ class SumoSimulation:
             raise
         except Exception as error:  # TraCIException, FatalTraCIError, OSError
             self._api = None
-            if _libsumo_owner is self:
+            if _libsumo_owner is not None and _libsumo_owner() is self:
                 _libsumo_owner = None
             raise SumoError(f"SUMO failed to start: {error}\ncommand: {' '.join(command)}") from error
         self._reset_vehicle_state()
@@ -307,7 +333,7 @@ class SumoSimulation:
             logger.debug("ignoring error while closing SUMO: %s", error)
         finally:
             self._api = None
-            if _libsumo_owner is self:
+            if _libsumo_owner is not None and _libsumo_owner() is self:
                 _libsumo_owner = None
 
     def __del__(self):
@@ -441,8 +467,7 @@ class SumoSimulation:
             raise RuntimeError("raw_episode needs a closed simulation: close() first")
         import libsumo
 
-        global _libsumo_owner
-        if _libsumo_owner is not None:
+        if libsumo_simulation() is not None:
             raise SumoError("libsumo runs one simulation per process and another one is open")
         command = self.command(route_file, seed)
         start = time.perf_counter()

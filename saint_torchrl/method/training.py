@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import os
+import pickle
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -43,6 +44,7 @@ __all__ = [
     "make_replay_buffer",
     "save_checkpoint",
     "load_checkpoint",
+    "load_policy_file",
     "ttc_periods",
     "ttc_transitions",
     "TRANSITION_KEYS",
@@ -372,6 +374,37 @@ def save_checkpoint(path: str | Path, state: dict) -> None:
     os.replace(tmp, path)
 
 
+POLICY_KEYS = {"config", "frames", "actors"}
+
+
+def load_policy_file(path: str | Path) -> dict:
+    """A ``policy.pt`` (config, frames, actor weights), loaded without running code from the file.
+
+    Policy files are what people share, so they load with ``torch.load(weights_only=True)``:
+    tensors, numbers, strings and plain containers only. Anything else is refused before
+    any of it runs; there is no fallback to full unpickling.
+
+    Raises:
+        FileNotFoundError: no file at ``path``.
+        ValueError: a truncated, foreign or unsafe file, naming it and the remedy.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no policy file at {path}")
+    try:
+        state = torch.load(path, weights_only=True)
+    except pickle.UnpicklingError as error:
+        raise ValueError(
+            f"{path} holds objects other than weights, numbers, strings and containers: refused "
+            f"unread (a policy file never needs them); use a policy.pt written by this package"
+        ) from error
+    except (RuntimeError, EOFError, OSError) as error:
+        raise ValueError(f"{path} is truncated or not a torch file ({error}); copy it again or retrain") from error
+    if not isinstance(state, dict) or not POLICY_KEYS <= set(state):
+        raise ValueError(f"{path} is not a policy file of this package (needs {sorted(POLICY_KEYS)})")
+    return state
+
+
 def load_checkpoint(path: str | Path) -> dict:
     if not Path(path).is_file():
         raise FileNotFoundError(f"no checkpoint at {path}: nothing to resume")
@@ -398,7 +431,8 @@ def load_agents(path: str | Path) -> tuple[Agents, dict]:
     path = Path(path)
     if path.is_dir():
         path = path / "checkpoint.pt" if (path / "checkpoint.pt").is_file() else path / "policy.pt"
-    state = load_checkpoint(path)
+    # a checkpoint is the run's own resume file; a policy file may come from anyone: weights only
+    state = load_checkpoint(path) if path.name == "checkpoint.pt" else load_policy_file(path)
     cfg = {"algorithm": "dqn", **state["config"], "trained_frames": state["frames"]}
     if cfg["algorithm"] == "ppo":
         from saint_torchrl.method.ppo import make_ppo_agents  # ppo builds on this module

@@ -35,7 +35,7 @@ def test_constructing_starts_no_simulation():
     from saint_torchrl.environment import sumo
 
     env = SumoHighwayEnv("onramp", **SHORT)
-    assert not env.simulation.running and sumo._libsumo_owner is None  # no public view of the guard yet
+    assert not env.simulation.running and sumo.libsumo_simulation() is None
     env.close()
 
 

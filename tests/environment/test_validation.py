@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+import torch
 
 from saint_torchrl import SumoHighwayEnv
 
@@ -35,7 +36,7 @@ def test_bad_input_is_rejected_before_sumo_starts(kwargs, message):
         SumoHighwayEnv(**kwargs)
     from saint_torchrl.environment import sumo
 
-    assert sumo._libsumo_owner is None  # no simulation was started
+    assert sumo.libsumo_simulation() is None  # no simulation was started
 
 
 def test_missing_sumo_binary_on_path(monkeypatch):
@@ -44,3 +45,50 @@ def test_missing_sumo_binary_on_path(monkeypatch):
     monkeypatch.delenv("SUMO_HOME", raising=False)
     with pytest.raises(ValueError, match="SUMO binary 'sumo-nonexistent' not found"):
         find_sumo_binary("sumo-nonexistent")
+
+
+@pytest.mark.parametrize(
+    "group, value, message",
+    [
+        ("acc", torch.tensor(30), r"\('acc', 'action'\) must be an int64 index in \[0, 24\]"),
+        ("ttc", torch.tensor(-3), r"\('ttc', 'action'\) must be an int64 index in \[0, 20\]"),
+        ("acc", torch.tensor(10.0), r"\('acc', 'action'\) must be an int64 index"),  # a float is not an index
+    ],
+)
+def test_actions_outside_the_spec_are_refused(group, value, message):
+    with SumoHighwayEnv("onramp", seed=0, episode_length=5.0) as env:
+        td = env.reset()
+        td["acc", "action"] = torch.tensor(9)
+        td["ttc", "action"] = torch.tensor(8)
+        td[group, "action"] = value
+        with pytest.raises(ValueError, match=message):
+            env.step(td)
+
+
+def test_a_missing_ttc_action_names_the_key():
+    with SumoHighwayEnv("onramp", seed=0, episode_length=5.0) as env:
+        td = env.reset()
+        td["acc", "action"] = torch.tensor(9)
+        with pytest.raises(KeyError, match=r"step\(\) needs \('ttc', 'action'\)"):
+            env.step(td)
+
+
+def test_an_env_dropped_without_close_frees_libsumo():
+    import gc
+
+    from saint_torchrl.environment import sumo
+
+    lost = SumoHighwayEnv("onramp", seed=0, episode_length=5.0)
+    lost.reset()
+    assert sumo.libsumo_simulation() is lost.simulation
+    del lost
+    gc.collect()
+    assert sumo.libsumo_simulation() is None
+    with SumoHighwayEnv("onramp", seed=1, episode_length=5.0) as env:  # the process is not locked out
+        env.reset()
+        kept = SumoHighwayEnv("onramp", seed=2, episode_length=5.0)
+        with pytest.raises(sumo.SumoError, match="close_libsumo"):
+            kept.reset()
+        sumo.close_libsumo()  # closes env's simulation, whoever holds it
+        kept.reset()
+        kept.close()

@@ -197,3 +197,29 @@ def test_same_seed_same_training_run(tmp_path):
     for agent in ("acc", "ttc"):
         for key, value in first[agent].items():
             assert torch.equal(value, again[agent][key]), (agent, key)
+
+
+class _SideEffect:
+    """Unpickling this touches a file: what a crafted policy.pt could do."""
+
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        return (Path.touch, (Path(self.marker),))
+
+
+def test_policy_files_load_without_running_code(tmp_path):
+    from saint_torchrl.reproduction import make_policy
+
+    marker = tmp_path / "ran"
+    crafted = tmp_path / "policy.pt"
+    torch.save({"config": {}, "frames": 0, "actors": {"acc": _SideEffect(str(marker))}}, crafted)
+    with pytest.raises(ValueError, match="refused unread"):
+        make_policy("zhu", crafted)
+    assert not marker.exists()  # nothing from the file ran
+    truncated = tmp_path / "truncated-policy.pt"
+    truncated.write_bytes(Path("docs/results/zhu-onramp-s0-policy.pt").read_bytes()[:500])
+    with pytest.raises(ValueError, match="truncated-policy.pt is truncated or not a torch file"):
+        load_greedy_policy(truncated)
+    assert make_policy("zhu", "docs/results/zhu-onramp-s0-policy.pt") is not None  # the committed ones load

@@ -34,7 +34,7 @@ from saint_torchrl.environment.demand import (
 )
 from saint_torchrl.environment.measures import NEAR_COLLISION_GAP
 from saint_torchrl.environment.scenarios import Scenario
-from saint_torchrl.environment.sumo import IntervalRecord, SumoSimulation, VehicleClass
+from saint_torchrl.environment.sumo import IntervalRecord, SumoError, SumoSimulation, VehicleClass
 from saint_torchrl.environment.traffic import OBSERVATION_SIZE, TrafficMeter, traffic_spec
 
 __all__ = ["DECISION_INTERVAL", "EPISODE_LENGTH", "STEP_LENGTH", "TRAFFIC_SETTINGS", "SumoHighwayEnv"]
@@ -299,8 +299,13 @@ class SumoHighwayEnv(EnvBase):
             raise RuntimeError("step() before reset(): call env.reset() first")
         self._gap = gap_of_action(self._action(tensordict, "acc"))
         self._ttc_threshold = ttc_threshold_of_action(self._action(tensordict, "ttc"))
-        self._sim.set_equipped_gap(self._gap)
-        self._sim.run_interval(self._record)
+        try:
+            self._sim.set_equipped_gap(self._gap)
+            self._sim.run_interval(self._record)
+        except SumoError as error:  # the simulation is closed: the next reset() starts a fresh one
+            raise SumoError(
+                f"{error} (scenario {self.scenario.name!r}, seed {self._base_seed}, episode {self._episode - 1})"
+            ) from error
         traffic, observation = self._meter.measure(self._record, self._ttc_threshold, self._gap)
         truncated = self._sim.time >= self.episode_length - 1e-6
         return TensorDict(

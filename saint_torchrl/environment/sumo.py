@@ -285,6 +285,12 @@ class SumoSimulation:
         """Starts SUMO on a route file, or reloads the running one (faster than restart)."""
         global _libsumo_owner
         command = self.command(route_file, seed)
+        if self._api is not None:
+            try:
+                self._api.load(command[1:])
+            except Exception as error:  # the previous simulation died: start a fresh one
+                logger.warning("reloading SUMO failed (%s); starting a new simulation", error)
+                self.close()
         try:
             if self._api is None:
                 if self.backend == "libsumo":
@@ -308,8 +314,6 @@ class SumoSimulation:
                     traci.start(command, label=self._traci_label)
                     self._api = traci.getConnection(self._traci_label)
                     self._leader_parameter = ("d", self.leader_lookahead)
-            else:
-                self._api.load(command[1:])
         except SumoError:
             raise
         except Exception as error:  # TraCIException, FatalTraCIError, OSError
@@ -370,8 +374,12 @@ class SumoSimulation:
         """
         if gap == self._equipped_gap:
             return
-        for vtype in self.equipped_types:
-            self.api.vehicletype.setMinGap(vtype, gap)
+        try:
+            for vtype in self.equipped_types:
+                self.api.vehicletype.setMinGap(vtype, gap)
+        except Exception as error:  # a dead simulation: closed, as run_interval does
+            self.close()
+            raise SumoError(f"SUMO failed while setting the gap: {type(error).__name__}: {error}") from error
         self._equipped_gap = gap
         self._min_gap[self._equipped] = gap
 
@@ -401,6 +409,32 @@ class SumoSimulation:
         self._next_serial += 1
 
     def run_interval(self, record: IntervalRecord) -> None:
+        """Advances ``record``'s sub-steps, filling it; frees the slots of arrived vehicles.
+
+        Any failure of SUMO's (a libsumo exception, a lost TraCI connection, a dead
+        process) closes the simulation and is raised as :class:`SumoError` with the sim
+        time; the next :meth:`start` begins a fresh simulation.
+        """
+        time_before = self._sim_time
+        try:
+            self._run_interval(record)
+        except SumoError:
+            self.close()
+            raise
+        except Exception as error:  # TraCIException, FatalTraCIError, OSError, ...
+            self.close()
+            raise SumoError(
+                f"SUMO failed between t={time_before:g} s and the next decision: {type(error).__name__}: {error}"
+            ) from error
+
+    @property
+    def _sim_time(self) -> float:
+        try:
+            return float(self.api.simulation.getTime())
+        except Exception:  # already dead
+            return float("nan")
+
+    def _run_interval(self, record: IntervalRecord) -> None:
         """Advances ``record``'s sub-steps, filling it; frees the slots of arrived vehicles.
 
         The per-sub-step work is kept small (SUMO itself runs slower beside a heavy

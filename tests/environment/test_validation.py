@@ -92,3 +92,29 @@ def test_an_env_dropped_without_close_frees_libsumo():
         sumo.close_libsumo()  # closes env's simulation, whoever holds it
         kept.reset()
         kept.close()
+
+
+def test_a_sumo_that_dies_mid_episode_is_contained():
+    """Kill the TraCI server mid-episode: a SumoError with the context, then a fresh simulation."""
+    import psutil
+
+    from saint_torchrl.environment.sumo import SumoError
+
+    with SumoHighwayEnv("onramp", backend="traci", seed=4, episode_length=30.0) as env:
+        td = env.reset()
+        td["acc", "action"] = torch.tensor(9)
+        td["ttc", "action"] = torch.tensor(8)
+        td = env.step(td)["next"]
+        servers = [p for p in psutil.Process().children(recursive=True) if p.name().startswith("sumo")]
+        assert servers
+        for server in servers:
+            server.kill()
+        td["acc", "action"] = torch.tensor(9)
+        td["ttc", "action"] = torch.tensor(8)
+        with pytest.raises(SumoError, match=r"SUMO failed .*scenario 'onramp', seed 4, episode 0"):
+            env.step(td)
+        assert not env.simulation.running
+        td = env.reset()  # a fresh simulation, not "Connection already closed"
+        td["acc", "action"] = torch.tensor(9)
+        td["ttc", "action"] = torch.tensor(8)
+        assert env.step(td)["next", "traffic", "vehicles"].item() >= 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import math
 import shutil
 import tempfile
 from pathlib import Path
@@ -57,6 +58,15 @@ TRAFFIC_SETTINGS = (
 )
 
 
+def _check_numbers(**values) -> None:
+    """``ValueError`` naming the argument for anything that is not a real number (or is NaN)."""
+    for name, value in values.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise ValueError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
+        if math.isnan(value):
+            raise ValueError(f"{name} must be a number, got NaN")
+
+
 class SumoHighwayEnv(EnvBase):
     """SAINT-ACC's environment: SUMO highway traffic with a share of ACC-equipped vehicles.
 
@@ -94,8 +104,8 @@ class SumoHighwayEnv(EnvBase):
             ``(seed, e)``, so the same seed replays the same episodes.
         decision_interval: s between decisions; a whole multiple of ``step_length``.
         step_length: SUMO sim step in s (paper: 0.1).
-        episode_length: s of simulated time per episode (paper: 7 min); episodes end
-            truncated at the first decision at or after it.
+        episode_length: s of simulated time per episode (paper: 7 min), a whole
+            multiple of ``decision_interval``; episodes end truncated.
         mainline_inflow: veh/h per mainline lane (paper: 1800).
         merge_inflow: veh/h from the on-ramp.
         exit_inflow: veh/h leaving by the off-ramp.
@@ -152,6 +162,22 @@ class SumoHighwayEnv(EnvBase):
             scenario = Scenario.load(scenario)
         elif not isinstance(scenario, Scenario):
             raise ValueError(f"scenario must be a catalogue name or a Scenario, got {type(scenario).__name__}")
+        _check_numbers(
+            penetration_rate=penetration_rate,
+            decision_interval=decision_interval,
+            step_length=step_length,
+            episode_length=episode_length,
+            mainline_inflow=mainline_inflow,
+            merge_inflow=merge_inflow,
+            exit_inflow=exit_inflow,
+            leader_lookahead=leader_lookahead,
+            near_collision_gap=near_collision_gap,
+            initial_gap=initial_gap,
+            initial_ttc_threshold=initial_ttc_threshold,
+            time_to_teleport=time_to_teleport,
+        )
+        if isinstance(max_vehicles, bool) or not isinstance(max_vehicles, (int, np.integer)) or max_vehicles < 1:
+            raise ValueError(f"max_vehicles must be a positive integer, got {max_vehicles!r}")
         self.demand = TrafficDemand(mainline_inflow, merge_inflow, exit_inflow, penetration_rate)
         self.demand.validate(scenario)
         if not 0.001 <= step_length <= 1.0:
@@ -164,6 +190,12 @@ class SumoHighwayEnv(EnvBase):
             )
         if not decision_interval <= episode_length <= 86400:
             raise ValueError(f"episode_length must be in [decision_interval, 86400] s, got {episode_length}")
+        decisions = episode_length / decision_interval
+        if abs(decisions - round(decisions)) > 1e-6:
+            raise ValueError(
+                f"episode_length must be a whole multiple of decision_interval={decision_interval} s "
+                f"(an episode is whole decisions), got {episode_length}"
+            )
         if not MIN_GAP <= initial_gap <= MAX_GAP:
             raise ValueError(f"initial_gap must be in [{MIN_GAP:g}, {MAX_GAP:g}] m, got {initial_gap}")
         if not 0.0 <= initial_ttc_threshold <= MAX_TTC_THRESHOLD:

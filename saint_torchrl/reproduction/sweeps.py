@@ -14,7 +14,9 @@ run ends (a partial last line from a killed writer is ignored on reading).
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import dataclasses
+import fcntl
 import functools
 import hashlib
 import json
@@ -22,7 +24,7 @@ import logging
 import multiprocessing
 import os
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 
 import torch
@@ -269,43 +271,44 @@ def run_sweep(
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
     results_path = Path(results_path)
     results_path.parent.mkdir(parents=True, exist_ok=True)
-    done = load_results(results_path)
-    # run 0 of every point first: an interrupted sweep leaves every point with some runs
-    todo = sorted((spec for spec in specs if spec.run_id not in done), key=lambda spec: spec.run)
-    if len(todo) < len(specs):
-        logger.info("%d of %d runs already in %s: skipped", len(specs) - len(todo), len(specs), results_path)
-    if todo:
-        validate_specs(todo)
-    bar = progress(total=len(todo), desc="runs", unit="run", smoothing=0.05) if progress is not None else None
-    with results_path.open("a") as out:
-        if results_path.stat().st_size and not _ends_with_newline(results_path):
-            out.write("\n")  # a killed writer's partial line must not swallow the next result
+    with exclusive_results(results_path):  # a second sweep on this file fails here, before any run
+        done = load_results(results_path)
+        # run 0 of every point first: an interrupted sweep leaves every point with some runs
+        todo = sorted((spec for spec in specs if spec.run_id not in done), key=lambda spec: spec.run)
+        if len(todo) < len(specs):
+            logger.info("%d of %d runs already in %s: skipped", len(specs) - len(todo), len(specs), results_path)
+        if todo:
+            validate_specs(todo)
+        bar = progress(total=len(todo), desc="runs", unit="run", smoothing=0.05) if progress is not None else None
+        with results_path.open("a") as out:
+            if results_path.stat().st_size and not _ends_with_newline(results_path):
+                out.write("\n")  # a killed writer's partial line must not swallow the next result
 
-        def keep(row: dict) -> None:
-            out.write(json.dumps(row) + "\n")
-            out.flush()
-            os.fsync(out.fileno())
-            done[row["run_id"]] = row
-            if bar is not None:
-                bar.update(1)
+            def keep(row: dict) -> None:
+                out.write(json.dumps(row) + "\n")
+                out.flush()
+                os.fsync(out.fileno())
+                done[row["run_id"]] = row
+                if bar is not None:
+                    bar.update(1)
 
-        if backend == "ray":
-            from saint_torchrl.reproduction.ray_backend import run_on_ray  # Ray is an optional extra
+            if backend == "ray":
+                from saint_torchrl.reproduction.ray_backend import run_on_ray  # Ray is an optional extra
 
-            run_on_ray(todo, keep, workers, torch_threads, ray_address)
-        elif workers == 1 or len(todo) <= 1:
-            threads = torch.get_num_threads()
-            _init_worker(torch_threads)
-            try:
-                for spec in todo:
-                    keep(execute(spec))
-            finally:
-                torch.set_num_threads(threads)
-        else:
-            _run_in_pool(todo, keep, workers or available_cores(), torch_threads)
-    if bar is not None:
-        bar.close()
-    return {spec.run_id: done[spec.run_id] for spec in specs}
+                run_on_ray(todo, keep, workers, torch_threads, ray_address)
+            elif workers == 1 or len(todo) <= 1:
+                threads = torch.get_num_threads()
+                _init_worker(torch_threads)
+                try:
+                    for spec in todo:
+                        keep(execute(spec))
+                finally:
+                    torch.set_num_threads(threads)
+            else:
+                _run_in_pool(todo, keep, workers or available_cores(), torch_threads)
+        if bar is not None:
+            bar.close()
+        return {spec.run_id: done[spec.run_id] for spec in specs}
 
 
 def _run_in_pool(todo: list[RunSpec], keep, workers: int, torch_threads: int) -> None:
@@ -332,6 +335,29 @@ def _run_in_pool(todo: list[RunSpec], keep, workers: int, torch_threads: int) ->
         pool.shutdown(wait=True, cancel_futures=True)
     if failure is not None:
         raise failed_run_error(*failure) from failure[1]
+
+
+@contextlib.contextmanager
+def exclusive_results(results_path: Path) -> Iterator[None]:
+    """Holds ``<results>.lock`` while a sweep reads and appends ``results_path``.
+
+    Two sweeps on one results file would run the same specs twice and interleave their
+    rows: the second one gets a clear error instead. The lock is the kernel's
+    (``flock``), so a killed sweep leaves no stale lock behind.
+    """
+    lock_path = results_path.with_name(results_path.name + ".lock")
+    with lock_path.open("a") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise RuntimeError(
+                f"another sweep is writing {results_path} (it holds {lock_path}): wait for it to "
+                f"finish or give this one another --out-dir"
+            ) from None
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def failed_run_error(spec: RunSpec, error: BaseException) -> RuntimeError:

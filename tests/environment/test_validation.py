@@ -24,7 +24,7 @@ from saint_torchrl import SumoHighwayEnv
         ({"step_length": 0.0}, r"step_length must be in \[0.001, 1\]"),
         ({"episode_length": 0.5}, r"episode_length must be in \[decision_interval, 86400\]"),
         ({"initial_gap": 40}, r"initial_gap must be in \[1, 25\]"),
-        ({"max_vehicles": 0}, r"max_vehicles must be >= 1"),
+        ({"max_vehicles": 0}, r"max_vehicles must be a positive integer"),
         ({"backend": "sumo-web"}, r"backend must be one of \('libsumo', 'traci'\)"),
         ({"gui": True}, r"gui=True needs backend='traci'"),
         ({"sumo_binary": "/no/such/sumo"}, r"sumo_binary '/no/such/sumo' is not an executable file"),

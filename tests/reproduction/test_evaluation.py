@@ -152,3 +152,34 @@ def test_optional_experiments_run_only_when_named():
         SweepPlan(experiments=("algorithm",)).selected()
     with pytest.raises(ValueError, match="backend must be one of"):
         build_specs(SweepPlan(experiments=("latency",), backend="dask"))
+
+
+def test_two_sweeps_cannot_share_a_results_file(tmp_path):
+    """A second sweep (here a real process holding the lock) gets a clear error; nothing is written."""
+    import subprocess
+    import sys
+
+    from saint_torchrl.reproduction import run_sweep
+
+    results = tmp_path / "results.jsonl"
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import sys, time; from pathlib import Path; "
+            "from saint_torchrl.reproduction.sweeps import exclusive_results\n"
+            f"with exclusive_results(Path({str(results)!r})):\n    print('locked', flush=True); time.sleep(60)",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        spec = RunSpec.make(experiment="e", method="base", scenario="onramp", x=0.0, run=0, seed=1, episode_length=5.0)
+        with pytest.raises(RuntimeError, match="another sweep is writing"):
+            run_sweep([spec], results, workers=1)
+        assert not results.exists()
+    finally:
+        holder.kill()
+        holder.wait()
+    assert len(run_sweep([spec], results, workers=1)) == 1  # the holder is gone: so is its lock

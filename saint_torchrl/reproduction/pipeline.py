@@ -25,7 +25,7 @@ from saint_torchrl.reproduction.bootstrap import GAIN_COLUMNS, SUMMARY_COLUMNS, 
 from saint_torchrl.reproduction.evaluation import METRICS, make_policy
 from saint_torchrl.reproduction.figures import plot_latency_cdf, plot_spacetime, write_figures
 from saint_torchrl.reproduction.plan import SweepPlan, build_specs, find_checkpoint, points_of
-from saint_torchrl.reproduction.sweeps import HARNESS_VERSION, load_results, run_sweep
+from saint_torchrl.reproduction.sweeps import HARNESS_VERSION, failures_path, load_results, run_sweep
 from saint_torchrl.reproduction.trajectories import record_trajectories
 
 __all__ = ["run_plan", "write_csv"]
@@ -107,6 +107,9 @@ def run_plan(cfg: SweepPlan, progress: ProgressFactory | None = None) -> dict:
         "mean_run_wall_s": sum(r["wall_s"] for r in unique.values()) / max(len(unique), 1),
         "torch": torch.__version__,
     }
+    failed = failures_path(results_file)
+    if not cfg.summarize_only and failed.is_file():  # runs that failed twice: named, never rows
+        info["runs_failed"] = [json.loads(line) for line in failed.read_text().splitlines() if line.strip()]
     if not cfg.summarize_only:  # run_info describes sweeps
         (out_dir / "run_info.json").write_text(json.dumps(info, indent=1))
     logger.info("%d runs (%.0f s for the ones not already done); results in %s", len(unique), sweep_wall, out_dir)

@@ -3,8 +3,8 @@
 :func:`run_on_ray` is what ``run_sweep(..., backend="ray")`` calls. Each task is one
 episode (:func:`~saint_torchrl.reproduction.sweeps.execute`) in a Ray worker process,
 one SUMO per process; at most ``workers`` tasks are in flight, finished rows are written
-by the caller as they arrive, and a failed run stops new submissions, lets the runs in
-flight finish and is then raised, exactly as with the local process pool.
+by the caller as they arrive, and a failed run is retried once from its seed, then
+recorded as failed without stopping the sweep, exactly as with the local process pool.
 
 Ray is an optional extra (``pip install -e ".[ray]"``). Without ``address`` a local
 cluster of ``workers`` CPUs is started (and stopped afterwards) unless one is already
@@ -20,7 +20,7 @@ from collections.abc import Callable, Sequence
 
 import torch
 
-from saint_torchrl.reproduction.sweeps import RunSpec, execute, failed_run_error
+from saint_torchrl.reproduction.sweeps import FailedRuns, RunSpec, execute
 
 __all__ = ["run_on_ray"]
 
@@ -45,7 +45,8 @@ def run_on_ray(
     keep: Callable[[dict], None],
     workers: int | None,
     torch_threads: int,
-    address: str | None = None,
+    address: str | None,
+    failures: FailedRuns,
 ) -> None:
     """Runs ``todo`` as Ray tasks, ``keep``-ing each row as it arrives (see the module doc)."""
     ray = _import_ray()
@@ -61,21 +62,22 @@ def run_on_ray(
     try:
         in_flight = workers or max(int(ray.cluster_resources().get("CPU", 1)), 1)
         task = ray.remote(num_cpus=1, max_retries=0)(_execute)
-        queue, pending = list(todo), {}
-        failure: tuple[RunSpec, BaseException] | None = None
+        queue = [(spec, 1) for spec in todo]
+        pending: dict = {}
         while queue or pending:
-            while queue and failure is None and len(pending) < in_flight:
-                spec = queue.pop(0)
-                pending[task.remote(spec, torch_threads)] = spec
+            while queue and len(pending) < in_flight:
+                spec, attempt = queue.pop(0)
+                pending[task.remote(spec, torch_threads)] = (spec, attempt)
             ready, _ = ray.wait(list(pending), num_returns=1)
-            spec = pending.pop(ready[0])
+            spec, attempt = pending.pop(ready[0])
             try:
                 keep(ray.get(ready[0]))
             except Exception as error:  # the task's own exception, re-raised by Ray
-                if failure is None:
-                    failure, queue = (spec, error), []  # nothing new starts; the runs in flight finish
+                if attempt == 1:  # once more from the same seed
+                    logger.warning("run %s failed (%s): retrying it once", spec.run_id, error)
+                    queue.insert(0, (spec, 2))
+                else:
+                    failures.record(spec, error)
     finally:
         if started:
             ray.shutdown()
-    if failure is not None:
-        raise failed_run_error(*failure) from failure[1]

@@ -8,7 +8,9 @@ simulated once. :func:`run_sweep` skips every run already in the results file: a
 interrupted sweep, rerun with the same command, loses only the runs that were in flight.
 
 The results file is JSON lines, one finished run a line, appended and flushed as each
-run ends (a partial last line from a killed writer is ignored on reading).
+run ends (a partial last line from a killed writer is ignored on reading). A run that
+fails is retried once from its seed; if it fails again it is listed in
+``results.failed.jsonl`` (never as a row) and the sweep goes on.
 """
 
 from __future__ import annotations
@@ -280,6 +282,7 @@ def run_sweep(
         if todo:
             validate_specs(todo)
         bar = progress(total=len(todo), desc="runs", unit="run", smoothing=0.05) if progress is not None else None
+        failures = FailedRuns(failures_path(results_path))
         with results_path.open("a") as out:
             if results_path.stat().st_size and not _ends_with_newline(results_path):
                 out.write("\n")  # a killed writer's partial line must not swallow the next result
@@ -295,46 +298,100 @@ def run_sweep(
             if backend == "ray":
                 from saint_torchrl.reproduction.ray_backend import run_on_ray  # Ray is an optional extra
 
-                run_on_ray(todo, keep, workers, torch_threads, ray_address)
+                run_on_ray(todo, keep, workers, torch_threads, ray_address, failures)
             elif workers == 1 or len(todo) <= 1:
                 threads = torch.get_num_threads()
                 _init_worker(torch_threads)
                 try:
                     for spec in todo:
-                        keep(execute(spec))
+                        try:
+                            keep(execute(spec))
+                        except Exception as error:  # once more from the same seed, then recorded as failed
+                            logger.warning("run %s failed (%s): retrying it once", spec.run_id, error)
+                            try:
+                                keep(execute(spec))
+                            except Exception as again:
+                                failures.record(spec, again)
                 finally:
                     torch.set_num_threads(threads)
             else:
-                _run_in_pool(todo, keep, workers or available_cores(), torch_threads)
+                _run_in_pool(todo, keep, workers or available_cores(), torch_threads, failures)
         if bar is not None:
             bar.close()
-        return {spec.run_id: done[spec.run_id] for spec in specs}
+        failures.report()
+        return {spec.run_id: done[spec.run_id] for spec in specs if spec.run_id in done}
 
 
-def _run_in_pool(todo: list[RunSpec], keep, workers: int, torch_threads: int) -> None:
-    """Runs ``todo`` in ``workers`` processes; on a failure, stops submitting, keeps the
-    runs already in flight that finish, then raises naming the failed run."""
+def _run_in_pool(todo: list[RunSpec], keep, workers: int, torch_threads: int, failures: FailedRuns) -> None:
+    """Runs ``todo`` in ``workers`` processes; a failed run is retried once, then recorded."""
     context = multiprocessing.get_context("spawn")  # libsumo holds one simulation per process
-    pool = concurrent.futures.ProcessPoolExecutor(
+    with concurrent.futures.ProcessPoolExecutor(
         workers, mp_context=context, initializer=_init_worker, initargs=(torch_threads,)
-    )
-    failure: tuple[RunSpec, BaseException] | None = None
-    try:
-        futures = {pool.submit(execute, spec): spec for spec in todo}
-        for future in concurrent.futures.as_completed(futures):
-            if future.cancelled():
-                continue
-            error = future.exception()
-            if error is None:
-                keep(future.result())
-            elif failure is None:
-                failure = (futures[future], error)
-                for pending in futures:  # the runs not started yet; those in flight finish
-                    pending.cancel()
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-    if failure is not None:
-        raise failed_run_error(*failure) from failure[1]
+    ) as pool:
+        pending = {pool.submit(execute, spec): (spec, 1) for spec in todo}
+        while pending:
+            finished, _ = concurrent.futures.wait(pending, return_when=concurrent.futures.FIRST_COMPLETED)
+            for future in finished:
+                spec, attempt = pending.pop(future)
+                error = future.exception()
+                if error is None:
+                    keep(future.result())
+                elif attempt == 1:  # once more from the same seed
+                    logger.warning("run %s failed (%s): retrying it once", spec.run_id, error)
+                    pending[pool.submit(execute, spec)] = (spec, 2)
+                else:
+                    failures.record(spec, error)
+
+
+def failures_path(results_path: Path) -> Path:
+    """Where a sweep lists the runs that failed twice (``results.failed.jsonl``)."""
+    return results_path.with_name(results_path.stem + ".failed" + results_path.suffix)
+
+
+class FailedRuns:
+    """The runs of this sweep that failed twice: never a row in the results, listed beside them.
+
+    The list is rewritten by every sweep, so it names what the last sweep could not do;
+    rerunning the same command tries those runs again.
+    """
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.runs: list[dict] = []
+        path.unlink(missing_ok=True)
+
+    def record(self, spec: RunSpec, error: BaseException) -> None:
+        entry = {
+            "run_id": spec.run_id,
+            "method": spec.method,
+            "experiment": spec.experiment,
+            "x": spec.x,
+            "run": spec.run,
+            "seed": spec.seed,
+            "scenario": spec.scenario,
+            "error": f"{type(error).__name__}: {error}",
+        }
+        self.runs.append(entry)
+        with self.path.open("a") as out:
+            out.write(json.dumps(entry) + "\n")
+        logger.error(
+            "run %s (%s, %s x=%g, run %d, seed %d) failed twice and is recorded as failed: %s",
+            spec.run_id,
+            spec.method,
+            spec.experiment,
+            spec.x,
+            spec.run,
+            spec.seed,
+            entry["error"],
+        )
+
+    def report(self) -> None:
+        if self.runs:
+            logger.error(
+                "%d run(s) failed twice; listed in %s; rerun the same command to try them again",
+                len(self.runs),
+                self.path,
+            )
 
 
 @contextlib.contextmanager
@@ -358,12 +415,3 @@ def exclusive_results(results_path: Path) -> Iterator[None]:
             yield
         finally:
             fcntl.flock(handle, fcntl.LOCK_UN)
-
-
-def failed_run_error(spec: RunSpec, error: BaseException) -> RuntimeError:
-    """The error a sweep raises for its first failed run (the finished ones are kept)."""
-    return RuntimeError(
-        f"run {spec.method} of {spec.experiment} at x={spec.x:g}, run {spec.run} (seed "
-        f"{spec.seed}, {spec.scenario}) failed: {error}; the finished runs are kept, rerun "
-        f"the same command to go on"
-    )

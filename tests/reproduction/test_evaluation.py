@@ -183,3 +183,31 @@ def test_two_sweeps_cannot_share_a_results_file(tmp_path):
         holder.kill()
         holder.wait()
     assert len(run_sweep([spec], results, workers=1)) == 1  # the holder is gone: so is its lock
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_run_that_fails_twice_is_named_and_the_sweep_goes_on(checkpoints, tmp_path, workers):
+    """The policy file vanishes after validation: its runs fail (retried once), the others finish."""
+    import shutil
+
+    from saint_torchrl.reproduction import run_sweep
+    from saint_torchrl.reproduction.sweeps import failures_path
+
+    vanishing = tmp_path / "policy.pt"
+    shutil.copy(checkpoints / "saint-onramp-s0" / "policy.pt", vanishing)
+    common = dict(experiment="e", scenario="onramp", x=0.2, penetration_rate=0.2, episode_length=5.0)
+    specs = [
+        RunSpec.make(method="saint", run=0, seed=1, checkpoint=str(vanishing), **common),
+        *(RunSpec.make(method="base", run=i, seed=1 + i, **common) for i in range(2)),
+    ]
+
+    def progress(**_):  # called once the specs are validated, before any run: the file goes
+        vanishing.unlink()
+        return None
+
+    results = tmp_path / "results.jsonl"
+    rows = run_sweep(specs, results, workers=workers, progress=progress)
+    assert {row["method"] for row in rows.values()} == {"base"} and len(rows) == 2
+    failed = [json.loads(line) for line in failures_path(results).read_text().splitlines()]
+    assert [f["run_id"] for f in failed] == [specs[0].run_id] and "FileNotFoundError" in failed[0]["error"]
+    assert len(load_results(results)) == 2  # no partial row for the failed run

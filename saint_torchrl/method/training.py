@@ -377,6 +377,23 @@ def save_checkpoint(path: str | Path, state: dict) -> None:
 POLICY_KEYS = {"config", "frames", "actors"}
 
 
+def _load_weights_only(path: Path, kind: str) -> dict:
+    """``torch.load(weights_only=True)``: tensors, numbers, strings and plain containers, nothing run."""
+    try:
+        state = torch.load(path, weights_only=True)
+    except pickle.UnpicklingError as error:
+        raise ValueError(
+            f"{path} holds objects other than weights, numbers, strings and containers: refused "
+            f"unread (a {kind} never needs them); use a {kind} written by this package"
+        ) from error
+    except (RuntimeError, EOFError, OSError) as error:
+        remedy = "copy it again or retrain" if kind == "policy file" else "resume from an earlier copy or start anew"
+        raise ValueError(f"{path} is truncated or not a torch file ({error}); {remedy}") from error
+    if not isinstance(state, dict):
+        raise ValueError(f"{path} is not a {kind} of this package")
+    return state
+
+
 def load_policy_file(path: str | Path) -> dict:
     """A ``policy.pt`` (config, frames, actor weights), loaded without running code from the file.
 
@@ -391,24 +408,22 @@ def load_policy_file(path: str | Path) -> dict:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no policy file at {path}")
-    try:
-        state = torch.load(path, weights_only=True)
-    except pickle.UnpicklingError as error:
-        raise ValueError(
-            f"{path} holds objects other than weights, numbers, strings and containers: refused "
-            f"unread (a policy file never needs them); use a policy.pt written by this package"
-        ) from error
-    except (RuntimeError, EOFError, OSError) as error:
-        raise ValueError(f"{path} is truncated or not a torch file ({error}); copy it again or retrain") from error
-    if not isinstance(state, dict) or not POLICY_KEYS <= set(state):
+    state = _load_weights_only(path, "policy file")
+    if not POLICY_KEYS <= set(state):
         raise ValueError(f"{path} is not a policy file of this package (needs {sorted(POLICY_KEYS)})")
     return state
 
 
 def load_checkpoint(path: str | Path) -> dict:
-    if not Path(path).is_file():
+    """A run's ``checkpoint.pt``, loaded weights-only as policy files are (its replay buffers,
+    optimiser states and RNG state are plain tensors and containers)."""
+    path = Path(path)
+    if not path.is_file():
         raise FileNotFoundError(f"no checkpoint at {path}: nothing to resume")
-    return torch.load(path, weights_only=False)
+    state = _load_weights_only(path, "checkpoint")
+    if not {"config", "frames", "agents"} <= set(state):
+        raise ValueError(f"{path} is not a checkpoint of this package")
+    return state
 
 
 def policy_state(agents: Agents, config: dict, frames: int) -> dict:
@@ -431,7 +446,6 @@ def load_agents(path: str | Path) -> tuple[Agents, dict]:
     path = Path(path)
     if path.is_dir():
         path = path / "checkpoint.pt" if (path / "checkpoint.pt").is_file() else path / "policy.pt"
-    # a checkpoint is the run's own resume file; a policy file may come from anyone: weights only
     state = load_checkpoint(path) if path.name == "checkpoint.pt" else load_policy_file(path)
     cfg = {"algorithm": "dqn", **state["config"], "trained_frames": state["frames"]}
     if cfg["algorithm"] == "ppo":

@@ -223,3 +223,17 @@ def test_policy_files_load_without_running_code(tmp_path):
     with pytest.raises(ValueError, match="truncated-policy.pt is truncated or not a torch file"):
         load_greedy_policy(truncated)
     assert make_policy("zhu", "docs/results/zhu-onramp-s0-policy.pt") is not None  # the committed ones load
+
+
+def test_checkpoints_load_weights_only(tmp_path):
+    out = tmp_path / "run"
+    train(Config(out_dir=str(out), logger="none", **{**SHORT, "total_frames": 100}))
+    assert load_checkpoint(out / "checkpoint.pt")["frames"] == 100  # a real one loads weights-only
+    marker = tmp_path / "ran"
+    torch.save({"config": {}, "frames": 0, "agents": _SideEffect(str(marker))}, out / "checkpoint.pt")
+    with pytest.raises(ValueError, match="refused unread"):
+        train(Config(out_dir=str(out), logger="none", resume=True, **{**SHORT, "total_frames": 200}))
+    assert not marker.exists()
+    (out / "checkpoint.pt").write_bytes(b"PK\x03\x04 not a whole zip")
+    with pytest.raises(ValueError, match="checkpoint.pt is truncated or not a torch file.*earlier copy"):
+        train(Config(out_dir=str(out), logger="none", resume=True, **{**SHORT, "total_frames": 200}))

@@ -29,7 +29,6 @@ from saint_torchrl.method.agents import (
     acc_next_observation,
     make_hierarchical_policy,
 )
-from saint_torchrl.method.rewards import ZHU_TTC_THRESHOLD
 from saint_torchrl.method.runs import ProgressFactory, RunConfig, TrainingRun
 from saint_torchrl.method.training import METHODS, Agents, AgentSettings, ttc_periods
 
@@ -157,8 +156,8 @@ def make_ppo_agents(
     entropy_coef: float = PPOConfig.entropy_coef,
     critic_coef: float = PPOConfig.critic_coef,
     lr: float = PPOConfig.lr,
-    ttc_period: int = 1,
-    zhu_threshold: float = ZHU_TTC_THRESHOLD,
+    ttc_period: int = PPOConfig.ttc_period,
+    zhu_threshold: float = PPOConfig.zhu_threshold,
 ) -> Agents:
     """SAINT-ACC's TTC and ACC agents (or Zhu's ACC agent) as PPO learners.
 

@@ -31,7 +31,14 @@ from torchrl.record.loggers import CSVLogger, WandbLogger
 from saint_torchrl.environment.demand import TrafficDemand
 from saint_torchrl.environment.highway import DECISION_INTERVAL, EPISODE_LENGTH
 from saint_torchrl.method.rewards import PAPER_ALPHA, PAPER_BETA, ZHU_TTC_THRESHOLD
-from saint_torchrl.method.training import METHODS, load_checkpoint, make_env, policy_state, save_checkpoint
+from saint_torchrl.method.training import (
+    METHODS,
+    AgentSettings,
+    load_checkpoint,
+    make_env,
+    policy_state,
+    save_checkpoint,
+)
 
 __all__ = ["ProgressBar", "ProgressFactory", "RunConfig", "TrainingRun"]
 
@@ -79,7 +86,7 @@ class RunConfig:
     # rewards and hierarchy
     alpha: tuple[float, float, float] = PAPER_ALPHA  # R_TTC weights: false positives, false negatives, collisions
     beta: tuple[float, float, float] = PAPER_BETA  # R_ACC weights: efficiency, safety, comfort
-    ttc_period: int = 1  # the TTC agent decides every K ACC decisions
+    ttc_period: int = AgentSettings.ttc_period  # the TTC agent decides every K ACC decisions
     zhu_threshold: float = ZHU_TTC_THRESHOLD  # s, Zhu's fixed TTC*
     # output
     logger: str = "csv"  # "csv", "wandb" (offline without an API key), "both" or "none"

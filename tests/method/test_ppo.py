@@ -88,10 +88,10 @@ def test_ppo_run_logs_checkpoints_resumes_and_evaluates(tmp_path):
     assert list((out / "wandb").glob("offline-run-*"))
     resumed = train_ppo(PPOConfig(out_dir=str(out), logger="csv", resume=True, **{**SHORT, "total_frames": 360}))
     assert resumed["frames"] == 360 and json.loads((out / "summary.json").read_text())["episodes"] == 6
-    with pytest.raises(ValueError, match="dqn run with the ppo recipe"):
-        from saint_torchrl.method import TrainConfig, train
+    from saint_torchrl.method import TrainConfig, train
 
-        train(TrainConfig(out_dir=str(tmp_path / "dqn"), logger="none", total_frames=20, episode_length=10.0))
+    train(TrainConfig(out_dir=str(tmp_path / "dqn"), logger="none", total_frames=20, episode_length=10.0))
+    with pytest.raises(ValueError, match="dqn run with the ppo recipe"):  # a DQN run is not resumed as PPO
         train_ppo(PPOConfig(out_dir=str(tmp_path / "dqn"), logger="none", resume=True, **SHORT))
     policy = make_policy("ppo", out / "policy.pt")
     env = SumoHighwayEnv("onramp", seed=3, episode_length=5.0)

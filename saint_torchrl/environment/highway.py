@@ -89,6 +89,8 @@ class SumoHighwayEnv(EnvBase):
     ``speed``, ``accel``, ``gap``, ``leader_speed`` of shape [K, S] (K sub-steps,
     S = ``max_vehicles`` slots; ``ttc`` and ``gap`` are +inf where undefined, i.e. no
     leader within ``leader_lookahead``, and ``leader_speed`` is 0 there), per-slot ``equipped``,
+    ``vehicle`` (the slot's vehicle as an episode-unique int64 serial, -1 when empty: a slot
+    may hold another vehicle in the next interval),
     ``jerk`` (m/s^3 over the interval) and ``jerk_valid`` [S], and per-decision
     scalars [1]: ``near_collisions`` (flagged vehicle-sub-steps), ``collisions`` (new
     physical collisions, each counted once), ``vehicles``, ``arrivals`` (vehicles that

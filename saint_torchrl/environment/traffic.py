@@ -90,6 +90,7 @@ TRAFFIC_SCHEMA: dict[str, tuple[str, torch.dtype, float | bool]] = {
     "gap": ("step", torch.float32, INF),
     "leader_speed": ("step", torch.float32, 0.0),
     "equipped": ("slot", torch.bool, False),
+    "vehicle": ("slot", torch.int64, -1),
     "jerk": ("slot", torch.float32, 0.0),
     "jerk_valid": ("slot", torch.bool, False),
     **{key: ("decision", torch.int64, 0) for key in ("near_collisions", "collisions", "vehicles", "arrivals")},
@@ -271,6 +272,7 @@ class TrafficMeter:
             {
                 **{key: _pad(values, slots, TRAFFIC_SCHEMA[key][2]) for key, values in per_step.items()},
                 "equipped": torch.from_numpy(record.equipped.copy()),
+                "vehicle": serial,
                 "jerk": jerk,
                 "jerk_valid": jerk_valid,
                 "near_collisions": near.sum().reshape(1),

@@ -35,7 +35,7 @@ from saint_torchrl.environment.demand import (
 )
 from saint_torchrl.environment.measures import NEAR_COLLISION_GAP
 from saint_torchrl.environment.scenarios import Scenario
-from saint_torchrl.environment.sumo import IntervalRecord, SumoError, SumoSimulation, VehicleClass
+from saint_torchrl.environment.sumo import MAX_VEHICLES, IntervalRecord, SumoError, SumoSimulation, VehicleClass
 from saint_torchrl.environment.traffic import OBSERVATION_SIZE, TrafficMeter, traffic_spec
 
 __all__ = ["DECISION_INTERVAL", "EPISODE_LENGTH", "STEP_LENGTH", "TRAFFIC_SETTINGS", "SumoHighwayEnv"]
@@ -114,7 +114,8 @@ class SumoHighwayEnv(EnvBase):
         backend: ``"libsumo"`` or ``"traci"``.
         gui: show ``sumo-gui`` (TraCI backend).
         sumo_binary: explicit path to ``sumo``/``sumo-gui``.
-        max_vehicles: slots S of the per-vehicle tensors; more vehicles raise an error.
+        max_vehicles: slots S of the per-vehicle tensors (default 512); more vehicles in the
+            network raise an error naming this parameter, nothing is dropped.
         leader_lookahead: m within which leaders are found (TTC is +inf beyond).
         near_collision_gap: m (paper: 2.5).
         initial_gap, initial_ttc_threshold: in force before the first decision.
@@ -149,7 +150,7 @@ class SumoHighwayEnv(EnvBase):
         backend: str = "libsumo",
         gui: bool = False,
         sumo_binary: str | Path | None = None,
-        max_vehicles: int = 1024,
+        max_vehicles: int = MAX_VEHICLES,
         leader_lookahead: float = 250.0,
         near_collision_gap: float = NEAR_COLLISION_GAP,
         initial_gap: float = 10.0,

@@ -1,15 +1,24 @@
-"""Traffic measures as pure tensor functions (Das & Won 2021, section 3).
+"""Traffic measures as pure array functions (Das & Won 2021, section 3).
 
-Every function works elementwise on tensors of any matching shape (typically
-``[sub-steps, slots]``) and needs no simulator, so each is unit-tested on
-hand-computed cases.
+Every function works elementwise on arrays of any matching shape (typically
+``[sub-steps, slots]``), torch tensors or numpy arrays alike (the result has the
+input's kind), and needs no simulator, so each is unit-tested on hand-computed
+cases. The env measures with numpy (a fraction of torch's per-call cost on arrays of
+a few hundred elements); reward transforms and tests call the same functions on
+tensors.
 """
 
 from __future__ import annotations
 
+from typing import TypeVar
+
+import numpy as np
 import torch
 
+Array = TypeVar("Array", torch.Tensor, np.ndarray)
+
 __all__ = [
+    "Array",
     "NEAR_COLLISION_GAP",
     "density",
     "jerk",
@@ -24,7 +33,13 @@ __all__ = [
 NEAR_COLLISION_GAP = 2.5  # m, SUMO's default minGap, the paper's near-collision gap
 
 
-def time_to_collision(gap: torch.Tensor, follower_speed: torch.Tensor, leader_speed: torch.Tensor) -> torch.Tensor:
+def _namespace(array):
+    """numpy for numpy arrays, torch for tensors: the functions below need only
+    ``where``, ``isfinite`` and ``full_like``, which both spell alike."""
+    return np if isinstance(array, np.ndarray) else torch
+
+
+def time_to_collision(gap: Array, follower_speed: Array, leader_speed: Array) -> Array:
     """TTC_F = (x_L - x_F - l_L) / (v_F - v_L), defined only while v_F > v_L.
 
     Args:
@@ -36,18 +51,19 @@ def time_to_collision(gap: torch.Tensor, follower_speed: torch.Tensor, leader_sp
         TTC in s; +inf where it is undefined (not closing in, or no leader). An
         overlap (negative gap) while closing in gives 0.
     """
+    xp = _namespace(gap)
     closing = follower_speed - leader_speed
-    defined = (closing > 0) & torch.isfinite(gap)
-    ttc = gap.clamp(min=0.0) / torch.where(defined, closing, torch.ones_like(closing))
-    return torch.where(defined, ttc, torch.full_like(ttc, float("inf")))
+    defined = (closing > 0) & xp.isfinite(gap)
+    ttc = xp.where(gap > 0, gap, xp.zeros_like(gap)) / xp.where(defined, closing, xp.ones_like(closing))
+    return xp.where(defined, ttc, xp.full_like(ttc, float("inf")))
 
 
 def near_collision(
-    gap: torch.Tensor,
-    follower_speed: torch.Tensor,
-    leader_speed: torch.Tensor,
+    gap: Array,
+    follower_speed: Array,
+    leader_speed: Array,
     threshold: float = NEAR_COLLISION_GAP,
-) -> torch.Tensor:
+) -> Array:
     """A near collision: bumper gap below ``threshold`` while faster than the leader.
 
     A follower no faster than its leader is never flagged, however close (paper,
@@ -71,22 +87,26 @@ def onsets(flags: torch.Tensor, previous: torch.Tensor | None = None) -> torch.T
     return flags & ~torch.cat([before, flags[:-1]])
 
 
-def time_headway(gap: torch.Tensor, speed: torch.Tensor, min_speed: float = 0.1) -> torch.Tensor:
+def time_headway(gap: Array, speed: Array, min_speed: float = 0.1) -> Array:
     """Time headway gap / v in s; +inf where the follower is (almost) stopped or has no leader."""
-    moving = (speed > min_speed) & torch.isfinite(gap)
-    headway = gap / torch.where(moving, speed, torch.ones_like(speed))
-    return torch.where(moving, headway, torch.full_like(headway, float("inf")))
+    xp = _namespace(gap)
+    moving = (speed > min_speed) & xp.isfinite(gap)
+    headway = gap / xp.where(moving, speed, xp.ones_like(speed))
+    return xp.where(moving, headway, xp.full_like(headway, float("inf")))
 
 
-def jerk(accel_start: torch.Tensor, accel_end: torch.Tensor, interval: float) -> torch.Tensor:
+def jerk(accel_start: Array, accel_end: Array, interval: float) -> Array:
     """Mean jerk over an interval, (a_end - a_start) / interval, in m/s^3."""
     if not interval > 0:
         raise ValueError(f"interval must be > 0 s, got {interval}")
     return (accel_end - accel_start) / interval
 
 
-def masked_mean(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+def masked_mean(values: Array, mask: Array) -> Array:
     """Mean of ``values`` where ``mask`` holds (0 when nothing is selected)."""
+    if isinstance(values, np.ndarray):
+        count = np.count_nonzero(mask)
+        return values[mask].sum() / values.dtype.type(count) if count else values.dtype.type(0)
     count = mask.sum()
     total = torch.where(mask, values, torch.zeros_like(values)).sum()
     return torch.where(count > 0, total / count.clamp(min=1), torch.zeros_like(total))
@@ -99,11 +119,16 @@ def density(count: torch.Tensor | float, lane_length_km: float) -> torch.Tensor 
     return count / lane_length_km
 
 
-def travel_time(length: float, mean_speed: torch.Tensor) -> torch.Tensor:
+def travel_time(length: float, mean_speed: Array) -> Array:
     """Time to traverse ``length`` m at the space-mean speed (s); +inf at standstill.
 
     The paper's efficiency reward compares the mean "delay" to pass the segment with
     ``length / congested_speed``; this is that delay, estimated from the current
     space-mean speed.
     """
-    return torch.where(mean_speed > 0, length / mean_speed.clamp(min=1e-6), torch.full_like(mean_speed, float("inf")))
+    if isinstance(mean_speed, torch.Tensor):
+        return torch.where(
+            mean_speed > 0, length / mean_speed.clamp(min=1e-6), torch.full_like(mean_speed, float("inf"))
+        )
+    mean_speed = np.asarray(mean_speed)
+    return np.where(mean_speed > 0, length / np.maximum(mean_speed, mean_speed.dtype.type(1e-6)), np.inf)

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = [
+    "MAX_VEHICLES",
     "IntervalRecord",
     "SumoError",
     "SumoSimulation",
@@ -43,6 +44,10 @@ VAR_DEPARTED_VEHICLES_IDS, VAR_ARRIVED_VEHICLES_IDS = 0x74, 0x7A
 VEHICLE_VARIABLES = (VAR_SPEED, VAR_ACCELERATION, VAR_LANE_ID, VAR_LEADER)
 _READ_VEHICLE = itemgetter(*VEHICLE_VARIABLES)  # one vehicle's subscription dict -> its values
 BACKENDS = ("libsumo", "traci")
+# Vehicle slots by default: 1.7x the most vehicles measured in any catalogue condition
+# (295 on the off-ramp at 2400 veh/h exiting, all human drivers). Every per-vehicle
+# tensor is this wide, so it sets the memory of a decision (README, Speed).
+MAX_VEHICLES = 512
 NO_LEADER = ("", -1.0)  # libsumo reports this; TraCI reports None
 _label_counter = itertools.count()
 # The simulation that holds libsumo (one per process). A weak reference: an env dropped
@@ -202,7 +207,7 @@ class SumoSimulation:
         gui: bool = False,
         sumo_binary: str | Path | None = None,
         step_length: float = 0.1,
-        max_vehicles: int = 1024,
+        max_vehicles: int = MAX_VEHICLES,
         leader_lookahead: float = 250.0,
         time_to_teleport: float = 300.0,
         extra_args: Sequence[str] = (),
@@ -487,7 +492,14 @@ class SumoSimulation:
         self._release()
 
     def raw_episode(
-        self, route_file: str | Path, seed: int, gaps: Sequence[float], steps_per_decision: int, initial_gap: float
+        self,
+        route_file: str | Path,
+        seed: int,
+        gaps: Sequence[float],
+        steps_per_decision: int,
+        initial_gap: float,
+        *,
+        reads: bool = True,
     ) -> float:
         """Wall time (s) of a bare libsumo loop over one episode: the env's floor.
 
@@ -496,6 +508,10 @@ class SumoSimulation:
         subscription per departing vehicle, collisions, all subscription results per
         sub-step), but builds no arrays, measures nothing and keeps no state. Used by
         the benchmarks as the reference the env's overhead is measured against.
+
+        Args:
+            reads: ``False`` gives the physical floor instead: only ``simulationStep()``
+                and the gap commands, no subscription and no read.
         """
         if self.running:
             raise RuntimeError("raw_episode needs a closed simulation: close() first")
@@ -507,7 +523,8 @@ class SumoSimulation:
         start = time.perf_counter()
         libsumo.start(command)
         try:
-            libsumo.simulation.subscribe([VAR_DEPARTED_VEHICLES_IDS, VAR_ARRIVED_VEHICLES_IDS])
+            if reads:
+                libsumo.simulation.subscribe([VAR_DEPARTED_VEHICLES_IDS, VAR_ARRIVED_VEHICLES_IDS])
             gap = initial_gap
             for vtype in self.equipped_types:
                 libsumo.vehicletype.setMinGap(vtype, gap)
@@ -518,6 +535,8 @@ class SumoSimulation:
                         libsumo.vehicletype.setMinGap(vtype, gap)
                 for _ in range(steps_per_decision):
                     libsumo.simulationStep()
+                    if not reads:
+                        continue
                     events = libsumo.simulation.getSubscriptionResults()
                     for vehicle in events[VAR_DEPARTED_VEHICLES_IDS]:
                         libsumo.vehicle.subscribe(

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Composite, Unbounded
@@ -221,73 +222,87 @@ class TrafficMeter:
     def measure(self, record: IntervalRecord, ttc_threshold: float, gap: float) -> tuple[TensorDict, torch.Tensor]:
         """(traffic, observation) for one interval; the record may be reused afterwards.
 
-        Only the slots in use (``record.used``, the first columns) are computed on;
-        the rest is padded, which keeps the per-decision work and memory traffic small.
+        Computed with numpy on the slots in use only (``record.used``, the first
+        columns): on arrays of a few hundred elements numpy's per-call cost is a
+        fraction of torch's, and the env makes about a hundred such calls a decision.
+        The per-step keys are then written into one padded block per dtype (one
+        allocation each) and handed to torch without copying.
         """
+        steps, slots = record.speed.shape
         n = max(record.used, 1)
-        role = torch.from_numpy(record.role[:, :n])
+        role = record.role[:, :n]
         valid = role >= 0
         mainline = role == 0
-        speed = torch.from_numpy(record.speed[:, :n])
-        accel = torch.from_numpy(record.accel[:, :n])
-        gap_m = torch.from_numpy(record.gap[:, :n])
-        leader_speed = torch.from_numpy(record.leader_speed[:, :n])
-        zero = torch.zeros((), dtype=speed.dtype)
-        inf = torch.full((), float("inf"), dtype=speed.dtype)
-        speed = torch.where(valid, speed, zero)
-        accel = torch.where(valid, accel, zero)
-        gap_m = torch.where(valid, gap_m, inf)
+        speed = np.where(valid, record.speed[:, :n], np.float32(0))
+        accel = np.where(valid, record.accel[:, :n], np.float32(0))
+        gap_m = np.where(valid, record.gap[:, :n], np.float32(np.inf))
+        leader_speed = record.leader_speed[:, :n]
         ttc = measures.time_to_collision(gap_m, speed, leader_speed)
         near = measures.near_collision(gap_m, speed, leader_speed, self.near_collision_gap) & valid
-        leader_speed = torch.where(torch.isfinite(gap_m), leader_speed, zero)
+        leader_speed = np.where(np.isfinite(gap_m), leader_speed, np.float32(0))
 
-        serial = torch.from_numpy(record.serial.copy())
-        end_accel = torch.full(serial.shape, float("nan"))
-        end_accel[:n] = torch.where(valid[-1], accel[-1], torch.full((), float("nan")))
+        serial = record.serial.copy()
+        end_accel = np.full(slots, np.nan, np.float32)
+        end_accel[:n] = np.where(valid[-1], accel[-1], np.float32(np.nan))
         last_accel, last_serial = self._last_accel, self._last_serial
         if last_serial is None or last_accel is None:  # the first interval of an episode
-            jerk_valid = torch.zeros_like(serial, dtype=torch.bool)
-            jerk = torch.zeros_like(end_accel)
+            jerk_valid = np.zeros(slots, bool)
+            jerk = np.zeros(slots, np.float32)
         else:
-            jerk_valid = (serial >= 0) & (serial == last_serial)
-            jerk_valid &= torch.isfinite(end_accel) & torch.isfinite(last_accel)
-            jerk = measures.jerk(last_accel, end_accel, self.decision_interval)
-            jerk = torch.where(jerk_valid, jerk, zero)
+            jerk_valid = (serial >= 0) & (serial == last_serial) & np.isfinite(end_accel) & np.isfinite(last_accel)
+            jerk = np.where(jerk_valid, measures.jerk(last_accel, end_accel, self.decision_interval), np.float32(0))
         self._last_accel, self._last_serial = end_accel, serial
 
-        mean_speed = measures.masked_mean(speed, valid)
-        mainline_speed_interval = measures.masked_mean(speed, mainline)
-        slots = record.speed.shape[1]
-        per_step = {
-            "time_to_collision": ttc,
-            "near_collision": near,
-            "valid": valid,
-            "mainline": mainline,
-            "speed": speed,
-            "accel": accel,
-            "gap": gap_m,
-            "leader_speed": leader_speed,
-        }
+        floats = np.empty((5, steps, slots), np.float32)
+        flags = np.zeros((3, steps, slots), bool)
+        per_step = {}
+        float_keys = dict(time_to_collision=ttc, speed=speed, accel=accel, gap=gap_m, leader_speed=leader_speed)
+        for i, (key, values) in enumerate(float_keys.items()):
+            floats[i, :, n:] = TRAFFIC_SCHEMA[key][2]
+            floats[i, :, :n] = values
+            per_step[key] = torch.from_numpy(floats[i])
+        for i, (key, values) in enumerate({"near_collision": near, "valid": valid, "mainline": mainline}.items()):
+            flags[i, :, :n] = values
+            per_step[key] = torch.from_numpy(flags[i])
+        mainline_speed = measures.masked_mean(speed, mainline) if mainline.any() else np.float32(self.speed_limit)
+        decision = np.array(
+            [
+                measures.masked_mean(speed, valid),
+                measures.masked_mean(np.abs(accel), valid),
+                measures.masked_mean(np.abs(jerk), jerk_valid),
+                # an empty mainline flows freely: its travel time is the free-flow one
+                measures.travel_time(self.segment_length, mainline_speed),
+                self.segment_length / self.congested_speed,
+            ],
+            np.float32,
+        ).reshape(5, 1)
+        counts = np.array(
+            [
+                np.count_nonzero(near),
+                record.collisions.sum(),
+                np.count_nonzero(valid[-1]),
+                record.arrivals.sum(),
+            ],
+            np.int64,
+        ).reshape(4, 1)
+        decision_tensors = torch.from_numpy(decision)
+        count_tensors = torch.from_numpy(counts)
         traffic = TensorDict(
             {
-                **{key: _pad(values, slots, TRAFFIC_SCHEMA[key][2]) for key, values in per_step.items()},
+                **per_step,
                 "equipped": torch.from_numpy(record.equipped.copy()),
-                "vehicle": serial,
-                "jerk": jerk,
-                "jerk_valid": jerk_valid,
-                "near_collisions": near.sum().reshape(1),
-                "collisions": torch.tensor([int(record.collisions.sum())]),
-                "vehicles": valid[-1].sum().reshape(1),
-                "arrivals": torch.tensor([int(record.arrivals.sum())]),
-                "mean_speed": mean_speed.reshape(1),
-                "mean_abs_accel": measures.masked_mean(accel.abs(), valid).reshape(1),
-                "mean_abs_jerk": measures.masked_mean(jerk.abs(), jerk_valid).reshape(1),
-                # an empty mainline flows freely: its travel time is the free-flow one
-                "travel_time": measures.travel_time(
-                    self.segment_length,
-                    mainline_speed_interval if mainline.any() else torch.tensor(self.speed_limit),
-                ).reshape(1),
-                "congested_travel_time": torch.tensor([self.segment_length / self.congested_speed]),
+                "vehicle": torch.from_numpy(serial),
+                "jerk": torch.from_numpy(jerk),
+                "jerk_valid": torch.from_numpy(jerk_valid),
+                "near_collisions": count_tensors[0],
+                "collisions": count_tensors[1],
+                "vehicles": count_tensors[2],
+                "arrivals": count_tensors[3],
+                "mean_speed": decision_tensors[0],
+                "mean_abs_accel": decision_tensors[1],
+                "mean_abs_jerk": decision_tensors[2],
+                "travel_time": decision_tensors[3],
+                "congested_travel_time": decision_tensors[4],
             },
             batch_size=[],
         )
@@ -298,36 +313,33 @@ class TrafficMeter:
         end_valid, end_mainline = valid[-1], mainline[-1]
         end_non_mainline = end_valid & ~end_mainline
         headway = measures.time_headway(gap_m, speed)
-        has_headway = valid & torch.isfinite(headway)
-        headway = headway.clamp(max=HEADWAY_CAP)
-        end_gaps = torch.where(end_valid, gap_m[-1], torch.full_like(gap_m[-1], float("inf")))
-        min_gap = end_gaps.min() if end_gaps.numel() else torch.tensor(float("inf"))
+        has_headway = valid & np.isfinite(headway)
+        headway = np.minimum(headway, np.float32(HEADWAY_CAP))
+        end_gaps = gap_m[-1][end_valid]
+        min_gap = end_gaps.min() if end_gaps.size else np.inf
         n = valid.shape[1]
-        sigma = torch.from_numpy(record.sigma[:n])
-        length = torch.from_numpy(record.length[:n])
         mainline_km, non_mainline_km = self.lane_km
-        features = torch.stack(
+        mainline_count = np.count_nonzero(end_mainline)
+        non_mainline_count = np.count_nonzero(end_non_mainline)
+        features = np.array(
             [
-                measures.masked_mean(accel.clamp(min=0), valid) / self.max_accel,
-                measures.masked_mean((-accel).clamp(min=0), valid) / self.max_decel,
+                measures.masked_mean(np.maximum(accel, np.float32(0)), valid) / self.max_accel,
+                measures.masked_mean(np.maximum(-accel, np.float32(0)), valid) / self.max_decel,
                 measures.masked_mean(headway, has_headway) / HEADWAY_CAP,
-                measures.masked_mean(sigma, end_valid),
-                min_gap.clamp(max=GAP_CAP) / GAP_CAP,
-                measures.masked_mean(length, end_valid) / LENGTH_SCALE,
-                torch.as_tensor(measures.density(end_mainline.sum(), mainline_km) / JAM_DENSITY),
+                measures.masked_mean(record.sigma[:n], end_valid),
+                min(min_gap, GAP_CAP) / GAP_CAP,
+                measures.masked_mean(record.length[:n], end_valid) / LENGTH_SCALE,
+                measures.density(mainline_count, mainline_km) / JAM_DENSITY,
                 measures.masked_mean(speed[-1], end_mainline) / self.speed_limit,
-                torch.as_tensor(
-                    measures.density(end_non_mainline.sum(), non_mainline_km) / JAM_DENSITY
-                    if non_mainline_km > 0
-                    else 0.0
-                ),
+                measures.density(non_mainline_count, non_mainline_km) / JAM_DENSITY if non_mainline_km > 0 else 0.0,
                 measures.masked_mean(speed[-1], end_non_mainline) / self.speed_limit,
-                torch.tensor(self.ramp_length / RAMP_SCALE),
-                torch.tensor(ttc_threshold / TTC_CAP),
-                torch.tensor(gap / GAP_CAP),
-            ]
-        ).to(torch.float32)
-        return features
+                self.ramp_length / RAMP_SCALE,
+                ttc_threshold / TTC_CAP,
+                gap / GAP_CAP,
+            ],
+            np.float32,
+        )
+        return torch.from_numpy(features)
 
     def initial_observation(self, ttc_threshold: float, gap: float) -> torch.Tensor:
         """The observation of an empty road (reset)."""
@@ -337,10 +349,3 @@ class TrafficMeter:
         obs[FEATURES.index("ttc_threshold")] = ttc_threshold / TTC_CAP
         obs[FEATURES.index("gap")] = gap / GAP_CAP
         return obs
-
-
-def _pad(values: torch.Tensor, slots: int, fill) -> torch.Tensor:
-    """[K, n] -> [K, slots], the unused slots set to ``fill``."""
-    out = torch.full((values.shape[0], slots), fill, dtype=values.dtype)
-    out[:, : values.shape[1]] = values
-    return out

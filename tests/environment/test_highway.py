@@ -181,4 +181,4 @@ def test_traffic_summary_keeps_only_the_decision_scalars():
     assert set(small["next", "traffic"].keys()) == set(DECISION_KEYS)
     for key in DECISION_KEYS:  # the scalars are the full env's, untouched
         assert torch.equal(small["next", "traffic", key], large["next", "traffic", key])
-    assert small[0].bytes() < 2_000 < 400_000 < large[0].bytes()  # one frame, 1024 slots
+    assert small[0].bytes() < 2_000 < 200_000 < large[0].bytes()  # one frame (two traffics), 512 slots

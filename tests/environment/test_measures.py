@@ -82,3 +82,31 @@ def test_near_collision_events_count_rises_across_intervals():
     second = torch.tensor([[1, 1, 0], [1, 0, 0]], dtype=torch.bool)
     # slots 1 and 2 were flagged at the end of the first interval: slot 1 goes on, slot 0 rises
     assert measures.onsets(second, first[-1]).tolist() == [[True, False, False], [False, False, False]]
+
+
+def test_numpy_arrays_measure_as_tensors_do():
+    # the env measures with numpy, rewards and tests with torch: one definition, both kinds
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    gap = rng.uniform(-1, 30, (10, 50)).astype(np.float32)
+    gap[rng.random(gap.shape) < 0.2] = np.inf  # no leader
+    follower = rng.uniform(0, 30, gap.shape).astype(np.float32)
+    leader = np.where(np.isfinite(gap), rng.uniform(0, 30, gap.shape), np.nan).astype(np.float32)
+    mask = rng.random(gap.shape) < 0.7
+    as_torch = [torch.from_numpy(a) for a in (gap, follower, leader)]
+    for name in ("time_to_collision", "near_collision"):
+        expected = getattr(measures, name)(*as_torch)
+        actual = getattr(measures, name)(gap, follower, leader)
+        assert isinstance(actual, np.ndarray), name
+        torch.testing.assert_close(torch.from_numpy(actual), expected, msg=name)
+    torch.testing.assert_close(
+        torch.from_numpy(measures.time_headway(gap, follower)), measures.time_headway(as_torch[0], as_torch[1])
+    )
+    expected_mean = measures.masked_mean(as_torch[1], torch.from_numpy(mask))
+    assert float(measures.masked_mean(follower, mask)) == pytest.approx(float(expected_mean), rel=1e-6)
+    assert float(measures.masked_mean(follower, np.zeros_like(mask))) == 0.0
+    speeds = np.array([0.0, 12.5], np.float32)
+    torch.testing.assert_close(
+        torch.from_numpy(measures.travel_time(1500.0, speeds)), measures.travel_time(1500.0, torch.from_numpy(speeds))
+    )

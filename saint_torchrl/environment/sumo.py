@@ -42,7 +42,7 @@ logger = logging.getLogger(__name__)
 VAR_SPEED, VAR_ACCELERATION, VAR_LANE_ID, VAR_LEADER = 0x40, 0x72, 0x51, 0x68
 VAR_DEPARTED_VEHICLES_IDS, VAR_ARRIVED_VEHICLES_IDS = 0x74, 0x7A
 VEHICLE_VARIABLES = (VAR_SPEED, VAR_ACCELERATION, VAR_LANE_ID, VAR_LEADER)
-_READ_VEHICLE = itemgetter(*VEHICLE_VARIABLES)  # one vehicle's subscription dict -> its values
+_READERS = tuple(map(itemgetter, VEHICLE_VARIABLES))  # a vehicle's subscription dict -> one variable
 BACKENDS = ("libsumo", "traci")
 # Vehicle slots by default: 1.7x the most vehicles measured in any catalogue condition
 # (295 on the off-ramp at 2400 veh/h exiting, all human drivers). Every per-vehicle
@@ -443,14 +443,17 @@ class SumoSimulation:
         """Advances ``record``'s sub-steps, filling it; frees the slots of arrived vehicles.
 
         The per-sub-step work is kept small (SUMO itself runs slower beside a heavy
-        loop): values leave libsumo's dicts through ``map``/``itemgetter`` in C, and only
-        the columns in use are cleared.
+        loop): each variable leaves libsumo's dicts in one ``map``/``itemgetter`` pass in
+        C straight into the record's dtype, and only the columns in use are cleared.
+        Converting each sub-step at once beats collecting the interval's results and
+        converting them together: the dicts are still in the caches (measured).
         """
         api = self.api
         slot_of = self._slot_of
         slot_get = slot_of.get
         role_of = self._roles.__getitem__
-        read = _READ_VEHICLE
+        read_speed, read_accel, read_lane, read_leader = _READERS
+        first, second = itemgetter(0), itemgetter(1)
         min_gap = self._min_gap
         record.clear(record.used)
         no_leader = repeat(-1)
@@ -471,18 +474,20 @@ class SumoSimulation:
             if not n:
                 continue
             idx = np.fromiter(map(slot_of.__getitem__, results), np.intp, n)
-            speed, accel, lanes, leaders = zip(*map(read, results.values()))
-            record.speed[k, idx] = speed
-            record.accel[k, idx] = accel
-            record.role[k, idx] = np.fromiter(map(role_of, lanes), np.int8, n)
+            values = results.values()
+            # one C-level pass per variable, straight into the record's dtype
+            record.speed[k, idx] = np.fromiter(map(read_speed, values), np.float32, n)
+            record.accel[k, idx] = np.fromiter(map(read_accel, values), np.float32, n)
+            record.role[k, idx] = np.fromiter(map(role_of, map(read_lane, values)), np.int8, n)
+            leaders = list(map(read_leader, values))
             if self.backend != "libsumo":  # TraCI reports None where libsumo reports ("", -1)
                 leaders = [leader or NO_LEADER for leader in leaders]
-            leader_ids, distance = zip(*leaders)
-            leader_slot = np.fromiter(map(slot_get, leader_ids, no_leader), np.intp, n)
+            leader_slot = np.fromiter(map(slot_get, map(first, leaders), no_leader), np.intp, n)
+            distance = np.fromiter(map(second, leaders), np.float64, n)
             has_leader = leader_slot >= 0
             followers = idx[has_leader]
             # SUMO's leader distance excludes the follower's own minGap
-            record.gap[k, followers] = np.asarray(distance)[has_leader] + min_gap[followers]
+            record.gap[k, followers] = distance[has_leader] + min_gap[followers]
             record.leader_speed[k, followers] = record.speed[k, leader_slot[has_leader]]
         record.equipped[:] = self._equipped
         record.length[:] = self._length

@@ -355,16 +355,24 @@ class SumoHighwayEnv(EnvBase):
         )
 
     def _action(self, tensordict: TensorDictBase, group: str) -> int:
-        """The ``(group, "action")`` index, checked against the action spec (its ``is_in`` decides)."""
+        """The ``(group, "action")`` index, checked against the action spec (its ``is_in`` decides).
+
+        A one-element int64 tensor inside the grid is what every policy writes; it is
+        accepted without asking the spec (``is_in`` costs ~0.1 ms, a twentieth of a
+        decision's Python work). Anything else goes to the spec, which decides.
+        """
         action = tensordict.get((group, "action"), None)
-        spec = self.full_action_spec[group, "action"]
         top = (GAP_ACTIONS if group == "acc" else TTC_ACTIONS) - 1
         if action is None:
             raise KeyError(
                 f"step() needs ({group!r}, 'action'): an int64 index in [0, {top}] "
                 f"(see saint_torchrl.environment.actions)"
             )
-        if not spec.is_in(action):
+        if isinstance(action, torch.Tensor) and action.dtype == torch.int64 and action.numel() == 1 and not action.ndim:
+            index = int(action)
+            if 0 <= index <= top:
+                return index
+        if not self.full_action_spec[group, "action"].is_in(action):
             raise ValueError(
                 f"({group!r}, 'action') must be an int64 index in [0, {top}] "
                 f"(saint_torchrl.environment.actions), got {action!r}"

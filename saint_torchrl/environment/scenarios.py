@@ -10,6 +10,7 @@ congested speed of the efficiency reward). Networks are always built by SUMO's o
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import logging
 import os
@@ -71,6 +72,17 @@ def _cache_dir() -> Path:
     return root / "networks"
 
 
+@functools.lru_cache(maxsize=8)
+def _netconvert_version(netconvert: str, mtime_ns: int, size: int) -> tuple[str, ...]:
+    """The first line of ``netconvert --version``, asked once per binary (a new binary is a new key).
+
+    Asking costs a process start (~0.15 s), which every env construction paid before.
+    """
+    return tuple(
+        subprocess.run([netconvert, "--version"], capture_output=True, text=True, check=False).stdout.splitlines()[:1]
+    )
+
+
 def build_network(
     nodes: str | Path,
     edges: str | Path,
@@ -101,9 +113,8 @@ def build_network(
         if not path.is_file():
             raise ValueError(f"network source {str(path)!r} does not exist")
     netconvert = find_sumo_binary("netconvert")
-    version = subprocess.run(
-        [netconvert, "--version"], capture_output=True, text=True, check=False
-    ).stdout.splitlines()[:1]
+    binary = Path(netconvert).stat()
+    version = _netconvert_version(netconvert, binary.st_mtime_ns, binary.st_size)
     digest = hashlib.sha256()
     for part in (*version, *NETCONVERT_OPTIONS):
         digest.update(part.encode())

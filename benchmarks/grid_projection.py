@@ -1,0 +1,57 @@
+"""Grid projection: how long the paper-scale reproduction grid takes on this machine.
+
+Builds every run of the paper's experiments at ``--runs-per-point`` (paper: 200),
+deduplicated as the harness does (a shared run, e.g. Base at penetration 0, runs
+once), then times a sample: run 0 of every point and method, through
+:func:`~saint_torchrl.reproduction.run_sweep` with ``--workers`` processes into a fresh
+results file. Every point carries the same weight in the grid, so the sample's wall
+time per run, times the grid's runs, projects the grid. The last line is
+``projected_hours=<h>`` (target < 4 on 2 workers).
+
+    python benchmarks/grid_projection.py                     # the whole sample (~110 runs)
+    python benchmarks/grid_projection.py --experiments latency interval
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+import tyro
+
+from saint_torchrl.reproduction import run_sweep
+from saint_torchrl.reproduction.plan import SweepPlan, build_specs
+
+
+@dataclasses.dataclass
+class Config:
+    runs_per_point: int = 200  # the grid projected (paper: 200)
+    workers: int = 2  # processes, one SUMO each
+    experiments: tuple[str, ...] = ("all",)  # the paper's experiments, or some of them
+    checkpoint_dir: str = "docs/results"  # the agents evaluated
+
+
+def main(args: Config) -> None:
+    torch.set_num_threads(1)
+    plan = SweepPlan(experiments=args.experiments, runs=args.runs_per_point, checkpoint_dir=args.checkpoint_dir)
+    grid = {spec.run_id: spec for _, specs in build_specs(plan).values() for spec in specs}
+    sample = {run_id: spec for run_id, spec in grid.items() if spec.run == 0}
+    print(f"grid: {len(grid)} distinct runs at {args.runs_per_point} per point; sample: {len(sample)} (run 0 of each)")
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        rows = run_sweep(list(sample.values()), Path(tmp) / "results.jsonl", workers=args.workers)
+        wall = time.perf_counter() - start
+    per_run = wall / len(rows)
+    inside = sum(row["wall_s"] for row in rows.values()) / len(rows)
+    print(
+        f"sample: {len(rows)} runs in {wall:.1f} s on {args.workers} worker(s) = {per_run:.3f} s per run "
+        f"(mean episode {inside:.2f} s inside a worker)"
+    )
+    print(f"projected_hours={len(grid) * per_run / 3600:.2f}")
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Config, description=__doc__))

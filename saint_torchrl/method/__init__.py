@@ -7,6 +7,7 @@ It imports the environment layer and nothing above it.
 =============  ===================================================================
  rewards        reward transforms ``TTCReward``, ``ACCReward``, ``ZhuReward`` and
                 their shared terms
+ ttc_readings   what one FP / FN of R_TTC is: the readings as pure tensor functions
  agents         Table 1 Q-networks, e-greedy schedule, the hierarchical policy,
                 constant TTC*, TTC hold, the fused greedy decision
  training       builders: env + rewards, ``Learner`` per agent, replay buffers,

@@ -36,9 +36,11 @@ from torchrl.envs import EnvBase, Transform, TransformedEnv
 
 from saint_torchrl.environment import measures
 from saint_torchrl.environment.actions import ttc_threshold_of_action
+from saint_torchrl.method.ttc_readings import STATEFUL_READINGS, Counts, WarningState, check_reading, score
 
 __all__ = [
     "ACCReward",
+    "DEFAULT_TTC_READING",
     "RewardTransform",
     "TTCReward",
     "ZhuReward",
@@ -56,6 +58,7 @@ ZHU_MU, ZHU_SIGMA = 0.422618, 0.43659
 ZHU_TTC_THRESHOLD = 4.0  # s
 PAPER_ALPHA = (1.0, 2.0, 10.0)  # R_TTC weights of FP, FN, collisions (section 4.1)
 PAPER_BETA = (1.0, 1.0, 1.0)  # R_ACC weights of efficiency, safety, comfort (section 4.2)
+DEFAULT_TTC_READING = "instantaneous"  # what one FP / FN of R_TTC is (method.ttc_readings, docs/ttc_readings.md)
 
 
 def read_threshold(tensordict: TensorDictBase) -> torch.Tensor:
@@ -221,34 +224,106 @@ class _ComfortReward(RewardTransform):
 class TTCReward(RewardTransform):
     """The TTC agent's reward: R_TTC = -a1 * FP - a2 * FN - a3 * AC (paper, section 4.1).
 
-    Over every valid (vehicle, sub-step) of the interval: a false positive is TTC < TTC*
-    without a near collision, a false negative is TTC >= TTC* with one; AC counts the
-    interval's new collisions. Undefined TTC (+inf) is never below TTC*.
+    What one FP or FN is depends on ``reading`` (exact definitions in
+    :mod:`saint_torchrl.method.ttc_readings`; the study is ``docs/ttc_readings.md``):
+
+    * ``"instantaneous"`` (the literal reading): over every valid (vehicle, sub-step) of
+      the interval, FP is TTC < TTC* without a near collision, FN is TTC >= TTC* with one.
+    * ``"vehicle_decision"``: per vehicle per decision (any TTC < TTC* in the interval
+      versus any near collision).
+    * ``"segment_decision"``: per decision for the whole segment (0 or 1 each).
+    * ``"event"``, ``"predictive"``, ``"predictive_interval"``: per event: a warning (a
+      vehicle's TTC dropping below TTC*, in force for a horizon of 0 s, TTC* or one
+      decision interval after its last TTC < TTC*) is FP if that vehicle has no near
+      collision while it is in force, scored at the decision where it closes; a
+      near-collision onset with no warning in force is FN. These keep per-vehicle state
+      across decisions (keyed by ``traffic["vehicle"]``), emptied on reset.
+
+    AC counts the interval's new collisions. Undefined TTC (+inf) is never below TTC*.
 
     Args:
         alpha: (a1, a2, a3); the paper's (1, 2, 10).
         reward_key: where the reward goes.
+        reading: one of :data:`~saint_torchrl.method.ttc_readings.READINGS`.
+        decision_interval: s, only for ``"predictive"`` used without an env (on an env it
+            is read from it; a value that disagrees is an error).
 
     Examples:
         >>> from saint_torchrl.method.rewards import TTCReward
         >>> TTCReward(alpha=(1, 2, 10)).alpha
         (1.0, 2.0, 10.0)
+        >>> TTCReward(reading="predictive_interval").reading
+        'predictive_interval'
     """
 
-    def __init__(self, alpha: tuple[float, float, float] = PAPER_ALPHA, reward_key=("ttc", "reward")):
+    def __init__(
+        self,
+        alpha: tuple[float, float, float] = PAPER_ALPHA,
+        reward_key=("ttc", "reward"),
+        *,
+        reading: str = DEFAULT_TTC_READING,
+        decision_interval: float | None = None,
+    ):
         if len(alpha) != 3 or any(a < 0 for a in alpha):
             raise ValueError(f"alpha must be three non-negative weights, got {alpha}")
+        check_reading(reading)
+        if decision_interval is not None and not decision_interval > 0:
+            raise ValueError(f"decision_interval must be > 0 s, got {decision_interval}")
         super().__init__(reward_key)
         self.alpha = tuple(float(a) for a in alpha)
+        self.reading = reading
+        self._given_interval = decision_interval
+        self._state: WarningState | None = None
+
+    @property
+    def decision_interval(self) -> float | None:
+        """s, the parent env's (or the given one); ``None`` without either."""
+        parent = self.parent
+        if parent is None:
+            return self._given_interval
+        value = float(_base_env_attribute(parent, "decision_interval"))
+        if self._given_interval is not None and self._given_interval != value:
+            raise ValueError(
+                f"TTCReward(decision_interval={self._given_interval}) disagrees with its env's "
+                f"decision_interval={value}: leave it out, the transform reads it from the env"
+            )
+        return value
+
+    def counts(self, tensordict: TensorDictBase, traffic: TensorDictBase) -> Counts:
+        """This decision's FP, FN and TP counts under the transform's reading (advances its state)."""
+        interval = self.decision_interval if self.reading == "predictive" else None
+        if self.reading == "predictive" and interval is None:
+            raise ValueError("TTCReward(reading='predictive') has no env to read decision_interval from: pass it")
+        vehicle = traffic.get("vehicle", None)  # the serials: only the per-event readings need them
+        if vehicle is None and self.reading in STATEFUL_READINGS:
+            raise KeyError(
+                f"TTCReward(reading={self.reading!r}) follows vehicles across decisions: traffic needs 'vehicle'"
+            )
+        counts, self._state = score(
+            self.reading,
+            traffic["time_to_collision"],
+            traffic["near_collision"],
+            traffic["valid"],
+            vehicle,
+            read_threshold(tensordict),
+            state=self._state,
+            decision_interval=interval,
+        )
+        return counts
 
     def reward(self, tensordict, traffic):
-        threshold = read_threshold(tensordict).unsqueeze(-1)  # [..., 1, 1]
-        valid, near, ttc = traffic["valid"], traffic["near_collision"], traffic["time_to_collision"]
-        detected = ttc < threshold
-        false_positive = _sum_per_decision(valid & detected & ~near)
-        false_negative = _sum_per_decision(valid & ~detected & near)
+        counts = self.counts(tensordict, traffic)
         a1, a2, a3 = self.alpha
-        return -(a1 * false_positive + a2 * false_negative + a3 * traffic["collisions"])
+        return -(a1 * counts.false_positives + a2 * counts.false_negatives + a3 * traffic["collisions"])
+
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+        mask = None if tensordict is None else tensordict.get("_reset", None)
+        if self._state is None or mask is None:
+            self._state = None  # a full reset: no vehicle seen yet
+        else:
+            batch = self._state.deadline.shape[:-1]
+            self._state = self._state.reset(mask.reshape(*batch, -1).any(-1))
+        return tensordict_reset
 
 
 class ACCReward(_ComfortReward):

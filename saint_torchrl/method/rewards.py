@@ -281,7 +281,8 @@ class TTCReward(RewardTransform):
         parent = self.parent
         if parent is None:
             return self._given_interval
-        value = float(_base_env_attribute(parent, "decision_interval"))
+        env_interval: Any = _base_env_attribute(parent, "decision_interval")
+        value = float(env_interval)
         if self._given_interval is not None and self._given_interval != value:
             raise ValueError(
                 f"TTCReward(decision_interval={self._given_interval}) disagrees with its env's "

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import functools
+
 import pytest
 import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from tensordict import TensorDict
-from torchrl.envs import TransformedEnv
+from torchrl.envs import SerialEnv, TransformedEnv
 
 from saint_torchrl import SumoHighwayEnv
 from saint_torchrl.method.rewards import TTCReward
@@ -345,5 +347,17 @@ def test_every_reading_in_a_real_rollout(reading):
         reward = td["next", "ttc", "reward"]
         assert reward.shape == (20, 1) and bool(torch.isfinite(reward).all()) and bool((reward <= 0).all())
         assert env.transform.decision_interval == env.base_env.decision_interval
+    finally:
+        env.close()
+
+
+def test_a_per_event_reading_over_a_batched_env():
+    """Batch dims [1] from a real SerialEnv (one SUMO process), through partial-reset keys."""
+    make = functools.partial(SumoHighwayEnv, "onramp", seed=3, episode_length=8, merge_inflow=2200.0)
+    env = TransformedEnv(SerialEnv(1, make), TTCReward(reading="predictive"))
+    try:
+        td = env.rollout(20, break_when_any_done=False)
+        assert td["next", "ttc", "reward"].shape == (1, 20, 1)
+        assert env.transform._state is not None and env.transform._state.deadline.shape[0] == 1
     finally:
         env.close()

@@ -41,6 +41,7 @@ from saint_torchrl.method.ttc_readings import STATEFUL_READINGS, Counts, Warning
 __all__ = [
     "ACCReward",
     "DEFAULT_TTC_READING",
+    "LEGACY_TTC_READING",
     "RewardTransform",
     "TTCReward",
     "ZhuReward",
@@ -58,7 +59,11 @@ ZHU_MU, ZHU_SIGMA = 0.422618, 0.43659
 ZHU_TTC_THRESHOLD = 4.0  # s
 PAPER_ALPHA = (1.0, 2.0, 10.0)  # R_TTC weights of FP, FN, collisions (section 4.1)
 PAPER_BETA = (1.0, 1.0, 1.0)  # R_ACC weights of efficiency, safety, comfort (section 4.2)
-DEFAULT_TTC_READING = "instantaneous"  # what one FP / FN of R_TTC is (method.ttc_readings, docs/ttc_readings.md)
+# What one FP / FN of R_TTC is (method.ttc_readings). "predictive" is the reading whose
+# best TTC* moves with the traffic in the no-learning study (docs/ttc_readings.md);
+# the literal per-sub-step "instantaneous" reading (the default before) stays available.
+DEFAULT_TTC_READING = "predictive"
+LEGACY_TTC_READING = "instantaneous"  # what runs recorded before the reading was a setting used
 
 
 def read_threshold(tensordict: TensorDictBase) -> torch.Tensor:
@@ -292,6 +297,7 @@ class TTCReward(RewardTransform):
 
     def counts(self, tensordict: TensorDictBase, traffic: TensorDictBase) -> Counts:
         """This decision's FP, FN and TP counts under the transform's reading (advances its state)."""
+        threshold = read_threshold(tensordict)  # the first thing a caller may have forgotten
         interval = self.decision_interval if self.reading == "predictive" else None
         if self.reading == "predictive" and interval is None:
             raise ValueError("TTCReward(reading='predictive') has no env to read decision_interval from: pass it")
@@ -306,7 +312,7 @@ class TTCReward(RewardTransform):
             traffic["near_collision"],
             traffic["valid"],
             vehicle,
-            read_threshold(tensordict),
+            threshold,
             state=self._state,
             decision_interval=interval,
         )

@@ -30,7 +30,13 @@ from torchrl.record.loggers import CSVLogger, WandbLogger
 
 from saint_torchrl.environment.demand import TrafficDemand
 from saint_torchrl.environment.highway import DECISION_INTERVAL, EPISODE_LENGTH
-from saint_torchrl.method.rewards import PAPER_ALPHA, PAPER_BETA, ZHU_TTC_THRESHOLD
+from saint_torchrl.method.rewards import (
+    DEFAULT_TTC_READING,
+    LEGACY_TTC_READING,
+    PAPER_ALPHA,
+    PAPER_BETA,
+    ZHU_TTC_THRESHOLD,
+)
 from saint_torchrl.method.training import (
     METHODS,
     AgentSettings,
@@ -39,6 +45,7 @@ from saint_torchrl.method.training import (
     policy_state,
     save_checkpoint,
 )
+from saint_torchrl.method.ttc_readings import check_reading
 
 __all__ = ["ProgressBar", "ProgressFactory", "RunConfig", "TrainingRun"]
 
@@ -88,6 +95,7 @@ class RunConfig:
     beta: tuple[float, float, float] = PAPER_BETA  # R_ACC weights: efficiency, safety, comfort
     ttc_period: int = AgentSettings.ttc_period  # the TTC agent decides every K ACC decisions
     zhu_threshold: float = ZHU_TTC_THRESHOLD  # s, Zhu's fixed TTC*
+    ttc_reading: str = DEFAULT_TTC_READING  # what one FP / FN of R_TTC is (docs/ttc_readings.md)
     # output
     logger: str = "csv"  # "csv", "wandb" (offline without an API key), "both" or "none"
     out_dir: str = ""  # run directory; default runs/<method>-<scenario>-s<seed> (PPO: runs/ppo-...)
@@ -124,6 +132,7 @@ class RunConfig:
         """Raises ``ValueError`` naming the field and its allowed values."""
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+        check_reading(self.ttc_reading, name="ttc_reading")
         if self.logger not in LOGGERS:
             raise ValueError(f"logger must be one of {LOGGERS}, got {self.logger!r}")
         if self.backend not in BACKENDS:
@@ -143,6 +152,9 @@ class RunConfig:
 
 
 # what may differ between a run and its resumption
+# Settings added after runs were already recorded, with the value those runs used: a
+# checkpoint that lacks one resumes (and is checked) with that value, not today's default.
+SETTINGS_BEFORE_THEY_EXISTED = {"ttc_reading": LEGACY_TTC_READING}
 RESUME_FREE = {
     "total_frames",
     "resume",
@@ -167,6 +179,7 @@ def check_resumable(saved: dict, cfg: RunConfig) -> None:
     def same(old, new) -> bool:
         return (tuple(old) if isinstance(old, list) else old) == new
 
+    saved = {**SETTINGS_BEFORE_THEY_EXISTED, **saved}  # a setting added later had its old value then
     changed = {
         k: (saved[k], v)
         for k, v in dataclasses.asdict(cfg).items()
@@ -238,7 +251,13 @@ class TrainingRun:
         torch.manual_seed(cfg.seed)
         torch.set_num_threads(cfg.torch_threads)
         self.make_env = functools.partial(
-            make_env, cfg.method, alpha=cfg.alpha, beta=cfg.beta, zhu_threshold=cfg.zhu_threshold, **cfg.env_kwargs()
+            make_env,
+            cfg.method,
+            alpha=cfg.alpha,
+            beta=cfg.beta,
+            zhu_threshold=cfg.zhu_threshold,
+            ttc_reading=cfg.ttc_reading,
+            **cfg.env_kwargs(),
         )
         self.make_env(seed=cfg.seed).close()  # bad arguments fail here, before any SUMO or worker starts
         self.progress = progress

@@ -32,7 +32,15 @@ from saint_torchrl.method.agents import (
     make_q_network,
     make_ttc_actor,
 )
-from saint_torchrl.method.rewards import PAPER_ALPHA, PAPER_BETA, ZHU_TTC_THRESHOLD, ACCReward, TTCReward, ZhuReward
+from saint_torchrl.method.rewards import (
+    DEFAULT_TTC_READING,
+    PAPER_ALPHA,
+    PAPER_BETA,
+    ZHU_TTC_THRESHOLD,
+    ACCReward,
+    TTCReward,
+    ZhuReward,
+)
 
 __all__ = [
     "METHODS",
@@ -114,6 +122,7 @@ def make_env(
     alpha: tuple[float, float, float] = PAPER_ALPHA,
     beta: tuple[float, float, float] = PAPER_BETA,
     zhu_threshold: float = ZHU_TTC_THRESHOLD,
+    ttc_reading: str = DEFAULT_TTC_READING,
     keep_traffic: bool = False,
     **env_kwargs,
 ) -> EnvBase:
@@ -127,6 +136,7 @@ def make_env(
         seed: base seed of the env's episodes.
         alpha, beta: the SAINT reward weights.
         zhu_threshold: Zhu's fixed TTC* (s).
+        ttc_reading: what one FP / FN of R_TTC is (``TTCReward``'s ``reading``; SAINT only).
         keep_traffic: keep the per-vehicle ``traffic`` tensors after the rewards (for
             metrics that need them, e.g. near-collision events). By default only the
             per-decision scalars remain (:class:`~saint_torchrl.environment.traffic.TrafficSummary`),
@@ -143,7 +153,7 @@ def make_env(
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     base = SumoHighwayEnv(**env_kwargs)  # validates every argument; starts no SUMO yet
     if method == "saint":
-        rewards = [TTCReward(alpha), ACCReward(beta)]
+        rewards = [TTCReward(alpha, reading=ttc_reading), ACCReward(beta)]
         keys = [("ttc", "reward"), ("acc", "reward")]
     else:
         rewards = [ZhuReward(zhu_threshold)]

@@ -86,10 +86,10 @@ class Counts(NamedTuple):
     true_positives: torch.Tensor
 
 
-def check_reading(reading: str) -> str:
-    """``reading`` if it is one of :data:`READINGS`, else ``ValueError`` listing them."""
+def check_reading(reading: str, *, name: str = "reading") -> str:
+    """``reading`` if it is one of :data:`READINGS`, else ``ValueError`` naming ``name`` and listing them."""
     if reading not in READINGS:
-        raise ValueError(f"reading must be one of {', '.join(READINGS)}; got {reading!r}")
+        raise ValueError(f"{name} must be one of {', '.join(READINGS)}; got {reading!r}")
     return reading
 
 

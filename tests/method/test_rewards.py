@@ -52,13 +52,14 @@ def reward(transform, td, next_td):
 def test_ttc_reward_counts_false_positives_negatives_and_collisions():
     td, next_td = crafted(threshold=3.0)
     # valid samples (ttc, near): (1, F) FP; (5, T) FN; (inf, T) FN; (2, F) FP -> FP 2, FN 2, AC 1
-    assert reward(TTCReward(), td, next_td) == pytest.approx(-(1 * 2 + 2 * 2 + 10 * 1))
-    assert reward(TTCReward(alpha=(0, 0, 1)), td, next_td) == pytest.approx(-1)
+    literal = "instantaneous"  # the per-sub-step reading these counts are written for
+    assert reward(TTCReward(reading=literal), td, next_td) == pytest.approx(-(1 * 2 + 2 * 2 + 10 * 1))
+    assert reward(TTCReward(alpha=(0, 0, 1), reading=literal), td, next_td) == pytest.approx(-1)
 
 
 def test_threshold_falls_back_to_the_ttc_action():
     td, next_td = crafted(ttc_action=6)  # 0.5 * 6 = 3 s
-    assert reward(TTCReward(), td, next_td) == pytest.approx(-16)
+    assert reward(TTCReward(reading="instantaneous"), td, next_td) == pytest.approx(-16)
     with pytest.raises(KeyError, match="needs TTC"):
         reward(TTCReward(), *crafted())
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import pytest
@@ -303,7 +304,7 @@ def step(transform, threshold, traffic_td):
 
 def test_transform_instantaneous_keeps_the_literal_reward():
     ttc, near, valid = crafted()
-    got = step(TTCReward(), [3.0], traffic(ttc, near, [0, 1, -1], collisions=1, valid=valid))
+    got = step(TTCReward(reading="instantaneous"), [3.0], traffic(ttc, near, [0, 1, -1], collisions=1, valid=valid))
     assert float(got) == -(1 * 2 + 2 * 2 + 10 * 1)
 
 
@@ -361,3 +362,17 @@ def test_a_per_event_reading_over_a_batched_env():
         assert env.transform._state is not None and env.transform._state.deadline.shape[0] == 1
     finally:
         env.close()
+
+
+def test_runs_choose_the_reading_and_old_checkpoints_keep_theirs(tmp_path):
+    from saint_torchrl.method.rewards import DEFAULT_TTC_READING, LEGACY_TTC_READING
+    from saint_torchrl.method.runs import RunConfig, check_resumable
+
+    assert RunConfig().ttc_reading == DEFAULT_TTC_READING == "predictive"
+    with pytest.raises(ValueError, match="ttc_reading must be one of"):
+        RunConfig(ttc_reading="per_vehicle").validate()
+    # a checkpoint written before the reading was a setting was trained on the literal one
+    saved = {k: v for k, v in dataclasses.asdict(RunConfig()).items() if k != "ttc_reading"}
+    check_resumable(saved, RunConfig(ttc_reading=LEGACY_TTC_READING))
+    with pytest.raises(ValueError, match="ttc_reading: 'instantaneous' -> 'predictive'"):
+        check_resumable(saved, RunConfig())

@@ -1,12 +1,21 @@
-"""Calibration of the human-driver model: Base traffic versus merging density.
+"""Calibration of the human-driver model: Base traffic versus merging (or exiting) density.
 
 The paper's Base (no equipped vehicle) shows near collisions that grow with the merging
 density and a breakdown of mean speed at the top densities while the lowest density
-flows freely. This recipe runs Base episodes on the on-ramp for several merging
-inflows and seeds, prints a table and writes ``docs/calibration.png`` and
-``docs/calibration.csv``.
+flows freely. This recipe runs Base episodes of one driver preset
+(``saint_torchrl.DRIVER_PRESETS``) for several inflows and seeds, prints a table and
+the calibration criteria (pass/fail each), and writes ``calibration.png`` and
+``calibration.csv`` (``calibration_offramp.*`` for the off-ramp) under ``--out-dir``.
 
-    python recipes/calibrate_base.py                      # the committed figure
+On the on-ramp the criteria are those of ``docs/calibration.md``: the lightest merging
+flows freely, heavy merging breaks the mainline down, near collisions grow with merging,
+real collisions are rare at the default merging inflow, and the mainline without
+merging flows. On the off-ramp the inflow swept is the exiting one and the checks are
+free flow at the lightest and a breakdown at the top exiting inflow.
+
+    python recipes/calibrate_base.py --workers 1                      # the committed figure
+    python recipes/calibrate_base.py --scenario offramp --workers 1   # the off-ramp check
+    python recipes/calibrate_base.py --driver v1 --out-dir /tmp/v1    # the first calibration
     python recipes/calibrate_base.py --seeds 1 --episode-length 120   # a quick look
 """
 
@@ -21,93 +30,233 @@ import tyro
 from matplotlib.figure import Figure
 from tqdm import tqdm
 
-from saint_torchrl import SumoHighwayEnv, TrafficDemand
+from saint_torchrl import HumanDriver, SumoHighwayEnv, TrafficDemand
 from saint_torchrl.environment import EPISODE_LENGTH
 from saint_torchrl.reproduction import base_policy, run_episode
 
 
 @dataclasses.dataclass
 class Config:
-    scenario: str = "onramp"  # "onramp" or "offramp"
-    merge_inflows: tuple[float, ...] = (200.0, 600.0, 1000.0, 1400.0, 1800.0, 2200.0)  # veh/h
+    scenario: str = "onramp"  # "onramp" (sweeps the merging inflow) or "offramp" (sweeps the exiting inflow)
+    driver: str = "paper-regime"  # human-driver preset: a name in saint_torchrl.DRIVER_PRESETS
+    merge_inflows: tuple[float, ...] = (0.0, 200.0, 600.0, 1000.0, 1200.0, 1400.0, 1800.0, 2200.0)  # veh/h (onramp)
+    exit_inflows: tuple[float, ...] = (0.0, 400.0, 800.0, 1200.0, 1600.0, 2000.0)  # veh/h (offramp; paper to 2000)
     mainline_inflow: float = TrafficDemand.mainline_inflow  # veh/h/lane (paper)
-    seeds: int = 3  # Base episodes per merging inflow
+    seeds: int = 3  # Base episodes per inflow
     first_seed: int = 1000  # traffic seed of the first episode
     episode_length: float = EPISODE_LENGTH  # s (paper: 7 min)
     workers: int = 2  # processes, one SUMO each
-    out_dir: str = "docs"  # where calibration.csv and calibration.png go
+    out_dir: str = "docs"  # where the csv and png go
+    free_inflow: float = (
+        200.0  # veh/h, the light merging that must flow freely (offramp: the lowest exiting inflow > 0)
+    )
+    free_speed: float = 24.0  # m/s, the least mean speed of free flow (at free_inflow, and at 0 veh/h)
+    heavy_inflow: float = (
+        1800.0  # veh/h, the heavy merging that must break the mainline down (offramp: the top exiting inflow)
+    )
+    breakdown_ratio: float = 0.65  # the most mean speed at heavy_inflow may keep of that at free_inflow (onramp)
+    exit_breakdown_ratio: float = 0.85  # the same for the top exiting inflow on the off-ramp
+    collision_inflow: float = TrafficDemand.merge_inflow  # veh/h, where real collisions must be rare (default)
+    max_collisions: float = 10.0  # real collisions per episode allowed at collision_inflow (mean over seeds)
+    growth_rank: float = 0.7  # least Spearman rank correlation of near collisions with the inflow (over inflows > 0)
 
 
 def base_episode(args: tuple[Config, float, int]) -> dict:
-    cfg, merge_inflow, seed = args
+    cfg, inflow, seed = args
+    flow = {"merge_inflow": inflow} if cfg.scenario == "onramp" else {"exit_inflow": inflow}
     env = SumoHighwayEnv(
         cfg.scenario,
         penetration_rate=0.0,
         seed=seed,
-        merge_inflow=merge_inflow,
         mainline_inflow=cfg.mainline_inflow,
         episode_length=cfg.episode_length,
+        driver=HumanDriver.preset(cfg.driver),
+        **flow,
     )
     try:
         result = run_episode(env, base_policy)  # Base has no equipped vehicle: the actions reach no one
     finally:
         env.close()
     return {
-        "merge_inflow": merge_inflow,
+        "driver": cfg.driver,
+        "scenario": cfg.scenario,
+        "inflow": inflow,
         "seed": seed,
         "near_collisions": int(result["near_collisions"]),
+        "near_collision_events": int(result["near_collision_events"]),
         "collisions": int(result["collisions"]),
         "mean_speed": result["mean_speed"],
     }
 
 
+def _mean(values: list[float]) -> float:
+    return sum(values) / len(values)
+
+
+def _ranks(values: list[float]) -> list[float]:
+    order = sorted(range(len(values)), key=values.__getitem__)
+    ranks = [0.0] * len(values)
+    i = 0
+    while i < len(order):  # ties share their mean rank
+        j = i
+        while j + 1 < len(order) and values[order[j + 1]] == values[order[i]]:
+            j += 1
+        for k in range(i, j + 1):
+            ranks[order[k]] = (i + j) / 2
+        i = j + 1
+    return ranks
+
+
+def spearman(x: list[float], y: list[float]) -> float:
+    """Spearman rank correlation (Pearson's on the ranks); 0 when either is constant."""
+    rx, ry = _ranks(x), _ranks(y)
+    mx, my = _mean(rx), _mean(ry)
+    cov = sum((a - mx) * (b - my) for a, b in zip(rx, ry))
+    var = (sum((a - mx) ** 2 for a in rx) * sum((b - my) ** 2 for b in ry)) ** 0.5
+    return cov / var if var > 0 else 0.0
+
+
+def criteria(cfg: Config, summary: dict[float, dict[str, float]]) -> list[tuple[str, float, str, bool]]:
+    """(criterion, value, threshold, passed) for the sweep's means over seeds."""
+
+    def speed(inflow: float) -> float:
+        if inflow not in summary:
+            raise ValueError(f"the criteria need inflow {inflow:g} in the sweep, which has {sorted(summary)}")
+        return summary[inflow]["mean_speed"]
+
+    swept = sorted(m for m in summary if m > 0)
+    near = [summary[m]["near_collisions"] for m in swept]
+    rank = spearman(swept, near)
+    checks: list[tuple[str, float, str, bool]] = []
+    if cfg.scenario == "onramp":
+        free, heavy = speed(cfg.free_inflow), speed(cfg.heavy_inflow)
+        collisions = summary[cfg.collision_inflow]["collisions"] if cfg.collision_inflow in summary else float("nan")
+        checks += [
+            (
+                f"free flow: mean speed at {cfg.free_inflow:g} veh/h (m/s)",
+                free,
+                f">= {cfg.free_speed:g}",
+                free >= cfg.free_speed,
+            ),
+            (
+                f"breakdown: speed at {cfg.heavy_inflow:g} / speed at {cfg.free_inflow:g}",
+                heavy / free,
+                f"<= {cfg.breakdown_ratio:g}",
+                heavy / free <= cfg.breakdown_ratio,
+            ),
+            (
+                "near collisions grow: Spearman rank corr. with inflow",
+                rank,
+                f">= {cfg.growth_rank:g}",
+                rank >= cfg.growth_rank,
+            ),
+            (
+                f"rare collisions: real collisions at {cfg.collision_inflow:g} veh/h (per episode)",
+                collisions,
+                f"<= {cfg.max_collisions:g}",
+                collisions <= cfg.max_collisions,
+            ),
+        ]
+        if 0.0 in summary:
+            alone = speed(0.0)
+            checks.append(
+                (
+                    "mainline alone flows: mean speed at 0 veh/h (m/s)",
+                    alone,
+                    f">= {cfg.free_speed:g}",
+                    alone >= cfg.free_speed,
+                )
+            )
+    else:
+        lightest, top = swept[0], swept[-1]
+        free, heavy = speed(lightest), speed(top)
+        checks += [
+            (
+                f"free flow: mean speed at {lightest:g} veh/h exiting (m/s)",
+                free,
+                f">= {cfg.free_speed:g}",
+                free >= cfg.free_speed,
+            ),
+            (
+                f"exiting breakdown: speed at {top:g} / speed at {lightest:g}",
+                heavy / free,
+                f"<= {cfg.exit_breakdown_ratio:g}",
+                heavy / free <= cfg.exit_breakdown_ratio,
+            ),
+            (
+                "near collisions grow: Spearman rank corr. with inflow",
+                rank,
+                f">= {cfg.growth_rank:g}",
+                rank >= cfg.growth_rank,
+            ),
+        ]
+    return checks
+
+
 def main(cfg: Config) -> None:
-    jobs = [(cfg, m, cfg.first_seed + s) for m in cfg.merge_inflows for s in range(cfg.seeds)]
+    HumanDriver.preset(cfg.driver)  # an unknown name fails here, before any SUMO starts
+    if cfg.scenario not in ("onramp", "offramp"):
+        raise ValueError(f"scenario must be 'onramp' or 'offramp', got {cfg.scenario!r}")
+    inflows = cfg.merge_inflows if cfg.scenario == "onramp" else cfg.exit_inflows
+    jobs = [(cfg, m, cfg.first_seed + s) for m in inflows for s in range(cfg.seeds)]
     with mp.get_context("spawn").Pool(cfg.workers) as pool:
-        rows = list(tqdm(pool.imap(base_episode, jobs), total=len(jobs), desc="Base episodes"))
+        rows = list(tqdm(pool.imap(base_episode, jobs), total=len(jobs), desc=f"Base episodes ({cfg.driver})"))
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / "calibration.csv", "w", newline="") as handle:
+    stem = "calibration" if cfg.scenario == "onramp" else "calibration_offramp"
+    with open(out / f"{stem}.csv", "w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    print(f"{'merge veh/h':>11} {'near coll. (mean)':>18} {'collisions':>10} {'mean speed m/s':>15}")
-    summary = []
-    for m in cfg.merge_inflows:
-        group = [r for r in rows if r["merge_inflow"] == m]
-        near = [r["near_collisions"] for r in group]
-        speed = [r["mean_speed"] for r in group]
-        coll = [r["collisions"] for r in group]
-        summary.append((m, near, speed))
+
+    flow = "merge" if cfg.scenario == "onramp" else "exit"
+    print(f"driver {cfg.driver}: {HumanDriver.preset(cfg.driver)}")
+    print(f"{flow + ' veh/h':>11} {'near coll. (mean)':>18} {'events':>8} {'collisions':>10} {'mean speed m/s':>15}")
+    summary: dict[float, dict[str, float]] = {}
+    for m in inflows:
+        group = [r for r in rows if r["inflow"] == m]
+        summary[m] = {
+            key: _mean([r[key] for r in group])
+            for key in ("near_collisions", "near_collision_events", "collisions", "mean_speed")
+        }
+        s = summary[m]
         print(
-            f"{m:>11.0f} {sum(near) / len(near):>18.1f} {sum(coll) / len(coll):>10.1f} {sum(speed) / len(speed):>15.2f}"
+            f"{m:>11.0f} {s['near_collisions']:>18.1f} {s['near_collision_events']:>8.1f} {s['collisions']:>10.1f} "
+            f"{s['mean_speed']:>15.2f}"
         )
+    checks = criteria(cfg, summary)
+    print("\ncriteria (means over seeds):")
+    for name, value, threshold, passed in checks:
+        print(f"  {'PASS' if passed else 'FAIL'}  {name}: {value:.3f} (needs {threshold})")
+    print(f"{sum(p for *_, p in checks)}/{len(checks)} criteria pass")
 
     fig = Figure(figsize=(10, 4))
     ax_near, ax_speed = fig.subplots(1, 2)
-    for m, near, speed in summary:
-        ax_near.scatter([m] * len(near), near, color="tab:red", alpha=0.6)
-        ax_speed.scatter([m] * len(speed), speed, color="tab:blue", alpha=0.6)
-    ax_near.plot([s[0] for s in summary], [sum(s[1]) / len(s[1]) for s in summary], color="tab:red")
-    ax_speed.plot([s[0] for s in summary], [sum(s[2]) / len(s[2]) for s in summary], color="tab:blue")
+    for m in inflows:
+        group = [r for r in rows if r["inflow"] == m]
+        ax_near.scatter([m] * len(group), [r["near_collisions"] for r in group], color="tab:red", alpha=0.6)
+        ax_speed.scatter([m] * len(group), [r["mean_speed"] for r in group], color="tab:blue", alpha=0.6)
+    ax_near.plot(list(inflows), [summary[m]["near_collisions"] for m in inflows], color="tab:red")
+    ax_speed.plot(list(inflows), [summary[m]["mean_speed"] for m in inflows], color="tab:blue")
+    label = "merging" if cfg.scenario == "onramp" else "exiting"
     ax_near.set(
-        xlabel="merging inflow (veh/h)",
+        xlabel=f"{label} inflow (veh/h)",
         ylabel="near-collision vehicle-steps per episode",
-        title="Base: safety vs merging density",
+        title=f"Base: safety vs {label} density",
     )
     ax_speed.set(
-        xlabel="merging inflow (veh/h)",
+        xlabel=f"{label} inflow (veh/h)",
         ylabel="mean speed (m/s)",
         ylim=(0, 35),
-        title="Base: efficiency vs merging density",
+        title=f"Base: efficiency vs {label} density",
     )
     fig.suptitle(
-        f"{cfg.scenario}, mainline {cfg.mainline_inflow:g} veh/h/lane, {cfg.seeds} seeds, "
+        f"{cfg.scenario}, driver {cfg.driver}, mainline {cfg.mainline_inflow:g} veh/h/lane, {cfg.seeds} seeds, "
         f"{cfg.episode_length:g} s episodes"
     )
     fig.tight_layout()
-    fig.savefig(out / "calibration.png", dpi=120)
-    print(f"wrote {out / 'calibration.png'} and {out / 'calibration.csv'}")
+    fig.savefig(out / f"{stem}.png", dpi=120)
+    print(f"wrote {out / (stem + '.png')} and {out / (stem + '.csv')}")
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@ extra for its figures).
 from __future__ import annotations
 
 from saint_torchrl.environment import (
+    DRIVER_PRESETS,
     AccVehicle,
     HumanDriver,
     Scenario,
@@ -22,6 +23,7 @@ from saint_torchrl.environment import (
 from saint_torchrl.method import ACCReward, RewardTransform, TTCReward, ZhuReward, make_agents, make_env
 
 __all__ = [
+    "DRIVER_PRESETS",
     "ACCReward",
     "AccVehicle",
     "HumanDriver",

@@ -9,7 +9,7 @@ one, never the reverse; ``pyproject.toml`` holds the contract that CI checks).
  actions        the action contract: gap and TTC* grids, both directions, the spec
  sumo           the only module that talks to SUMO (libsumo or TraCI)
  scenarios      the catalogue in ``envs/``, bring-your-own networks, netconvert
- demand         vehicle types and the per-episode route file
+ demand         vehicle types, named driver presets, the per-episode route file
  measures       pure tensor measures: TTC, near collision, headway, jerk, ...
  traffic        one interval of SUMO arrays -> ``traffic`` and the 13 features
  highway        ``SumoHighwayEnv``, the TorchRL env
@@ -29,7 +29,13 @@ from saint_torchrl.environment.actions import (
     gap_of_action,
     ttc_threshold_of_action,
 )
-from saint_torchrl.environment.demand import AccVehicle, HumanDriver, TrafficDemand
+from saint_torchrl.environment.demand import (
+    CAR_FOLLOW_MODELS,
+    DRIVER_PRESETS,
+    AccVehicle,
+    HumanDriver,
+    TrafficDemand,
+)
 from saint_torchrl.environment.highway import (
     DECISION_INTERVAL,
     EPISODE_LENGTH,
@@ -42,7 +48,9 @@ from saint_torchrl.environment.sumo import SumoError
 from saint_torchrl.environment.traffic import TrafficSummary
 
 __all__ = [
+    "CAR_FOLLOW_MODELS",
     "DECISION_INTERVAL",
+    "DRIVER_PRESETS",
     "EPISODE_LENGTH",
     "GAP_ACTIONS",
     "MAX_GAP",

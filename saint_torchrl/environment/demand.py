@@ -5,7 +5,8 @@ Poisson arrivals per source, uniform vehicle lengths, the equipped share, and (o
 which mainline vehicles exit. Two vehicle families are written:
 
 * ``human_*`` (non-equipped): SUMO's Krauss model with driver imperfection, see
-  :class:`HumanDriver` and ``docs/calibration.md`` for why these values.
+  :class:`HumanDriver`, its named calibrations :data:`DRIVER_PRESETS` and
+  ``docs/calibration.md`` for why these values.
 * ``acc_*`` (equipped): SUMO's ACC car-following model (Milanés & Shladover 2014)
   holding the gap the ACC agent commands, see :class:`AccVehicle`.
 """
@@ -14,13 +15,23 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
 
 from saint_torchrl.environment.scenarios import Scenario
 
-__all__ = ["AccVehicle", "HumanDriver", "TrafficDemand", "LENGTH_BINS", "write_routes"]
+__all__ = [
+    "CAR_FOLLOW_MODELS",
+    "DRIVER_PRESETS",
+    "LENGTH_BINS",
+    "AccVehicle",
+    "HumanDriver",
+    "TrafficDemand",
+    "write_routes",
+]
 
 # Vehicle length is uniform on [4, 5] m (paper, section 5). SUMO ties length to the
 # vehicle type, so lengths are drawn from ten equal-width bins, each its own type.
@@ -29,6 +40,8 @@ HUMAN_PREFIX, ACC_PREFIX = "human_", "acc_"
 # Above this a lane cannot carry the flow (SUMO's insertion capacity at 0.1 s steps is
 # about 2600 veh/h/lane with these drivers); larger values are almost surely unit errors.
 MAX_LANE_FLOW = 2600.0
+# The Krauss family (the paper: "Krauss with driver imperfection").
+CAR_FOLLOW_MODELS = ("Krauss", "KraussPS", "KraussOrig1")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -37,14 +50,20 @@ class HumanDriver:
 
     SUMO's default Krauss driver is collision-free and free-flowing at the paper's
     inflow, so the paper's Base (many near collisions, merging breakdown) needs
-    modelled imperfection. Calibrated on the on-ramp (``recipes/calibrate_base.py``,
-    ``docs/calibration.md``): a 1.5 s reaction time (the driver updates every 1.5 s
-    instead of every 0.1 s step) and more dawdling (sigma 0.7 instead of 0.5), with
-    SUMO's default lane changing. Stronger settings (sigma 0.9, lcAssertive 5) make
-    even the mainline alone break down at 1800 veh/h/lane.
+    modelled imperfection. The defaults are the ``"paper-regime"`` calibration
+    (``recipes/calibrate_base.py``, ``docs/calibration.md``): a 0.8 s reaction time
+    (the driver updates its speed every 0.8 s instead of every 0.1 s step), a 1.3 s
+    desired headway, SUMO's default dawdling (sigma 0.5) and reluctant discretionary
+    lane changing (lcSpeedGain 0.2). On the on-ramp it flows at ~25 m/s with light
+    merging and breaks down to ~15 m/s under heavy merging, with near collisions that
+    grow with merging and almost no real collision. The first calibration (1.5 s
+    reaction time, sigma 0.7, tau 1.0) is kept as the ``"v1"`` preset: see
+    :data:`DRIVER_PRESETS` and :meth:`preset`.
+
+    Fields left ``None`` are not written, so SUMO's own default applies.
 
     Args:
-        sigma: Krauss driver imperfection in [0, 1] (SUMO default 0.5).
+        sigma: Krauss driver imperfection (dawdling) in [0, 1] (SUMO default 0.5).
         tau: desired time headway in s (SUMO default 1.0).
         reaction_time: SUMO ``actionStepLength`` in s: how often the driver updates.
         lc_assertive: LC2013 ``lcAssertive`` (accepts smaller gaps when > 1).
@@ -53,24 +72,63 @@ class HumanDriver:
         accel: m/s^2. 2.6 is the bound the paper's comfort reward assumes.
         decel: m/s^2, above the 2-3 m/s^2 comfort range so discomfort is measurable.
         emergency_decel: m/s^2.
+        car_follow_model: SUMO ``carFollowModel``, one of the Krauss family
+            (:data:`CAR_FOLLOW_MODELS`; the paper: "Krauss with driver imperfection").
+        lc_speed_gain: LC2013 ``lcSpeedGain`` (eagerness for lane changes that gain
+            speed; SUMO default 1, 0 disables them); ``None``: not written.
+        lc_keep_right: LC2013 ``lcKeepRight`` (eagerness to return to the right lane;
+            SUMO default 1); ``None``: not written.
+
+    Examples:
+        >>> from saint_torchrl import HumanDriver
+        >>> HumanDriver() == HumanDriver.preset("paper-regime")
+        True
+        >>> HumanDriver.preset("v1").vtype_attributes()["actionStepLength"]
+        '1.5'
+        >>> HumanDriver(sigma=0.9).sigma
+        0.9
     """
 
-    sigma: float = 0.7
-    tau: float = 1.0
-    reaction_time: float = 1.5
+    sigma: float = 0.5
+    tau: float = 1.3
+    reaction_time: float = 0.8
     lc_assertive: float = 1.0
     lc_cooperative: float = 1.0
     speed_dev: float = 0.1
     accel: float = 2.6
     decel: float = 4.5
     emergency_decel: float = 9.0
+    car_follow_model: str = "Krauss"
+    lc_speed_gain: float | None = 0.2
+    lc_keep_right: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.car_follow_model not in CAR_FOLLOW_MODELS:
+            raise ValueError(f"car_follow_model must be one of {CAR_FOLLOW_MODELS}, got {self.car_follow_model!r}")
+
+    @classmethod
+    def preset(cls, name: str) -> HumanDriver:
+        """The named calibration from :data:`DRIVER_PRESETS`.
+
+        Args:
+            name: ``"paper-regime"`` (today's default) or ``"v1"`` (the first calibration).
+
+        Raises:
+            ValueError: for an unknown name, listing the allowed ones.
+        """
+        try:
+            return DRIVER_PRESETS[name]
+        except (KeyError, TypeError):
+            raise ValueError(f"driver preset must be one of {sorted(DRIVER_PRESETS)}, got {name!r}") from None
 
     def steering_attributes(self) -> dict[str, str]:
         """Lane changing, desired speed and bounds: what the driver keeps in an equipped car."""
+        optional = {"lcSpeedGain": self.lc_speed_gain, "lcKeepRight": self.lc_keep_right}
         return {
             "laneChangeModel": "LC2013",
             "lcAssertive": f"{self.lc_assertive}",
             "lcCooperative": f"{self.lc_cooperative}",
+            **{key: f"{value}" for key, value in optional.items() if value is not None},
             "speedDev": f"{self.speed_dev}",
             "accel": f"{self.accel}",
             "decel": f"{self.decel}",
@@ -78,13 +136,40 @@ class HumanDriver:
         }
 
     def vtype_attributes(self) -> dict[str, str]:
+        """The ``<vType>`` attributes of the non-equipped types (``minGap`` 0 is written beside them)."""
         return {
-            "carFollowModel": "Krauss",
+            "carFollowModel": self.car_follow_model,
             "sigma": f"{self.sigma}",
             "tau": f"{self.tau}",
             "actionStepLength": f"{self.reaction_time}",
             **self.steering_attributes(),
         }
+
+
+#: The named human-driver calibrations (``docs/calibration.md``), so that results under
+#: each can be compared: ``"paper-regime"`` is the default :class:`HumanDriver`;
+#: ``"v1"`` is the first calibration (1.5 s reaction time, sigma 0.7, tau 1.0, SUMO's
+#: default lane changing), whose Base crashes ~120-150 times per 7-minute run at
+#: 1200 veh/h merging and slows only from ~22 to ~16 m/s under merging.
+DRIVER_PRESETS: Mapping[str, HumanDriver] = MappingProxyType(
+    {
+        "paper-regime": HumanDriver(),
+        "v1": HumanDriver(
+            sigma=0.7,
+            tau=1.0,
+            reaction_time=1.5,
+            lc_assertive=1.0,
+            lc_cooperative=1.0,
+            speed_dev=0.1,
+            accel=2.6,
+            decel=4.5,
+            emergency_decel=9.0,
+            car_follow_model="Krauss",
+            lc_speed_gain=None,
+            lc_keep_right=None,
+        ),
+    }
+)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -42,7 +42,7 @@ class Config:
     merge_inflows: tuple[float, ...] = (0.0, 200.0, 600.0, 1000.0, 1200.0, 1400.0, 1800.0, 2200.0)  # veh/h (onramp)
     exit_inflows: tuple[float, ...] = (0.0, 400.0, 800.0, 1200.0, 1600.0, 2000.0)  # veh/h (offramp; paper to 2000)
     mainline_inflow: float = TrafficDemand.mainline_inflow  # veh/h/lane (paper)
-    seeds: int = 3  # Base episodes per inflow
+    seeds: int = 5  # Base episodes per inflow
     first_seed: int = 1000  # traffic seed of the first episode
     episode_length: float = EPISODE_LENGTH  # s (paper: 7 min)
     workers: int = 2  # processes, one SUMO each

@@ -53,10 +53,11 @@ class HumanDriver:
     modelled imperfection. The defaults are the ``"paper-regime"`` calibration
     (``recipes/calibrate_base.py``, ``docs/calibration.md``): a 0.8 s reaction time
     (the driver updates its speed every 0.8 s instead of every 0.1 s step), a 1.3 s
-    desired headway, SUMO's default dawdling (sigma 0.5) and reluctant discretionary
-    lane changing (lcSpeedGain 0.2). On the on-ramp it flows at ~25 m/s with light
-    merging and breaks down to ~15 m/s under heavy merging, with near collisions that
-    grow with merging and almost no real collision. The first calibration (1.5 s
+    desired headway, SUMO's default dawdling (sigma 0.5), a narrower desired-speed
+    spread (speedDev 0.05) and reluctant discretionary lane changing (lcSpeedGain
+    0.2). On the on-ramp it flows at ~26 m/s with light merging and breaks down to
+    ~15 m/s under heavy merging, with near collisions that grow with merging and
+    (in the calibration runs) no real collision. The first calibration (1.5 s
     reaction time, sigma 0.7, tau 1.0) is kept as the ``"v1"`` preset: see
     :data:`DRIVER_PRESETS` and :meth:`preset`.
 
@@ -94,7 +95,7 @@ class HumanDriver:
     reaction_time: float = 0.8
     lc_assertive: float = 1.0
     lc_cooperative: float = 1.0
-    speed_dev: float = 0.1
+    speed_dev: float = 0.05
     accel: float = 2.6
     decel: float = 4.5
     emergency_decel: float = 9.0

@@ -50,7 +50,9 @@ logger = logging.getLogger(__name__)
 
 # Bump when what a run measures changes (a metric added or redefined): rows of another
 # version are not "done", so the same command reruns them (later lines win on reading).
-HARNESS_VERSION = 1
+# 2: the default human driver became the "paper-regime" calibration (docs/calibration.md);
+# a run's id does not include the driver, so version-1 rows are of the "v1" driver.
+HARNESS_VERSION = 2
 BACKENDS = ("process", "ray")
 _ENV_FIELDS = (*TRAFFIC_SETTINGS, "seed")
 

@@ -47,13 +47,9 @@ class Config:
     episode_length: float = EPISODE_LENGTH  # s (paper: 7 min)
     workers: int = 2  # processes, one SUMO each
     out_dir: str = "docs"  # where the csv and png go
-    free_inflow: float = (
-        200.0  # veh/h, the light merging that must flow freely (offramp: the lowest exiting inflow > 0)
-    )
+    free_inflow: float = 200.0  # veh/h, light merging that must flow freely (offramp: lowest exiting inflow > 0)
     free_speed: float = 24.0  # m/s, the least mean speed of free flow (at free_inflow, and at 0 veh/h)
-    heavy_inflow: float = (
-        1800.0  # veh/h, the heavy merging that must break the mainline down (offramp: the top exiting inflow)
-    )
+    heavy_inflow: float = 1800.0  # veh/h, heavy merging that must break the mainline down (offramp: top exit inflow)
     breakdown_ratio: float = 0.65  # the most mean speed at heavy_inflow may keep of that at free_inflow (onramp)
     exit_breakdown_ratio: float = 0.85  # the same for the top exiting inflow on the off-ramp
     collision_inflow: float = TrafficDemand.merge_inflow  # veh/h, where real collisions must be rare (default)

@@ -42,6 +42,7 @@ class Config:
     traci_repeats: int = 1  # env episodes over TraCI (0: none)
     seed: int = 7  # traffic seed of every repeat (and of the action sequence)
     max_vehicles: int = MAX_VEHICLES  # slots of the env's per-vehicle tensors
+    driver: str = "paper-regime"  # the human driver's calibration (DRIVER_PRESETS)
 
 
 class Replay:
@@ -65,6 +66,7 @@ def make_env(args: Config, backend: str = "libsumo") -> SumoHighwayEnv:
         episode_length=args.episode_length,
         backend=backend,
         max_vehicles=args.max_vehicles,
+        driver=args.driver,
     )
 
 
@@ -123,7 +125,10 @@ def main(args: Config) -> None:
         )
     traci_times = [env_episode(args, actions, "traci")[0] for _ in range(args.traci_repeats)]
     bare, raw, env = (statistics.median(t) for t in (bare_times, raw_times, env_times))
-    print(f"scenario={args.scenario} penetration={args.penetration_rate} episode={args.episode_length:g} s")
+    print(
+        f"scenario={args.scenario} penetration={args.penetration_rate} driver={args.driver} "
+        f"episode={args.episode_length:g} s"
+    )
     print(f"bare simulation median: {bare:.3f} s")
     print(f"raw libsumo loop median: {raw:.3f} s (raw/bare = {raw / bare:.2f})")
     print(f"env.rollout libsumo median: {env:.3f} s (env/bare = {env / bare:.2f})")

@@ -24,6 +24,7 @@ from tqdm import tqdm
 
 from saint_torchrl.environment import TRAFFIC_SETTINGS, TrafficDemand
 from saint_torchrl.method import TrainConfig, load_greedy_policy, make_env, train
+from saint_torchrl.method.runs import SETTINGS_BEFORE_THEY_EXISTED
 from saint_torchrl.reproduction import RandomActions, base_policy, evaluate
 
 
@@ -65,6 +66,7 @@ def main(cfg: Config) -> None:
         policy, trained = load_greedy_policy(run_dir)
         trained_frames[method] = trained["trained_frames"]
         evaluated = {**dataclasses.asdict(TrainConfig()), **env_kwargs, "penetration_rate": cfg.penetration_rate}
+        trained = {**SETTINGS_BEFORE_THEY_EXISTED, **trained}  # an older run used the earlier values
         for key in TRAFFIC_SETTINGS:
             if trained[key] != evaluated[key]:
                 print(f"note: {method} was trained with {key}={trained[key]}, is evaluated with {evaluated[key]}")

@@ -31,7 +31,9 @@ from saint_torchrl.environment.actions import (
 )
 from saint_torchrl.environment.demand import (
     CAR_FOLLOW_MODELS,
+    DEFAULT_DRIVER,
     DRIVER_PRESETS,
+    LEGACY_DRIVER,
     AccVehicle,
     HumanDriver,
     TrafficDemand,
@@ -50,7 +52,9 @@ from saint_torchrl.environment.traffic import TrafficSummary
 __all__ = [
     "CAR_FOLLOW_MODELS",
     "DECISION_INTERVAL",
+    "DEFAULT_DRIVER",
     "DRIVER_PRESETS",
+    "LEGACY_DRIVER",
     "EPISODE_LENGTH",
     "GAP_ACTIONS",
     "MAX_GAP",

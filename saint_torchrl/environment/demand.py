@@ -25,7 +25,9 @@ from saint_torchrl.environment.scenarios import Scenario
 
 __all__ = [
     "CAR_FOLLOW_MODELS",
+    "DEFAULT_DRIVER",
     "DRIVER_PRESETS",
+    "LEGACY_DRIVER",
     "LENGTH_BINS",
     "AccVehicle",
     "HumanDriver",
@@ -146,6 +148,9 @@ class HumanDriver:
             **self.steering_attributes(),
         }
 
+
+DEFAULT_DRIVER = "paper-regime"  # the preset HumanDriver() is
+LEGACY_DRIVER = "v1"  # the driver of everything recorded before the presets existed
 
 #: The named human-driver calibrations (``docs/calibration.md``), so that results under
 #: each can be compared: ``"paper-regime"`` is the default :class:`HumanDriver`;

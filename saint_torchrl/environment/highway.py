@@ -53,6 +53,7 @@ TRAFFIC_SETTINGS = (
     "merge_inflow",
     "exit_inflow",
     "mainline_inflow",
+    "driver",
     "decision_interval",
     "episode_length",
 )
@@ -119,7 +120,9 @@ class SumoHighwayEnv(EnvBase):
         leader_lookahead: m within which leaders are found (TTC is +inf beyond).
         near_collision_gap: m (paper: 2.5).
         initial_gap, initial_ttc_threshold: in force before the first decision.
-        driver: non-equipped driver model. acc_vehicle: equipped vehicle model.
+        driver: non-equipped driver model, or the name of a calibration in
+            :data:`~saint_torchrl.environment.demand.DRIVER_PRESETS` (``"paper-regime"``, ``"v1"``).
+        acc_vehicle: equipped vehicle model.
         time_to_teleport: SUMO's ``--time-to-teleport`` in s.
         work_dir: where route files go (default: a private temporary folder).
         first_episode: index of the first episode drawn from ``seed`` (and after every
@@ -155,12 +158,16 @@ class SumoHighwayEnv(EnvBase):
         near_collision_gap: float = NEAR_COLLISION_GAP,
         initial_gap: float = 10.0,
         initial_ttc_threshold: float = 4.0,
-        driver: HumanDriver = HumanDriver(),
+        driver: HumanDriver | str = HumanDriver(),
         acc_vehicle: AccVehicle = AccVehicle(),
         time_to_teleport: float = 300.0,
         work_dir: str | Path | None = None,
         first_episode: int = 0,
     ):
+        if isinstance(driver, str):
+            driver = HumanDriver.preset(driver)  # an unknown name fails here, listing the presets
+        elif not isinstance(driver, HumanDriver):
+            raise ValueError(f"driver must be a HumanDriver or a preset name, got {type(driver).__name__}")
         if isinstance(scenario, str):
             scenario = Scenario.load(scenario)
         elif not isinstance(scenario, Scenario):

@@ -45,7 +45,8 @@ VEHICLE_VARIABLES = (VAR_SPEED, VAR_ACCELERATION, VAR_LANE_ID, VAR_LEADER)
 _READERS = tuple(map(itemgetter, VEHICLE_VARIABLES))  # a vehicle's subscription dict -> one variable
 BACKENDS = ("libsumo", "traci")
 # Vehicle slots by default: 1.7x the most vehicles measured in any catalogue condition
-# (295 on the off-ramp at 2400 veh/h exiting, all human drivers). Every per-vehicle
+# (295 on the off-ramp at 2400 veh/h exiting under the "v1" driver; 251 on the on-ramp
+# at 2200 veh/h merging under "paper-regime"; no equipped vehicle). Every per-vehicle
 # tensor is this wide, so it sets the memory of a decision (README, Speed).
 MAX_VEHICLES = 512
 NO_LEADER = ("", -1.0)  # libsumo reports this; TraCI reports None

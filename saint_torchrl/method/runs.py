@@ -28,7 +28,7 @@ from torchrl.collectors import Collector
 from torchrl.envs import EnvBase
 from torchrl.record.loggers import CSVLogger, WandbLogger
 
-from saint_torchrl.environment.demand import TrafficDemand
+from saint_torchrl.environment.demand import DEFAULT_DRIVER, LEGACY_DRIVER, HumanDriver, TrafficDemand
 from saint_torchrl.environment.highway import DECISION_INTERVAL, EPISODE_LENGTH
 from saint_torchrl.method.rewards import (
     DEFAULT_TTC_READING,
@@ -47,7 +47,7 @@ from saint_torchrl.method.training import (
 )
 from saint_torchrl.method.ttc_readings import check_reading
 
-__all__ = ["ProgressBar", "ProgressFactory", "RunConfig", "TrainingRun"]
+__all__ = ["SETTINGS_BEFORE_THEY_EXISTED", "ProgressBar", "ProgressFactory", "RunConfig", "TrainingRun"]
 
 logger = logging.getLogger(__name__)
 
@@ -81,6 +81,7 @@ class RunConfig:
     merge_inflow: float = TrafficDemand.merge_inflow  # veh/h entering from the on-ramp
     exit_inflow: float = TrafficDemand.exit_inflow  # veh/h leaving by the off-ramp
     mainline_inflow: float = TrafficDemand.mainline_inflow  # veh/h per mainline lane (paper)
+    driver: str = DEFAULT_DRIVER  # the human drivers' calibration: "paper-regime" or "v1" (docs/calibration.md)
     decision_interval: float = DECISION_INTERVAL  # s between ACC decisions (paper)
     episode_length: float = EPISODE_LENGTH  # s of simulated time per episode (paper: 7 min)
     seed: int = 0  # seeds torch and the env's episodes
@@ -124,6 +125,7 @@ class RunConfig:
             merge_inflow=self.merge_inflow,
             exit_inflow=self.exit_inflow,
             mainline_inflow=self.mainline_inflow,
+            driver=self.driver,
             decision_interval=self.decision_interval,
             episode_length=self.episode_length,
         )
@@ -133,6 +135,7 @@ class RunConfig:
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
         check_reading(self.ttc_reading, name="ttc_reading")
+        HumanDriver.preset(self.driver)  # an unknown preset fails here, listing the presets
         if self.logger not in LOGGERS:
             raise ValueError(f"logger must be one of {LOGGERS}, got {self.logger!r}")
         if self.backend not in BACKENDS:
@@ -154,7 +157,7 @@ class RunConfig:
 # what may differ between a run and its resumption
 # Settings added after runs were already recorded, with the value those runs used: a
 # checkpoint that lacks one resumes (and is checked) with that value, not today's default.
-SETTINGS_BEFORE_THEY_EXISTED = {"ttc_reading": LEGACY_TTC_READING}
+SETTINGS_BEFORE_THEY_EXISTED = {"ttc_reading": LEGACY_TTC_READING, "driver": LEGACY_DRIVER}
 RESUME_FREE = {
     "total_frames",
     "resume",

@@ -27,7 +27,7 @@ import dataclasses
 from collections.abc import Sequence
 
 from saint_torchrl.environment.actions import MAX_TTC_THRESHOLD
-from saint_torchrl.environment.demand import TrafficDemand
+from saint_torchrl.environment.demand import DEFAULT_DRIVER, TrafficDemand
 from saint_torchrl.environment.highway import EPISODE_LENGTH
 from saint_torchrl.reproduction.evaluation import EVALUATION_METHODS
 from saint_torchrl.reproduction.sweeps import RunSpec
@@ -188,6 +188,7 @@ def paper_experiments(
     merge_inflow: float = TrafficDemand.merge_inflow,
     exit_inflow: float = TrafficDemand.exit_inflow,
     episode_length: float = EPISODE_LENGTH,
+    driver: str = DEFAULT_DRIVER,
 ) -> dict[str, Experiment]:
     """The paper's experiments (see the module table), with their grids as arguments.
 
@@ -199,8 +200,9 @@ def paper_experiments(
         penetration_rate, merge_inflow, exit_inflow: held values where not swept
             (the agents are trained at these).
         episode_length: s per run (paper: 7 min).
+        driver: the human drivers' calibration (a preset of ``DRIVER_PRESETS``).
     """
-    held = {"episode_length": episode_length}
+    held = {"episode_length": episode_length, "driver": driver}
     on = {**held, "merge_inflow": merge_inflow}
     off = {**held, "exit_inflow": exit_inflow}
     comparison = ("base", "zhu", "saint")

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from saint_torchrl.environment.demand import TrafficDemand
+from saint_torchrl.environment.demand import DEFAULT_DRIVER, LEGACY_DRIVER, TrafficDemand
 from saint_torchrl.environment.highway import EPISODE_LENGTH
 from saint_torchrl.reproduction.evaluation import EVALUATION_METHODS
 from saint_torchrl.reproduction.experiments import (
@@ -67,6 +67,7 @@ class SweepPlan:
     merge_inflow: float = TrafficDemand.merge_inflow  # veh/h
     exit_inflow: float = TrafficDemand.exit_inflow  # veh/h
     episode_length: float = EPISODE_LENGTH  # s (paper: 7 min)
+    driver: str = DEFAULT_DRIVER  # the human drivers' calibration: "paper-regime" or "v1" (docs/calibration.md)
     # the space-time diagram (Base vs SAINT-ACC, on-ramp)
     spacetime: bool = True  # draw it (two extra episodes)
     spacetime_penetration_rate: float = 0.8  # share of equipped vehicles in SAINT-ACC's panel
@@ -86,6 +87,7 @@ class SweepPlan:
         values: dict[str, Any] = {
             key: tuple(value) if isinstance(value, list) else value for key, value in saved.items()
         }
+        values.setdefault("driver", LEGACY_DRIVER)  # a sweep recorded before the setting ran the first driver
         return cls(**values)
 
     def selected(self) -> list[str]:
@@ -141,6 +143,7 @@ def build_specs(plan: SweepPlan) -> dict[str, tuple[Experiment, list[RunSpec]]]:
         merge_inflow=plan.merge_inflow,
         exit_inflow=plan.exit_inflow,
         episode_length=plan.episode_length,
+        driver=plan.driver,
     )
     if plan.workers < 0:
         raise ValueError(f"workers must be >= 0 (0: all cores), got {plan.workers}")

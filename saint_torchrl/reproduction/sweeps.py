@@ -31,7 +31,7 @@ from pathlib import Path
 
 import torch
 
-from saint_torchrl.environment.demand import TrafficDemand
+from saint_torchrl.environment.demand import DEFAULT_DRIVER, LEGACY_DRIVER, HumanDriver, TrafficDemand
 from saint_torchrl.environment.highway import DECISION_INTERVAL, EPISODE_LENGTH, TRAFFIC_SETTINGS, SumoHighwayEnv
 from saint_torchrl.method.runs import ProgressFactory
 from saint_torchrl.reproduction.evaluation import ABLATION_THRESHOLD, make_policy, run_episode
@@ -50,11 +50,15 @@ logger = logging.getLogger(__name__)
 
 # Bump when what a run measures changes (a metric added or redefined): rows of another
 # version are not "done", so the same command reruns them (later lines win on reading).
-# 2: the default human driver became the "paper-regime" calibration (docs/calibration.md);
-# a run's id does not include the driver, so version-1 rows are of the "v1" driver.
-HARNESS_VERSION = 2
+# (A new setting needs no bump: see _SETTINGS_BEFORE_THEY_EXISTED.)
+HARNESS_VERSION = 1
 BACKENDS = ("process", "ray")
 _ENV_FIELDS = (*TRAFFIC_SETTINGS, "seed")
+# Settings added after runs were recorded, with the value every earlier run had: a spec
+# at that value keeps the run id it had before the field existed (so the recorded rows
+# still count), any other value gets a new id.
+_SETTINGS_BEFORE_THEY_EXISTED = {"driver": LEGACY_DRIVER}
+_NEVER = object()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,6 +87,7 @@ class RunSpec:
     checkpoint_sha: str | None = None
     ttc_threshold: float | None = None
     keep_latencies: bool = False
+    driver: str = DEFAULT_DRIVER
     experiment: str = ""
     x: float = 0.0
     run: int = 0
@@ -106,7 +111,9 @@ class RunSpec:
         episode_length: float = EPISODE_LENGTH,
         ttc_threshold: float | None = None,
         keep_latencies: bool = False,
+        driver: str = DEFAULT_DRIVER,
     ) -> RunSpec:
+        HumanDriver.preset(driver)  # an unknown preset fails here, before any run
         if method == "base":  # no intelligent ACC: the same traffic at every nominal rate and interval
             penetration_rate, decision_interval = 0.0, DECISION_INTERVAL
         if method == "ablation":
@@ -131,6 +138,7 @@ class RunSpec:
             checkpoint_sha=sha,
             ttc_threshold=None if ttc_threshold is None else float(ttc_threshold),
             keep_latencies=keep_latencies,
+            driver=driver,
             experiment=experiment,
             x=float(x),
             run=int(run),
@@ -142,6 +150,7 @@ class RunSpec:
             f.name: getattr(self, f.name)
             for f in dataclasses.fields(self)
             if f.name not in ("experiment", "x", "run", "checkpoint")
+            and _SETTINGS_BEFORE_THEY_EXISTED.get(f.name, _NEVER) != getattr(self, f.name)
         }
         return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:16]
 

@@ -88,3 +88,13 @@ def test_the_new_default_crashes_less_than_v1_under_heavy_merging():
     old, new = collisions(HumanDriver.preset("v1")), collisions(HumanDriver())
     assert old >= 10  # the first calibration's demolition derby (46 with this seed)
     assert new < old
+
+
+def test_the_env_takes_a_preset_by_name():
+    env = SumoHighwayEnv("onramp", driver="v1", episode_length=10.0)
+    try:
+        assert env.driver == HumanDriver.preset("v1")
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match=r"driver preset must be one of \['paper-regime', 'v1'\]"):
+        SumoHighwayEnv("onramp", driver="v2")

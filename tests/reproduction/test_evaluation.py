@@ -211,3 +211,15 @@ def test_a_run_that_fails_twice_is_named_and_the_sweep_goes_on(checkpoints, tmp_
     failed = [json.loads(line) for line in failures_path(results).read_text().splitlines()]
     assert [f["run_id"] for f in failed] == [specs[0].run_id] and "FileNotFoundError" in failed[0]["error"]
     assert len(load_results(results)) == 2  # no partial row for the failed run
+
+
+def test_the_driver_is_part_of_a_run_and_v1_runs_keep_their_recorded_ids():
+    # the first row of docs/reproduction/results.jsonl, recorded before the driver was a setting
+    settings = dict(experiment="penetration_on", method="base", scenario="onramp", x=0.8, run=0, seed=10000)
+    assert RunSpec.make(**settings, driver="v1").run_id == "78a0be31d0cc527b"
+    assert RunSpec.make(**settings).driver == "paper-regime"
+    assert RunSpec.make(**settings).run_id != "78a0be31d0cc527b"  # another driver is another run
+    with pytest.raises(ValueError, match="driver preset must be one of"):
+        RunSpec.make(**settings, driver="v2")
+    assert SweepPlan.from_dict({"runs": 2}).driver == "v1"  # a sweep saved before the setting
+    assert SweepPlan().driver == "paper-regime"

@@ -32,11 +32,15 @@ class Config:
     workers: int = 2  # processes, one SUMO each
     experiments: tuple[str, ...] = ("all",)  # the paper's experiments, or some of them
     checkpoint_dir: str = "docs/results"  # the agents evaluated
+    driver: str = ""  # the human drivers' calibration ("paper-regime", "v1"); empty: the plan's default
 
 
 def main(args: Config) -> None:
     torch.set_num_threads(1)
-    plan = SweepPlan(experiments=args.experiments, runs=args.runs_per_point, checkpoint_dir=args.checkpoint_dir)
+    driver = {"driver": args.driver} if args.driver else {}
+    plan = SweepPlan(
+        experiments=args.experiments, runs=args.runs_per_point, checkpoint_dir=args.checkpoint_dir, **driver
+    )
     grid = {spec.run_id: spec for _, specs in build_specs(plan).values() for spec in specs}
     sample = {run_id: spec for run_id, spec in grid.items() if spec.run == 0}
     print(f"grid: {len(grid)} distinct runs at {args.runs_per_point} per point; sample: {len(sample)} (run 0 of each)")

@@ -22,8 +22,9 @@ from pathlib import Path
 import tyro
 from tqdm import tqdm
 
-from saint_torchrl.environment import TRAFFIC_SETTINGS, TrafficDemand
+from saint_torchrl.environment import DEFAULT_DRIVER, TRAFFIC_SETTINGS, TrafficDemand
 from saint_torchrl.method import TrainConfig, load_greedy_policy, make_env, train
+from saint_torchrl.method.rewards import DEFAULT_TTC_READING
 from saint_torchrl.method.runs import SETTINGS_BEFORE_THEY_EXISTED
 from saint_torchrl.reproduction import RandomActions, base_policy, evaluate
 
@@ -33,6 +34,8 @@ class Config:
     scenario: str = "onramp"  # "onramp" or "offramp"
     penetration_rate: float = 0.4  # share of equipped vehicles, training and evaluation
     merge_inflow: float = TrafficDemand.merge_inflow  # veh/h
+    driver: str = DEFAULT_DRIVER  # human drivers' calibration: "paper-regime" or "v1" (docs/calibration.md)
+    ttc_reading: str = DEFAULT_TTC_READING  # what one FP / FN of R_TTC is (docs/ttc_readings.md)
     train_frames: int = 6300  # decisions per method: 15 episodes of 420
     seed: int = 0  # training seed (and the random policy's)
     eval_seeds: int = 3  # held-out traffic seeds (paired across methods)
@@ -43,7 +46,7 @@ class Config:
 
 
 def main(cfg: Config) -> None:
-    env_kwargs = dict(scenario=cfg.scenario, merge_inflow=cfg.merge_inflow)
+    env_kwargs = dict(scenario=cfg.scenario, merge_inflow=cfg.merge_inflow, driver=cfg.driver)
     policies, trained_frames = {}, {}
     for method, given in (("saint", cfg.saint_run), ("zhu", cfg.zhu_run)):
         if given:
@@ -57,6 +60,7 @@ def main(cfg: Config) -> None:
                     penetration_rate=cfg.penetration_rate,
                     out_dir=f"{cfg.out_dir}/{method}",
                     checkpoint_frames=cfg.train_frames,
+                    ttc_reading=cfg.ttc_reading,
                     **env_kwargs,
                 ),
                 progress=tqdm,
@@ -79,14 +83,17 @@ def main(cfg: Config) -> None:
     for name in tqdm(policies, desc="evaluating methods"):
         policy, rate = policies[name]
         # every env scores SAINT-ACC's rewards, so they can be compared across methods
-        make = functools.partial(make_env, "saint", penetration_rate=rate, keep_traffic=True, **env_kwargs)
+        make = functools.partial(
+            make_env, "saint", penetration_rate=rate, ttc_reading=cfg.ttc_reading, keep_traffic=True, **env_kwargs
+        )
         results[name] = evaluate(lambda seed, make=make: make(seed=seed), policy, seeds)
 
     Path(cfg.out_dir).mkdir(parents=True, exist_ok=True)
     (Path(cfg.out_dir) / "results.json").write_text(json.dumps(results, indent=1))
     labels = {"saint": "SAINT-ACC", "zhu": "Zhu", "random": "random", "base": "Base"}
     print(
-        f"\n{cfg.scenario}, penetration {cfg.penetration_rate:.0%}, merging {cfg.merge_inflow:g} veh/h; "
+        f"\n{cfg.scenario}, penetration {cfg.penetration_rate:.0%}, merging {cfg.merge_inflow:g} veh/h, "
+        f"driver {cfg.driver!r}, R_TTC reading {cfg.ttc_reading!r}; "
         f"trained decisions: SAINT {trained_frames['saint']}, Zhu {trained_frames['zhu']}; "
         f"{cfg.eval_seeds} held-out seeds (mean ± sd)"
     )

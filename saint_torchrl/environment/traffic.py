@@ -124,8 +124,8 @@ DECISION_KEYS = tuple(key for key, (kind, _, _) in TRAFFIC_SCHEMA.items() if kin
 class TrafficSummary(Transform):
     """Keeps only the per-decision scalars of ``traffic`` (counts, mean speed, ...): what learners may see.
 
-    The per-vehicle, per-sub-step tensors (``[K, S]`` and ``[S]``, about 0.5 MB a decision
-    at the default 1024 slots) are what reward transforms read; a replay buffer or a
+    The per-vehicle, per-sub-step tensors (``[K, S]`` and ``[S]``, 122 KiB a decision at
+    the default 512 slots) are what reward transforms read; a replay buffer or a
     pipe has no use for them. Place this transform after the rewards:
     :func:`~saint_torchrl.method.training.make_env` does unless ``keep_traffic=True``.
     The scalars (:data:`DECISION_KEYS`, 4-8 bytes each) stay for logging.

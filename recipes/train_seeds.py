@@ -1,0 +1,106 @@
+"""Train several seeds of SAINT-ACC and Zhu per scenario, a few at a time, resumable.
+
+    python recipes/train_seeds.py                                  # 5 seeds x (saint, zhu) x (onramp, offramp)
+    python recipes/train_seeds.py --scenarios onramp --seeds 0 1   # a part of it
+    python recipes/train_seeds.py --total-frames 2000 --runs-dir runs/try --policy-dir runs/try/policies
+
+Each training is ``saint_torchrl.method.train`` with the paper's defaults (and this
+config's driver and R_TTC reading) in ``<runs-dir>/<method>-<scenario>-s<seed>``. Run the
+same command again after an interruption: a finished training (its ``policy.pt``
+exists) is skipped, an interrupted one resumes from its last checkpoint. Every finished
+policy (a few KB) and its summary are copied to ``<policy-dir>`` as
+``<method>-<scenario>-s<seed>-policy.pt`` / ``-summary.json``, where
+``recipes/evaluate.py --checkpoint-dir`` finds them. The ablation needs no training of
+its own: it evaluates SAINT-ACC's ACC agent with a constant TTC*.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import multiprocessing as mp
+import shutil
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import tyro
+from tqdm import tqdm
+
+from saint_torchrl.environment import DEFAULT_DRIVER
+from saint_torchrl.method import TrainConfig, train
+from saint_torchrl.method.rewards import DEFAULT_TTC_READING
+
+
+@dataclasses.dataclass
+class Config:
+    methods: tuple[str, ...] = ("saint", "zhu")  # "saint" (TTC + ACC agents) and/or "zhu"
+    scenarios: tuple[str, ...] = ("onramp", "offramp")  # catalogue scenarios, trained in this order
+    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)  # training seeds (torch and the training traffic)
+    workers: int = 2  # trainings at once, each in its own process with its own SUMO
+    total_frames: int = TrainConfig.total_frames  # decisions per training (paper: 100 episodes of 420)
+    driver: str = DEFAULT_DRIVER  # human drivers' calibration: "paper-regime" or "v1" (docs/calibration.md)
+    ttc_reading: str = DEFAULT_TTC_READING  # what one FP / FN of R_TTC is (docs/ttc_readings.md)
+    runs_dir: str = "runs/seeds"  # one run folder per training (logs, checkpoint.pt, policy.pt)
+    policy_dir: str = "docs/results/paper-regime"  # where finished policies and summaries are copied
+
+
+def configs(cfg: Config) -> list[TrainConfig]:
+    """Every training, scenario-major: all seeds of the first scenario finish first."""
+    runs = []
+    for scenario in cfg.scenarios:
+        for seed in cfg.seeds:
+            for method in cfg.methods:
+                name = f"{method}-{scenario}-s{seed}"
+                run = TrainConfig(
+                    method=method,
+                    scenario=scenario,
+                    seed=seed,
+                    total_frames=cfg.total_frames,
+                    driver=cfg.driver,
+                    ttc_reading=cfg.ttc_reading,
+                    out_dir=str(Path(cfg.runs_dir) / name),
+                    logger="csv",
+                    progress=False,
+                )
+                run.validate()  # every training's settings are checked before any starts
+                runs.append(run)
+    return runs
+
+
+def train_one(run: TrainConfig) -> dict:
+    """One training in a worker process; resumes when the run folder holds a checkpoint."""
+    run = dataclasses.replace(run, resume=(Path(run.out_dir) / "checkpoint.pt").is_file())
+    return train(run)
+
+
+def publish(run: TrainConfig, policy_dir: Path) -> None:
+    """Copies the finished run's policy and summary next to the other agents."""
+    source, name = Path(run.out_dir), Path(run.out_dir).name
+    policy_dir.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(source / "policy.pt", policy_dir / f"{name}-policy.pt")
+    shutil.copyfile(source / "summary.json", policy_dir / f"{name}-summary.json")
+
+
+def main(cfg: Config) -> None:
+    if cfg.workers < 1:
+        raise ValueError(f"workers must be >= 1, got {cfg.workers}")
+    runs = configs(cfg)
+    policy_dir = Path(cfg.policy_dir)
+    todo = []
+    for run in runs:
+        if (Path(run.out_dir) / "policy.pt").is_file():
+            publish(run, policy_dir)  # finished earlier: make sure its copy is there
+        else:
+            todo.append(run)
+    print(f"{len(runs)} trainings, {len(runs) - len(todo)} already finished, {len(todo)} to run")
+    # spawn: each worker starts clean, with its own libsumo
+    with ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn")) as pool:
+        futures = {pool.submit(train_one, run): run for run in todo}
+        for future in tqdm(as_completed(futures), total=len(futures), desc="trainings"):
+            run = futures[future]
+            result = future.result()  # a failed training stops the command; rerun to resume it
+            publish(run, policy_dir)
+            print(f"{Path(run.out_dir).name}: {result['frames']} frames in {result['wall_time_s']:.0f} s")
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Config, description=__doc__))

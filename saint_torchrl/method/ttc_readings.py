@@ -57,6 +57,7 @@ from __future__ import annotations
 import dataclasses
 from typing import NamedTuple
 
+import numpy as np
 import torch
 
 __all__ = [
@@ -266,14 +267,18 @@ def warnings(ttc, near, valid, vehicle, threshold, horizon: torch.Tensor, state:
     capacity = state.capacity
     index = torch.where(vehicle >= 0, vehicle, torch.full_like(vehicle, capacity))
     detected, near = _per_vehicle(detected, index, capacity), _per_vehicle(near, index, capacity)
-    horizon = torch.as_tensor(horizon, dtype=torch.int64).reshape(*batch, 1)
-    deadline, matched, previous_near = state.deadline, state.matched, state.near
+    horizon = torch.as_tensor(horizon, dtype=torch.int64).reshape(*batch, 1).numpy()
+    # The sub-step recurrence runs in numpy: a dozen elementwise ops per sub-step cost a
+    # few microseconds each in torch and well under one in numpy (measured: 0.9 ms a
+    # decision in torch, most of R_TTC's cost).
+    detected, near = detected.numpy(), near.numpy()
+    deadline, matched, previous_near = state.deadline.numpy(), state.matched.numpy(), state.near.numpy()
     previous_covered = deadline >= -1
-    fp = torch.zeros(deadline.shape, dtype=torch.int64)
-    fn, tp = torch.zeros_like(fp), torch.zeros_like(fp)
+    fp = np.zeros(deadline.shape, dtype=np.int64)
+    fn, tp = np.zeros_like(fp), np.zeros_like(fp)
     for k in range(steps):
         hit = near[..., k, :]
-        deadline = torch.where(detected[..., k, :], torch.maximum(deadline, horizon + k), deadline)
+        deadline = np.where(detected[..., k, :], np.maximum(deadline, horizon + k), deadline)
         covered = deadline >= k
         closed = previous_covered & ~covered  # the horizon closed at sub-step k - 1
         fp += closed & ~matched
@@ -281,9 +286,10 @@ def warnings(ttc, near, valid, vehicle, threshold, horizon: torch.Tensor, state:
         fn += hit & ~previous_near & ~covered
         matched = (matched | hit) & covered
         previous_near, previous_covered = hit, covered
-    deadline = (deadline - steps).clamp(min=_UNCOVERED)
-    new = WarningState(deadline, matched, previous_near)
-    return Counts(fp.sum(-1, keepdim=True), fn.sum(-1, keepdim=True), tp.sum(-1, keepdim=True)), new
+    deadline = np.maximum(deadline - steps, _UNCOVERED)
+    new = WarningState(torch.from_numpy(deadline), torch.from_numpy(matched), torch.from_numpy(previous_near.copy()))
+    counts = (torch.from_numpy(total.sum(-1, keepdims=True)) for total in (fp, fn, tp))
+    return Counts(*counts), new
 
 
 def score(

@@ -10,7 +10,7 @@ tensors.
 
 from __future__ import annotations
 
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 import torch
@@ -33,7 +33,7 @@ __all__ = [
 NEAR_COLLISION_GAP = 2.5  # m, SUMO's default minGap, the paper's near-collision gap
 
 
-def _namespace(array):
+def _namespace(array) -> Any:
     """numpy for numpy arrays, torch for tensors: the functions below need only
     ``where``, ``isfinite`` and ``full_like``, which both spell alike."""
     return np if isinstance(array, np.ndarray) else torch

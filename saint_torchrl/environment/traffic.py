@@ -201,8 +201,8 @@ class TrafficMeter:
     near_collision_gap: float = measures.NEAR_COLLISION_GAP
 
     def __post_init__(self):
-        self._last_accel: torch.Tensor | None = None
-        self._last_serial: torch.Tensor | None = None
+        self._last_accel: np.ndarray | None = None  # [S] the previous interval's end accelerations
+        self._last_serial: np.ndarray | None = None  # [S] and whose they were
 
     def reset(self) -> None:
         self._last_accel = self._last_serial = None

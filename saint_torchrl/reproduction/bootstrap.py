@@ -11,6 +11,12 @@ higher speed and throughput; the ``difference`` column is likewise signed (other
 SAINT-ACC for lower-is-better metrics, SAINT-ACC minus other otherwise, in the metric's
 unit). The paper's "gain over Zhu" is ``(Zhu - SAINT) / Zhu``
 for near collisions and ``(SAINT - Base) / Base`` for speed.
+
+When a point's runs come from agents of several training seeds (``SweepPlan.checkpoint_seeds``),
+every interval is a two-level bootstrap (:func:`resample_indices`): each resample draws
+the trained agents with replacement, then runs within each drawn agent, so the intervals
+hold agent-to-agent variation as well as traffic variation. With one agent it is the
+plain bootstrap over runs, resample for resample.
 """
 
 from __future__ import annotations
@@ -28,6 +34,9 @@ __all__ = [
     "relative_gain",
     "relative_gain_samples",
     "percentile_interval",
+    "mean_interval",
+    "resample_indices",
+    "agent_of",
     "SUMMARY_COLUMNS",
     "GAIN_COLUMNS",
 ]
@@ -63,6 +72,46 @@ RESAMPLES = 2000
 
 def _generator(seed: int) -> torch.Generator:
     return torch.Generator().manual_seed(seed)
+
+
+def agent_of(*rows: dict) -> tuple:
+    """The trained agents behind a run (or a pair of paired runs): their checkpoint digests."""
+    return tuple(row.get("checkpoint_sha") for row in rows)
+
+
+def resample_indices(
+    agents: Sequence, num_resamples: int = RESAMPLES, generator: torch.Generator | None = None
+) -> torch.Tensor:
+    """``[num_resamples, n]`` bootstrap indices of ``n`` runs, two-level when several agents made them.
+
+    Args:
+        agents: per run, a hashable label of the trained agent(s) behind it (:func:`agent_of`).
+        num_resamples: resamples.
+        generator: the resampling's generator (the intervals are reproducible).
+
+    One agent: ``torch.randint(n, (num_resamples, n))``, the plain bootstrap over runs.
+    Several (``c`` of them): each resample draws ``c`` agents with replacement and deals
+    the ``n`` positions round-robin over the drawn agents, each position a run drawn with
+    replacement from its agent's runs, so every agent weighs the same (the sweeps deal
+    runs round-robin over agents too).
+
+    Examples:
+        >>> idx = resample_indices(["a", "a", "b", "b"], 3, torch.Generator().manual_seed(0))
+        >>> idx.shape
+        torch.Size([3, 4])
+    """
+    n = len(agents)
+    labels = sorted(set(agents), key=repr)
+    if len(labels) <= 1:
+        return torch.randint(n, (num_resamples, n), generator=generator)
+    members = [torch.tensor([i for i, a in enumerate(agents) if a == label]) for label in labels]
+    sizes = torch.tensor([len(m) for m in members])
+    offsets = torch.cumsum(sizes, 0) - sizes
+    flat = torch.cat(members)
+    drawn = torch.randint(len(labels), (num_resamples, len(labels)), generator=generator)  # agents, with replacement
+    agent = drawn[:, torch.arange(n) % len(labels)]  # position j belongs to the (j mod c)-th drawn agent
+    within = (torch.rand(num_resamples, n, generator=generator) * sizes[agent]).long()
+    return flat[offsets[agent] + within]
 
 
 def relative_gain_samples(
@@ -106,11 +155,14 @@ def relative_gain(
     confidence: float = CONFIDENCE,
     num_resamples: int = RESAMPLES,
     generator: torch.Generator | None = None,
+    agents: Sequence | None = None,
 ) -> tuple[float, float, float]:
     """Gain of ``candidate`` over ``reference`` in % of the reference mean, paired, with a CI.
 
     Pairs (run i of both) are resampled together, and the ratio of the resampled means
     is taken per resample, so the interval accounts for the reference's own spread.
+    ``agents`` labels each pair's trained agents (:func:`agent_of`): several make the
+    resampling two-level (:func:`resample_indices`).
 
     Returns:
         (gain %, low, high). The gain is NaN where the reference mean is 0 (no relative
@@ -122,13 +174,28 @@ def relative_gain(
             f"candidate and reference must be paired 1-d samples, got {candidate.shape} and {reference.shape}"
         )
     n = candidate.numel()
-    indices = torch.randint(n, (num_resamples, n), generator=generator)
+    indices = resample_indices([None] * n if agents is None else agents, num_resamples, generator)
     gain, samples = relative_gain_samples(candidate, reference, indices, higher_is_better=higher_is_better)
     return (float(gain), *percentile_interval(samples, confidence))
 
 
 def _metric_values(rows: Sequence[dict], metric: str) -> torch.Tensor:
     return torch.tensor([float(row[metric]) for row in rows], dtype=torch.float64)
+
+
+def mean_interval(values: torch.Tensor, agents: Sequence, seed: int = 0) -> tuple[float, float, float]:
+    """(mean, low, high) of ``values`` ([n] runs) with a 95 % bootstrap CI.
+
+    One agent: TorchRL's :func:`~torchrl.collectors.bootstrap_estimate`. Several: the
+    two-level resampling of :func:`resample_indices`, with the same percentile interval.
+    """
+    if len(set(agents)) <= 1:
+        stats = bootstrap_estimate(
+            values, statistic="mean", confidence=CONFIDENCE, num_resamples=RESAMPLES, generator=_generator(seed)
+        )
+        return float(stats["estimate"]), float(stats["ci_low"]), float(stats["ci_high"])
+    indices = resample_indices(agents, RESAMPLES, _generator(seed))
+    return (float(values.mean()), *percentile_interval(values[indices].mean(-1)))
 
 
 def summarize(
@@ -146,11 +213,10 @@ def summarize(
     for (x, method), rows in sorted(points.items(), key=lambda item: (item[0][0], item[0][1])):
         if not rows:
             continue
+        agents = [agent_of(row) for row in rows]
         for metric in metrics:
             values = _metric_values(rows, metric)
-            stats = bootstrap_estimate(
-                values, statistic="mean", confidence=CONFIDENCE, num_resamples=RESAMPLES, generator=_generator(seed)
-            )
+            estimate, low, high = mean_interval(values, agents, seed)
             out.append(
                 {
                     "experiment": experiment,
@@ -158,9 +224,9 @@ def summarize(
                     "method": method,
                     "metric": metric,
                     "n": len(rows),
-                    "estimate": float(stats["estimate"]),
-                    "ci_low": float(stats["ci_low"]),
-                    "ci_high": float(stats["ci_high"]),
+                    "estimate": estimate,
+                    "ci_low": low,
+                    "ci_high": high,
                     "sd": float(values.std()) if len(rows) > 1 else 0.0,
                 }
             )
@@ -192,6 +258,7 @@ def paired_gains(
             seeds = sorted(set(mine) & set(theirs))
             if not seeds:
                 continue
+            agents = [agent_of(mine[s], theirs[s]) for s in seeds]
             for metric in metrics:
                 higher = metric in HIGHER_IS_BETTER
                 candidate = _metric_values([mine[s] for s in seeds], metric)
@@ -205,8 +272,11 @@ def paired_gains(
                     num_resamples=RESAMPLES,
                     generator=_generator(seed),
                 )
+                if len(set(agents)) > 1:  # several trained agents: the interval resamples them too
+                    _, diff_low, diff_high = mean_interval(better - worse, agents, seed)
+                    difference["ci_low"], difference["ci_high"] = torch.tensor(diff_low), torch.tensor(diff_high)
                 gain, low, high = relative_gain(
-                    candidate, reference, higher_is_better=higher, generator=_generator(seed)
+                    candidate, reference, higher_is_better=higher, generator=_generator(seed), agents=agents
                 )
                 out.append(
                     {

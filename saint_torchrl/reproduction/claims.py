@@ -15,7 +15,14 @@ from pathlib import Path
 
 import torch
 
-from saint_torchrl.reproduction.bootstrap import HIGHER_IS_BETTER, RESAMPLES, percentile_interval, relative_gain_samples
+from saint_torchrl.reproduction.bootstrap import (
+    HIGHER_IS_BETTER,
+    RESAMPLES,
+    agent_of,
+    percentile_interval,
+    relative_gain_samples,
+    resample_indices,
+)
 from saint_torchrl.reproduction.plan import Points, SweepPlan, build_specs, points_of
 from saint_torchrl.reproduction.sweeps import load_results
 
@@ -156,16 +163,17 @@ CLAIMS = [
 
 def paired(
     points: Points, x: float | None, method: str, versus: str, metric: str, x_other: float | None = None
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """(candidate, reference) values on the seeds both finished (none without an ``x``)."""
+) -> tuple[torch.Tensor, torch.Tensor, list[tuple]]:
+    """(candidate, reference) values on the seeds both finished, and each pair's agents (none without an ``x``)."""
     if x is None:
-        return torch.empty(0, dtype=torch.float64), torch.empty(0, dtype=torch.float64)
-    mine = {r["seed"]: r[metric] for r in points.get((x, method), [])}
-    theirs = {r["seed"]: r[metric] for r in points.get((x if x_other is None else x_other, versus), [])}
+        return torch.empty(0, dtype=torch.float64), torch.empty(0, dtype=torch.float64), []
+    mine = {r["seed"]: r for r in points.get((x, method), [])}
+    theirs = {r["seed"]: r for r in points.get((x if x_other is None else x_other, versus), [])}
     seeds = sorted(set(mine) & set(theirs))
     return (
-        torch.tensor([mine[s] for s in seeds], dtype=torch.float64),
-        torch.tensor([theirs[s] for s in seeds], dtype=torch.float64),
+        torch.tensor([mine[s][metric] for s in seeds], dtype=torch.float64),
+        torch.tensor([theirs[s][metric] for s in seeds], dtype=torch.float64),
+        [agent_of(mine[s], theirs[s]) for s in seeds],
     )
 
 
@@ -180,10 +188,10 @@ def evaluate_claim(claim: Claim, points: Points) -> dict:
     generator = torch.Generator().manual_seed(0)
     xs = sorted({x for x, m in points if m == claim.method})
     if claim.kind == "direction":
-        a, b = paired(points, claim.x, claim.method, claim.method, claim.metric, claim.x_other)
+        a, b, agents = paired(points, claim.x, claim.method, claim.method, claim.metric, claim.x_other)
         if not len(a):
             return {"ours": None}
-        idx = torch.randint(len(a), (RESAMPLES, len(a)), generator=generator)
+        idx = resample_indices(agents, RESAMPLES, generator)
         diff = a - b
         low, high = percentile_interval(diff[idx].mean(-1))
         return {
@@ -197,10 +205,10 @@ def evaluate_claim(claim: Claim, points: Points) -> dict:
     if claim.kind in ("at", "max"):
         best = None
         for x in [claim.x] if claim.kind == "at" else xs:
-            c, r = paired(points, x, claim.method, claim.versus, claim.metric)
+            c, r, agents = paired(points, x, claim.method, claim.versus, claim.metric)
             if not len(c):
                 continue
-            idx = torch.randint(len(c), (RESAMPLES, len(c)), generator=generator)
+            idx = resample_indices(agents, RESAMPLES, generator)
             estimate, samples = gain_samples(c, r, claim.metric, idx)
             if not torch.isfinite(estimate):  # no relative gain where the reference mean is 0
                 continue
@@ -219,8 +227,8 @@ def evaluate_claim(claim: Claim, points: Points) -> dict:
         n = len(common)
         if not n:
             return {"ours": None}
-        idx = torch.randint(n, (RESAMPLES, n), generator=generator)
-        estimates, resamples = zip(*(gain_samples(c, r, claim.metric, idx) for c, r in pairs))
+        idx = resample_indices(pairs[0][2], RESAMPLES, generator)  # a seed's agents are the same at every x
+        estimates, resamples = zip(*(gain_samples(c, r, claim.metric, idx) for c, r, _ in pairs))
         low, high = percentile_interval(torch.stack(resamples).mean(0))
         return {
             "ours": float(torch.stack(estimates).mean()),

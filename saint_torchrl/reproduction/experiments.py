@@ -138,12 +138,16 @@ class Experiment:
         """(agent, scenario) pairs whose trained checkpoints this experiment evaluates."""
         return {(CHECKPOINT_METHOD[m], self.scenario) for m in self.methods if CHECKPOINT_METHOD[m]}
 
-    def run_specs(self, runs: int, checkpoints: dict[str, str], *, first_seed: int = 10_000) -> list[RunSpec]:
+    def run_specs(
+        self, runs: int, checkpoints: dict[str, str | Sequence[str]], *, first_seed: int = 10_000
+    ) -> list[RunSpec]:
         """Every run of the experiment, run-major (run 0 of every point first).
 
         Args:
             runs: runs per point and method.
-            checkpoints: agent (``"saint"``, ``"zhu"``) -> checkpoint path for this scenario.
+            checkpoints: agent (``"saint"``, ``"zhu"``) -> checkpoint path for this scenario,
+                or several (agents of several training seeds): run ``i`` of every point
+                evaluates the ``i mod n``-th, so every agent meets the same traffic seeds.
             first_seed: traffic seed of run 0 (training uses seed 0's episodes; these differ).
         """
         specs = []
@@ -162,12 +166,17 @@ class Experiment:
                             x=value,
                             run=run,
                             seed=first_seed + run,
-                            checkpoint=checkpoints[agent] if agent else None,
+                            checkpoint=_nth(checkpoints[agent], run) if agent else None,
                             keep_latencies=self.keep_latencies,
                             **settings,
                         )
                     )
         return specs
+
+
+def _nth(paths: str | Sequence[str], run: int) -> str:
+    """The checkpoint run ``run`` evaluates: the only one, or the ``run mod n``-th."""
+    return paths if isinstance(paths, str) else paths[run % len(paths)]
 
 
 PENETRATION_RATES = (0.05, 0.1, 0.2, 0.4, 0.8)

@@ -128,6 +128,7 @@ def spacetime(cfg: SweepPlan, path: Path) -> Path:
             seed=cfg.spacetime_seed,
             merge_inflow=cfg.merge_inflow,
             episode_length=cfg.episode_length,
+            driver=cfg.driver,
         )
         try:
             trajectories[method] = record_trajectories(env, policy)

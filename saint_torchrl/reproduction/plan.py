@@ -56,6 +56,7 @@ class SweepPlan:
     # the agents
     checkpoint_dir: str = "docs/results"  # holds <agent>-<scenario>-s<seed>-policy.pt or <agent>-<scenario>-s<seed>/
     checkpoint_seed: int = 0  # training seed in the checkpoint names
+    checkpoint_seeds: tuple[int, ...] = ()  # several agents: run i evaluates seed i mod their number (empty: one)
     # grids (paper section 5)
     penetration_rates: tuple[float, ...] = PENETRATION_RATES  # shares of equipped vehicles
     merge_inflows: tuple[float, ...] = MERGE_INFLOWS  # veh/h
@@ -90,6 +91,13 @@ class SweepPlan:
         values.setdefault("driver", LEGACY_DRIVER)  # a sweep recorded before the setting ran the first driver
         return cls(**values)
 
+    def training_seeds(self) -> tuple[int, ...]:
+        """The training seeds whose agents are evaluated (run ``i`` uses seed ``i`` mod their number)."""
+        seeds = self.checkpoint_seeds or (self.checkpoint_seed,)
+        if len(set(seeds)) != len(seeds) or any(not isinstance(s, int) or s < 0 for s in seeds):
+            raise ValueError(f"checkpoint_seeds must be distinct non-negative integers, got {seeds}")
+        return tuple(seeds)
+
     def selected(self) -> list[str]:
         """The experiments to run: "all" is the paper's; optional ones run when named (also beside "all")."""
         known = (*EXPERIMENT_NAMES, *OPTIONAL_EXPERIMENTS)
@@ -117,9 +125,14 @@ class SweepPlan:
         return dataclasses.replace(experiment, methods=methods)
 
 
-def find_checkpoint(plan: SweepPlan, agent: str, scenario: str) -> Path:
-    """The policy file of ``agent`` (``"saint"``, ``"zhu"``) for ``scenario`` in the plan's folder."""
-    stem = f"{agent}-{scenario}-s{plan.checkpoint_seed}"
+def find_checkpoint(plan: SweepPlan, agent: str, scenario: str, seed: int | None = None) -> Path:
+    """The policy file of ``agent`` (``"saint"``, ``"zhu"``) for ``scenario`` in the plan's folder.
+
+    Args:
+        seed: the training seed (default: the plan's first).
+    """
+    seed = plan.training_seeds()[0] if seed is None else seed
+    stem = f"{agent}-{scenario}-s{seed}"
     candidates = [Path(plan.checkpoint_dir) / f"{stem}-policy.pt", Path(plan.checkpoint_dir) / stem / "policy.pt"]
     for candidate in candidates:
         if candidate.is_file():
@@ -127,7 +140,7 @@ def find_checkpoint(plan: SweepPlan, agent: str, scenario: str) -> Path:
     raise FileNotFoundError(
         f"no {agent} checkpoint for the {scenario} in {plan.checkpoint_dir} (looked for "
         f"{', '.join(str(c) for c in candidates)}); train one with "
-        f"`python recipes/saint_acc.py --method {agent} --scenario {scenario} --seed {plan.checkpoint_seed}`"
+        f"`python recipes/saint_acc.py --method {agent} --scenario {scenario} --seed {seed}`"
     )
 
 
@@ -156,7 +169,8 @@ def build_specs(plan: SweepPlan) -> dict[str, tuple[Experiment, list[RunSpec]]]:
             continue
         experiment.validate(plan.runs)
         checkpoints = {
-            agent: str(find_checkpoint(plan, agent, scenario)) for agent, scenario in experiment.checkpoints_needed()
+            agent: [str(find_checkpoint(plan, agent, scenario, seed)) for seed in plan.training_seeds()]
+            for agent, scenario in experiment.checkpoints_needed()
         }
         built[name] = (experiment, experiment.run_specs(plan.runs, checkpoints, first_seed=plan.first_seed))
     if not built:

@@ -10,6 +10,7 @@ import dataclasses
 import logging
 import os
 import pickle
+import shutil
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -375,12 +376,32 @@ def ttc_transitions(data: TensorDictBase, period: int, gamma: float = 0.95) -> T
     return ttc_periods(data, period, gamma).reshape(-1).select(*TRANSITION_KEYS["ttc"])
 
 
+def previous_checkpoint(path: str | Path) -> Path:
+    """Where :func:`save_checkpoint` keeps the checkpoint before ``path`` (``checkpoint.previous.pt``)."""
+    path = Path(path)
+    return path.with_name(f"{path.stem}.previous{path.suffix}")
+
+
 def save_checkpoint(path: str | Path, state: dict) -> None:
-    """Writes a checkpoint atomically: a temporary file renamed over the old one."""
+    """Writes a checkpoint atomically and keeps the one before it (:func:`previous_checkpoint`).
+
+    The new state goes to a temporary file renamed over ``path``; the old ``path`` is
+    first hard-linked (copied where links are not supported) to the previous name, so
+    at every moment ``path`` is a complete checkpoint, and so is the previous one.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + ".tmp")
     torch.save(state, tmp)
+    if path.is_file():
+        previous = previous_checkpoint(path)
+        staged = previous.with_suffix(previous.suffix + ".tmp")
+        staged.unlink(missing_ok=True)
+        try:
+            os.link(path, staged)
+        except OSError:
+            shutil.copy2(path, staged)
+        os.replace(staged, previous)
     os.replace(tmp, path)
 
 
@@ -397,7 +418,13 @@ def _load_weights_only(path: Path, kind: str) -> dict:
             f"unread (a {kind} never needs them); use a {kind} written by this package"
         ) from error
     except (RuntimeError, EOFError, OSError) as error:
-        remedy = "copy it again or retrain" if kind == "policy file" else "resume from an earlier copy or start anew"
+        previous = previous_checkpoint(path)
+        if kind == "policy file":
+            remedy = "copy it again or retrain"
+        elif previous.is_file():
+            remedy = f"the checkpoint before it is {previous}: move it over {path.name} and --resume again"
+        else:
+            remedy = "resume from an earlier copy or start anew"
         raise ValueError(f"{path} is truncated or not a torch file ({error}); {remedy}") from error
     if not isinstance(state, dict):
         raise ValueError(f"{path} is not a {kind} of this package")

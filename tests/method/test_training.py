@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import pytest
@@ -235,5 +236,23 @@ def test_checkpoints_load_weights_only(tmp_path):
         train(Config(out_dir=str(out), logger="none", resume=True, **{**SHORT, "total_frames": 200}))
     assert not marker.exists()
     (out / "checkpoint.pt").write_bytes(b"PK\x03\x04 not a whole zip")
-    with pytest.raises(ValueError, match="checkpoint.pt is truncated or not a torch file.*earlier copy"):
+    with pytest.raises(ValueError, match="checkpoint.pt is truncated or not a torch file"):
         train(Config(out_dir=str(out), logger="none", resume=True, **{**SHORT, "total_frames": 200}))
+
+
+def test_a_damaged_checkpoint_names_the_one_kept_before_it(tmp_path):
+    from saint_torchrl.method.training import previous_checkpoint, save_checkpoint
+
+    path = tmp_path / "checkpoint.pt"
+    save_checkpoint(path, {"config": {}, "frames": 1, "agents": {}})
+    with pytest.raises(ValueError, match="truncated or not a torch file.*earlier copy or start anew"):
+        (tmp_path / "lone.pt").write_bytes(b"PK\x03\x04 not a whole zip")
+        load_checkpoint(tmp_path / "lone.pt")  # no previous one: the generic remedy
+    save_checkpoint(path, {"config": {}, "frames": 2, "agents": {}})
+    assert load_checkpoint(previous_checkpoint(path))["frames"] == 1 and load_checkpoint(path)["frames"] == 2
+    path.write_bytes(b"PK\x03\x04 not a whole zip")  # damaged after it was written
+    with pytest.raises(ValueError, match=r"checkpoint.previous.pt: move it over checkpoint.pt and --resume"):
+        load_checkpoint(path)
+    os.replace(previous_checkpoint(path), path)
+    assert load_checkpoint(path)["frames"] == 1
+    assert not list(tmp_path.glob("*.tmp"))

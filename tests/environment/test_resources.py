@@ -1,0 +1,53 @@
+"""No SUMO process, file descriptor or temporary folder outlives its env: after close(), a crash, or a bad argument."""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import psutil
+import pytest
+import torch
+
+from saint_torchrl import SumoHighwayEnv
+from saint_torchrl.environment.sumo import SumoError
+
+
+def resources() -> dict[str, int]:
+    me = psutil.Process()
+    return {
+        "sumo processes": sum(p.name().startswith("sumo") for p in me.children(recursive=True)),
+        "file descriptors": me.num_fds(),
+        "temporary folders": sum(1 for p in Path(tempfile.gettempdir()).glob("saint-*")),
+    }
+
+
+def steps(env: SumoHighwayEnv, count: int, td=None):
+    td = env.reset() if td is None else td
+    for _ in range(count):
+        td["acc", "action"], td["ttc", "action"] = torch.tensor(9), torch.tensor(8)
+        td = env.step(td)["next"]
+    return td
+
+
+def test_nothing_outlives_an_env():
+    steps(SumoHighwayEnv("onramp", seed=1, episode_length=10.0), 0)  # first-use costs (imports, caches)
+    before = resources()
+    for backend in ("libsumo", "traci"):
+        env = SumoHighwayEnv("onramp", seed=1, episode_length=10.0, backend=backend)
+        steps(env, 3)
+        steps(env, 2)  # a second episode reloads the same SUMO
+        env.close()
+        assert resources() == before, backend
+    with pytest.raises(ValueError, match="penetration_rate"):
+        SumoHighwayEnv("onramp", penetration_rate=2.0)
+    assert resources() == before, "a refused argument"
+    with SumoHighwayEnv("onramp", seed=2, episode_length=10.0, backend="traci") as env:  # a crash
+        td = steps(env, 1)
+        for server in psutil.Process().children(recursive=True):
+            if server.name().startswith("sumo"):
+                server.kill()
+                server.wait(5)
+        with pytest.raises(SumoError):
+            steps(env, 1, td)
+    assert resources() == before, "a killed SUMO"

@@ -100,7 +100,7 @@ class RunConfig:
     # output
     logger: str = "csv"  # "csv", "wandb" (offline without an API key), "both" or "none"
     out_dir: str = ""  # run directory; default runs/<method>-<scenario>-s<seed> (PPO: runs/ppo-...)
-    checkpoint_frames: int = 4200  # decisions between checkpoints (and one at the end)
+    checkpoint_frames: int = 4200  # decisions between checkpoints and at the end; whole episodes resume bit-identically
     resume: bool = False  # go on from out_dir's checkpoint.pt
     progress: bool = True  # show a progress bar (drawn by the recipe, through train's progress)
     torch_threads: int = 1  # tiny MLPs: more threads only contend with SUMO for cores
@@ -273,6 +273,7 @@ class TrainingRun:
         self._first_frame = 0
         self._bar: ProgressBar | None = None
         self._loggers: list = []
+        self._resumed_rng: torch.Tensor | None = None
 
     def resume(self) -> dict | None:
         """The checkpoint's state when ``cfg.resume`` (frames, episodes, history and torch's RNG restored)."""
@@ -282,6 +283,9 @@ class TrainingRun:
         check_resumable(state["config"], self.cfg)
         self.frames, self.episodes = state["frames"], state["episodes"]
         self.history, self.earlier_wall = state["history"], state["wall_time_s"]
+        # restored once the collector exists: building one draws from torch's generator,
+        # which the uninterrupted run did before its first frame, not at this one
+        self._resumed_rng = state["torch_rng"]
         torch.set_rng_state(state["torch_rng"])
         logger.info("resumed from %s at frame %d (episode %d)", self.checkpoint_path, self.frames, self.episodes)
         return state
@@ -346,6 +350,8 @@ class TrainingRun:
                 unit="frame",
             )
         self._start, self._last_checkpoint, self._first_frame = time.perf_counter(), self.frames, self.frames
+        if self._resumed_rng is not None:
+            torch.set_rng_state(self._resumed_rng)
         return collector
 
     @staticmethod

@@ -27,7 +27,7 @@ import dataclasses
 from collections.abc import Sequence
 
 from saint_torchrl.environment.actions import MAX_TTC_THRESHOLD
-from saint_torchrl.environment.demand import DEFAULT_DRIVER, TrafficDemand
+from saint_torchrl.environment.demand import DEFAULT_DRIVER, MAX_LANE_FLOW, TrafficDemand
 from saint_torchrl.environment.highway import EPISODE_LENGTH
 from saint_torchrl.reproduction.evaluation import EVALUATION_METHODS
 from saint_torchrl.reproduction.sweeps import RunSpec
@@ -49,8 +49,8 @@ __all__ = [
 # the swept setting -> (label, allowed range, unit)
 X_FIELDS = {
     "penetration_rate": ("penetration rate", (0.0, 1.0), ""),
-    "merge_inflow": ("merging inflow", (0.0, 3600.0), "veh/h"),
-    "exit_inflow": ("exiting inflow", (0.0, 3600.0), "veh/h"),
+    "merge_inflow": ("merging inflow", (0.0, MAX_LANE_FLOW), "veh/h"),
+    "exit_inflow": ("exiting inflow", (0.0, 3 * MAX_LANE_FLOW), "veh/h"),
     "decision_interval": ("update interval", (0.1, 60.0), "s"),
     "ttc_threshold": ("TTC*", (0.0, MAX_TTC_THRESHOLD), "s"),
     "point": ("", (0.0, 0.0), ""),

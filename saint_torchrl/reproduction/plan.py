@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from saint_torchrl.environment.demand import DEFAULT_DRIVER, LEGACY_DRIVER, TrafficDemand
-from saint_torchrl.environment.highway import EPISODE_LENGTH
+from saint_torchrl.environment.highway import EPISODE_LENGTH, SumoHighwayEnv
 from saint_torchrl.reproduction.evaluation import EVALUATION_METHODS
 from saint_torchrl.reproduction.experiments import (
     DECISION_INTERVALS,
@@ -172,10 +172,22 @@ def build_specs(plan: SweepPlan) -> dict[str, tuple[Experiment, list[RunSpec]]]:
             agent: [str(find_checkpoint(plan, agent, scenario, seed)) for seed in plan.training_seeds()]
             for agent, scenario in experiment.checkpoints_needed()
         }
-        built[name] = (experiment, experiment.run_specs(plan.runs, checkpoints, first_seed=plan.first_seed))
+        specs = experiment.run_specs(plan.runs, checkpoints, first_seed=plan.first_seed)
+        _check_env_settings(name, specs)
+        built[name] = (experiment, specs)
     if not built:
         raise ValueError(f"methods={plan.methods} leaves no experiment to run")
     return built
+
+
+def _check_env_settings(experiment: str, specs: Sequence[RunSpec]) -> None:
+    """Every distinct env setting of the experiment, checked by the env itself (no SUMO starts)."""
+    distinct = {tuple(sorted({**spec.env_kwargs(), "seed": 0}.items())) for spec in specs}
+    for settings in distinct:
+        try:
+            SumoHighwayEnv(**dict(settings)).close()
+        except ValueError as error:
+            raise ValueError(f"{experiment}: {error}") from None
 
 
 def points_of(specs: Sequence[RunSpec], rows: dict[str, dict]) -> Points:

@@ -68,3 +68,40 @@ def test_training_configs(**fields):
         return
     assert cfg.total_frames >= 1 and cfg.frames_per_batch % cfg.workers == 0
     assert (cfg.frames_per_batch // cfg.workers) % cfg.ttc_period == 0
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    penetration_rates=st.lists(st.one_of(st.floats(0.01, 1.0), st.floats(-0.5, 1.5)), min_size=0, max_size=3),
+    merge_inflows=st.lists(st.one_of(st.floats(0.0, 2600.0), st.floats(-100.0, 4000.0)), min_size=1, max_size=3),
+    decision_intervals=st.lists(st.sampled_from([0.0, 0.1, 1.0, 10.0, 0.25, 100.0]), min_size=1, max_size=2),
+    runs=st.integers(-1, 3),
+    workers=st.integers(-1, 2),
+    driver=st.sampled_from(["paper-regime", "v1", "paper-regime", "v2"]),
+    ttc_reading=st.sampled_from(["predictive", "instantaneous", "per_vehicle"]),
+)
+def test_grid_specs(ttc_reading, **fields):
+    """A sweep's grid is checked whole before any run: a ValueError, or specs that all hold."""
+    from saint_torchrl.reproduction import SweepPlan, build_specs
+    from saint_torchrl.reproduction.experiments import X_FIELDS
+
+    plan = SweepPlan(experiments=("penetration_on", "merging", "interval"), checkpoint_dir="docs/results", **fields)
+    try:
+        built = build_specs(plan)
+    except ValueError:
+        assert libsumo_simulation() is None
+        return
+    specs = [spec for _, specs in built.values() for spec in specs]
+    assert specs and fields["runs"] >= 1 and fields["workers"] >= 0 and fields["driver"] != "v2"
+    for name in ("penetration_rate", "merge_inflow", "decision_interval"):
+        low, high = X_FIELDS[name][1]
+        assert all(low <= getattr(spec, name) <= high for spec in specs), name
+    for spec in {spec.run_id: spec for spec in specs}.values():  # every run's env accepts its settings
+        SumoHighwayEnv(**spec.env_kwargs()).close()  # constructing starts no SUMO
+    # a training config is checked the same way: an unknown reading never reaches an env
+    try:
+        TrainConfig(ttc_reading=ttc_reading, driver=fields["driver"]).validate()
+    except ValueError as error:
+        assert "per_vehicle" in str(error) or "v2" in str(error)
+    else:
+        assert ttc_reading != "per_vehicle"

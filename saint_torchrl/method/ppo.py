@@ -262,8 +262,7 @@ def train_ppo(cfg: PPOConfig, progress: ProgressFactory | None = None) -> dict:
 
     if run.remaining <= 0:
         return run.done_summary()
-    collector = run.collector(agents.policy)
-    for data in collector:
+    for data in run.batches(agents.policy):
         metrics = run.traffic_metrics(data)
         data = data.exclude("traffic", ("next", "traffic"))
         acc_next_observation(data)
@@ -271,7 +270,7 @@ def train_ppo(cfg: PPOConfig, progress: ProgressFactory | None = None) -> dict:
             for key, value in ppo_update(learner, _agent_steps(data, name, cfg), cfg).items():
                 metrics[f"{name}/{key}"] = value
         if cfg.remote_workers:
-            collector.update_policy_weights_()  # the new policy to the worker processes
+            run.current_collector.update_policy_weights_()  # the new policy to the worker processes
         run.episodes_ended(data)
         run.record(data, metrics, agents, checkpoint, postfix={"speed": f"{metrics['mean_speed']:.1f}"})
-    return run.finish(collector, checkpoint, agents)
+    return run.finish(checkpoint, agents)

@@ -17,7 +17,7 @@ import json
 import logging
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -30,6 +30,7 @@ from torchrl.record.loggers import CSVLogger, WandbLogger
 
 from saint_torchrl.environment.demand import DEFAULT_DRIVER, LEGACY_DRIVER, HumanDriver, TrafficDemand
 from saint_torchrl.environment.highway import DECISION_INTERVAL, EPISODE_LENGTH
+from saint_torchrl.environment.sumo import SumoError
 from saint_torchrl.method.rewards import (
     DEFAULT_TTC_READING,
     LEGACY_TTC_READING,
@@ -238,7 +239,8 @@ class TrainingRun:
 
     Construct it first (it seeds torch, checks the env's arguments before any SUMO
     starts, and makes the run folder), build the agents, then :meth:`resume` (a no-op
-    unless ``cfg.resume``), iterate :meth:`collector` and call :meth:`record` per batch;
+    unless ``cfg.resume``), iterate :meth:`batches` (a collector that outlives a failed
+    episode) and call :meth:`record` per batch;
     :meth:`finish` writes the last checkpoint, ``policy.pt`` and ``summary.json``.
 
     Args:
@@ -274,6 +276,8 @@ class TrainingRun:
         self._bar: ProgressBar | None = None
         self._loggers: list = []
         self._resumed_rng: torch.Tensor | None = None
+        self._collector: Collector | None = None
+        self.failed_episodes: list[dict] = []  # episodes SUMO failed in: {"episode", "error", "retried"}
 
     def resume(self) -> dict | None:
         """The checkpoint's state when ``cfg.resume`` (frames, episodes, history and torch's RNG restored)."""
@@ -283,6 +287,7 @@ class TrainingRun:
         check_resumable(state["config"], self.cfg)
         self.frames, self.episodes = state["frames"], state["episodes"]
         self.history, self.earlier_wall = state["history"], state["wall_time_s"]
+        self.failed_episodes = state.get("failed_episodes", [])
         # restored once the collector exists: building one draws from torch's generator,
         # which the uninterrupted run did before its first frame, not at this one
         self._resumed_rng = state["torch_rng"]
@@ -303,7 +308,8 @@ class TrainingRun:
         """TorchRL's collector over this run's envs; starts the loggers and the progress bar."""
         cfg = self.cfg
         self._loggers = make_loggers(cfg, self.dir)
-        first_episode = self.episodes // cfg.workers  # a resumed run goes on with its seeds' next episodes
+        # a resumed run goes on with its seeds' next episodes; a skipped failed episode is passed over
+        first_episode = self.episodes // cfg.workers + self.skipped_episodes
         if not cfg.remote_workers:
             collector = Collector(
                 self.make_env(seed=cfg.seed, first_episode=first_episode),
@@ -353,6 +359,44 @@ class TrainingRun:
         if self._resumed_rng is not None:
             torch.set_rng_state(self._resumed_rng)
         return collector
+
+    @property
+    def skipped_episodes(self) -> int:
+        """Episodes given up on: SUMO failed in them twice."""
+        return sum(not failure["retried"] for failure in self.failed_episodes)
+
+    def batches(self, policy: torch.nn.Module) -> Iterator[TensorDictBase]:
+        """The collector's batches until the budget is spent, through SUMO failures.
+
+        An episode in which SUMO fails (:class:`~saint_torchrl.environment.sumo.SumoError`:
+        the env closed itself) is retried once from its seed in a fresh collector; a
+        second failure is recorded and the run goes on with the next episode. Failures are
+        logged, kept in the checkpoint and listed in ``summary.json`` (``failed_episodes``);
+        the frames of the failed attempt stay (they are valid transitions). Collection in
+        this process only: a failure in a worker process stops the run, as before.
+        """
+        while self.remaining > 0:
+            self._collector = self.collector(policy)
+            try:
+                yield from self._collector
+                return
+            except SumoError as error:
+                if self.cfg.remote_workers:
+                    raise
+                self._collector.shutdown()
+                episode = self.episodes + self.skipped_episodes
+                retried = not any(f["episode"] == episode for f in self.failed_episodes)
+                self.failed_episodes.append({"episode": episode, "error": str(error), "retried": retried})
+                logger.warning(
+                    "episode %d failed (%s); %s", episode, error, "retrying it once" if retried else "skipping it"
+                )
+
+    @property
+    def current_collector(self) -> Collector:
+        """The collector :meth:`batches` is iterating (to send new weights to its workers)."""
+        if self._collector is None:
+            raise RuntimeError("no collector yet: iterate batches() first")
+        return self._collector
 
     @staticmethod
     def traffic_metrics(data: TensorDictBase) -> dict[str, float]:
@@ -415,18 +459,22 @@ class TrainingRun:
                 "episodes": self.episodes,
                 "torch_rng": torch.get_rng_state(),
                 "history": self.history,
+                "failed_episodes": self.failed_episodes,
                 "wall_time_s": self.earlier_wall + time.perf_counter() - self._start,
                 **algorithm_state,
             },
         )
 
-    def finish(self, collector: Collector, checkpoint: Callable[[], dict], agents) -> dict:
+    def finish(self, checkpoint: Callable[[], dict], agents) -> dict:
         """Closes collection; writes the last checkpoint, ``policy.pt`` and ``summary.json``."""
         if self._bar is not None:
             self._bar.close()
-        collector.shutdown()
+        if self._collector is not None:
+            self._collector.shutdown()
         self.save(checkpoint())
-        save_checkpoint(self.dir / "policy.pt", policy_state(agents, self.config_record(), self.frames))
+        save_checkpoint(
+            self.dir / "policy.pt", policy_state(agents, self.config_record(), self.frames), keep_previous=False
+        )
         summary = {
             "method": self.cfg.method,
             "scenario": self.cfg.scenario,
@@ -434,6 +482,7 @@ class TrainingRun:
             "episodes": self.episodes,
             "wall_time_s": self.earlier_wall + time.perf_counter() - self._start,
             "run_dir": str(self.dir),
+            "failed_episodes": self.failed_episodes,
             "episode_rewards": self.history,
         }
         if self.cfg.run_prefix:

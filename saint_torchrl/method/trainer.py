@@ -101,8 +101,7 @@ def train(cfg: TrainConfig, progress: ProgressFactory | None = None) -> dict:
 
     if run.remaining <= 0:
         return run.done_summary()
-    collector = run.collector(agents.policy)
-    for data in collector:
+    for data in run.batches(agents.policy):
         metrics = run.traffic_metrics(data)
         data = data.exclude("traffic", ("next", "traffic"))
         acc_next_observation(data)
@@ -125,7 +124,7 @@ def train(cfg: TrainConfig, progress: ProgressFactory | None = None) -> dict:
             # epsilon decays per decision of that agent: the TTC agent decides every ttc_period
             learner.explore.step(data.numel() // (cfg.ttc_period if name == "ttc" else 1))
         if cfg.remote_workers:
-            collector.update_policy_weights_()  # new weights and epsilon to the worker processes
+            run.current_collector.update_policy_weights_()  # new weights and epsilon to the worker processes
 
         for _ in range(run.episodes_ended(data)):
             for learner in agents.values():
@@ -141,4 +140,4 @@ def train(cfg: TrainConfig, progress: ProgressFactory | None = None) -> dict:
             checkpoint,
             postfix={"eps": f"{metrics['acc/eps']:.2f}", "speed": f"{metrics['mean_speed']:.1f}"},
         )
-    return run.finish(collector, checkpoint, agents)
+    return run.finish(checkpoint, agents)

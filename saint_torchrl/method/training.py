@@ -382,7 +382,7 @@ def previous_checkpoint(path: str | Path) -> Path:
     return path.with_name(f"{path.stem}.previous{path.suffix}")
 
 
-def save_checkpoint(path: str | Path, state: dict) -> None:
+def save_checkpoint(path: str | Path, state: dict, *, keep_previous: bool = True) -> None:
     """Writes a checkpoint atomically and keeps the one before it (:func:`previous_checkpoint`).
 
     The new state goes to a temporary file renamed over ``path``; the old ``path`` is
@@ -393,7 +393,7 @@ def save_checkpoint(path: str | Path, state: dict) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + ".tmp")
     torch.save(state, tmp)
-    if path.is_file():
+    if keep_previous and path.is_file():
         previous = previous_checkpoint(path)
         staged = previous.with_suffix(previous.suffix + ".tmp")
         staged.unlink(missing_ok=True)

@@ -256,3 +256,34 @@ def test_a_damaged_checkpoint_names_the_one_kept_before_it(tmp_path):
     os.replace(previous_checkpoint(path), path)
     assert load_checkpoint(path)["frames"] == 1
     assert not list(tmp_path.glob("*.tmp"))
+
+
+def _fail_at(monkeypatch, intervals: set[int]):
+    """SUMO fails (as libsumo would: an exception mid-step) at these run_interval calls of the process."""
+    from saint_torchrl.environment.sumo import SumoSimulation
+
+    calls = {"n": 0}
+    real = SumoSimulation._run_interval
+
+    def flaky(self, record):
+        calls["n"] += 1
+        if calls["n"] in intervals:
+            raise RuntimeError("injected: the simulation died")
+        return real(self, record)
+
+    monkeypatch.setattr(SumoSimulation, "_run_interval", flaky)
+
+
+def test_a_failed_episode_is_retried_once_then_skipped(tmp_path, monkeypatch):
+    # 60-decision episodes: calls 70 and 100 fall in episode 1 and in its retry (given up);
+    # episode 2 is calls 101-160, so 215 falls in episode 3, whose retry succeeds
+    _fail_at(monkeypatch, {70, 100, 215})
+    out = tmp_path / "run"
+    summary = train(Config(out_dir=str(out), logger="none", **{**SHORT, "total_frames": 240}))
+    failures = summary["failed_episodes"]
+    assert [(f["episode"], f["retried"]) for f in failures] == [(1, True), (1, False), (3, True)]
+    assert all(f"episode {f['episode']})" in f["error"] for f in failures)  # the env's own count agrees
+    assert all("injected: the simulation died" in f["error"] for f in failures)
+    assert summary["frames"] == 240  # the budget is spent all the same
+    state = load_checkpoint(out / "checkpoint.pt")
+    assert state["failed_episodes"] == failures  # kept for a resume

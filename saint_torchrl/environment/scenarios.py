@@ -13,6 +13,7 @@ import dataclasses
 import functools
 import hashlib
 import logging
+import math
 import os
 import subprocess
 import tempfile
@@ -193,6 +194,30 @@ class RoadNetwork:
 ROAD_EDGE_FIELDS = ("entry_edge", "exit_edge", "ramp_edge")
 
 
+POSITIVE_FIELDS = ("segment_length", "ramp_length", "congested_speed", "speed_limit")
+
+
+def _check_types(fields: Mapping) -> None:
+    """``ValueError`` naming the field for a value of the wrong kind (before any lookup in the network)."""
+    for field in ROAD_EDGE_FIELDS:
+        if field in fields and not isinstance(fields[field], str):
+            raise ValueError(f"{field} must be an edge id (a string), got {fields[field]!r}")
+    for field in ("mainline", "non_mainline"):
+        names = fields.get(field, ())
+        if isinstance(names, str) or not isinstance(names, Sequence) or not all(isinstance(n, str) for n in names):
+            raise ValueError(f"{field} must be a list of edge or lane ids (strings), got {names!r}")
+    for field in (*POSITIVE_FIELDS, "acceleration_lane_length"):
+        value = fields.get(field)
+        if value is None and field not in POSITIVE_FIELDS:
+            continue
+        if field not in fields:
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ValueError(f"{field} must be a finite number of m or m/s, got {value!r}")
+        if field in POSITIVE_FIELDS and not value > 0 or value < 0:
+            raise ValueError(f"{field} must be > 0, got {value}")
+
+
 def _require_edges(network: RoadNetwork, fields: Mapping[str, str], net_file) -> None:
     for field in ROAD_EDGE_FIELDS:
         if fields[field] not in network.edges:
@@ -255,14 +280,11 @@ class Scenario:
     network: RoadNetwork = dataclasses.field(default=None, repr=False, compare=False)
 
     def __post_init__(self):
-        if self.kind not in SCENARIO_KINDS:
+        if not isinstance(self.kind, str) or self.kind not in SCENARIO_KINDS:
             raise ValueError(f"scenario kind must be one of {SCENARIO_KINDS}, got {self.kind!r}")
         if not Path(self.net_file).is_file():
             raise ValueError(f"net_file {str(self.net_file)!r} does not exist")
-        for field in ("segment_length", "ramp_length", "congested_speed", "speed_limit"):
-            value = getattr(self, field)
-            if not value > 0:
-                raise ValueError(f"{field} must be > 0, got {value}")
+        _check_types({f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
         if self.congested_speed >= self.speed_limit:
             raise ValueError(
                 f"congested_speed must be below speed_limit ({self.speed_limit} m/s), got {self.congested_speed}"
@@ -372,6 +394,7 @@ class Scenario:
             raise ValueError(f"mapping has unknown keys {unknown}; allowed are {sorted(allowed)}")
         if not Path(net_file).is_file():
             raise ValueError(f"net_file {str(net_file)!r} does not exist")
+        _check_types(mapping)
         network = RoadNetwork.read(net_file)
         _require_edges(network, mapping, net_file)
         fields = dict(mapping)

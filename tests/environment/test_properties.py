@@ -105,3 +105,45 @@ def test_grid_specs(ttc_reading, **fields):
         assert "per_vehicle" in str(error) or "v2" in str(error)
     else:
         assert ttc_reading != "per_vehicle"
+
+
+def _onramp_mapping():
+    from saint_torchrl import Scenario
+
+    scenario = Scenario.load("onramp")
+    fields = ("kind", "mainline", "non_mainline", "entry_edge", "exit_edge", "ramp_edge")
+    numbers = ("segment_length", "ramp_length", "congested_speed", "speed_limit", "acceleration_lane_length")
+    return scenario.net_file, {f: getattr(scenario, f) for f in fields + numbers}
+
+
+NET_FILE, MAPPING = _onramp_mapping()
+NAMES = ("mainline", "non_mainline", "entry_edge", "exit_edge", "ramp_edge")
+
+
+@settings(max_examples=120, deadline=None)
+@given(
+    data=st.data(),
+    drop=st.sampled_from([None, None, *MAPPING]),
+    junk_field=st.sampled_from([None, None, *MAPPING, "lanes"]),
+)
+def test_scenario_mappings(data, drop, junk_field):
+    """A user's scenario mapping is a ValueError naming what is wrong, or a scenario an env accepts."""
+    from saint_torchrl import Scenario
+
+    mapping = dict(MAPPING)
+    if drop is not None:
+        del mapping[drop]
+    if junk_field is not None:
+        mapping[junk_field] = data.draw(
+            st.one_of(JUNK, st.floats(-10, 10), st.text(max_size=8), st.lists(st.text(max_size=8), max_size=2))
+        )
+    try:
+        scenario = Scenario.from_network(NET_FILE, mapping)
+    except ValueError:
+        return
+    SumoHighwayEnv(scenario, max_vehicles=400).close()  # constructs (no SUMO starts)
+    for field in ("segment_length", "ramp_length", "congested_speed", "speed_limit"):
+        value = getattr(scenario, field)
+        assert isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0
+    for field in NAMES:  # non_mainline may be empty (a road whose every lane is mainline)
+        assert getattr(scenario, field) or field == "non_mainline", field

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import shutil
 import tempfile
 from pathlib import Path
@@ -57,6 +58,27 @@ TRAFFIC_SETTINGS = (
     "decision_interval",
     "episode_length",
 )
+
+
+WORK_DIR_PREFIX = "saint-"  # private route folders: saint-<pid>-<random> in the temp folder
+
+
+def _remove_orphaned_work_dirs() -> None:
+    """Removes the private route folders of processes that died without closing their envs.
+
+    A process killed with SIGKILL never runs ``close()``; its folder names its pid, so
+    the next env in any process removes it once that pid is gone.
+    """
+    for folder in Path(tempfile.gettempdir()).glob(f"{WORK_DIR_PREFIX}*-*"):
+        pid = folder.name[len(WORK_DIR_PREFIX) :].split("-", 1)[0]
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:  # gone: nobody will close it
+            shutil.rmtree(folder, ignore_errors=True)
+        except PermissionError:  # alive, another user's
+            continue
 
 
 def _check_numbers(**values) -> None:
@@ -260,7 +282,10 @@ class SumoHighwayEnv(EnvBase):
         )
         self._record = IntervalRecord(self.steps_per_decision, self.max_vehicles)
         self._own_work_dir = work_dir is None
-        self._work_dir = Path(tempfile.mkdtemp(prefix="saint-") if work_dir is None else work_dir)
+        if work_dir is None:
+            _remove_orphaned_work_dirs()
+            work_dir = tempfile.mkdtemp(prefix=f"{WORK_DIR_PREFIX}{os.getpid()}-")
+        self._work_dir = Path(work_dir)
         self._work_dir.mkdir(parents=True, exist_ok=True)
         self._route_file = self._work_dir / f"episode-{id(self):x}.rou.xml"
         self._make_specs()

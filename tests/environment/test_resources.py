@@ -51,3 +51,19 @@ def test_nothing_outlives_an_env():
         with pytest.raises(SumoError):
             steps(env, 1, td)
     assert resources() == before, "a killed SUMO"
+
+
+def test_a_killed_process_leaves_no_route_folder_behind():
+    import subprocess
+    import sys
+
+    code = (
+        "import os, signal, torch; from saint_torchrl import SumoHighwayEnv; "
+        "env = SumoHighwayEnv('onramp', seed=3, episode_length=10.0); env.reset(); "
+        "print(env._work_dir, flush=True); os.kill(os.getpid(), signal.SIGKILL)"
+    )
+    child = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    folder = Path(child.stdout.strip())
+    assert child.returncode == -9 and folder.is_dir()  # killed: close() never ran
+    SumoHighwayEnv("onramp", episode_length=10.0).close()  # the next env, in any process
+    assert not folder.exists()

@@ -21,6 +21,9 @@ from saint_torchrl.environment import (
     available_scenarios,
 )
 from saint_torchrl.method import ACCReward, RewardTransform, TTCReward, ZhuReward, make_agents, make_env
+from saint_torchrl.method.gymnasium_view import SaintGymEnv, register_gymnasium_envs
+
+register_gymnasium_envs()  # gymnasium.make("saint_torchrl/OnRamp-v0") works after `import saint_torchrl`
 
 __all__ = [
     "DRIVER_PRESETS",
@@ -28,6 +31,7 @@ __all__ = [
     "AccVehicle",
     "HumanDriver",
     "RewardTransform",
+    "SaintGymEnv",
     "Scenario",
     "SumoError",
     "SumoHighwayEnv",

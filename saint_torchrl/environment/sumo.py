@@ -49,6 +49,7 @@ BACKENDS = ("libsumo", "traci")
 # at 2200 veh/h merging under "paper-regime"; no equipped vehicle). Every per-vehicle
 # tensor is this wide, so it sets the memory of a decision (README, Speed).
 MAX_VEHICLES = 512
+EQUIPPED_COLOR = (220, 30, 30, 255)  # RGBA of equipped vehicles in sumo-gui
 NO_LEADER = ("", -1.0)  # libsumo reports this; TraCI reports None
 _label_counter = itertools.count()
 # The simulation that holds libsumo (one per process). A weak reference: an env dropped
@@ -279,8 +280,8 @@ class SumoSimulation:
             "--no-warnings",
             "true",
         ]
-        if self.gui:
-            args += ["--start", "true", "--quit-on-end", "true"]
+        if self.gui:  # a fixed window size, so screenshots are the same on every display
+            args += ["--start", "true", "--quit-on-end", "true", "--window-size", "1200,480"]
         return args + list(self.extra_args)
 
     @property
@@ -331,6 +332,9 @@ class SumoSimulation:
         # the route file sets the equipped types' minGap again: forget what was commanded
         self._equipped_gap = float("nan")
         self.api.simulation.subscribe([VAR_DEPARTED_VEHICLES_IDS, VAR_ARRIVED_VEHICLES_IDS])
+        if self.gui:  # equipped vehicles stand out (red; the others keep SUMO's yellow)
+            for vtype in self.equipped_types:
+                self.api.vehicletype.setColor(vtype, EQUIPPED_COLOR)
 
     def close(self) -> None:
         """Closes SUMO. Safe to call twice, or before :meth:`start`."""

@@ -1,0 +1,73 @@
+"""Watch a trained SAINT-ACC (or Zhu, or Base) drive in sumo-gui, and take screenshots.
+
+    python recipes/watch.py                                             # SAINT-ACC on the on-ramp
+    python recipes/watch.py --method zhu --checkpoint docs/results/paper-regime/zhu-onramp-s0-policy.pt
+    python recipes/watch.py --screenshot docs/sumo-gui-onramp.png --screenshot-at 150 --delay-ms 0
+
+Equipped vehicles are red, the others yellow. sumo-gui needs a display: on a machine
+without one, run it under Xvfb (``xvfb-run -a python recipes/watch.py ...``, Debian's
+``xvfb`` package). ``--screenshot`` saves the view at decision ``--screenshot-at`` with
+SUMO's own screenshot command; ``--quit-after-screenshot`` ends the episode there.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import tyro
+
+from saint_torchrl import SumoHighwayEnv
+from saint_torchrl.reproduction import make_policy, play_episode
+
+VIEW = "View #0"
+
+
+@dataclasses.dataclass
+class Config:
+    method: str = "saint"  # "saint", "zhu" or "base" (no equipped vehicle)
+    checkpoint: str = "docs/results/paper-regime/saint-onramp-s0-policy.pt"  # the trained policy (saint, zhu)
+    scenario: str = "onramp"  # "onramp" or "offramp"
+    penetration_rate: float = 0.4  # share of equipped vehicles (Base: 0)
+    merge_inflow: float = 1800.0  # veh/h: heavy merging, the congestion the agents face
+    seed: int = 10_000  # traffic seed
+    episode_length: float = 420.0  # s of simulated time
+    delay_ms: int = 50  # wall time between decisions, so a person can follow
+    zoom: float = 230.0  # sumo-gui zoom (%)
+    center: tuple[float, float] = (700.0, -20.0)  # network coordinates (m) the view is centred on
+    screenshot: str = ""  # a .png to save the view to (empty: none)
+    screenshot_at: int = 150  # the decision whose view is saved
+    quit_after_screenshot: bool = False  # end the episode once the screenshot is saved
+
+
+def main(cfg: Config) -> None:
+    policy = make_policy(cfg.method, cfg.checkpoint if cfg.method != "base" else None)
+    rate = 0.0 if cfg.method == "base" else cfg.penetration_rate
+    env = SumoHighwayEnv(
+        cfg.scenario,
+        penetration_rate=rate,
+        merge_inflow=cfg.merge_inflow,
+        seed=cfg.seed,
+        episode_length=cfg.episode_length,
+        backend="traci",
+        gui=True,
+    )
+    try:
+        for decision, (td, _) in enumerate(play_episode(env, policy), 1):
+            api = env.simulation.api
+            if decision == 1:
+                api.gui.setZoom(VIEW, cfg.zoom)
+                api.gui.setOffset(VIEW, *cfg.center)
+            if cfg.screenshot and decision == cfg.screenshot_at:
+                api.gui.screenshot(VIEW, cfg.screenshot)  # SUMO writes it at the next simulation step
+                if cfg.quit_after_screenshot:
+                    api.simulationStep()
+                    print(f"saved {cfg.screenshot} at decision {decision}")
+                    break
+            time.sleep(cfg.delay_ms / 1000)
+    finally:
+        env.close()
+
+
+if __name__ == "__main__":
+    main(tyro.cli(Config, description=__doc__))

@@ -53,7 +53,7 @@ def main(cfg: Config) -> None:
         gui=True,
     )
     try:
-        for decision, (td, _) in enumerate(play_episode(env, policy), 1):
+        for decision, _ in enumerate(play_episode(env, policy), 1):
             api = env.simulation.api
             if decision == 1:
                 api.gui.setZoom(VIEW, cfg.zoom)

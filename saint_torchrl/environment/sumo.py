@@ -238,6 +238,7 @@ class SumoSimulation:
         self._traci_label: str | None = None
         self._leader_parameter = None
         self._equipped_gap = float("nan")
+        self._screenshot: tuple[str, str] | None = None  # (path, view) requested for the next interval
         self._reset_vehicle_state()
 
     # ----------------------------------------------------------------- lifecycle
@@ -418,6 +419,19 @@ class SumoSimulation:
         self._serial[slot] = self._next_serial
         self._next_serial += 1
 
+    def request_screenshot(self, path: str | Path, view: str = "View #0") -> None:
+        """Saves sumo-gui's view to ``path`` at the last sub-step of the next interval.
+
+        SUMO writes a requested screenshot at the next simulation step, so the request is
+        made just before the interval's last step: the file shows the decision's end.
+
+        Raises:
+            ValueError: without ``gui=True``.
+        """
+        if not self.gui:
+            raise ValueError("screenshots need sumo-gui: build the simulation with gui=True (backend='traci')")
+        self._screenshot = (str(path), view)
+
     def run_interval(self, record: IntervalRecord) -> None:
         """Advances ``record``'s sub-steps, filling it; frees the slots of arrived vehicles.
 
@@ -462,7 +476,11 @@ class SumoSimulation:
         min_gap = self._min_gap
         record.clear(record.used)
         no_leader = repeat(-1)
-        for k in range(record.speed.shape[0]):
+        last = record.speed.shape[0] - 1
+        for k in range(last + 1):
+            if k == last and self._screenshot is not None:
+                api.gui.screenshot(self._screenshot[1], self._screenshot[0])
+                self._screenshot = None
             api.simulationStep()
             events = api.simulation.getSubscriptionResults()
             for vehicle in events[VAR_DEPARTED_VEHICLES_IDS]:

@@ -9,6 +9,8 @@ its keyword arguments to :class:`SaintGymEnv` (and from there to ``SumoHighwayEn
 
 from __future__ import annotations
 
+import tempfile
+from pathlib import Path
 from typing import Any
 
 import gymnasium
@@ -44,7 +46,9 @@ class SaintGymEnv(gymnasium.Env):
         flat_actions: present the two actions as ``MultiDiscrete([25, 21])`` (gap, TTC*)
             instead of ``Dict(acc=Discrete(25), ttc=Discrete(21))``, for libraries that need
             a flat space (Stable-Baselines3).
-        render_mode: only ``None`` for now (``SumoHighwayEnv(gui=True)`` shows sumo-gui).
+        render_mode: ``None`` or ``"rgb_array"``: sumo-gui (over TraCI; it needs a display,
+            e.g. Xvfb) and :meth:`render` returns its view at the last decision's end as
+            an ``[H, W, 3]`` uint8 array (equipped vehicles red).
         **env_kwargs: passed to :class:`~saint_torchrl.environment.highway.SumoHighwayEnv`
             (``penetration_rate``, ``merge_inflow``, ``seed``, ...; ``seed`` is the base
             seed until ``reset(seed=...)`` sets another).
@@ -66,7 +70,7 @@ class SaintGymEnv(gymnasium.Env):
         >>> env.close()
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 1}
 
     def __init__(
         self,
@@ -79,8 +83,12 @@ class SaintGymEnv(gymnasium.Env):
     ):
         if reward not in REWARDS:
             raise ValueError(f"reward must be one of {sorted(REWARDS)}, got {reward!r}")
-        if render_mode is not None:
-            raise ValueError(f"render_mode must be None (sumo-gui: pass gui=True), got {render_mode!r}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if render_mode == "rgb_array":
+            if env_kwargs.get("backend", "traci") != "traci":
+                raise ValueError("render_mode='rgb_array' runs sumo-gui, which needs backend='traci'")
+            env_kwargs = {**env_kwargs, "backend": "traci", "gui": True}
         make_reward, self._reward_key = REWARDS[reward]
         self._base = SumoHighwayEnv(scenario, **env_kwargs)  # checks every argument; starts no SUMO
         self._env = TransformedEnv(self._base, Compose(make_reward(), TrafficSummary()))
@@ -94,6 +102,8 @@ class SaintGymEnv(gymnasium.Env):
         # but the minimum gap, which an overlap makes negative (at most a car length, -0.2)
         self.observation_space = spaces.Box(-1.0, 2.0, (OBSERVATION_SIZE,), np.float32)
         self._td: TensorDict | None = None
+        self._frame_dir = tempfile.TemporaryDirectory(prefix="saint-frames-") if render_mode else None
+        self._frame: np.ndarray | None = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -101,6 +111,7 @@ class SaintGymEnv(gymnasium.Env):
             self._base.set_seed(int(seed))  # the seed's first episode, as a new env would draw
         td = self._env.reset()
         self._td = td.select("observation")
+        self._frame = None
         return td["observation"].numpy(), {}
 
     def step(self, action):
@@ -110,15 +121,33 @@ class SaintGymEnv(gymnasium.Env):
         td = self._td.clone(False)  # the last observation, with this decision's actions
         td.set(("acc", "action"), torch.as_tensor(int(acc)))
         td.set(("ttc", "action"), torch.as_tensor(int(ttc)))
+        if self._frame_dir is not None:
+            self._base.simulation.request_screenshot(Path(self._frame_dir.name) / "frame.png")
         out = self._env.step(td)
+        self._frame = None  # read from the file on demand
         nxt = out.get("next")
         self._td = nxt.select("observation")  # what the next decision starts from
         info = {key: float(nxt["traffic", key]) for key in DECISION_KEYS}
         reward = float(nxt.get(self._reward_key))
         return nxt["observation"].numpy(), reward, bool(nxt["terminated"]), bool(nxt["truncated"]), info
 
+    def render(self) -> np.ndarray | None:
+        """sumo-gui's view at the end of the last decision (a blank frame before the first)."""
+        if self._frame_dir is None:
+            return None
+        path = Path(self._frame_dir.name) / "frame.png"
+        if self._frame is None:
+            if self._td is None or not path.is_file():
+                return np.full((480, 1200, 3), 255, np.uint8)
+            from matplotlib.image import imread  # matplotlib comes with the recipes extra
+
+            self._frame = (imread(path)[..., :3] * 255).round().astype(np.uint8)
+        return self._frame
+
     def close(self) -> None:
         self._env.close(raise_if_closed=False)
+        if self._frame_dir is not None:
+            self._frame_dir.cleanup()
 
 
 def register_gymnasium_envs() -> None:

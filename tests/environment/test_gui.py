@@ -63,3 +63,22 @@ def test_sumo_gui_steps_and_its_screenshot_is_not_blank(display, tmp_path):
     dark = (image.sum(-1) < 0.3).mean()  # the asphalt
     red = np.abs(image - np.array(EQUIPPED_COLOR[:3]) / 255).max(-1) < 0.1  # the equipped cars
     assert dark > 0.02 and red.sum() > 20
+
+
+def test_the_gymnasium_view_renders_rgb_arrays(display):
+    import gymnasium
+    from gymnasium.utils.env_checker import check_env
+
+    import saint_torchrl  # noqa: F401  (registers the ids)
+
+    env = gymnasium.make("saint_torchrl/OnRamp-v0", render_mode="rgb_array", penetration_rate=0.5, episode_length=60.0)
+    try:
+        check_env(env.unwrapped, skip_render_check=False)
+        env.reset(seed=2)
+        for _ in range(30):
+            env.step({"acc": 4, "ttc": 8})
+        frame = env.render()
+        assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+        assert (frame.sum(-1) < 80).mean() > 0.02  # the road is drawn, not a blank frame
+    finally:
+        env.close()

@@ -34,7 +34,13 @@ from matplotlib.figure import Figure
 from tqdm import tqdm
 
 from saint_torchrl import SumoHighwayEnv, TrafficDemand
-from saint_torchrl.environment import DECISION_INTERVAL, EPISODE_LENGTH, TTC_ACTIONS, ttc_threshold_of_action
+from saint_torchrl.environment import (
+    DECISION_INTERVAL,
+    DEFAULT_DRIVER,
+    EPISODE_LENGTH,
+    TTC_ACTIONS,
+    ttc_threshold_of_action,
+)
 from saint_torchrl.method.rewards import PAPER_ALPHA
 from saint_torchrl.method.ttc_readings import READINGS, STATEFUL_READINGS, score
 from saint_torchrl.reproduction import ConstantActions, base_policy, play_episode
@@ -50,6 +56,7 @@ class Config:
     gaps: tuple[float, ...] = (3.0, 10.0)  # m, the fixed commanded gaps of the ACC traffic
     merge_inflows: tuple[float, ...] = (200.0, 1200.0, 2200.0)  # veh/h from the on-ramp
     mainline_inflow: float = TrafficDemand.mainline_inflow  # veh/h/lane (paper)
+    driver: str = DEFAULT_DRIVER  # human drivers' calibration: "paper-regime" or "v1" (docs/calibration.md)
     seeds: int = 3  # traffic seeds per condition
     first_seed: int = 1000  # traffic seed of the first episode
     episode_length: float = EPISODE_LENGTH  # s (paper: 7 min)
@@ -86,7 +93,7 @@ def record(cfg: Config, condition: Condition, seed: int) -> dict[str, torch.Tens
     """One episode's per-decision tensors, cut to the slots ever used: [D, K, U], [D, U], [D]."""
     path = Path(cfg.cache_dir) / (
         f"{cfg.scenario}-{condition.policy}-p{condition.penetration_rate:g}-m{condition.merge_inflow:g}"
-        f"-main{cfg.mainline_inflow:g}-s{seed}-{cfg.episode_length:g}s.pt"
+        f"-main{cfg.mainline_inflow:g}-s{seed}-{cfg.episode_length:g}s-{cfg.driver}.pt"
     )
     if path.exists():
         return torch.load(path, weights_only=True)
@@ -97,6 +104,7 @@ def record(cfg: Config, condition: Condition, seed: int) -> dict[str, torch.Tens
         merge_inflow=condition.merge_inflow,
         mainline_inflow=cfg.mainline_inflow,
         episode_length=cfg.episode_length,
+        driver=cfg.driver,
     )
     policy = base_policy if condition.policy == "base" else ConstantActions(gap=float(condition.policy[3:]))
     decisions = []

@@ -9,9 +9,11 @@ config's driver and R_TTC reading) in ``<runs-dir>/<method>-<scenario>-s<seed>``
 same command again after an interruption: a finished training (its ``policy.pt``
 exists) is skipped, an interrupted one resumes from its last checkpoint. Every finished
 policy (a few KB) and its summary are copied to ``<policy-dir>`` as
-``<method>-<scenario>-s<seed>-policy.pt`` / ``-summary.json``, where
-``recipes/evaluate.py --checkpoint-dir`` finds them. The ablation needs no training of
-its own: it evaluates SAINT-ACC's ACC agent with a constant TTC*.
+``<method>-<scenario>-s<seed>-policy.pt`` / ``-summary.json`` (default
+``docs/results/<driver>-<reading>/``), where ``recipes/evaluate.py --checkpoint-dir``
+finds them. The ablation needs no training of its own: it evaluates SAINT-ACC's ACC
+agent with a constant TTC*. Zhu's training does not depend on the R_TTC reading, so a
+finished Zhu policy can be copied between the reading folders of one driver.
 """
 
 from __future__ import annotations
@@ -39,8 +41,8 @@ class Config:
     total_frames: int = TrainConfig.total_frames  # decisions per training (paper: 100 episodes of 420)
     driver: str = DEFAULT_DRIVER  # human drivers' calibration: "paper-regime" or "v1" (docs/calibration.md)
     ttc_reading: str = DEFAULT_TTC_READING  # what one FP / FN of R_TTC is (docs/ttc_readings.md)
-    runs_dir: str = "runs/seeds"  # one run folder per training (logs, checkpoint.pt, policy.pt)
-    policy_dir: str = "docs/results/paper-regime"  # where finished policies and summaries are copied
+    runs_dir: str = "runs/seeds"  # holds <driver>-<reading>/<method>-<scenario>-s<seed>/ (logs, checkpoints)
+    policy_dir: str = ""  # where finished policies and summaries go; empty: docs/results/<driver>-<reading>
 
 
 def configs(cfg: Config) -> list[TrainConfig]:
@@ -57,7 +59,7 @@ def configs(cfg: Config) -> list[TrainConfig]:
                     total_frames=cfg.total_frames,
                     driver=cfg.driver,
                     ttc_reading=cfg.ttc_reading,
-                    out_dir=str(Path(cfg.runs_dir) / name),
+                    out_dir=str(Path(cfg.runs_dir) / f"{cfg.driver}-{cfg.ttc_reading}" / name),
                     logger="csv",
                     progress=False,
                 )
@@ -84,13 +86,13 @@ def main(cfg: Config) -> None:
     if cfg.workers < 1:
         raise ValueError(f"workers must be >= 1, got {cfg.workers}")
     runs = configs(cfg)
-    policy_dir = Path(cfg.policy_dir)
+    policy_dir = Path(cfg.policy_dir or f"docs/results/{cfg.driver}-{cfg.ttc_reading}")
     todo = []
     for run in runs:
         if (Path(run.out_dir) / "policy.pt").is_file():
             publish(run, policy_dir)  # finished earlier: make sure its copy is there
-        else:
-            todo.append(run)
+        elif not (policy_dir / f"{Path(run.out_dir).name}-policy.pt").is_file():
+            todo.append(run)  # (a policy already in policy_dir, e.g. a copied Zhu one, counts as done)
     print(f"{len(runs)} trainings, {len(runs) - len(todo)} already finished, {len(todo)} to run")
     # spawn: each worker starts clean, with its own libsumo
     with ProcessPoolExecutor(cfg.workers, mp_context=mp.get_context("spawn")) as pool:

@@ -1,7 +1,7 @@
 """Watch a trained SAINT-ACC (or Zhu, or Base) drive in sumo-gui, and take screenshots.
 
     python recipes/watch.py                                             # SAINT-ACC on the on-ramp
-    python recipes/watch.py --method zhu --checkpoint docs/results/paper-regime/zhu-onramp-s0-policy.pt
+    python recipes/watch.py --method zhu --checkpoint docs/results/paper-regime-event/zhu-onramp-s0-policy.pt
     python recipes/watch.py --screenshot docs/sumo-gui-onramp.png --screenshot-at 150 --delay-ms 0
 
 Equipped vehicles are red, the others yellow. sumo-gui needs a display: on a machine
@@ -26,7 +26,9 @@ VIEW = "View #0"
 @dataclasses.dataclass
 class Config:
     method: str = "saint"  # "saint", "zhu" or "base" (no equipped vehicle)
-    checkpoint: str = "docs/results/paper-regime/saint-onramp-s0-policy.pt"  # the trained policy (saint, zhu)
+    checkpoint: str = (
+        "docs/results/paper-regime-predictive/saint-onramp-s0-policy.pt"  # the trained policy (saint, zhu)
+    )
     scenario: str = "onramp"  # "onramp" or "offramp"
     penetration_rate: float = 0.4  # share of equipped vehicles (Base: 0)
     merge_inflow: float = 1800.0  # veh/h: heavy merging, the congestion the agents face

@@ -59,10 +59,13 @@ ZHU_MU, ZHU_SIGMA = 0.422618, 0.43659
 ZHU_TTC_THRESHOLD = 4.0  # s
 PAPER_ALPHA = (1.0, 2.0, 10.0)  # R_TTC weights of FP, FN, collisions (section 4.1)
 PAPER_BETA = (1.0, 1.0, 1.0)  # R_ACC weights of efficiency, safety, comfort (section 4.2)
-# What one FP / FN of R_TTC is (method.ttc_readings). "predictive" is the reading whose
-# best TTC* moves with the traffic in the no-learning study (docs/ttc_readings.md);
-# the literal per-sub-step "instantaneous" reading (the default before) stays available.
-DEFAULT_TTC_READING = "predictive"
+# What one FP / FN of R_TTC is (method.ttc_readings). "event" (a warning or a
+# near-collision onset is one record, same instant) is the reading whose best TTC* is
+# interior and moves with the traffic under both driver calibrations in the no-learning
+# study (docs/ttc_readings.md); "predictive" is degenerate (TTC* = 10 s) in heavy merging
+# under the paper-regime drivers. The literal per-sub-step "instantaneous" reading (the
+# default before) stays available.
+DEFAULT_TTC_READING = "event"
 LEGACY_TTC_READING = "instantaneous"  # what runs recorded before the reading was a setting used
 
 

@@ -368,11 +368,11 @@ def test_runs_choose_the_reading_and_old_checkpoints_keep_theirs(tmp_path):
     from saint_torchrl.method.rewards import DEFAULT_TTC_READING, LEGACY_TTC_READING
     from saint_torchrl.method.runs import RunConfig, check_resumable
 
-    assert RunConfig().ttc_reading == DEFAULT_TTC_READING == "predictive"
+    assert RunConfig().ttc_reading == DEFAULT_TTC_READING == "event"
     with pytest.raises(ValueError, match="ttc_reading must be one of"):
         RunConfig(ttc_reading="per_vehicle").validate()
     # a checkpoint written before the reading was a setting was trained on the literal one
     saved = {k: v for k, v in dataclasses.asdict(RunConfig()).items() if k != "ttc_reading"}
     check_resumable(saved, RunConfig(ttc_reading=LEGACY_TTC_READING))
-    with pytest.raises(ValueError, match="ttc_reading: 'instantaneous' -> 'predictive'"):
+    with pytest.raises(ValueError, match="ttc_reading: 'instantaneous' -> 'event'"):
         check_resumable(saved, RunConfig())

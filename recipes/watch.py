@@ -26,8 +26,7 @@ VIEW = "View #0"
 @dataclasses.dataclass
 class Config:
     method: str = "saint"  # "saint", "zhu" or "base" (no equipped vehicle)
-    checkpoint: str = (
-        "docs/results/paper-regime-predictive/saint-onramp-s0-policy.pt"  # the trained policy (saint, zhu)
+    checkpoint: str = "docs/results/paper-regime-predictive/saint-onramp-s0-policy.pt"  # saint or zhu policy
     )
     scenario: str = "onramp"  # "onramp" or "offramp"
     penetration_rate: float = 0.4  # share of equipped vehicles (Base: 0)

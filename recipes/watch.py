@@ -27,7 +27,6 @@ VIEW = "View #0"
 class Config:
     method: str = "saint"  # "saint", "zhu" or "base" (no equipped vehicle)
     checkpoint: str = "docs/results/paper-regime-predictive/saint-onramp-s0-policy.pt"  # saint or zhu policy
-    )
     scenario: str = "onramp"  # "onramp" or "offramp"
     penetration_rate: float = 0.4  # share of equipped vehicles (Base: 0)
     merge_inflow: float = 1800.0  # veh/h: heavy merging, the congestion the agents face

@@ -305,9 +305,11 @@ class TrainingRun:
         return json.loads((self.dir / "summary.json").read_text())
 
     def collector(self, policy: torch.nn.Module) -> Collector:
-        """TorchRL's collector over this run's envs; starts the loggers and the progress bar."""
+        """TorchRL's collector over this run's envs; the first one also starts the loggers and the progress bar."""
         cfg = self.cfg
-        self._loggers = make_loggers(cfg, self.dir)
+        first = self._collector is None  # not a fresh collector after a failed episode
+        if first:
+            self._loggers = make_loggers(cfg, self.dir)
         # a resumed run goes on with its seeds' next episodes; a skipped failed episode is passed over
         first_episode = self.episodes // cfg.workers + self.skipped_episodes
         if not cfg.remote_workers:
@@ -348,6 +350,8 @@ class TrainingRun:
             )
             if cfg.backend == "ray":
                 collector.update_policy_weights_()  # the remote copies start from the learner's weights
+        if not first:
+            return collector
         if self.progress is not None and cfg.progress:
             self._bar = self.progress(
                 total=cfg.total_frames,
@@ -358,6 +362,7 @@ class TrainingRun:
         self._start, self._last_checkpoint, self._first_frame = time.perf_counter(), self.frames, self.frames
         if self._resumed_rng is not None:
             torch.set_rng_state(self._resumed_rng)
+            self._resumed_rng = None
         return collector
 
     @property

@@ -279,8 +279,9 @@ def test_a_failed_episode_is_retried_once_then_skipped(tmp_path, monkeypatch):
     # episode 2 is calls 101-160, so 215 falls in episode 3, whose retry succeeds
     _fail_at(monkeypatch, {70, 100, 215})
     out = tmp_path / "run"
-    summary = train(Config(out_dir=str(out), logger="none", **{**SHORT, "total_frames": 240}))
+    summary = train(Config(out_dir=str(out), logger="both", **{**SHORT, "total_frames": 240}))
     failures = summary["failed_episodes"]
+    assert len(list((out / "wandb").glob("offline-run-*"))) == 1  # one run logged, retries included
     assert [(f["episode"], f["retried"]) for f in failures] == [(1, True), (1, False), (3, True)]
     assert all(f"episode {f['episode']})" in f["error"] for f in failures)  # the env's own count agrees
     assert all("injected: the simulation died" in f["error"] for f in failures)

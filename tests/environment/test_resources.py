@@ -31,7 +31,8 @@ def steps(env: SumoHighwayEnv, count: int, td=None):
 
 
 def test_nothing_outlives_an_env():
-    steps(SumoHighwayEnv("onramp", seed=1, episode_length=10.0), 0)  # first-use costs (imports, caches)
+    with SumoHighwayEnv("onramp", seed=1, episode_length=10.0) as warm:  # first-use costs (imports, caches)
+        steps(warm, 1)
     before = resources()
     for backend in ("libsumo", "traci"):
         env = SumoHighwayEnv("onramp", seed=1, episode_length=10.0, backend=backend)

@@ -17,7 +17,7 @@ SHORT = dict(episode_length=6.0)
 def test_gymnasium_checker_passes(gym_id):
     env = gymnasium.make(gym_id, **SHORT)
     try:
-        check_env(env.unwrapped)
+        check_env(env.unwrapped, skip_render_check=True)  # rendering needs a display: tests/environment/test_gui.py
     finally:
         env.close()
 

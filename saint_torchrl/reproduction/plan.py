@@ -14,8 +14,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from saint_torchrl.environment.demand import DEFAULT_DRIVER, LEGACY_DRIVER, TrafficDemand
+from saint_torchrl.environment.demand import DEFAULT_DRIVER, TrafficDemand
 from saint_torchrl.environment.highway import EPISODE_LENGTH, SumoHighwayEnv
+from saint_torchrl.method.runs import SETTINGS_BEFORE_THEY_EXISTED
 from saint_torchrl.reproduction.evaluation import EVALUATION_METHODS
 from saint_torchrl.reproduction.experiments import (
     DECISION_INTERVALS,
@@ -88,7 +89,9 @@ class SweepPlan:
         values: dict[str, Any] = {
             key: tuple(value) if isinstance(value, list) else value for key, value in saved.items()
         }
-        values.setdefault("driver", LEGACY_DRIVER)  # a sweep recorded before the setting ran the first driver
+        for key, old in SETTINGS_BEFORE_THEY_EXISTED.items():  # a sweep recorded before a setting used its old value
+            if key in names:
+                values.setdefault(key, old)
         return cls(**values)
 
     def training_seeds(self) -> tuple[int, ...]:

@@ -31,9 +31,9 @@ from pathlib import Path
 
 import torch
 
-from saint_torchrl.environment.demand import DEFAULT_DRIVER, LEGACY_DRIVER, HumanDriver, TrafficDemand
+from saint_torchrl.environment.demand import DEFAULT_DRIVER, HumanDriver, TrafficDemand
 from saint_torchrl.environment.highway import DECISION_INTERVAL, EPISODE_LENGTH, TRAFFIC_SETTINGS, SumoHighwayEnv
-from saint_torchrl.method.runs import ProgressFactory
+from saint_torchrl.method.runs import SETTINGS_BEFORE_THEY_EXISTED, ProgressFactory
 from saint_torchrl.reproduction.evaluation import ABLATION_THRESHOLD, make_policy, run_episode
 
 __all__ = [
@@ -50,14 +50,13 @@ logger = logging.getLogger(__name__)
 
 # Bump when what a run measures changes (a metric added or redefined): rows of another
 # version are not "done", so the same command reruns them (later lines win on reading).
-# (A new setting needs no bump: see _SETTINGS_BEFORE_THEY_EXISTED.)
+# (A new setting needs no bump: see SETTINGS_BEFORE_THEY_EXISTED.)
 HARNESS_VERSION = 1
 BACKENDS = ("process", "ray")
 _ENV_FIELDS = (*TRAFFIC_SETTINGS, "seed")
-# Settings added after runs were recorded, with the value every earlier run had: a spec
-# at that value keeps the run id it had before the field existed (so the recorded rows
-# still count), any other value gets a new id.
-_SETTINGS_BEFORE_THEY_EXISTED = {"driver": LEGACY_DRIVER}
+# A field added after runs were recorded (method.runs.SETTINGS_BEFORE_THEY_EXISTED) at the
+# value every earlier run had keeps the run id it had before the field existed, so the
+# recorded rows still count; any other value gets a new id.
 _NEVER = object()
 
 
@@ -150,7 +149,7 @@ class RunSpec:
             f.name: getattr(self, f.name)
             for f in dataclasses.fields(self)
             if f.name not in ("experiment", "x", "run", "checkpoint")
-            and _SETTINGS_BEFORE_THEY_EXISTED.get(f.name, _NEVER) != getattr(self, f.name)
+            and SETTINGS_BEFORE_THEY_EXISTED.get(f.name, _NEVER) != getattr(self, f.name)
         }
         return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:16]
 

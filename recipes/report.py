@@ -2,12 +2,16 @@
 
     python recipes/report.py                               # docs/reproduction -> REPRODUCTION.md
     python recipes/report.py --results docs/reproduction --markdown claims.md
+    python recipes/report.py --results docs/reproduction-paper-regime --before docs/reproduction
 
 Rebuilds the sweep's runs from its ``run_info.json`` (same config, same checkpoints),
 pairs every comparison by traffic seed and writes one table row per claim: the paper's
 number, ours with its 95 % paired-bootstrap CI, the number of paired runs and a
 mechanical verdict (the rule is printed under the table). The table replaces the text
 between ``<!-- claims:begin -->`` and ``<!-- claims:end -->`` of the markdown file.
+With ``--before``, a second sweep's verdicts are tallied beside this one's (how many
+claims are reproduced, contradicted, ... in each, and which claims changed class) and
+replace the text between ``<!-- tally:begin -->`` and ``<!-- tally:end -->``.
 """
 
 from __future__ import annotations
@@ -19,43 +23,63 @@ from pathlib import Path
 import tyro
 
 from saint_torchrl.reproduction import SweepPlan
-from saint_torchrl.reproduction.claims import claims_table
+from saint_torchrl.reproduction.claims import claim_verdicts, claims_table, verdict_changes
 
-BEGIN, END = "<!-- claims:begin -->", "<!-- claims:end -->"
+CLAIMS_BLOCK = ("<!-- claims:begin -->", "<!-- claims:end -->")
+TALLY_BLOCK = ("<!-- tally:begin -->", "<!-- tally:end -->")
 
 
 @dataclasses.dataclass
 class Config:
     results: str = "docs/reproduction"  # a finished sweep's out_dir (results.jsonl, run_info.json)
-    markdown: str = "REPRODUCTION.md"  # the file whose claims block is replaced
+    markdown: str = "REPRODUCTION.md"  # the file whose claims block (and tally block, with --before) is replaced
     runs: int | None = None  # runs per point (default: the sweep's, from run_info.json)
+    before: str = ""  # another finished sweep's out_dir whose verdicts are tallied beside these; empty: none
+    labels: tuple[str, str] = ("before", "now")  # the tally's column names: --before's sweep, then --results'
 
 
-def main(cfg: Config) -> None:
-    results_dir = Path(cfg.results)
+def sweep_plan(results_dir: Path, runs: int | None) -> SweepPlan:
+    """The plan that produced a sweep, widened to every claim's experiment (missing runs show as such)."""
     info = results_dir / "run_info.json"
     if info.is_file():
         plan = SweepPlan.from_dict(json.loads(info.read_text())["config"])
-    elif cfg.runs is None:
+    elif runs is None:
         raise FileNotFoundError(
             f"{info} not found (the sweep has not finished once): give the sweep's --runs "
             f"(and run from the checkout that holds its checkpoints)"
         )
     else:
         plan = SweepPlan()
-    # every claim is looked up, whatever subset the last sweep call ran; missing runs show as such
-    plan = dataclasses.replace(
-        plan, experiments=("all",), methods=("all",), runs=cfg.runs if cfg.runs is not None else plan.runs
+    return dataclasses.replace(
+        plan, experiments=("all",), methods=("all",), runs=runs if runs is not None else plan.runs
     )
-    text = claims_table(plan, results_dir)
+
+
+def replace_block(document: str, block: tuple[str, str], text: str, path: Path) -> str:
+    begin, end = block
+    if begin not in document or end not in document:
+        raise ValueError(f"{path} has no {begin} ... {end} block to fill")
+    head, rest = document.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    return f"{head}{begin}\n{text}\n{end}{tail}"
+
+
+def main(cfg: Config) -> None:
+    results_dir = Path(cfg.results)
+    plan = sweep_plan(results_dir, cfg.runs)
     path = Path(cfg.markdown)
-    document = path.read_text() if path.is_file() else f"{BEGIN}\n{END}\n"
-    if BEGIN not in document or END not in document:
-        raise ValueError(f"{path} has no {BEGIN} ... {END} block to fill")
-    head, rest = document.split(BEGIN, 1)
-    _, tail = rest.split(END, 1)
-    path.write_text(f"{head}{BEGIN}\n{text}\n{END}{tail}")
+    document = path.read_text() if path.is_file() else f"{CLAIMS_BLOCK[0]}\n{CLAIMS_BLOCK[1]}\n"
+    text = claims_table(plan, results_dir)
+    document = replace_block(document, CLAIMS_BLOCK, text, path)
     print(text)
+    if cfg.before:
+        before_dir = Path(cfg.before)
+        before = [v for _, _, v in claim_verdicts(sweep_plan(before_dir, None), before_dir)]
+        now = [v for _, _, v in claim_verdicts(plan, results_dir)]
+        tally = verdict_changes(before, now, cfg.labels)
+        document = replace_block(document, TALLY_BLOCK, tally, path)
+        print(f"\n{tally}")
+    path.write_text(document)
 
 
 if __name__ == "__main__":

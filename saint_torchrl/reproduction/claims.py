@@ -4,7 +4,8 @@ A :class:`Claim` names an experiment, a metric and what the paper says (a gain i
 "up to", an average over the grid, or a direction). :func:`evaluate_claim` computes
 ours from a sweep's finished runs, paired by traffic seed, with a 95 % paired-bootstrap
 CI; :func:`verdict` applies the mechanical rule (:data:`VERDICT_RULE`);
-:func:`claims_table` writes the table of ``REPRODUCTION.md`` (``recipes/report.py``).
+:func:`claims_table` writes the table of ``REPRODUCTION.md`` (``recipes/report.py``) and
+:func:`verdict_changes` the tally of two reports' verdicts side by side.
 """
 
 from __future__ import annotations
@@ -26,7 +27,17 @@ from saint_torchrl.reproduction.bootstrap import (
 from saint_torchrl.reproduction.plan import Points, SweepPlan, build_specs, points_of
 from saint_torchrl.reproduction.sweeps import load_results
 
-__all__ = ["CLAIMS", "Claim", "VERDICT_RULE", "claims_table", "evaluate_claim", "verdict"]
+__all__ = [
+    "CLAIMS",
+    "VERDICT_CLASSES",
+    "Claim",
+    "VERDICT_RULE",
+    "claim_verdicts",
+    "claims_table",
+    "evaluate_claim",
+    "verdict",
+    "verdict_changes",
+]
 
 SAFETY, SPEED, COMFORT = "near_collision_events", "mean_speed", "mean_abs_accel"
 MIN_RUNS = 5  # fewer paired runs get no verdict: a bootstrap CI of 1-4 runs means little
@@ -273,17 +284,25 @@ def verdict(claim: Claim, result: dict) -> str:
     return "contradicted"
 
 
-def claims_table(plan: SweepPlan, results_dir: Path) -> str:
-    """The markdown claims table of a finished sweep (no simulation: rows are looked up by run id)."""
+def claim_verdicts(plan: SweepPlan, results_dir: Path) -> list[tuple[Claim, dict, str]]:
+    """Every claim of :data:`CLAIMS` with our result and its verdict, from a sweep's results (no simulation)."""
     rows = load_results(results_dir / "results.jsonl")
     built = build_specs(plan)
     points = {name: points_of(specs, rows) for name, (_, specs) in built.items()}
+    checked = []
+    for claim in CLAIMS:
+        result = evaluate_claim(claim, points[claim.experiment])
+        checked.append((claim, result, verdict(claim, result)))
+    return checked
+
+
+def claims_table(plan: SweepPlan, results_dir: Path) -> str:
+    """The markdown claims table of a finished sweep (no simulation: rows are looked up by run id)."""
     lines = [
         "| # | claim (paper) | paper | ours [95 % CI] | paired runs | where | verdict | command |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for number, claim in enumerate(CLAIMS, 1):
-        result = evaluate_claim(claim, points[claim.experiment])
+    for number, (claim, result, claim_verdict) in enumerate(claim_verdicts(plan, results_dir), 1):
         paper = f"{claim.paper:+g} %" if claim.paper is not None else {1: "> 0", -1: "< 0", 0: "≈ 0"}[claim.sign]
         if result.get("ours") is None:
             ours, n, where = "—", 0, ""
@@ -293,8 +312,46 @@ def claims_table(plan: SweepPlan, results_dir: Path) -> str:
             n, where = result["n"], result["where"]
         where = f"{where:g}" if isinstance(where, float) else where
         command = f"`evaluate.py --experiments {claim.experiment} --runs {plan.runs}`"
-        lines.append(
-            f"| {number} | {claim.text} | {paper} | {ours} | {n} | {where} | {verdict(claim, result)} | {command} |"
-        )
+        lines.append(f"| {number} | {claim.text} | {paper} | {ours} | {n} | {where} | {claim_verdict} | {command} |")
     lines += ["", VERDICT_RULE]
+    return "\n".join(lines)
+
+
+# The verdicts' classes, best first. A verdict's text starts with its class, less a closing
+# parenthesis that details may replace: "partly (direction; ours larger)".
+VERDICT_CLASSES = ("reproduced", "partly (direction)", "inconclusive", "not reproduced", "contradicted")
+NO_VERDICT = "no verdict"  # no runs, too few runs, or undefined
+
+
+def verdict_class(text: str) -> str:
+    """The class of a verdict of :func:`verdict`: one of :data:`VERDICT_CLASSES` or :data:`NO_VERDICT`."""
+    return next((name for name in VERDICT_CLASSES if text.startswith(name.rstrip(")"))), NO_VERDICT)
+
+
+def verdict_changes(before: list[str], after: list[str], labels: tuple[str, str] = ("before", "after")) -> str:
+    """Markdown: how many claims fall in each verdict class in two reports, and which claims moved.
+
+    ``before`` and ``after`` are the verdicts of :data:`CLAIMS` in order (claim ``i`` of both is
+    the same claim), e.g. ``[v for _, _, v in claim_verdicts(plan, results_dir)]``.
+    """
+    if not len(before) == len(after) == len(CLAIMS):
+        raise ValueError(
+            f"before and after must each judge the {len(CLAIMS)} claims, got {len(before)} and {len(after)} verdicts"
+        )
+    classes = [*VERDICT_CLASSES, NO_VERDICT]
+    tally = [[sum(verdict_class(v) == name for v in side) for name in classes] for side in (before, after)]
+    lines = [
+        f"| verdict | {labels[0]} | {labels[1]} |",
+        "|---|---|---|",
+        *(f"| {name} | {tally[0][i]} | {tally[1][i]} |" for i, name in enumerate(classes)),
+    ]
+    moved = [
+        f"| {number} | {claim.text} | {old} | {new} |"
+        for number, (claim, old, new) in enumerate(zip(CLAIMS, before, after, strict=True), 1)
+        if verdict_class(old) != verdict_class(new)
+    ]
+    if moved:
+        lines += ["", f"| # | claim | {labels[0]} | {labels[1]} |", "|---|---|---|---|", *moved]
+    else:
+        lines += ["", "No claim changed class."]
     return "\n".join(lines)

@@ -61,3 +61,23 @@ def test_the_committed_sweep_regenerates_its_claims_table():
     committed = (root / "REPRODUCTION.md").read_text()
     block = committed.split("<!-- claims:begin -->\n", 1)[1].split("\n<!-- claims:end -->", 1)[0]
     assert claims_table(plan, results) == block
+
+
+def test_verdict_classes_and_their_tally():
+    from saint_torchrl.reproduction.claims import CLAIMS, NO_VERDICT, verdict_changes, verdict_class
+
+    assert verdict_class("partly (direction; ours smaller)") == "partly (direction)"
+    assert verdict_class("inconclusive (consistent with the paper and with no effect)") == "inconclusive"
+    assert verdict_class("not reproduced (no effect found)") == "not reproduced"
+    assert verdict_class("reproduced") == "reproduced"
+    assert [verdict_class(v) for v in ("no runs", "too few runs (< 5)", "undefined (reference mean 0)")] == [
+        NO_VERDICT
+    ] * 3
+    before = ["contradicted"] * len(CLAIMS)
+    after = ["reproduced", *before[1:]]
+    text = verdict_changes(before, after, ("v1", "paper-regime"))
+    assert "| reproduced | 0 | 1 |" in text and f"| contradicted | {len(CLAIMS)} | {len(CLAIMS) - 1} |" in text
+    assert f"| 1 | {CLAIMS[0].text} | contradicted | reproduced |" in text
+    assert "No claim changed class." in verdict_changes(before, before)
+    with pytest.raises(ValueError, match="claims"):
+        verdict_changes(before, after[:-1])

@@ -8,7 +8,8 @@ Rebuilds the sweep's runs from its ``run_info.json`` (same config, same checkpoi
 pairs every comparison by traffic seed and writes one table row per claim: the paper's
 number, ours with its 95 % paired-bootstrap CI, the number of paired runs and a
 mechanical verdict (the rule is printed under the table). The table replaces the text
-between ``<!-- claims:begin -->`` and ``<!-- claims:end -->`` of the markdown file.
+between ``<!-- claims:begin -->`` and ``<!-- claims:end -->`` of the markdown file
+(``--block NAME``: between ``<!-- NAME:begin -->`` and ``<!-- NAME:end -->``).
 With ``--before``, a second sweep's verdicts are tallied beside this one's (how many
 claims are reproduced, contradicted, ... in each, and which claims changed class) and
 replace the text between ``<!-- tally:begin -->`` and ``<!-- tally:end -->``.
@@ -25,14 +26,17 @@ import tyro
 from saint_torchrl.reproduction import SweepPlan
 from saint_torchrl.reproduction.claims import claim_verdicts, claims_table, verdict_changes
 
-CLAIMS_BLOCK = ("<!-- claims:begin -->", "<!-- claims:end -->")
-TALLY_BLOCK = ("<!-- tally:begin -->", "<!-- tally:end -->")
+
+def block(name: str) -> tuple[str, str]:
+    """The markers around a generated block of the markdown file."""
+    return f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
 
 
 @dataclasses.dataclass
 class Config:
     results: str = "docs/reproduction"  # a finished sweep's out_dir (results.jsonl, run_info.json)
     markdown: str = "REPRODUCTION.md"  # the file whose claims block (and tally block, with --before) is replaced
+    block: str = "claims"  # the claims table goes between <!-- BLOCK:begin --> and <!-- BLOCK:end -->
     runs: int | None = None  # runs per point (default: the sweep's, from run_info.json)
     before: str = ""  # another finished sweep's out_dir whose verdicts are tallied beside these; empty: none
     labels: tuple[str, str] = ("before", "now")  # the tally's column names: --before's sweep, then --results'
@@ -55,8 +59,8 @@ def sweep_plan(results_dir: Path, runs: int | None) -> SweepPlan:
     )
 
 
-def replace_block(document: str, block: tuple[str, str], text: str, path: Path) -> str:
-    begin, end = block
+def replace_block(document: str, markers: tuple[str, str], text: str, path: Path) -> str:
+    begin, end = markers
     if begin not in document or end not in document:
         raise ValueError(f"{path} has no {begin} ... {end} block to fill")
     head, rest = document.split(begin, 1)
@@ -68,16 +72,17 @@ def main(cfg: Config) -> None:
     results_dir = Path(cfg.results)
     plan = sweep_plan(results_dir, cfg.runs)
     path = Path(cfg.markdown)
-    document = path.read_text() if path.is_file() else f"{CLAIMS_BLOCK[0]}\n{CLAIMS_BLOCK[1]}\n"
+    begin, end = block(cfg.block)
+    document = path.read_text() if path.is_file() else f"{begin}\n{end}\n"
     text = claims_table(plan, results_dir)
-    document = replace_block(document, CLAIMS_BLOCK, text, path)
+    document = replace_block(document, (begin, end), text, path)
     print(text)
     if cfg.before:
         before_dir = Path(cfg.before)
         before = [v for _, _, v in claim_verdicts(sweep_plan(before_dir, None), before_dir)]
         now = [v for _, _, v in claim_verdicts(plan, results_dir)]
         tally = verdict_changes(before, now, cfg.labels)
-        document = replace_block(document, TALLY_BLOCK, tally, path)
+        document = replace_block(document, block("tally"), tally, path)
         print(f"\n{tally}")
     path.write_text(document)
 

@@ -9,6 +9,7 @@ one, never the reverse; ``pyproject.toml`` holds the contract that CI checks).
  actions        the action contract: gap and TTC* grids, both directions, the spec
  sumo           the only module that talks to SUMO (libsumo or TraCI)
  scenarios      the catalogue in ``envs/``, bring-your-own networks, netconvert
+ roundabout     a roundabout's arms, turning shares and the exit each vehicle takes
  demand         vehicle types, named driver presets, the per-episode route file
  measures       pure tensor measures: TTC, near collision, headway, jerk, ...
  traffic        one interval of SUMO arrays -> ``traffic`` and the 13 features

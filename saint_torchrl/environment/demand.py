@@ -1,8 +1,8 @@
 """Traffic demand: the vehicle types and the per-episode route file.
 
 Every episode gets a fresh route file drawn from the :class:`TrafficDemand` and a seed:
-Poisson arrivals per source, uniform vehicle lengths, the equipped share, and (off-ramp)
-which mainline vehicles exit. Two vehicle families are written:
+Poisson arrivals per source, uniform vehicle lengths, the equipped share, (off-ramp)
+which mainline vehicles exit and (roundabout) which exit each entering vehicle takes. Two vehicle families are written:
 
 * ``human_*`` (non-equipped): SUMO's Krauss model with driver imperfection, see
   :class:`HumanDriver`, its named calibrations :data:`DRIVER_PRESETS` and
@@ -21,6 +21,7 @@ from types import MappingProxyType
 
 import numpy as np
 
+from saint_torchrl.environment.roundabout import check_turning_shares, draw_exits
 from saint_torchrl.environment.scenarios import Scenario
 
 __all__ = [
@@ -232,12 +233,31 @@ class TrafficDemand:
         exit_inflow: veh/h leaving by the off-ramp (off-ramp scenarios; the paper's
             "exiting traffic density"); exiters are drawn from all entry lanes alike.
         penetration_rate: share of vehicles equipped with the intelligent ACC, in [0, 1].
+        entry_inflow: veh/h entering at each arm of a roundabout (roundabout scenarios:
+            the merging traffic). 400 veh/h per arm is a busy but undersaturated
+            single-lane roundabout: each entry then faces ~400 veh/h circulating, and
+            the four entries saturate together at ~600 veh/h per arm, when queues
+            reach back along the entry roads (Base study, ``docs/roundabout.md``).
+        turning_shares: roundabouts: the probability of leaving by the 1st, 2nd, ...
+            exit after the entry (with four arms: right, straight on, left; never a
+            U-turn). The default sends half straight on and a quarter each way, so a
+            vehicle drives half the ring on average.
+
+    Examples:
+        >>> from saint_torchrl import Scenario, TrafficDemand
+        >>> TrafficDemand(entry_inflow=300.0).validate(Scenario.load("roundabout"))
+        >>> TrafficDemand(turning_shares=(0.5, 0.5)).validate(Scenario.load("roundabout"))
+        Traceback (most recent call last):
+        ...
+        ValueError: turning_shares must be 3 shares (right, straight, left) for 4 arms, got (0.5, 0.5)
     """
 
     mainline_inflow: float = 1800.0
     merge_inflow: float = 1200.0
     exit_inflow: float = 1000.0
     penetration_rate: float = 0.2
+    entry_inflow: float = 400.0
+    turning_shares: tuple[float, ...] = (0.25, 0.5, 0.25)
 
     def validate(self, scenario: Scenario) -> None:
         """Raises ``ValueError`` naming the parameter and its allowed range."""
@@ -247,6 +267,10 @@ class TrafficDemand:
             raise ValueError(f"mainline_inflow must be in (0, {MAX_LANE_FLOW}] veh/h/lane, got {self.mainline_inflow}")
         if not 0.0 <= self.merge_inflow <= MAX_LANE_FLOW:
             raise ValueError(f"merge_inflow must be in [0, {MAX_LANE_FLOW}] veh/h, got {self.merge_inflow}")
+        if not 0.0 <= self.entry_inflow <= MAX_LANE_FLOW:  # one lane per entry
+            raise ValueError(f"entry_inflow must be in [0, {MAX_LANE_FLOW}] veh/h per entry, got {self.entry_inflow}")
+        if scenario.kind == "roundabout":
+            check_turning_shares(self.turning_shares, len(scenario.arms))
         total = self.mainline_inflow * scenario.entry_lanes
         if scenario.kind == "offramp" and not 0.0 <= self.exit_inflow <= total:
             raise ValueError(
@@ -265,6 +289,19 @@ def _arrivals(rate_per_hour: float, horizon: float, rng: np.random.Generator) ->
     while times[-1] < horizon:  # rare: draw more until the horizon is covered
         times = np.concatenate([times, times[-1] + np.cumsum(rng.exponential(mean_headway, count))])
     return times[times < horizon]
+
+
+def _roundabout_departures(
+    scenario: Scenario, demand: TrafficDemand, horizon: float, rng: np.random.Generator
+) -> list[tuple[float, str, str, str, str]]:
+    """One Poisson flow per arm, each vehicle's exit drawn from the turning shares."""
+    departures = []
+    arms = scenario.arms
+    for index, (entry, _) in enumerate(arms):
+        times = _arrivals(demand.entry_inflow, horizon, rng)
+        exits = draw_exits(index, times.size, demand.turning_shares, len(arms), rng)
+        departures += [(t, "entry", entry, arms[e][1], "0") for t, e in zip(times, exits)]
+    return departures
 
 
 def write_routes(
@@ -299,7 +336,9 @@ def write_routes(
 
     # (depart, stream, origin, destination, departLane)
     departures: list[tuple[float, str, str, str, str]] = []
-    for lane in range(scenario.entry_lanes):
+    if scenario.kind == "roundabout":
+        departures += _roundabout_departures(scenario, demand, horizon, rng)
+    for lane in range(scenario.entry_lanes if scenario.kind != "roundabout" else 0):
         times = _arrivals(demand.mainline_inflow, horizon, rng)
         if scenario.kind == "offramp":
             share = demand.exit_inflow / (demand.mainline_inflow * scenario.entry_lanes)
@@ -317,7 +356,7 @@ def write_routes(
 
     equipped = rng.random(len(departures)) < demand.penetration_rate
     lengths = rng.integers(0, len(LENGTH_BINS), size=len(departures))
-    counts = {"main": 0, "merge": 0, "exit": 0, "equipped": int(equipped.sum())}
+    counts = {"main": 0, "merge": 0, "exit": 0, "entry": 0, "equipped": int(equipped.sum())}
     for i, ((t, stream, origin, destination, lane), eq, li) in enumerate(zip(departures, equipped, lengths)):
         counts[stream] += 1
         vtype = f"{ACC_PREFIX if eq else HUMAN_PREFIX}{LENGTH_BINS[li]}"

@@ -39,7 +39,7 @@ from saint_torchrl.environment.scenarios import Scenario
 from saint_torchrl.environment.sumo import MAX_VEHICLES, IntervalRecord, SumoError, SumoSimulation, VehicleClass
 from saint_torchrl.environment.traffic import OBSERVATION_SIZE, TrafficMeter, traffic_spec
 
-__all__ = ["DECISION_INTERVAL", "EPISODE_LENGTH", "STEP_LENGTH", "TRAFFIC_SETTINGS", "SumoHighwayEnv"]
+__all__ = ["DECISION_INTERVAL", "EPISODE_LENGTH", "STEP_LENGTH", "TRAFFIC_SETTINGS", "UNUSED_SETTINGS", "SumoHighwayEnv"]
 
 logger = logging.getLogger(__name__)
 
@@ -54,10 +54,17 @@ TRAFFIC_SETTINGS = (
     "merge_inflow",
     "exit_inflow",
     "mainline_inflow",
+    "entry_inflow",
     "driver",
     "decision_interval",
     "episode_length",
 )
+# The flow settings a scenario kind's traffic does not use: they have no effect there.
+UNUSED_SETTINGS = {
+    "onramp": ("exit_inflow", "entry_inflow"),
+    "offramp": ("merge_inflow", "entry_inflow"),
+    "roundabout": ("mainline_inflow", "merge_inflow", "exit_inflow"),
+}
 
 
 WORK_DIR_PREFIX = "saint-"  # private route folders: saint-<pid>-<random> in the temp folder
@@ -122,7 +129,7 @@ class SumoHighwayEnv(EnvBase):
     mainline space-mean speed: the paper's "delay") and ``congested_travel_time``.
 
     Args:
-        scenario: a catalogue name (``"onramp"``, ``"offramp"``) or a
+        scenario: a catalogue name (``"onramp"``, ``"offramp"``, ``"roundabout"``) or a
             :class:`~saint_torchrl.environment.scenarios.Scenario`.
         penetration_rate: share of equipped vehicles in [0, 1].
         seed: base seed. Episode ``e`` draws its traffic and its SUMO ``--seed`` from
@@ -134,6 +141,10 @@ class SumoHighwayEnv(EnvBase):
         mainline_inflow: veh/h per mainline lane (paper: 1800).
         merge_inflow: veh/h from the on-ramp.
         exit_inflow: veh/h leaving by the off-ramp.
+        entry_inflow: veh/h entering at each arm of a roundabout.
+        turning_shares: roundabouts: the share of entering vehicles taking the 1st, 2nd,
+            ... exit (four arms: right, straight on, left), see
+            :class:`~saint_torchrl.environment.demand.TrafficDemand`.
         backend: ``"libsumo"`` or ``"traci"``.
         gui: show ``sumo-gui`` (TraCI backend).
         sumo_binary: explicit path to ``sumo``/``sumo-gui``.
@@ -172,6 +183,8 @@ class SumoHighwayEnv(EnvBase):
         mainline_inflow: float = TrafficDemand.mainline_inflow,
         merge_inflow: float = TrafficDemand.merge_inflow,
         exit_inflow: float = TrafficDemand.exit_inflow,
+        entry_inflow: float = TrafficDemand.entry_inflow,
+        turning_shares: tuple[float, ...] = TrafficDemand.turning_shares,
         backend: str = "libsumo",
         gui: bool = False,
         sumo_binary: str | Path | None = None,
@@ -202,6 +215,7 @@ class SumoHighwayEnv(EnvBase):
             mainline_inflow=mainline_inflow,
             merge_inflow=merge_inflow,
             exit_inflow=exit_inflow,
+            entry_inflow=entry_inflow,
             leader_lookahead=leader_lookahead,
             near_collision_gap=near_collision_gap,
             initial_gap=initial_gap,
@@ -210,7 +224,14 @@ class SumoHighwayEnv(EnvBase):
         )
         if isinstance(max_vehicles, bool) or not isinstance(max_vehicles, (int, np.integer)) or max_vehicles < 1:
             raise ValueError(f"max_vehicles must be a positive integer, got {max_vehicles!r}")
-        self.demand = TrafficDemand(mainline_inflow, merge_inflow, exit_inflow, penetration_rate)
+        self.demand = TrafficDemand(
+            mainline_inflow,
+            merge_inflow,
+            exit_inflow,
+            penetration_rate,
+            entry_inflow,
+            tuple(turning_shares) if isinstance(turning_shares, (list, tuple)) else turning_shares,
+        )
         self.demand.validate(scenario)
         if not 0.001 <= step_length <= 1.0:
             raise ValueError(f"step_length must be in [0.001, 1] s, got {step_length}")

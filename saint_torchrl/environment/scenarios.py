@@ -1,9 +1,9 @@
 """Scenario model: the catalogue in ``envs/``, bring-your-own networks, and net building.
 
 A :class:`Scenario` is a SUMO network plus the facts the environment needs about it:
-which lanes are mainline and which are non-mainline (ramp, acceleration lane), where
-traffic enters and leaves, and the segment constants of the paper (lengths, the
-congested speed of the efficiency reward). Networks are always built by SUMO's own
+which lanes are mainline and which are non-mainline (ramp, acceleration lane; on a
+roundabout the entry and exit roads), where traffic enters and leaves, and the segment
+constants of the paper (lengths, the congested speed of the efficiency reward). Networks are always built by SUMO's own
 ``netconvert`` from plain-XML sources and cached by content hash.
 """
 
@@ -22,6 +22,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+from saint_torchrl.environment.roundabout import check_arms
 from saint_torchrl.environment.sumo import find_sumo_binary
 
 __all__ = [
@@ -38,7 +39,7 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 MAINLINE, NON_MAINLINE, OUTSIDE = 0, 1, -1
-SCENARIO_KINDS = ("onramp", "offramp")
+SCENARIO_KINDS = ("onramp", "offramp", "roundabout")
 # Options are part of the cache key: changing them rebuilds every cached network.
 NETCONVERT_OPTIONS = ("--no-turnarounds", "true", "--offset.disable-normalization", "true")
 
@@ -240,20 +241,27 @@ class Scenario:
 
     Args:
         name: a readable name (used in logs and cache file names).
-        kind: ``"onramp"`` (merging traffic enters at ``ramp_edge``) or ``"offramp"``
-            (exiting traffic leaves at ``ramp_edge``).
+        kind: ``"onramp"`` (merging traffic enters at ``ramp_edge``), ``"offramp"``
+            (exiting traffic leaves at ``ramp_edge``) or ``"roundabout"`` (traffic enters
+            and leaves by the ``arms``).
         net_file: the SUMO network.
         mainline: edge or lane ids of the mainline (an edge id stands for all its lanes).
         non_mainline: edge or lane ids of the ramp side (ramp, acceleration lane).
         entry_edge: where mainline traffic is inserted, one flow per lane.
         exit_edge: where mainline traffic leaves.
-        ramp_edge: where merging traffic starts (on-ramp) or exiting traffic ends (off-ramp).
-        segment_length: mainline length in metres (R_e's "highway length").
-        ramp_length: ramp length in metres (a state feature).
+        ramp_edge: where merging traffic starts (on-ramp) or exiting traffic ends (off-ramp);
+            on a roundabout an entry road, the one ``ramp_length`` describes.
+        segment_length: mainline length in metres (R_e's "highway length"; on a
+            roundabout the circulating length).
+        ramp_length: ramp length in metres (a state feature; on a roundabout the length
+            of an entry road, where merging vehicles queue).
         congested_speed: the congested space-mean speed in m/s; R_e's threshold travel
             time is ``segment_length / congested_speed``.
         speed_limit: mainline speed limit in m/s (normalises the speed features).
         acceleration_lane_length: metres, on-ramps only (documentation).
+        arms: roundabouts only: ``(entry edge, exit edge)`` per arm, in the order the
+            circulating traffic passes them (see :mod:`~saint_torchrl.environment.roundabout`);
+            ``entry_edge`` and ``exit_edge`` must be among them.
 
     Examples:
         >>> from saint_torchrl import Scenario
@@ -277,6 +285,7 @@ class Scenario:
     congested_speed: float = 15.0
     speed_limit: float = 33.33
     acceleration_lane_length: float | None = None
+    arms: tuple[tuple[str, str], ...] = ()
     network: RoadNetwork = dataclasses.field(default=None, repr=False, compare=False)
 
     def __post_init__(self):
@@ -307,6 +316,8 @@ class Scenario:
         overlap = set(self._expand(self.mainline)) & set(self._expand(self.non_mainline))
         if overlap:
             raise ValueError(f"lanes {sorted(overlap)} are both mainline and non_mainline")
+        roads = {field: getattr(self, field) for field in ROAD_EDGE_FIELDS}
+        object.__setattr__(self, "arms", check_arms(self.kind, self.arms, known_edges, roads))
 
     def _expand(self, names: Sequence[str]) -> list[str]:
         return _expand_lanes(self.network, names)
@@ -378,7 +389,7 @@ class Scenario:
         Args:
             net_file: the network.
             mapping: ``kind``, ``mainline``, ``non_mainline``, ``entry_edge``,
-                ``exit_edge``, ``ramp_edge``; optionally ``segment_length`` (default:
+                ``exit_edge``, ``ramp_edge`` (and ``arms`` for a roundabout); optionally ``segment_length`` (default:
                 mainline lane length divided by the entry lanes), ``ramp_length``
                 (default: the ramp edge's length), ``congested_speed`` (default 15 m/s),
                 ``speed_limit`` and ``acceleration_lane_length``.

@@ -577,6 +577,16 @@ class SumoSimulation:
         finally:
             libsumo.close()
 
+    def statistic(self, name: str) -> int:
+        """One of SUMO's running totals of this episode, e.g. ``"teleports.total"`` or ``"vehicles.waiting"``.
+
+        SUMO's ``stats.*`` simulation parameters (``vehicles.loaded``, ``vehicles.inserted``,
+        ``vehicles.running``, ``vehicles.waiting`` (the insertion backlog),
+        ``teleports.total``, ``teleports.jam``, ``teleports.yield``, ...); an unknown name
+        raises SUMO's error.
+        """
+        return int(float(self.api.simulation.getParameter("", f"stats.{name}")))
+
     def vehicle_positions(self, edges: Container[str]) -> list[tuple[str, int, float, float]]:
         """(edge, lane index, position on the lane in m, speed in m/s) of every vehicle on ``edges``.
 

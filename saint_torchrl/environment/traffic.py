@@ -27,6 +27,14 @@ interval; "end" means at its last sub-step.
 
 Densities are per lane: vehicles divided by the total lane length of their role.
 200 veh/km/lane is about the jam density of 4-5 m vehicles at zero gap.
+
+On a roundabout (the paper's section 4.1 and its roundabout figure) the mainline is the
+ring (the circulating lanes, with the through and exit turns inside its junctions) and
+the non-mainline are the entry and exit roads (with the entry turns): features 6-7 are
+the ring's density and speed, 8-9 those of the arms, where queues of merging vehicles
+build; feature 10 is the length of an entry road (``Scenario.ramp_length``, the road a
+merging vehicle drives before it yields). ``travel_time`` is one lap of the ring
+(``segment_length``) at the ring's speed.
 """
 
 from __future__ import annotations

@@ -192,7 +192,10 @@ def criteria(cfg: Config, summary: dict[float, dict[str, float]]) -> list[tuple[
 def main(cfg: Config) -> None:
     HumanDriver.preset(cfg.driver)  # an unknown name fails here, before any SUMO starts
     if cfg.scenario not in ("onramp", "offramp"):
-        raise ValueError(f"scenario must be 'onramp' or 'offramp', got {cfg.scenario!r}")
+        raise ValueError(
+            f"scenario must be 'onramp' or 'offramp', got {cfg.scenario!r} "
+            f"(the roundabout's Base study is recipes/roundabout_base.py)"
+        )
     inflows = cfg.merge_inflows if cfg.scenario == "onramp" else cfg.exit_inflows
     jobs = [(cfg, m, cfg.first_seed + s) for m in inflows for s in range(cfg.seeds)]
     with mp.get_context("spawn").Pool(cfg.workers) as pool:

@@ -23,6 +23,7 @@ import tyro
 from tqdm import tqdm
 
 from saint_torchrl.environment import DEFAULT_DRIVER, TRAFFIC_SETTINGS, TrafficDemand
+from saint_torchrl.environment.highway import UNUSED_SETTINGS
 from saint_torchrl.method import TrainConfig, load_greedy_policy, make_env, train
 from saint_torchrl.method.rewards import DEFAULT_TTC_READING
 from saint_torchrl.method.runs import SETTINGS_BEFORE_THEY_EXISTED
@@ -72,7 +73,7 @@ def main(cfg: Config) -> None:
         evaluated = {**dataclasses.asdict(TrainConfig()), **env_kwargs, "penetration_rate": cfg.penetration_rate}
         trained = {**SETTINGS_BEFORE_THEY_EXISTED, **trained}  # an older run used the earlier values
         for key in TRAFFIC_SETTINGS:
-            if trained[key] != evaluated[key]:
+            if key not in UNUSED_SETTINGS.get(cfg.scenario, ()) and trained[key] != evaluated[key]:
                 print(f"note: {method} was trained with {key}={trained[key]}, is evaluated with {evaluated[key]}")
         policies[method] = (policy, cfg.penetration_rate)
     policies["random"] = (RandomActions(cfg.seed), cfg.penetration_rate)

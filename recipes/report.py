@@ -20,6 +20,7 @@ import tyro
 
 from saint_torchrl.reproduction import SweepPlan
 from saint_torchrl.reproduction.claims import claims_table
+from saint_torchrl.reproduction.experiments import OPTIONAL_EXPERIMENTS
 
 BEGIN, END = "<!-- claims:begin -->", "<!-- claims:end -->"
 
@@ -44,8 +45,13 @@ def main(cfg: Config) -> None:
     else:
         plan = SweepPlan()
     # every claim is looked up, whatever subset the last sweep call ran; missing runs show as such
+    # (an optional experiment, e.g. the roundabout's, is looked up when the sweep named it)
+    optional = tuple(name for name in plan.experiments if name in OPTIONAL_EXPERIMENTS)
     plan = dataclasses.replace(
-        plan, experiments=("all",), methods=("all",), runs=cfg.runs if cfg.runs is not None else plan.runs
+        plan,
+        experiments=("all", *optional),
+        methods=("all",),
+        runs=cfg.runs if cfg.runs is not None else plan.runs,
     )
     text = claims_table(plan, results_dir)
     path = Path(cfg.markdown)

@@ -2,6 +2,7 @@
 
     python recipes/train_seeds.py                                  # 5 seeds x (saint, zhu) x (onramp, offramp)
     python recipes/train_seeds.py --scenarios onramp --seeds 0 1   # a part of it
+    python recipes/train_seeds.py --scenarios roundabout           # the roundabout's agents (section 4.1)
     python recipes/train_seeds.py --total-frames 2000 --runs-dir runs/try --policy-dir runs/try/policies
 
 Each training is ``saint_torchrl.method.train`` with the paper's defaults (and this
@@ -35,7 +36,7 @@ from saint_torchrl.method.rewards import DEFAULT_TTC_READING
 @dataclasses.dataclass
 class Config:
     methods: tuple[str, ...] = ("saint", "zhu")  # "saint" (TTC + ACC agents) and/or "zhu"
-    scenarios: tuple[str, ...] = ("onramp", "offramp")  # catalogue scenarios, trained in this order
+    scenarios: tuple[str, ...] = ("onramp", "offramp")  # catalogue scenarios, trained in this order (or "roundabout")
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4)  # training seeds (torch and the training traffic)
     workers: int = 2  # trainings at once, each in its own process with its own SUMO
     total_frames: int = TrainConfig.total_frames  # decisions per training (paper: 100 episodes of 420)

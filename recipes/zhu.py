@@ -2,6 +2,7 @@
 
     python recipes/zhu.py                      # paper defaults
     python recipes/zhu.py --total-frames 2000  # a short run
+    python recipes/zhu.py --scenario roundabout  # the roundabout (section 4.1)
 
 The same loop and flags as ``recipes/saint_acc.py`` with ``method="zhu"``: there is no
 TTC agent, the ACC agent is rewarded by ``ZhuReward``.

@@ -39,7 +39,14 @@ from saint_torchrl.environment.scenarios import Scenario
 from saint_torchrl.environment.sumo import MAX_VEHICLES, IntervalRecord, SumoError, SumoSimulation, VehicleClass
 from saint_torchrl.environment.traffic import OBSERVATION_SIZE, TrafficMeter, traffic_spec
 
-__all__ = ["DECISION_INTERVAL", "EPISODE_LENGTH", "STEP_LENGTH", "TRAFFIC_SETTINGS", "UNUSED_SETTINGS", "SumoHighwayEnv"]
+__all__ = [
+    "DECISION_INTERVAL",
+    "EPISODE_LENGTH",
+    "STEP_LENGTH",
+    "TRAFFIC_SETTINGS",
+    "UNUSED_SETTINGS",
+    "SumoHighwayEnv",
+]
 
 logger = logging.getLogger(__name__)
 

@@ -3,7 +3,7 @@
 A thin adapter over the same TorchRL env (``SumoHighwayEnv`` with one of the package's
 reward transforms and ``TrafficSummary``), so the simulation, the measurements and the
 rewards are the ones TorchRL users get. Importing :mod:`saint_torchrl` registers
-``saint_torchrl/OnRamp-v0`` and ``saint_torchrl/OffRamp-v0``; ``gymnasium.make`` passes
+``saint_torchrl/OnRamp-v0``, ``saint_torchrl/OffRamp-v0`` and ``saint_torchrl/Roundabout-v0``; ``gymnasium.make`` passes
 its keyword arguments to :class:`SaintGymEnv` (and from there to ``SumoHighwayEnv``).
 """
 
@@ -33,14 +33,19 @@ REWARDS = {
     "ttc": (lambda: TTCReward(), ("ttc", "reward")),  # SAINT-ACC's R_TTC (default reading)
     "zhu": (lambda: ZhuReward(), ("acc", "reward")),  # Zhu et al. (2020), TTC* fixed at 4 s
 }
-GYM_IDS = {"saint_torchrl/OnRamp-v0": "onramp", "saint_torchrl/OffRamp-v0": "offramp"}
+GYM_IDS = {
+    "saint_torchrl/OnRamp-v0": "onramp",
+    "saint_torchrl/OffRamp-v0": "offramp",
+    "saint_torchrl/Roundabout-v0": "roundabout",
+}
 
 
 class SaintGymEnv(gymnasium.Env):
     """``SumoHighwayEnv`` as a ``gymnasium.Env``: one step is one decision.
 
     Args:
-        scenario: ``"onramp"``, ``"offramp"`` or a :class:`~saint_torchrl.environment.scenarios.Scenario`.
+        scenario: ``"onramp"``, ``"offramp"``, ``"roundabout"`` or a
+            :class:`~saint_torchrl.environment.scenarios.Scenario`.
         reward: ``"acc"`` (SAINT-ACC's ACC reward, with the TTC* of the action's ``ttc``),
             ``"ttc"`` (SAINT-ACC's R_TTC) or ``"zhu"``.
         flat_actions: present the two actions as ``MultiDiscrete([25, 21])`` (gap, TTC*)

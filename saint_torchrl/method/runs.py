@@ -29,7 +29,7 @@ from torchrl.envs import EnvBase
 from torchrl.record.loggers import CSVLogger, WandbLogger
 
 from saint_torchrl.environment.demand import DEFAULT_DRIVER, LEGACY_DRIVER, HumanDriver, TrafficDemand
-from saint_torchrl.environment.highway import DECISION_INTERVAL, EPISODE_LENGTH
+from saint_torchrl.environment.highway import DECISION_INTERVAL, EPISODE_LENGTH, UNUSED_SETTINGS
 from saint_torchrl.environment.sumo import SumoError
 from saint_torchrl.method.rewards import (
     DEFAULT_TTC_READING,
@@ -77,11 +77,12 @@ class RunConfig:
 
     # what to train
     method: str = "saint"  # "saint" (TTC + ACC agents) or "zhu" (ACC agent, TTC* = 4 s)
-    scenario: str = "onramp"  # a catalogue scenario: "onramp" or "offramp"
+    scenario: str = "onramp"  # a catalogue scenario: "onramp", "offramp" or "roundabout"
     penetration_rate: float = TrafficDemand.penetration_rate  # share of equipped vehicles, 0..1
     merge_inflow: float = TrafficDemand.merge_inflow  # veh/h entering from the on-ramp
     exit_inflow: float = TrafficDemand.exit_inflow  # veh/h leaving by the off-ramp
     mainline_inflow: float = TrafficDemand.mainline_inflow  # veh/h per mainline lane (paper)
+    entry_inflow: float = TrafficDemand.entry_inflow  # veh/h entering at each arm of the roundabout
     driver: str = DEFAULT_DRIVER  # the human drivers' calibration: "paper-regime" or "v1" (docs/calibration.md)
     decision_interval: float = DECISION_INTERVAL  # s between ACC decisions (paper)
     episode_length: float = EPISODE_LENGTH  # s of simulated time per episode (paper: 7 min)
@@ -126,6 +127,7 @@ class RunConfig:
             merge_inflow=self.merge_inflow,
             exit_inflow=self.exit_inflow,
             mainline_inflow=self.mainline_inflow,
+            entry_inflow=self.entry_inflow,
             driver=self.driver,
             decision_interval=self.decision_interval,
             episode_length=self.episode_length,
@@ -158,7 +160,8 @@ class RunConfig:
 # what may differ between a run and its resumption
 # Settings added after runs were already recorded, with the value those runs used: a
 # checkpoint that lacks one resumes (and is checked) with that value, not today's default.
-SETTINGS_BEFORE_THEY_EXISTED = {"ttc_reading": LEGACY_TTC_READING, "driver": LEGACY_DRIVER}
+# Before the roundabout no run had an entry flow; the ramps' runs record 0.0 for it (RunSpec).
+SETTINGS_BEFORE_THEY_EXISTED = {"ttc_reading": LEGACY_TTC_READING, "driver": LEGACY_DRIVER, "entry_inflow": 0.0}
 RESUME_FREE = {
     "total_frames",
     "resume",
@@ -184,10 +187,11 @@ def check_resumable(saved: dict, cfg: RunConfig) -> None:
         return (tuple(old) if isinstance(old, list) else old) == new
 
     saved = {**SETTINGS_BEFORE_THEY_EXISTED, **saved}  # a setting added later had its old value then
+    unused = UNUSED_SETTINGS.get(cfg.scenario, ())  # a flow the scenario does not have cannot change its traffic
     changed = {
         k: (saved[k], v)
         for k, v in dataclasses.asdict(cfg).items()
-        if k not in RESUME_FREE and k in saved and not same(saved[k], v)
+        if k not in RESUME_FREE and k not in unused and k in saved and not same(saved[k], v)
     }
     if changed:
         detail = ", ".join(f"{k}: {old!r} -> {new!r}" for k, (old, new) in changed.items())

@@ -158,6 +158,16 @@ CLAIMS = [
         x_other=10.0,
         method="fixed",
     ),
+    # section 4.1 and the roundabout figure give no number: the direction of the gain, averaged
+    # over the entry flows (not "up to", whose best point would favour a positive sign)
+    Claim(
+        "roundabout: SAINT-ACC raises mean speed over Base (section 4.1, roundabout figure; mean over entry flows)",
+        "roundabout_entry_flow",
+        SPEED,
+        "mean",
+        None,
+        "base",
+    ),
 ]
 
 
@@ -283,7 +293,8 @@ def claims_table(plan: SweepPlan, results_dir: Path) -> str:
         "|---|---|---|---|---|---|---|---|",
     ]
     for number, claim in enumerate(CLAIMS, 1):
-        result = evaluate_claim(claim, points[claim.experiment])
+        # an optional experiment the plan does not run has no runs here
+        result = evaluate_claim(claim, points.get(claim.experiment, {}))
         paper = f"{claim.paper:+g} %" if claim.paper is not None else {1: "> 0", -1: "< 0", 0: "≈ 0"}[claim.sign]
         if result.get("ours") is None:
             ours, n, where = "—", 0, ""

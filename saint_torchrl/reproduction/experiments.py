@@ -18,7 +18,13 @@ section-5 experiments; :class:`~saint_torchrl.reproduction.sweeps.RunSpec` s com
  motivation         onramp    constant TTC* (s)         fixed
  latency            onramp    (none)                    zhu, saint
  algorithms         onramp    penetration rate (20, 80 %) zhu, saint, ppo  (optional: DQN vs PPO)
+ roundabout_entry_flow  roundabout  entry flow (veh/h per arm)  base, zhu, saint  (optional, section 4.1)
 =================  ========  ========================  =====================================
+
+The roundabout experiment (the paper's section 4.1 and its roundabout figure, which
+shows the mean speed of SAINT-ACC over Base there) runs only when named, like
+``algorithms``: it needs agents trained on the roundabout
+(``recipes/train_seeds.py --scenarios roundabout``), which "all" must not require.
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ from collections.abc import Sequence
 from saint_torchrl.environment.actions import MAX_TTC_THRESHOLD
 from saint_torchrl.environment.demand import DEFAULT_DRIVER, MAX_LANE_FLOW, TrafficDemand
 from saint_torchrl.environment.highway import EPISODE_LENGTH
+from saint_torchrl.environment.scenarios import SCENARIO_KINDS
 from saint_torchrl.reproduction.evaluation import EVALUATION_METHODS
 from saint_torchrl.reproduction.sweeps import RunSpec
 
@@ -42,6 +49,7 @@ __all__ = [
     "PENETRATION_RATES",
     "MERGE_INFLOWS",
     "EXIT_INFLOWS",
+    "ENTRY_INFLOWS",
     "DECISION_INTERVALS",
     "TTC_THRESHOLDS",
 ]
@@ -51,6 +59,7 @@ X_FIELDS = {
     "penetration_rate": ("penetration rate", (0.0, 1.0), ""),
     "merge_inflow": ("merging inflow", (0.0, MAX_LANE_FLOW), "veh/h"),
     "exit_inflow": ("exiting inflow", (0.0, 3 * MAX_LANE_FLOW), "veh/h"),
+    "entry_inflow": ("entry flow", (0.0, MAX_LANE_FLOW), "veh/h per arm"),
     "decision_interval": ("update interval", (0.1, 60.0), "s"),
     "ttc_threshold": ("TTC*", (0.0, MAX_TTC_THRESHOLD), "s"),
     "point": ("", (0.0, 0.0), ""),
@@ -67,7 +76,7 @@ CHECKPOINT_METHOD = {
 }
 # the paper's experiments ("all"); OPTIONAL_EXPERIMENTS run only when named
 EXPERIMENT_NAMES = ("penetration_on", "penetration_off", "merging", "exiting", "interval", "motivation", "latency")
-OPTIONAL_EXPERIMENTS = ("algorithms",)
+OPTIONAL_EXPERIMENTS = ("algorithms", "roundabout_entry_flow")
 ALGORITHM_RATES = (0.2, 0.8)  # penetration rates of the DQN-vs-PPO comparison
 
 
@@ -77,12 +86,12 @@ class Experiment:
 
     Args:
         name: identifies the experiment in results and figure names.
-        scenario: ``"onramp"`` or ``"offramp"``.
+        scenario: ``"onramp"``, ``"offramp"`` or ``"roundabout"`` (catalogue names).
         x: the swept setting, a key of :data:`X_FIELDS`.
         values: the grid of ``x``.
         methods: evaluation methods (see :mod:`saint_torchrl.evaluation`).
         settings: env settings held fixed (penetration_rate, merge_inflow, exit_inflow,
-            decision_interval, episode_length, mainline_inflow).
+            entry_inflow, decision_interval, episode_length, mainline_inflow).
         keep_latencies: store every decision's latency (the latency CDF).
 
     Examples:
@@ -102,8 +111,8 @@ class Experiment:
 
     def validate(self, runs: int) -> None:
         """Raises ``ValueError`` naming the bad field; called before any simulation."""
-        if self.scenario not in ("onramp", "offramp"):
-            raise ValueError(f"{self.name}: scenario must be 'onramp' or 'offramp', got {self.scenario!r}")
+        if self.scenario not in SCENARIO_KINDS:
+            raise ValueError(f"{self.name}: scenario must be one of {SCENARIO_KINDS}, got {self.scenario!r}")
         if self.x not in X_FIELDS:
             raise ValueError(f"{self.name}: x must be one of {sorted(X_FIELDS)}, got {self.x!r}")
         if not self.values:
@@ -182,6 +191,8 @@ def _nth(paths: str | Sequence[str], run: int) -> str:
 PENETRATION_RATES = (0.05, 0.1, 0.2, 0.4, 0.8)
 MERGE_INFLOWS = (200.0, 600.0, 1000.0, 1400.0, 1800.0)
 EXIT_INFLOWS = (400.0, 800.0, 1200.0, 1600.0, 2000.0)
+# veh/h per arm: light to saturated (the four entries saturate together at ~600, docs/roundabout.md)
+ENTRY_INFLOWS = (200.0, 400.0, 600.0, 800.0, 1000.0)
 DECISION_INTERVALS = (1.0, 2.0, 3.0, 5.0, 7.0, 10.0)
 TTC_THRESHOLDS = tuple(float(t) for t in range(int(MAX_TTC_THRESHOLD) + 1))  # s, every whole second
 
@@ -191,6 +202,7 @@ def paper_experiments(
     penetration_rates: Sequence[float] = PENETRATION_RATES,
     merge_inflows: Sequence[float] = MERGE_INFLOWS,
     exit_inflows: Sequence[float] = EXIT_INFLOWS,
+    entry_inflows: Sequence[float] = ENTRY_INFLOWS,
     decision_intervals: Sequence[float] = DECISION_INTERVALS,
     ttc_thresholds: Sequence[float] = TTC_THRESHOLDS,
     penetration_rate: float = TrafficDemand.penetration_rate,
@@ -204,6 +216,7 @@ def paper_experiments(
     Args:
         penetration_rates: grid of the penetration sweeps (paper: 5-80 %).
         merge_inflows, exit_inflows: grids of the density sweeps, veh/h (paper: up to 2000).
+        entry_inflows: grid of the roundabout's entry-flow sweep, veh/h per arm.
         decision_intervals: grid of the update-interval sweep, s (paper: 1-10).
         ttc_thresholds: grid of the motivation sweep, s (paper: 0-10).
         penetration_rate, merge_inflow, exit_inflow: held values where not swept
@@ -265,5 +278,14 @@ def paper_experiments(
         ),
         # not the paper's: DQN against PPO for the same agents (run by name, not by "all")
         Experiment("algorithms", "onramp", "penetration_rate", ALGORITHM_RATES, ("zhu", "saint", "ppo"), on),
+        # the paper's roundabout (section 4.1): Base, Zhu and SAINT-ACC at the default penetration
+        Experiment(
+            "roundabout_entry_flow",
+            "roundabout",
+            "entry_inflow",
+            tuple(entry_inflows),
+            comparison,
+            {**held, "penetration_rate": penetration_rate},
+        ),
     ]
     return {experiment.name: experiment for experiment in experiments}

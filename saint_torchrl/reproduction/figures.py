@@ -59,6 +59,7 @@ X_LABELS = {
     "interval": "update interval (s)",
     "motivation": "TTC* (s)",
     "algorithms": "penetration rate (%)",
+    "roundabout_entry_flow": "entry flow (veh/h per arm)",
 }
 SAFETY, EFFICIENCY, COMFORT = "near_collision_events", "mean_speed", "mean_abs_accel"
 # file stem -> (experiment, metric, the paper's figure, methods or None for all)
@@ -134,8 +135,23 @@ PAPER_FIGURES = {
     ),
     "fig_algorithms_safety": ("algorithms", SAFETY, "SAINT-ACC trained with DQN vs PPO: driving safety", None),
     "fig_algorithms_efficiency": ("algorithms", EFFICIENCY, "SAINT-ACC trained with DQN vs PPO: efficiency", None),
+    # section 4.1's roundabout figure: mean speed of SAINT-ACC and the baselines (and safety beside it)
+    "fig_roundabout_efficiency": (
+        "roundabout_entry_flow",
+        EFFICIENCY,
+        "roundabout figure (section 4.1): traffic efficiency vs entry flow",
+        None,
+    ),
+    "fig_roundabout_safety": ("roundabout_entry_flow", SAFETY, "roundabout: driving safety vs entry flow", None),
 }
-CATEGORICAL = {"penetration_on", "penetration_off", "merging", "exiting", "algorithms"}  # grouped bars
+CATEGORICAL = {
+    "penetration_on",
+    "penetration_off",
+    "merging",
+    "exiting",
+    "algorithms",
+    "roundabout_entry_flow",
+}  # grouped bars
 PERCENT_X = {"penetration_on", "penetration_off", "algorithms"}  # x is a share, drawn in %
 
 

@@ -20,6 +20,7 @@ from saint_torchrl.method.runs import SETTINGS_BEFORE_THEY_EXISTED
 from saint_torchrl.reproduction.evaluation import EVALUATION_METHODS
 from saint_torchrl.reproduction.experiments import (
     DECISION_INTERVALS,
+    ENTRY_INFLOWS,
     EXIT_INFLOWS,
     EXPERIMENT_NAMES,
     MERGE_INFLOWS,
@@ -62,6 +63,7 @@ class SweepPlan:
     penetration_rates: tuple[float, ...] = PENETRATION_RATES  # shares of equipped vehicles
     merge_inflows: tuple[float, ...] = MERGE_INFLOWS  # veh/h
     exit_inflows: tuple[float, ...] = EXIT_INFLOWS  # veh/h
+    entry_inflows: tuple[float, ...] = ENTRY_INFLOWS  # veh/h per arm, the roundabout (roundabout_entry_flow)
     decision_intervals: tuple[float, ...] = DECISION_INTERVALS  # s
     ttc_thresholds: tuple[float, ...] = TTC_THRESHOLDS  # s, the motivation sweep
     # held settings where not swept (the agents' training settings)
@@ -153,6 +155,7 @@ def build_specs(plan: SweepPlan) -> dict[str, tuple[Experiment, list[RunSpec]]]:
         penetration_rates=plan.penetration_rates,
         merge_inflows=plan.merge_inflows,
         exit_inflows=plan.exit_inflows,
+        entry_inflows=plan.entry_inflows,
         decision_intervals=plan.decision_intervals,
         ttc_thresholds=plan.ttc_thresholds,
         penetration_rate=plan.penetration_rate,

@@ -87,6 +87,7 @@ class RunSpec:
     ttc_threshold: float | None = None
     keep_latencies: bool = False
     driver: str = DEFAULT_DRIVER
+    entry_inflow: float = 0.0
     experiment: str = ""
     x: float = 0.0
     run: int = 0
@@ -106,6 +107,7 @@ class RunSpec:
         merge_inflow: float = TrafficDemand.merge_inflow,
         exit_inflow: float = TrafficDemand.exit_inflow,
         mainline_inflow: float = TrafficDemand.mainline_inflow,
+        entry_inflow: float = TrafficDemand.entry_inflow,
         decision_interval: float = DECISION_INTERVAL,
         episode_length: float = EPISODE_LENGTH,
         ttc_threshold: float | None = None,
@@ -119,9 +121,11 @@ class RunSpec:
             ttc_threshold = ABLATION_THRESHOLD
         elif method != "fixed":
             ttc_threshold = None
-        # the other ramp's inflow does not exist in this scenario
+        # the other scenarios' inflows do not exist in this one (0.0: also what runs recorded
+        # before the roundabout existed, so their ids stay)
         merge_inflow = merge_inflow if scenario == "onramp" else 0.0
         exit_inflow = exit_inflow if scenario == "offramp" else 0.0
+        entry_inflow = entry_inflow if scenario == "roundabout" else 0.0
         sha = checkpoint_digest(checkpoint) if checkpoint is not None else None
         return cls(
             method=method,
@@ -138,6 +142,7 @@ class RunSpec:
             ttc_threshold=None if ttc_threshold is None else float(ttc_threshold),
             keep_latencies=keep_latencies,
             driver=driver,
+            entry_inflow=float(entry_inflow),
             experiment=experiment,
             x=float(x),
             run=int(run),

@@ -10,8 +10,8 @@ from conftest import MAPPING, write_plain_xml
 from saint_torchrl.environment.scenarios import MAINLINE, NON_MAINLINE, Scenario, available_scenarios, build_network
 
 
-def test_catalogue_lists_both_ramps():
-    assert {"onramp", "offramp"} <= set(available_scenarios())
+def test_catalogue_lists_the_ramps_and_the_roundabout():
+    assert {"onramp", "offramp", "roundabout"} <= set(available_scenarios())
 
 
 def test_onramp_geometry_matches_the_paper():
@@ -70,11 +70,11 @@ def test_mapping_naming_missing_edges_is_rejected(road_net):
     with pytest.raises(ValueError, match="lacks"):
         Scenario.from_network(road_net, {"kind": "onramp"})
     with pytest.raises(ValueError, match="kind must be one of"):
-        Scenario.from_network(road_net, {**MAPPING, "kind": "roundabout"})
+        Scenario.from_network(road_net, {**MAPPING, "kind": "cloverleaf"})
     with pytest.raises(ValueError, match="unknown keys"):
         Scenario.from_network(road_net, {**MAPPING, "ramp_lenght": 3})
 
 
 def test_unknown_scenario_lists_the_known_ones():
-    with pytest.raises(ValueError, match=r"unknown scenario 'highway9'.*offramp.*onramp"):
+    with pytest.raises(ValueError, match=r"unknown scenario 'highway9'.*offramp.*onramp.*roundabout"):
         Scenario.load("highway9")

@@ -11,7 +11,7 @@ from saint_torchrl import SumoHighwayEnv
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"scenario": "nowhere"}, r"unknown scenario 'nowhere'; known scenarios are \[.*onramp"),
+        ({"scenario": "nowhere"}, r"unknown scenario 'nowhere'; known scenarios are \[.*onramp.*roundabout"),
         ({"penetration_rate": 1.5}, r"penetration_rate must be in \[0, 1\], got 1.5"),
         ({"penetration_rate": -0.1}, r"penetration_rate must be in \[0, 1\]"),
         ({"mainline_inflow": -5}, r"mainline_inflow must be in \(0, 2600"),

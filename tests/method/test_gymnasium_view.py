@@ -13,7 +13,9 @@ from saint_torchrl import SaintGymEnv
 SHORT = dict(episode_length=6.0)
 
 
-@pytest.mark.parametrize("gym_id", ["saint_torchrl/OnRamp-v0", "saint_torchrl/OffRamp-v0"])
+@pytest.mark.parametrize(
+    "gym_id", ["saint_torchrl/OnRamp-v0", "saint_torchrl/OffRamp-v0", "saint_torchrl/Roundabout-v0"]
+)
 def test_gymnasium_checker_passes(gym_id):
     env = gymnasium.make(gym_id, **SHORT)
     try:

@@ -7,19 +7,19 @@ other setting held; each of its points is evaluated for several methods on the s
 section-5 experiments; :class:`~saint_torchrl.reproduction.sweeps.RunSpec` s come out of
 :meth:`Experiment.run_specs`.
 
-=================  ========  ========================  =====================================
- name               scenario  x                         methods
-=================  ========  ========================  =====================================
- penetration_on     onramp    penetration rate          base, zhu, saint, ablation
- penetration_off    offramp   penetration rate          base, zhu, saint, ablation
- merging            onramp    merging inflow (veh/h)    base, zhu, saint
- exiting            offramp   exiting inflow (veh/h)    base, zhu, saint
- interval           onramp    decision interval (s)     saint
- motivation         onramp    constant TTC* (s)         fixed
- latency            onramp    (none)                    zhu, saint
- algorithms         onramp    penetration rate (20, 80 %) zhu, saint, ppo  (optional: DQN vs PPO)
- roundabout_entry_flow  roundabout  entry flow (veh/h per arm)  base, zhu, saint  (optional, section 4.1)
-=================  ========  ========================  =====================================
+=======================  ============  =============================  ========================================
+ name                     scenario      x                              methods
+=======================  ============  =============================  ========================================
+ penetration_on           onramp        penetration rate               base, zhu, saint, ablation
+ penetration_off          offramp       penetration rate               base, zhu, saint, ablation
+ merging                  onramp        merging inflow (veh/h)         base, zhu, saint
+ exiting                  offramp       exiting inflow (veh/h)         base, zhu, saint
+ interval                 onramp        decision interval (s)          saint
+ motivation               onramp        constant TTC* (s)              fixed
+ latency                  onramp        (none)                         zhu, saint
+ algorithms               onramp        penetration rate (20, 80 %)    zhu, saint, ppo (optional: DQN vs PPO)
+ roundabout_entry_flow    roundabout    entry flow (veh/h per arm)     base, zhu, saint (optional)
+=======================  ============  =============================  ========================================
 
 The roundabout experiment (the paper's section 4.1 and its roundabout figure, which
 shows the mean speed of SAINT-ACC over Base there) runs only when named, like

@@ -270,6 +270,9 @@ class Scenario:
         ('onramp', 1500.0, 360.0)
         >>> sorted(onramp.lanes_by_role()[1])
         ['merge_0', 'ramp_0']
+        >>> roundabout = Scenario.load("roundabout")  # the ring is the mainline, the arms are not
+        >>> roundabout.lanes_by_role()[0], roundabout.arms[0]
+        (['ring_en_0', 'ring_nw_0', 'ring_ws_0', 'ring_se_0'], ('in_e', 'out_e'))
     """
 
     name: str

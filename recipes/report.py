@@ -25,6 +25,7 @@ import tyro
 
 from saint_torchrl.reproduction import SweepPlan
 from saint_torchrl.reproduction.claims import claim_verdicts, claims_table, verdict_changes
+from saint_torchrl.reproduction.experiments import OPTIONAL_EXPERIMENTS
 
 
 def block(name: str) -> tuple[str, str]:
@@ -54,8 +55,10 @@ def sweep_plan(results_dir: Path, runs: int | None) -> SweepPlan:
         )
     else:
         plan = SweepPlan()
+    # (an optional experiment, e.g. the roundabout's, is looked up when the sweep named it)
+    optional = tuple(name for name in plan.experiments if name in OPTIONAL_EXPERIMENTS)
     return dataclasses.replace(
-        plan, experiments=("all",), methods=("all",), runs=runs if runs is not None else plan.runs
+        plan, experiments=("all", *optional), methods=("all",), runs=runs if runs is not None else plan.runs
     )
 
 

@@ -169,6 +169,16 @@ CLAIMS = [
         x_other=10.0,
         method="fixed",
     ),
+    # section 4.1 and the roundabout figure give no number: the direction of the gain, averaged
+    # over the entry flows (not "up to", whose best point would favour a positive sign)
+    Claim(
+        "roundabout: SAINT-ACC raises mean speed over Base (section 4.1, roundabout figure; mean over entry flows)",
+        "roundabout_entry_flow",
+        SPEED,
+        "mean",
+        None,
+        "base",
+    ),
 ]
 
 
@@ -291,7 +301,8 @@ def claim_verdicts(plan: SweepPlan, results_dir: Path) -> list[tuple[Claim, dict
     points = {name: points_of(specs, rows) for name, (_, specs) in built.items()}
     checked = []
     for claim in CLAIMS:
-        result = evaluate_claim(claim, points[claim.experiment])
+        # an optional experiment the plan does not run has no runs here
+        result = evaluate_claim(claim, points.get(claim.experiment, {}))
         checked.append((claim, result, verdict(claim, result)))
     return checked
 

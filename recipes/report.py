@@ -24,8 +24,7 @@ from pathlib import Path
 import tyro
 
 from saint_torchrl.reproduction import SweepPlan
-from saint_torchrl.reproduction.claims import claim_verdicts, claims_table, verdict_changes
-from saint_torchrl.reproduction.experiments import OPTIONAL_EXPERIMENTS
+from saint_torchrl.reproduction.claims import claim_verdicts, claims_plan, claims_table, verdict_changes
 
 
 def block(name: str) -> tuple[str, str]:
@@ -55,11 +54,7 @@ def sweep_plan(results_dir: Path, runs: int | None) -> SweepPlan:
         )
     else:
         plan = SweepPlan()
-    # (an optional experiment, e.g. the roundabout's, is looked up when the sweep named it)
-    optional = tuple(name for name in plan.experiments if name in OPTIONAL_EXPERIMENTS)
-    return dataclasses.replace(
-        plan, experiments=("all", *optional), methods=("all",), runs=runs if runs is not None else plan.runs
-    )
+    return claims_plan(plan, runs)
 
 
 def replace_block(document: str, markers: tuple[str, str], text: str, path: Path) -> str:

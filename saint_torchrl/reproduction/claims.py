@@ -24,6 +24,7 @@ from saint_torchrl.reproduction.bootstrap import (
     relative_gain_samples,
     resample_indices,
 )
+from saint_torchrl.reproduction.experiments import OPTIONAL_EXPERIMENTS
 from saint_torchrl.reproduction.plan import Points, SweepPlan, build_specs, points_of
 from saint_torchrl.reproduction.sweeps import load_results
 
@@ -33,6 +34,7 @@ __all__ = [
     "Claim",
     "VERDICT_RULE",
     "claim_verdicts",
+    "claims_plan",
     "claims_table",
     "evaluate_claim",
     "verdict",
@@ -292,6 +294,18 @@ def verdict(claim: Claim, result: dict) -> str:
     if contains_zero:
         return "not reproduced (no effect found)"
     return "contradicted"
+
+
+def claims_plan(plan: SweepPlan, runs: int | None = None) -> SweepPlan:
+    """``plan`` widened to every claim's experiment and method, whatever subset its last call ran.
+
+    A claim whose runs are missing then shows as such. An optional experiment (e.g. the
+    roundabout's) is looked up when the sweep named it. ``runs``: runs per point, if not the plan's.
+    """
+    optional = tuple(name for name in plan.experiments if name in OPTIONAL_EXPERIMENTS)
+    return dataclasses.replace(
+        plan, experiments=("all", *optional), methods=("all",), runs=plan.runs if runs is None else runs
+    )
 
 
 def claim_verdicts(plan: SweepPlan, results_dir: Path) -> list[tuple[Claim, dict, str]]:

@@ -311,13 +311,20 @@ def claims_plan(plan: SweepPlan, runs: int | None = None) -> SweepPlan:
 def claim_verdicts(plan: SweepPlan, results_dir: Path) -> list[tuple[Claim, dict, str]]:
     """Every claim of :data:`CLAIMS` with our result and its verdict, from a sweep's results (no simulation)."""
     rows = load_results(results_dir / "results.jsonl")
-    built = build_specs(plan)
-    points = {name: points_of(specs, rows) for name, (_, specs) in built.items()}
+    points, untrained = {}, set()
+    for name in plan.selected():
+        try:
+            built = build_specs(dataclasses.replace(plan, experiments=(name,)))
+        except FileNotFoundError:  # its agents are not trained yet (e.g. a rerun under way): no runs either
+            untrained.add(name)
+            continue
+        points.update({experiment: points_of(specs, rows) for experiment, (_, specs) in built.items()})
     checked = []
     for claim in CLAIMS:
         # an optional experiment the plan does not run has no runs here
         result = evaluate_claim(claim, points.get(claim.experiment, {}))
-        checked.append((claim, result, verdict(claim, result)))
+        judged = "no runs (agents not trained)" if claim.experiment in untrained else verdict(claim, result)
+        checked.append((claim, result, judged))
     return checked
 
 

@@ -46,21 +46,25 @@ def test_claims_on_paired_rows():
     assert evaluate_claim(Claim("n", "e", "mean_speed", "mean", 1.0), {})["ours"] is None
 
 
-def test_the_committed_sweep_regenerates_its_claims_table():
-    """The claims block of REPRODUCTION.md is what the committed results give (no new runs)."""
+# REPRODUCTION.md's claims blocks and the committed sweeps they come from
+COMMITTED_SWEEPS = {"claims": "docs/reproduction-paper-regime", "claims-v1": "docs/reproduction"}
+
+
+@pytest.mark.parametrize("block", sorted(COMMITTED_SWEEPS))
+def test_the_committed_sweeps_regenerate_their_claims_tables(block):
+    """Each claims block of REPRODUCTION.md is what its committed results give (no new runs)."""
     import json
     from pathlib import Path
 
     from saint_torchrl.reproduction import SweepPlan
-    from saint_torchrl.reproduction.claims import claims_table
+    from saint_torchrl.reproduction.claims import claims_plan, claims_table
 
     root = Path(__file__).resolve().parents[2]
-    results = root / "docs" / "reproduction"
-    plan = SweepPlan.from_dict(json.loads((results / "run_info.json").read_text())["config"])
-    plan = SweepPlan(**{**plan.__dict__, "experiments": ("all",), "methods": ("all",)})
+    results = root / COMMITTED_SWEEPS[block]
+    plan = claims_plan(SweepPlan.from_dict(json.loads((results / "run_info.json").read_text())["config"]))
     committed = (root / "REPRODUCTION.md").read_text()
-    block = committed.split("<!-- claims:begin -->\n", 1)[1].split("\n<!-- claims:end -->", 1)[0]
-    assert claims_table(plan, results) == block
+    table = committed.split(f"<!-- {block}:begin -->\n", 1)[1].split(f"\n<!-- {block}:end -->", 1)[0]
+    assert claims_table(plan, results) == table
 
 
 def test_verdict_classes_and_their_tally():
@@ -81,3 +85,22 @@ def test_verdict_classes_and_their_tally():
     assert "No claim changed class." in verdict_changes(before, before)
     with pytest.raises(ValueError, match="claims"):
         verdict_changes(before, after[:-1])
+
+
+def test_claims_of_untrained_agents_have_no_runs(tmp_path):
+    """A rerun under way (some scenarios' agents not trained yet) still gets its table."""
+    import shutil
+    from pathlib import Path
+
+    from saint_torchrl.reproduction import SweepPlan
+    from saint_torchrl.reproduction.claims import CLAIMS, claim_verdicts, claims_plan
+
+    policies = Path(__file__).resolve().parents[2] / "docs" / "results" / "paper-regime-event"
+    for agent in ("saint", "zhu"):  # the on-ramp's agents only
+        shutil.copy(policies / f"{agent}-onramp-s0-policy.pt", tmp_path)
+    (tmp_path / "results.jsonl").write_text("")
+    plan = claims_plan(SweepPlan(experiments=("penetration_on",), runs=5, checkpoint_dir=str(tmp_path)))
+    verdicts = {claim.experiment: judged for claim, _, judged in claim_verdicts(plan, tmp_path)}
+    assert verdicts["penetration_off"] == verdicts["exiting"] == "no runs (agents not trained)"
+    assert verdicts["penetration_on"] == verdicts["merging"] == "no runs"
+    assert len(verdicts) == len({claim.experiment for claim in CLAIMS})

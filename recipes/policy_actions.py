@@ -59,8 +59,9 @@ def main(cfg: Config) -> None:
     print(f"| agent | {cfg.setting} | TTC* (s), share of decisions | gap (m), share of decisions |")
     print("|---|---|---|---|")
     rows = [(seed, file, value) for seed, file in zip(cfg.seeds, files, strict=True) for value in cfg.values]
+    policies = {file: make_policy(cfg.method, file) for file in files}  # each file loaded once
     for seed, file, value in tqdm(rows, desc="episodes", leave=False):
-        policy = make_policy(cfg.method, file)
+        policy = policies[file]
         settings = {"penetration_rate": cfg.penetration_rate, cfg.setting: value}
         ttc, gap = collections.Counter(), collections.Counter()
         with SumoHighwayEnv(cfg.scenario, seed=cfg.traffic_seed, **settings) as env:

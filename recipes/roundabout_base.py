@@ -26,7 +26,7 @@ from matplotlib.figure import Figure
 from tqdm import tqdm
 
 from saint_torchrl import HumanDriver, SumoHighwayEnv, TrafficDemand
-from saint_torchrl.environment import EPISODE_LENGTH, measures
+from saint_torchrl.environment import DEFAULT_DRIVER, EPISODE_LENGTH, measures
 from saint_torchrl.reproduction import base_policy, play_episode
 
 
@@ -36,7 +36,7 @@ class Config:
     seeds: int = 3  # Base episodes per entry flow
     first_seed: int = 1000  # traffic seed of the first episode
     episode_length: float = EPISODE_LENGTH  # s of simulated time per episode (paper: 7 min)
-    driver: str = "paper-regime"  # human-driver preset: a name in saint_torchrl.DRIVER_PRESETS
+    driver: str = DEFAULT_DRIVER  # human-driver preset: a name in saint_torchrl.DRIVER_PRESETS
     out_dir: str = "docs"  # where roundabout_base.csv and roundabout_base.png go
     growth_rank: float = 0.9  # least Spearman rank correlation of entry near-collision events with the entry flow
     default_inflow: float = TrafficDemand.entry_inflow  # veh/h, where teleports and collisions must be absent

@@ -338,7 +338,8 @@ def write_routes(
     departures: list[tuple[float, str, str, str, str]] = []
     if scenario.kind == "roundabout":
         departures += _roundabout_departures(scenario, demand, horizon, rng)
-    for lane in range(scenario.entry_lanes if scenario.kind != "roundabout" else 0):
+    mainline_lanes = 0 if scenario.kind == "roundabout" else scenario.entry_lanes  # a roundabout's arms are its sources
+    for lane in range(mainline_lanes):
         times = _arrivals(demand.mainline_inflow, horizon, rng)
         if scenario.kind == "offramp":
             share = demand.exit_inflow / (demand.mainline_inflow * scenario.entry_lanes)

@@ -33,6 +33,7 @@ from tqdm import tqdm
 from saint_torchrl import HumanDriver, SumoHighwayEnv, TrafficDemand
 from saint_torchrl.environment import EPISODE_LENGTH
 from saint_torchrl.reproduction import base_policy, run_episode
+from saint_torchrl.reproduction.ranks import rank_correlation
 
 
 @dataclasses.dataclass
@@ -89,29 +90,6 @@ def _mean(values: list[float]) -> float:
     return sum(values) / len(values)
 
 
-def _ranks(values: list[float]) -> list[float]:
-    order = sorted(range(len(values)), key=values.__getitem__)
-    ranks = [0.0] * len(values)
-    i = 0
-    while i < len(order):  # ties share their mean rank
-        j = i
-        while j + 1 < len(order) and values[order[j + 1]] == values[order[i]]:
-            j += 1
-        for k in range(i, j + 1):
-            ranks[order[k]] = (i + j) / 2
-        i = j + 1
-    return ranks
-
-
-def spearman(x: list[float], y: list[float]) -> float:
-    """Spearman rank correlation (Pearson's on the ranks); 0 when either is constant."""
-    rx, ry = _ranks(x), _ranks(y)
-    mx, my = _mean(rx), _mean(ry)
-    cov = sum((a - mx) * (b - my) for a, b in zip(rx, ry))
-    var = (sum((a - mx) ** 2 for a in rx) * sum((b - my) ** 2 for b in ry)) ** 0.5
-    return cov / var if var > 0 else 0.0
-
-
 def criteria(cfg: Config, summary: dict[float, dict[str, float]]) -> list[tuple[str, float, str, bool]]:
     """(criterion, value, threshold, passed) for the sweep's means over seeds."""
 
@@ -122,7 +100,7 @@ def criteria(cfg: Config, summary: dict[float, dict[str, float]]) -> list[tuple[
 
     swept = sorted(m for m in summary if m > 0)
     near = [summary[m]["near_collisions"] for m in swept]
-    rank = spearman(swept, near)
+    rank = rank_correlation(swept, near)
     checks: list[tuple[str, float, str, bool]] = []
     if cfg.scenario == "onramp":
         free, heavy = speed(cfg.free_inflow), speed(cfg.heavy_inflow)

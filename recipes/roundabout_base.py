@@ -28,6 +28,7 @@ from tqdm import tqdm
 from saint_torchrl import HumanDriver, SumoHighwayEnv, TrafficDemand
 from saint_torchrl.environment import DEFAULT_DRIVER, EPISODE_LENGTH, measures
 from saint_torchrl.reproduction import base_policy, play_episode
+from saint_torchrl.reproduction.ranks import rank_correlation
 
 
 @dataclasses.dataclass
@@ -102,24 +103,6 @@ def base_episode(cfg: Config, inflow: float, seed: int) -> dict:
     }
 
 
-def spearman(x: list[float], y: list[float]) -> float:
-    """Spearman rank correlation (ties share their mean rank); 0 when either is constant."""
-
-    def ranks(values: list[float]) -> np.ndarray:
-        values_array = np.asarray(values, float)
-        order = values_array.argsort(kind="stable")
-        rank = np.empty(len(values_array))
-        rank[order] = np.arange(len(values_array))
-        for value in np.unique(values_array):  # ties
-            rank[values_array == value] = rank[values_array == value].mean()
-        return rank
-
-    rx, ry = ranks(x), ranks(y)
-    if rx.std() == 0 or ry.std() == 0:
-        return 0.0
-    return float(np.corrcoef(rx, ry)[0, 1])
-
-
 def main(cfg: Config) -> None:
     HumanDriver.preset(cfg.driver)  # an unknown name fails here, before any SUMO starts
     jobs = [(m, cfg.first_seed + s) for m in cfg.entry_inflows for s in range(cfg.seeds)]
@@ -144,8 +127,8 @@ def main(cfg: Config) -> None:
         print(f"{m:>11.0f}" + "".join(f"{s[key]:>11.1f}" for key in COLUMNS))
 
     flows = list(cfg.entry_inflows)
-    rank = spearman(flows, [summary[m]["entry_events"] for m in flows])
-    speed_rank = spearman(flows, [summary[m]["mean_speed"] for m in flows])
+    rank = rank_correlation(flows, [summary[m]["entry_events"] for m in flows])
+    speed_rank = rank_correlation(flows, [summary[m]["mean_speed"] for m in flows])
     default = summary.get(cfg.default_inflow)
     checks = [
         ("near collisions at the entries grow: Spearman vs entry flow", rank, f">= {cfg.growth_rank:g}"),

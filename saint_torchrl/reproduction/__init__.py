@@ -12,6 +12,7 @@ It imports the environment and method layers; the recipes import it.
                  results file, parallel resumable runs
  plan            ``SweepPlan`` (the sweep's configuration) and the specs it builds
  bootstrap       bootstrap CIs per point and paired gains
+ ranks           Spearman's rank correlation (the calibration recipes' checks)
  claims          the paper's claims as data, their verdicts, the claims table
  figures         one PNG per paper figure, latency CDF, space-time diagram
  trajectories    per-vehicle mainline positions over an episode

@@ -12,7 +12,12 @@ between ``<!-- claims:begin -->`` and ``<!-- claims:end -->`` of the markdown fi
 (``--block NAME``: between ``<!-- NAME:begin -->`` and ``<!-- NAME:end -->``).
 With ``--before``, a second sweep's verdicts are tallied beside this one's (how many
 claims are reproduced, contradicted, ... in each, and which claims changed class) and
-replace the text between ``<!-- tally:begin -->`` and ``<!-- tally:end -->``.
+replace the text between ``<!-- tally:begin -->`` and ``<!-- tally:end -->``
+(``--tally-block NAME``: another block).
+
+    python recipes/report.py --results docs/reproduction-paper-regime-instantaneous \
+        --block claims-instantaneous --before docs/reproduction-paper-regime \
+        --tally-block tally-instantaneous --labels "event (chosen)" "instantaneous (literal)"
 """
 
 from __future__ import annotations
@@ -40,6 +45,7 @@ class Config:
     runs: int | None = None  # runs per point (default: the sweep's, from run_info.json)
     before: str = ""  # another finished sweep's out_dir whose verdicts are tallied beside these; empty: none
     labels: tuple[str, str] = ("before", "now")  # the tally's column names: --before's sweep, then --results'
+    tally_block: str = "tally"  # with --before, the tally goes between <!-- TALLY_BLOCK:begin --> and ...:end -->
 
 
 def sweep_plan(results_dir: Path, runs: int | None) -> SweepPlan:
@@ -80,7 +86,7 @@ def main(cfg: Config) -> None:
         before = [v for _, _, v in claim_verdicts(sweep_plan(before_dir, None), before_dir)]
         now = [v for _, _, v in claim_verdicts(plan, results_dir)]
         tally = verdict_changes(before, now, cfg.labels)
-        document = replace_block(document, block("tally"), tally, path)
+        document = replace_block(document, block(cfg.tally_block), tally, path)
         print(f"\n{tally}")
     path.write_text(document)
 

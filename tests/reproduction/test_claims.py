@@ -46,6 +46,10 @@ def test_claims_on_paired_rows():
     assert evaluate_claim(Claim("n", "e", "mean_speed", "mean", 1.0), {})["ours"] is None
 
 
+def _block(document: str, name: str) -> str:
+    return document.split(f"<!-- {name}:begin -->\n", 1)[1].split(f"\n<!-- {name}:end -->", 1)[0]
+
+
 # REPRODUCTION.md's claims blocks and the committed sweeps they come from
 COMMITTED_SWEEPS = {"claims": "docs/reproduction-paper-regime", "claims-v1": "docs/reproduction"}
 
@@ -62,9 +66,7 @@ def test_the_committed_sweeps_regenerate_their_claims_tables(block):
     root = Path(__file__).resolve().parents[2]
     results = root / COMMITTED_SWEEPS[block]
     plan = claims_plan(SweepPlan.from_dict(json.loads((results / "run_info.json").read_text())["config"]))
-    committed = (root / "REPRODUCTION.md").read_text()
-    table = committed.split(f"<!-- {block}:begin -->\n", 1)[1].split(f"\n<!-- {block}:end -->", 1)[0]
-    assert claims_table(plan, results) == table
+    assert claims_table(plan, results) == _block((root / "REPRODUCTION.md").read_text(), block)
 
 
 def test_verdict_classes_and_their_tally():
@@ -104,3 +106,27 @@ def test_claims_of_untrained_agents_have_no_runs(tmp_path):
     assert verdicts["penetration_off"] == verdicts["exiting"] == "no runs (agents not trained)"
     assert verdicts["penetration_on"] == verdicts["merging"] == "no runs"
     assert len(verdicts) == len({claim.experiment for claim in CLAIMS})
+
+
+# REPRODUCTION.md's tally blocks: (claims block before, claims block after, column labels)
+COMMITTED_TALLIES = {"tally": ("claims-v1", "claims", ("first report", "now"))}
+
+
+def _verdicts(claims_block: str) -> list[str]:
+    """The verdict column of a claims table, claim by claim."""
+    rows = [line for line in claims_block.splitlines() if line.startswith("| ") and line[2].isdigit()]
+    return [row.split("|")[-3].strip() for row in rows]
+
+
+@pytest.mark.parametrize("tally", sorted(COMMITTED_TALLIES))
+def test_the_committed_tallies_are_their_claims_tables_verdicts(tally):
+    """Each tally block is verdict_changes of the two claims blocks it compares (themselves checked above)."""
+    from pathlib import Path
+
+    from saint_torchrl.reproduction.claims import CLAIMS, verdict_changes
+
+    document = (Path(__file__).resolve().parents[2] / "REPRODUCTION.md").read_text()
+    before, after, labels = COMMITTED_TALLIES[tally]
+    before_verdicts, after_verdicts = _verdicts(_block(document, before)), _verdicts(_block(document, after))
+    assert len(before_verdicts) == len(after_verdicts) == len(CLAIMS)
+    assert verdict_changes(before_verdicts, after_verdicts, labels) == _block(document, tally)

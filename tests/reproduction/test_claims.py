@@ -51,7 +51,11 @@ def _block(document: str, name: str) -> str:
 
 
 # REPRODUCTION.md's claims blocks and the committed sweeps they come from
-COMMITTED_SWEEPS = {"claims": "docs/reproduction-paper-regime", "claims-v1": "docs/reproduction"}
+COMMITTED_SWEEPS = {
+    "claims": "docs/reproduction-paper-regime",
+    "claims-instantaneous": "docs/reproduction-paper-regime-instantaneous",
+    "claims-v1": "docs/reproduction",
+}
 
 
 @pytest.mark.parametrize("block", sorted(COMMITTED_SWEEPS))
@@ -109,7 +113,10 @@ def test_claims_of_untrained_agents_have_no_runs(tmp_path):
 
 
 # REPRODUCTION.md's tally blocks: (claims block before, claims block after, column labels)
-COMMITTED_TALLIES = {"tally": ("claims-v1", "claims", ("first report", "now"))}
+COMMITTED_TALLIES = {
+    "tally": ("claims-v1", "claims", ("first report", "now")),
+    "tally-instantaneous": ("claims", "claims-instantaneous", ("event (chosen)", "instantaneous (literal)")),
+}
 
 
 def _verdicts(claims_block: str) -> list[str]:

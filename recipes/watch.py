@@ -36,7 +36,7 @@ class Config:
     zoom: float = 230.0  # sumo-gui zoom (%)
     center: tuple[float, float] = (700.0, -20.0)  # network coordinates (m) the view is centred on
     screenshot: str = ""  # a .png to save the view to (empty: none)
-    screenshot_at: int = 150  # the decision whose view is saved
+    screenshot_at: int = 150  # the decision whose view (at its end) is saved; at least 2
     quit_after_screenshot: bool = False  # end the episode once the screenshot is saved
 
 
@@ -54,16 +54,14 @@ def main(cfg: Config) -> None:
     )
     try:
         for decision, _ in enumerate(play_episode(env, policy), 1):
-            api = env.simulation.api
             if decision == 1:
-                api.gui.setZoom(VIEW, cfg.zoom)
-                api.gui.setOffset(VIEW, *cfg.center)
-            if cfg.screenshot and decision == cfg.screenshot_at:
-                api.gui.screenshot(VIEW, cfg.screenshot)  # SUMO writes it at the next simulation step
-                if cfg.quit_after_screenshot:
-                    api.simulationStep()
-                    print(f"saved {cfg.screenshot} at decision {decision}")
-                    break
+                env.simulation.set_gui_view(zoom=cfg.zoom, offset=cfg.center, view=VIEW)
+            if cfg.screenshot and decision == max(cfg.screenshot_at - 1, 1):
+                # SUMO writes it at the end of the next decision's interval
+                env.simulation.request_screenshot(cfg.screenshot, VIEW)
+            if cfg.screenshot and decision == max(cfg.screenshot_at, 2) and cfg.quit_after_screenshot:
+                print(f"saved {cfg.screenshot} at decision {decision}")
+                break
             time.sleep(cfg.delay_ms / 1000)
     finally:
         env.close()

@@ -32,6 +32,8 @@ from typing import overload
 import torch
 from torchrl.data import Categorical, Composite
 
+from saint_torchrl.environment.safety import TIME_TO_COLLISION
+
 __all__ = [
     "GAP_ACTIONS",
     "GAP_STEP",
@@ -51,9 +53,10 @@ GAP_ACTIONS = 25  # gap = MIN_GAP + GAP_STEP * action
 MIN_GAP = 1.0  # m
 GAP_STEP = 1.0  # m
 MAX_GAP = MIN_GAP + GAP_STEP * (GAP_ACTIONS - 1)  # 25 m
-TTC_ACTIONS = 21  # TTC* = TTC_STEP * action
-TTC_STEP = 0.5  # s
-MAX_TTC_THRESHOLD = TTC_STEP * (TTC_ACTIONS - 1)  # 10 s
+# The threshold agent's grid is its safety measure's (environment.safety): TTC* = TTC_STEP * action
+TTC_ACTIONS = TIME_TO_COLLISION.grid_size  # 21
+TTC_STEP = TIME_TO_COLLISION.grid_step  # 0.5 s
+MAX_TTC_THRESHOLD = TIME_TO_COLLISION.max_threshold  # 10 s
 # in grid steps: float32 observations carry TTC* to about 1e-6 of a step
 _TOLERANCE = 1e-4
 
@@ -75,9 +78,7 @@ def ttc_threshold_of_action(action: int) -> float: ...
 def ttc_threshold_of_action(action: torch.Tensor) -> torch.Tensor: ...
 def ttc_threshold_of_action(action):
     """The TTC agent's action -> TTC* in s."""
-    if isinstance(action, torch.Tensor):
-        return TTC_STEP * action.to(torch.float32)
-    return TTC_STEP * float(action)
+    return TIME_TO_COLLISION.threshold_of_action(action)
 
 
 def _index(value, low: float, step: float, count: int, name: str, unit: str):
@@ -115,7 +116,8 @@ def action_of_ttc_threshold(threshold: float, *, name: str = ...) -> int: ...
 def action_of_ttc_threshold(threshold: torch.Tensor, *, name: str = ...) -> torch.Tensor: ...
 def action_of_ttc_threshold(threshold, *, name: str = "TTC*"):
     """TTC* in s -> the TTC action; ``ValueError`` off the 0.5 s grid (naming ``name``)."""
-    return _index(threshold, 0.0, TTC_STEP, TTC_ACTIONS, name, "s")
+    measure = TIME_TO_COLLISION
+    return _index(threshold, measure.grid_low, measure.grid_step, measure.grid_size, name, measure.unit)
 
 
 def action_spec() -> Composite:

@@ -25,6 +25,13 @@ from saint_torchrl.environment.actions import (
     gap_of_action,
     ttc_threshold_of_action,
 )
+from saint_torchrl.environment.conditions import (
+    DECISION_INTERVAL,
+    EPISODE_LENGTH,
+    STEP_LENGTH,
+    TRAFFIC_SETTINGS,
+    UNUSED_SETTINGS,
+)
 from saint_torchrl.environment.demand import (
     ACC_PREFIX,
     HUMAN_PREFIX,
@@ -36,7 +43,15 @@ from saint_torchrl.environment.demand import (
 )
 from saint_torchrl.environment.measures import NEAR_COLLISION_GAP
 from saint_torchrl.environment.scenarios import Scenario
-from saint_torchrl.environment.sumo import MAX_VEHICLES, IntervalRecord, SumoError, SumoSimulation, VehicleClass
+from saint_torchrl.environment.sumo import (
+    DEFAULT_BACKEND,
+    MAX_VEHICLES,
+    IntervalRecord,
+    Simulation,
+    SumoError,
+    VehicleClass,
+    make_simulation,
+)
 from saint_torchrl.environment.traffic import OBSERVATION_SIZE, TrafficMeter, traffic_spec
 
 __all__ = [
@@ -50,28 +65,9 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-# The paper's timing (section 5); the traffic defaults are TrafficDemand's.
-STEP_LENGTH = 0.1  # s
-DECISION_INTERVAL = 1.0  # s
-EPISODE_LENGTH = 420.0  # s, 7 min
-# The settings that define a traffic condition: what experiments vary and runs record.
-TRAFFIC_SETTINGS = (
-    "scenario",
-    "penetration_rate",
-    "merge_inflow",
-    "exit_inflow",
-    "mainline_inflow",
-    "entry_inflow",
-    "driver",
-    "decision_interval",
-    "episode_length",
-)
-# The flow settings a scenario kind's traffic does not use: they have no effect there.
-UNUSED_SETTINGS = {
-    "onramp": ("exit_inflow", "entry_inflow"),
-    "offramp": ("merge_inflow", "entry_inflow"),
-    "roundabout": ("mainline_inflow", "merge_inflow", "exit_inflow"),
-}
+# The paper's timing (STEP_LENGTH, DECISION_INTERVAL, EPISODE_LENGTH), the traffic-condition
+# settings (TRAFFIC_SETTINGS) and the ones a scenario kind does not use (UNUSED_SETTINGS) are
+# environment.conditions', imported above and re-exported here.
 
 
 WORK_DIR_PREFIX = "saint-"  # private route folders: saint-<pid>-<random> in the temp folder
@@ -122,9 +118,9 @@ class SumoHighwayEnv(EnvBase):
     :class:`~saint_torchrl.environment.demand.AccVehicle`; tested on a platoon).
 
     Keys: ``observation`` [13] (see :mod:`saint_torchrl.environment.traffic` for each feature);
-    ``traffic`` with per-sub-step ``ttc``, ``near_collision``, ``valid``, ``mainline``,
+    ``traffic`` with per-sub-step ``time_to_collision``, ``near_collision``, ``valid``, ``mainline``,
     ``speed``, ``accel``, ``gap``, ``leader_speed`` of shape [K, S] (K sub-steps,
-    S = ``max_vehicles`` slots; ``ttc`` and ``gap`` are +inf where undefined, i.e. no
+    S = ``max_vehicles`` slots; ``time_to_collision`` and ``gap`` are +inf where undefined, i.e. no
     leader within ``leader_lookahead``, and ``leader_speed`` is 0 there), per-slot ``equipped``,
     ``vehicle`` (the slot's vehicle as an episode-unique int64 serial, -1 when empty: a slot
     may hold another vehicle in the next interval),
@@ -152,7 +148,10 @@ class SumoHighwayEnv(EnvBase):
         turning_shares: roundabouts: the share of entering vehicles taking the 1st, 2nd,
             ... exit (four arms: right, straight on, left), see
             :class:`~saint_torchrl.environment.demand.TrafficDemand`.
-        backend: ``"libsumo"`` or ``"traci"``.
+        backend: the simulation backend: ``"libsumo"`` or ``"traci"`` (see
+            :data:`~saint_torchrl.environment.sumo.SIMULATION_BACKENDS`), or a
+            :class:`~saint_torchrl.environment.sumo.Simulation` subclass to run instead
+            (built with the env's network, lane roles and vehicle classes).
         gui: show ``sumo-gui`` (TraCI backend).
         sumo_binary: explicit path to ``sumo``/``sumo-gui``.
         max_vehicles: slots S of the per-vehicle tensors (default 512); more vehicles in the
@@ -192,7 +191,7 @@ class SumoHighwayEnv(EnvBase):
         exit_inflow: float = TrafficDemand.exit_inflow,
         entry_inflow: float = TrafficDemand.entry_inflow,
         turning_shares: tuple[float, ...] = TrafficDemand.turning_shares,
-        backend: str = "libsumo",
+        backend: str | type[Simulation] = DEFAULT_BACKEND,
         gui: bool = False,
         sumo_binary: str | Path | None = None,
         max_vehicles: int = MAX_VEHICLES,
@@ -285,11 +284,11 @@ class SumoHighwayEnv(EnvBase):
             classes[f"{ACC_PREFIX}{length}"] = VehicleClass(True, length, 0.0)
         # Constructing the env starts no SUMO (ParallelEnv builds one in the parent
         # just to read specs); the simulation starts at the first reset.
-        self._sim = SumoSimulation(
+        self._sim = make_simulation(
+            backend,
             scenario.net_file,
             scenario.lane_roles(),
             classes,
-            backend=backend,
             gui=gui,
             sumo_binary=sumo_binary,
             step_length=self.step_length,
@@ -440,8 +439,11 @@ class SumoHighwayEnv(EnvBase):
         return int(action)
 
     @property
-    def simulation(self) -> SumoSimulation:
-        """The SUMO simulation; its ``api`` (libsumo or TraCI) reads anything else of SUMO's."""
+    def simulation(self) -> Simulation:
+        """The SUMO simulation (statistics, positions, the GUI's view and screenshots).
+
+        On the Python backends its ``api`` (libsumo or TraCI) reads anything else of SUMO's.
+        """
         return self._sim
 
     @property

@@ -129,6 +129,25 @@ def traffic_spec(steps: int, slots: int) -> Composite:
 DECISION_KEYS = tuple(key for key, (kind, _, _) in TRAFFIC_SCHEMA.items() if kind == "decision")
 
 
+def _schema_keys(kind: str, dtype: torch.dtype) -> tuple[str, ...]:
+    return tuple(key for key, (k, d, _) in TRAFFIC_SCHEMA.items() if k == kind and d == dtype)
+
+
+# The schema's keys by shape and dtype, in schema order: the meter fills each group by
+# name into one block per group, so the schema alone decides which row is which key.
+STEP_FLOAT_KEYS = _schema_keys("step", torch.float32)
+STEP_FLAG_KEYS = _schema_keys("step", torch.bool)
+DECISION_FLOAT_KEYS = _schema_keys("decision", torch.float32)
+DECISION_COUNT_KEYS = _schema_keys("decision", torch.int64)
+
+
+def _in_order(values: dict, keys: tuple[str, ...], what: str) -> list:
+    """``values`` listed in ``keys``' order; a key missing or extra is a bug, named here."""
+    if len(values) != len(keys) or not all(key in values for key in keys):
+        raise KeyError(f"{what}: computed {sorted(values)}, the schema has {sorted(keys)}")
+    return [values[key] for key in keys]
+
+
 class TrafficSummary(Transform):
     """Keeps only the per-decision scalars of ``traffic`` (counts, mean speed, ...): what learners may see.
 
@@ -261,59 +280,52 @@ class TrafficMeter:
             jerk = np.where(jerk_valid, measures.jerk(last_accel, end_accel, self.decision_interval), np.float32(0))
         self._last_accel, self._last_serial = end_accel, serial
 
-        floats = np.empty((5, steps, slots), np.float32)
-        flags = np.zeros((3, steps, slots), bool)
+        step_floats = dict(time_to_collision=ttc, speed=speed, accel=accel, gap=gap_m, leader_speed=leader_speed)
+        step_flags = dict(near_collision=near, valid=valid, mainline=mainline)
+        floats = np.empty((len(STEP_FLOAT_KEYS), steps, slots), np.float32)
+        flags = np.zeros((len(STEP_FLAG_KEYS), steps, slots), bool)
         per_step = {}
-        float_keys = dict(time_to_collision=ttc, speed=speed, accel=accel, gap=gap_m, leader_speed=leader_speed)
-        for i, (key, values) in enumerate(float_keys.items()):
+        for i, (key, values) in enumerate(zip(STEP_FLOAT_KEYS, _in_order(step_floats, STEP_FLOAT_KEYS, "step floats"))):
             floats[i, :, n:] = TRAFFIC_SCHEMA[key][2]
             floats[i, :, :n] = values
             per_step[key] = torch.from_numpy(floats[i])
-        for i, (key, values) in enumerate({"near_collision": near, "valid": valid, "mainline": mainline}.items()):
+        for i, (key, values) in enumerate(zip(STEP_FLAG_KEYS, _in_order(step_flags, STEP_FLAG_KEYS, "step flags"))):
             flags[i, :, :n] = values
             per_step[key] = torch.from_numpy(flags[i])
         mainline_speed = measures.masked_mean(speed, mainline) if mainline.any() else np.float32(self.speed_limit)
-        decision = np.array(
-            [
-                measures.masked_mean(speed, valid),
-                measures.masked_mean(np.abs(accel), valid),
-                measures.masked_mean(np.abs(jerk), jerk_valid),
-                # an empty mainline flows freely: its travel time is the free-flow one
-                measures.travel_time(self.segment_length, mainline_speed),
-                self.segment_length / self.congested_speed,
-            ],
-            np.float32,
-        ).reshape(5, 1)
-        counts = np.array(
-            [
-                np.count_nonzero(near),
-                record.collisions.sum(),
-                np.count_nonzero(valid[-1]),
-                record.arrivals.sum(),
-            ],
-            np.int64,
-        ).reshape(4, 1)
-        decision_tensors = torch.from_numpy(decision)
-        count_tensors = torch.from_numpy(counts)
-        traffic = TensorDict(
-            {
-                **per_step,
-                "equipped": torch.from_numpy(record.equipped.copy()),
-                "vehicle": torch.from_numpy(serial),
-                "jerk": torch.from_numpy(jerk),
-                "jerk_valid": torch.from_numpy(jerk_valid),
-                "near_collisions": count_tensors[0],
-                "collisions": count_tensors[1],
-                "vehicles": count_tensors[2],
-                "arrivals": count_tensors[3],
-                "mean_speed": decision_tensors[0],
-                "mean_abs_accel": decision_tensors[1],
-                "mean_abs_jerk": decision_tensors[2],
-                "travel_time": decision_tensors[3],
-                "congested_travel_time": decision_tensors[4],
-            },
-            batch_size=[],
+        decision_floats = dict(
+            mean_speed=measures.masked_mean(speed, valid),
+            mean_abs_accel=measures.masked_mean(np.abs(accel), valid),
+            mean_abs_jerk=measures.masked_mean(np.abs(jerk), jerk_valid),
+            # an empty mainline flows freely: its travel time is the free-flow one
+            travel_time=measures.travel_time(self.segment_length, mainline_speed),
+            congested_travel_time=self.segment_length / self.congested_speed,
         )
+        decision_counts = dict(
+            near_collisions=np.count_nonzero(near),
+            collisions=record.collisions.sum(),
+            vehicles=np.count_nonzero(valid[-1]),
+            arrivals=record.arrivals.sum(),
+        )
+        # one array per dtype, rows in schema order, each row a [1] view
+        floats_1 = torch.from_numpy(
+            np.array(_in_order(decision_floats, DECISION_FLOAT_KEYS, "decision floats"), np.float32).reshape(-1, 1)
+        )
+        counts_1 = torch.from_numpy(
+            np.array(_in_order(decision_counts, DECISION_COUNT_KEYS, "decision counts"), np.int64).reshape(-1, 1)
+        )
+        per_slot = {
+            "equipped": torch.from_numpy(record.equipped.copy()),
+            "vehicle": torch.from_numpy(serial),
+            "jerk": torch.from_numpy(jerk),
+            "jerk_valid": torch.from_numpy(jerk_valid),
+        }
+        per_decision = {
+            **dict(zip(DECISION_FLOAT_KEYS, floats_1.unbind(0))),
+            **dict(zip(DECISION_COUNT_KEYS, counts_1.unbind(0))),
+        }
+        by_key = {**per_step, **per_slot, **per_decision}
+        traffic = TensorDict({key: by_key[key] for key in TRAFFIC_SCHEMA}, batch_size=[])
         observation = self._features(record, valid, mainline, speed, accel, gap_m, ttc_threshold, gap)
         return traffic, observation
 
@@ -329,25 +341,24 @@ class TrafficMeter:
         mainline_km, non_mainline_km = self.lane_km
         mainline_count = np.count_nonzero(end_mainline)
         non_mainline_count = np.count_nonzero(end_non_mainline)
-        features = np.array(
-            [
-                measures.masked_mean(np.maximum(accel, np.float32(0)), valid) / self.max_accel,
-                measures.masked_mean(np.maximum(-accel, np.float32(0)), valid) / self.max_decel,
-                measures.masked_mean(headway, has_headway) / HEADWAY_CAP,
-                measures.masked_mean(record.sigma[:n], end_valid),
-                min(min_gap, GAP_CAP) / GAP_CAP,
-                measures.masked_mean(record.length[:n], end_valid) / LENGTH_SCALE,
-                measures.density(mainline_count, mainline_km) / JAM_DENSITY,
-                measures.masked_mean(speed[-1], end_mainline) / self.speed_limit,
-                measures.density(non_mainline_count, non_mainline_km) / JAM_DENSITY if non_mainline_km > 0 else 0.0,
-                measures.masked_mean(speed[-1], end_non_mainline) / self.speed_limit,
-                self.ramp_length / RAMP_SCALE,
-                ttc_threshold / TTC_CAP,
-                gap / GAP_CAP,
-            ],
-            np.float32,
+        features = dict(
+            accel=measures.masked_mean(np.maximum(accel, np.float32(0)), valid) / self.max_accel,
+            decel=measures.masked_mean(np.maximum(-accel, np.float32(0)), valid) / self.max_decel,
+            time_headway=measures.masked_mean(headway, has_headway) / HEADWAY_CAP,
+            sigma=measures.masked_mean(record.sigma[:n], end_valid),
+            min_gap=min(min_gap, GAP_CAP) / GAP_CAP,
+            length=measures.masked_mean(record.length[:n], end_valid) / LENGTH_SCALE,
+            mainline_density=measures.density(mainline_count, mainline_km) / JAM_DENSITY,
+            mainline_speed=measures.masked_mean(speed[-1], end_mainline) / self.speed_limit,
+            non_mainline_density=(
+                measures.density(non_mainline_count, non_mainline_km) / JAM_DENSITY if non_mainline_km > 0 else 0.0
+            ),
+            non_mainline_speed=measures.masked_mean(speed[-1], end_non_mainline) / self.speed_limit,
+            ramp_length=self.ramp_length / RAMP_SCALE,
+            ttc_threshold=ttc_threshold / TTC_CAP,
+            gap=gap / GAP_CAP,
         )
-        return torch.from_numpy(features)
+        return torch.from_numpy(np.array(_in_order(features, FEATURES, "observation features"), np.float32))
 
     def initial_observation(self, ttc_threshold: float, gap: float) -> torch.Tensor:
         """The observation of an empty road (reset)."""

@@ -27,7 +27,7 @@ Examples:
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, ClassVar
 
 import torch
 from tensordict import TensorDictBase
@@ -36,6 +36,7 @@ from torchrl.envs import EnvBase, Transform, TransformedEnv
 
 from saint_torchrl.environment import measures
 from saint_torchrl.environment.actions import ttc_threshold_of_action
+from saint_torchrl.environment.safety import TIME_TO_COLLISION, SafetyMeasure, safety_measure
 from saint_torchrl.method.ttc_readings import STATEFUL_READINGS, Counts, WarningState, check_reading, score
 
 __all__ = [
@@ -149,11 +150,18 @@ class RewardTransform(Transform):
     :func:`read_threshold`) and ``traffic`` the step's ``("next", "traffic")``. Put it
     before anything that drops ``traffic`` (``TrafficSummary``).
 
+    A subclass names the ``traffic`` entries it reads in ``traffic_keys`` (the base reads
+    none); they become the transform's ``in_keys`` (``("traffic", key)``), as TorchRL's own
+    transforms declare theirs, and building the env's specs checks that the transforms
+    before this one still provide them: a misordered transform fails when the env is
+    composed, not at its first step.
+
     Examples:
         >>> import torch
         >>> from torchrl.envs import TransformedEnv
         >>> from saint_torchrl import SumoHighwayEnv
         >>> class SpeedReward(RewardTransform):
+        ...     traffic_keys = ("mean_speed",)
         ...     def reward(self, tensordict, traffic):
         ...         return traffic["mean_speed"] / 33.33  # faster is better
         >>> env = TransformedEnv(SumoHighwayEnv("onramp", seed=0, episode_length=5), SpeedReward(("acc", "reward")))
@@ -162,9 +170,27 @@ class RewardTransform(Transform):
         >>> env.close()
     """
 
+    traffic_keys: ClassVar[tuple[str, ...]] = ()  # the traffic entries reward() reads
+
     def __init__(self, reward_key: str | tuple[str, ...] = "reward"):
-        super().__init__(in_keys=[], out_keys=[reward_key])
+        super().__init__(in_keys=[(TRAFFIC, key) for key in self.read_keys()], out_keys=[reward_key])
         self.reward_key = reward_key
+
+    def read_keys(self) -> tuple[str, ...]:
+        """The ``traffic`` entries this transform reads (its ``traffic_keys`` unless it says otherwise)."""
+        return self.traffic_keys
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        keys = self.read_keys()
+        if keys:
+            traffic = observation_spec.get(TRAFFIC, None) if TRAFFIC in observation_spec.keys() else None
+            missing = [key for key in keys if traffic is None or key not in traffic.keys()]
+            if missing:
+                raise KeyError(
+                    f"{type(self).__name__} reads traffic entries {missing} that the env (after the transforms "
+                    f"before it) does not provide: put it before TrafficSummary or any transform that drops them"
+                )
+        return observation_spec
 
     def reward(self, tensordict: TensorDictBase, traffic: TensorDictBase) -> torch.Tensor:
         """The reward of one decision, ``[..., 1]``."""
@@ -232,6 +258,10 @@ class _ComfortReward(RewardTransform):
 class TTCReward(RewardTransform):
     """The TTC agent's reward: R_TTC = -a1 * FP - a2 * FN - a3 * AC (paper, section 4.1).
 
+    The measure the agent thresholds is ``measure`` (time to collision, the paper's; see
+    :mod:`saint_torchrl.environment.safety`): "TTC < TTC*" below reads "on the measure's
+    warning side of its threshold".
+
     What one FP or FN is depends on ``reading`` (exact definitions in
     :mod:`saint_torchrl.method.ttc_readings`; the study is ``docs/ttc_readings.md``):
 
@@ -255,6 +285,9 @@ class TTCReward(RewardTransform):
         reading: one of :data:`~saint_torchrl.method.ttc_readings.READINGS`.
         decision_interval: s, only for ``"predictive"`` used without an env (on an env it
             is read from it; a value that disagrees is an error).
+        measure: the safety measure thresholded, a
+            :class:`~saint_torchrl.environment.safety.SafetyMeasure` or its name in
+            :data:`~saint_torchrl.environment.safety.SAFETY_MEASURES`.
 
     Examples:
         >>> from saint_torchrl.method.rewards import TTCReward
@@ -271,17 +304,25 @@ class TTCReward(RewardTransform):
         *,
         reading: str = DEFAULT_TTC_READING,
         decision_interval: float | None = None,
+        measure: str | SafetyMeasure = TIME_TO_COLLISION,
     ):
         if len(alpha) != 3 or any(a < 0 for a in alpha):
             raise ValueError(f"alpha must be three non-negative weights, got {alpha}")
         check_reading(reading)
+        self.reading = reading  # read_keys() needs it before the base sets in_keys
+        self.measure = safety_measure(measure)
+        if reading == "predictive":
+            self.measure.check_time("reading='predictive'")
         if decision_interval is not None and not decision_interval > 0:
             raise ValueError(f"decision_interval must be > 0 s, got {decision_interval}")
         super().__init__(reward_key)
         self.alpha = tuple(float(a) for a in alpha)
-        self.reading = reading
         self._given_interval = decision_interval
         self._state: WarningState | None = None
+
+    def read_keys(self) -> tuple[str, ...]:
+        vehicle = ("vehicle",) if self.reading in STATEFUL_READINGS else ()
+        return (self.measure.key, "near_collision", "valid", *vehicle, "collisions")
 
     @property
     def decision_interval(self) -> float | None:
@@ -311,13 +352,14 @@ class TTCReward(RewardTransform):
             )
         counts, self._state = score(
             self.reading,
-            traffic["time_to_collision"],
+            traffic[self.measure.key],
             traffic["near_collision"],
             traffic["valid"],
             vehicle,
             threshold,
             state=self._state,
             decision_interval=interval,
+            measure=self.measure,
         )
         return counts
 
@@ -360,6 +402,8 @@ class ACCReward(_ComfortReward):
         >>> ACCReward(decision_interval=2.0, accel_bound=2.6).jerk_bound
         6.76
     """
+
+    traffic_keys = ("travel_time", "congested_travel_time", "time_to_collision", "valid", "jerk", "jerk_valid")
 
     def __init__(
         self,
@@ -423,6 +467,8 @@ class ZhuReward(_ComfortReward):
         >>> ZhuReward().ttc_threshold
         4.0
     """
+
+    traffic_keys = ("equipped", "valid", "time_to_collision", "gap", "speed", "jerk", "jerk_valid")
 
     def __init__(
         self,

@@ -12,7 +12,9 @@ Inputs are one decision interval of the env's ``traffic`` (batch dims ``...`` fi
 sub-steps, S slots), ``vehicle`` ``[..., S]`` (episode-unique serials, -1 empty) and
 TTC* ``threshold`` ``[..., 1]`` in s. A vehicle is *detected* at a sub-step where it is
 valid and TTC < TTC* (undefined TTC, +inf, never is); it is *near* where it is valid and
-flagged near-collision.
+flagged near-collision. Every function takes ``measure``
+(:class:`~saint_torchrl.environment.safety.SafetyMeasure`, TTC by default): "detected" is
+its warning side of the threshold, and ``ttc`` may be any measure's values.
 
 Readings (:data:`READINGS`):
 
@@ -60,6 +62,8 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
+from saint_torchrl.environment.safety import TIME_TO_COLLISION, SafetyMeasure
+
 __all__ = [
     "READINGS",
     "STATEFUL_READINGS",
@@ -94,10 +98,10 @@ def check_reading(reading: str, *, name: str = "reading") -> str:
     return reading
 
 
-def _flags(ttc, near, valid, threshold) -> tuple[torch.Tensor, torch.Tensor]:
+def _flags(ttc, near, valid, threshold, measure: SafetyMeasure) -> tuple[torch.Tensor, torch.Tensor]:
     """(detected, near), both masked by ``valid``: [..., K, S]."""
     star = torch.as_tensor(threshold, dtype=ttc.dtype).reshape(*ttc.shape[:-2], 1, 1)
-    return valid & (ttc < star), valid & near
+    return valid & measure.warns(ttc, star), valid & near
 
 
 def _total(values: torch.Tensor, dims: int) -> torch.Tensor:
@@ -105,7 +109,7 @@ def _total(values: torch.Tensor, dims: int) -> torch.Tensor:
     return values.flatten(-dims).sum(-1, keepdim=True, dtype=torch.int64)
 
 
-def instantaneous(ttc, near, valid, threshold) -> Counts:
+def instantaneous(ttc, near, valid, threshold, *, measure: SafetyMeasure = TIME_TO_COLLISION) -> Counts:
     """Per vehicle-sub-step, same instant (the literal reading).
 
     Examples:
@@ -115,11 +119,11 @@ def instantaneous(ttc, near, valid, threshold) -> Counts:
         >>> instantaneous(ttc, near, torch.ones(2, 2, dtype=torch.bool), torch.tensor([3.0]))
         Counts(false_positives=tensor([2]), false_negatives=tensor([2]), true_positives=tensor([0]))
     """
-    detected, near = _flags(ttc, near, valid, threshold)
+    detected, near = _flags(ttc, near, valid, threshold, measure)
     return Counts(_total(detected & ~near, 2), _total(near & ~detected, 2), _total(detected & near, 2))
 
 
-def vehicle_decision(ttc, near, valid, threshold) -> Counts:
+def vehicle_decision(ttc, near, valid, threshold, *, measure: SafetyMeasure = TIME_TO_COLLISION) -> Counts:
     """Per vehicle per decision: any detection versus any near collision of the slot's vehicle.
 
     Examples:
@@ -129,12 +133,12 @@ def vehicle_decision(ttc, near, valid, threshold) -> Counts:
         >>> vehicle_decision(ttc, near, torch.ones(2, 2, dtype=torch.bool), torch.tensor([3.0]))
         Counts(false_positives=tensor([0]), false_negatives=tensor([0]), true_positives=tensor([2]))
     """
-    detected, near = _flags(ttc, near, valid, threshold)
+    detected, near = _flags(ttc, near, valid, threshold, measure)
     warned, hit = detected.any(-2), near.any(-2)
     return Counts(_total(warned & ~hit, 1), _total(hit & ~warned, 1), _total(warned & hit, 1))
 
 
-def segment_decision(ttc, near, valid, threshold) -> Counts:
+def segment_decision(ttc, near, valid, threshold, *, measure: SafetyMeasure = TIME_TO_COLLISION) -> Counts:
     """Per decision for the whole segment: any detection versus any near collision (0 or 1 each).
 
     Examples:
@@ -143,7 +147,7 @@ def segment_decision(ttc, near, valid, threshold) -> Counts:
         >>> segment_decision(ttc, near, torch.ones(1, 2, dtype=torch.bool), torch.tensor([3.0]))
         Counts(false_positives=tensor([1]), false_negatives=tensor([0]), true_positives=tensor([0]))
     """
-    detected, near = _flags(ttc, near, valid, threshold)
+    detected, near = _flags(ttc, near, valid, threshold, measure)
     warned, hit = detected.flatten(-2).any(-1, keepdim=True), near.flatten(-2).any(-1, keepdim=True)
     as_int = torch.int64
     return Counts((warned & ~hit).to(as_int), (hit & ~warned).to(as_int), (warned & hit).to(as_int))
@@ -208,11 +212,19 @@ class WarningState:
         return (self.deadline >= -1).sum(-1, keepdim=True)
 
 
-def horizon_steps(reading: str, threshold: torch.Tensor, steps: int, decision_interval: float | None) -> torch.Tensor:
+def horizon_steps(
+    reading: str,
+    threshold: torch.Tensor,
+    steps: int,
+    decision_interval: float | None,
+    *,
+    measure: SafetyMeasure = TIME_TO_COLLISION,
+) -> torch.Tensor:
     """The horizon h of a warning reading in sub-steps, shaped like ``threshold`` (int64).
 
     ``event``: 0; ``predictive``: round(TTC* / dt), dt = ``decision_interval / steps``
-    (needs ``decision_interval``); ``predictive_interval``: ``steps`` (one interval).
+    (needs ``decision_interval``, and a ``measure`` whose threshold is a time);
+    ``predictive_interval``: ``steps`` (one interval).
 
     Examples:
         >>> import torch
@@ -225,6 +237,7 @@ def horizon_steps(reading: str, threshold: torch.Tensor, steps: int, decision_in
     if reading == "predictive_interval":
         return torch.full(threshold.shape, steps, dtype=torch.int64)
     if reading == "predictive":
+        measure.check_time("the predictive reading")
         if decision_interval is None or not decision_interval > 0:
             raise ValueError(f"decision_interval must be > 0 s for the predictive reading, got {decision_interval}")
         return torch.round(threshold.to(torch.float64) * steps / decision_interval).to(torch.int64)
@@ -238,7 +251,17 @@ def _per_vehicle(flags: torch.Tensor, index: torch.Tensor, capacity: int) -> tor
     return out[..., :capacity]
 
 
-def warnings(ttc, near, valid, vehicle, threshold, horizon: torch.Tensor, state: WarningState):
+def warnings(
+    ttc,
+    near,
+    valid,
+    vehicle,
+    threshold,
+    horizon: torch.Tensor,
+    state: WarningState,
+    *,
+    measure: SafetyMeasure = TIME_TO_COLLISION,
+):
     """Per-event counts of one decision with a horizon of ``horizon`` sub-steps.
 
     Args:
@@ -247,6 +270,7 @@ def warnings(ttc, near, valid, vehicle, threshold, horizon: torch.Tensor, state:
         threshold: [..., 1] TTC* in s.
         horizon: [..., 1] int64, h >= 0 sub-steps (:func:`horizon_steps`).
         state: the previous decision's :class:`WarningState` (``WarningState.empty()`` first).
+        measure: what ``ttc`` holds and which side of ``threshold`` warns (TTC: below).
 
     Returns:
         (:class:`Counts`, the new state). Pure: ``state`` is not modified.
@@ -260,7 +284,7 @@ def warnings(ttc, near, valid, vehicle, threshold, horizon: torch.Tensor, state:
         >>> counts.false_positives  # its run ended at sub-step 1 without a near collision
         tensor([1])
     """
-    detected, near = _flags(ttc, near, valid, threshold)
+    detected, near = _flags(ttc, near, valid, threshold, measure)
     batch, steps = ttc.shape[:-2], ttc.shape[-2]
     vehicle = vehicle.expand(*batch, vehicle.shape[-1])
     state = state.grown(int(vehicle.max()) + 1 if vehicle.numel() else 0)
@@ -302,6 +326,7 @@ def score(
     *,
     state: WarningState | None = None,
     decision_interval: float | None = None,
+    measure: SafetyMeasure = TIME_TO_COLLISION,
 ) -> tuple[Counts, WarningState | None]:
     """One decision's :class:`Counts` under ``reading``, and the state for the next decision.
 
@@ -318,15 +343,15 @@ def score(
     """
     check_reading(reading)
     if reading == "instantaneous":
-        return instantaneous(ttc, near, valid, threshold), None
+        return instantaneous(ttc, near, valid, threshold, measure=measure), None
     if reading == "vehicle_decision":
-        return vehicle_decision(ttc, near, valid, threshold), None
+        return vehicle_decision(ttc, near, valid, threshold, measure=measure), None
     if reading == "segment_decision":
-        return segment_decision(ttc, near, valid, threshold), None
+        return segment_decision(ttc, near, valid, threshold, measure=measure), None
     if vehicle is None:
         raise ValueError(f"the {reading} reading follows vehicles across decisions: pass their serials (vehicle)")
     threshold = torch.as_tensor(threshold, dtype=ttc.dtype).reshape(*ttc.shape[:-2], 1)
-    horizon = horizon_steps(reading, threshold, ttc.shape[-2], decision_interval)
+    horizon = horizon_steps(reading, threshold, ttc.shape[-2], decision_interval, measure=measure)
     if state is None:
         state = WarningState.empty(ttc.shape[:-2])
-    return warnings(ttc, near, valid, vehicle, threshold, horizon, state)
+    return warnings(ttc, near, valid, vehicle, threshold, horizon, state, measure=measure)

@@ -13,7 +13,8 @@ from tensordict import TensorDict
 
 from saint_torchrl import SumoHighwayEnv
 from saint_torchrl.environment import measures
-from saint_torchrl.environment.sumo import (
+from saint_torchrl.environment.sumo import IntervalRecord, SumoSimulation
+from saint_torchrl.environment.sumo.python_api import (
     NO_LEADER,
     VAR_ACCELERATION,
     VAR_ARRIVED_VEHICLES_IDS,
@@ -21,8 +22,6 @@ from saint_torchrl.environment.sumo import (
     VAR_LANE_ID,
     VAR_LEADER,
     VAR_SPEED,
-    IntervalRecord,
-    SumoSimulation,
 )
 from saint_torchrl.environment.traffic import (
     GAP_CAP,
@@ -209,7 +208,6 @@ def _pad(values: torch.Tensor, slots: int, fill) -> torch.Tensor:
 
 def reference_env(**kwargs) -> SumoHighwayEnv:
     """A ``SumoHighwayEnv`` measured by the reference code (same seeds, same SUMO)."""
-    env = SumoHighwayEnv(**kwargs)
-    env._sim.__class__ = ReferenceSimulation  # the reference reads through the same state
+    env = SumoHighwayEnv(backend=ReferenceSimulation, **kwargs)
     env._meter.__class__ = ReferenceMeter
     return env

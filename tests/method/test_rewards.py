@@ -12,6 +12,8 @@ from torchrl.envs import Compose, ParallelEnv, TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
 from saint_torchrl import SumoHighwayEnv
+from saint_torchrl.environment.safety import SafetyMeasure
+from saint_torchrl.environment.traffic import TrafficSummary
 from saint_torchrl.method.rewards import ACCReward, TTCReward, ZhuReward, lognormal_pdf
 
 INF = float("inf")
@@ -169,3 +171,39 @@ def test_rewards_over_a_parallel_env():
             env.close()
         assert td["next", "ttc", "reward"].shape == (2, 5, 1)
         assert td["next", "acc", "reward"].shape == (2, 5, 1)
+
+
+def test_each_reward_declares_the_traffic_it_reads():
+    td, next_td = crafted(threshold=3.0)
+    for transform in (TTCReward(reading="instantaneous"), ACCReward(**PAPER_ENV), ZhuReward(**PAPER_ENV)):
+        read = [key for _, key in transform.in_keys]
+        assert all(key in next_td["traffic"].keys() for key in read), type(transform).__name__
+        for key in read:  # each declared entry is one the reward really needs
+            with pytest.raises(KeyError):
+                transform._step(td, next_td.exclude(("traffic", key)))
+    assert ("traffic", "vehicle") in TTCReward(reading="event").in_keys  # the per-event readings follow vehicles
+
+
+def test_a_reward_after_the_traffic_summary_fails_when_the_specs_are_built():
+    base = SumoHighwayEnv("onramp", seed=0, episode_length=5)
+    try:
+        env = TransformedEnv(base, Compose(TrafficSummary(), TTCReward()))
+        with pytest.raises(KeyError, match="put it before TrafficSummary"):
+            env.observation_spec  # noqa: B018 (building the specs is the check)
+    finally:
+        base.close()
+
+
+def test_the_reward_thresholds_the_measure_it_is_given():
+    """A measure that warns above its threshold flips what counts as a detection."""
+    above = SafetyMeasure(
+        "a measure warning above", "time_to_collision", "M", "s",
+        warns_below=False, undefined=-1.0, grid_low=0.0, grid_step=0.5, grid_size=21, is_time=True,
+    )  # fmt: skip
+    td, next_td = crafted(threshold=3.0)
+    # valid samples (value, near): (1, F) ok; (5, T) TP; (inf, T) TP; (2, F) ok -> FP 0, FN 0
+    flipped = reward(TTCReward(alpha=(1, 2, 0), reading="instantaneous", measure=above), td, next_td)
+    assert flipped == 0.0
+    assert reward(TTCReward(alpha=(1, 2, 0), reading="instantaneous"), td, next_td) == pytest.approx(-6.0)
+    with pytest.raises(ValueError, match="measure must be one of"):
+        TTCReward(measure="drac")

@@ -1,22 +1,19 @@
-"""The simulator boundary: the only module that talks to libsumo or TraCI.
+"""The libsumo and TraCI backends: SUMO driven from Python.
 
-:class:`SumoSimulation` starts SUMO (libsumo in-process by default, TraCI over a socket
-when asked, ``sumo-gui`` through TraCI), subscribes every vehicle once at departure and
-reads all of them per sim step from the subscription results into fixed-size arrays
-(:class:`IntervalRecord`): no per-vehicle getter calls on the hot path. Vehicles keep
-their array slot from departure to the end of the decision interval in which they
-arrive, so a slot means one vehicle for a whole interval.
+:class:`SumoSimulation` starts SUMO (libsumo in-process, TraCI over a socket when asked,
+``sumo-gui`` through TraCI), subscribes every vehicle once at departure and reads all of
+them per sim step from the subscription results into fixed-size arrays
+(:class:`~saint_torchrl.environment.sumo.common.IntervalRecord`): no per-vehicle getter
+calls on the hot path. Vehicles keep their array slot from departure to the end of the
+decision interval in which they arrive, so a slot means one vehicle for a whole interval.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 import logging
 import os
-import shutil
 import time
-import weakref
 from collections.abc import Container, Mapping, Sequence
 from itertools import repeat
 from operator import itemgetter
@@ -24,16 +21,19 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = [
-    "MAX_VEHICLES",
-    "IntervalRecord",
-    "SumoError",
-    "SumoSimulation",
-    "VehicleClass",
-    "close_libsumo",
-    "find_sumo_binary",
-    "libsumo_simulation",
-]
+from saint_torchrl.environment.sumo.common import (
+    EQUIPPED_COLOR,
+    MAX_VEHICLES,
+    IntervalRecord,
+    Simulation,
+    SumoError,
+    VehicleClass,
+    claim_process_simulation,
+    libsumo_simulation,
+    release_process_simulation,
+)
+
+__all__ = ["PYTHON_BACKENDS", "SumoSimulation"]
 
 logger = logging.getLogger(__name__)
 
@@ -43,31 +43,9 @@ VAR_SPEED, VAR_ACCELERATION, VAR_LANE_ID, VAR_LEADER = 0x40, 0x72, 0x51, 0x68
 VAR_DEPARTED_VEHICLES_IDS, VAR_ARRIVED_VEHICLES_IDS = 0x74, 0x7A
 VEHICLE_VARIABLES = (VAR_SPEED, VAR_ACCELERATION, VAR_LANE_ID, VAR_LEADER)
 _READERS = tuple(map(itemgetter, VEHICLE_VARIABLES))  # a vehicle's subscription dict -> one variable
-BACKENDS = ("libsumo", "traci")
-# Vehicle slots by default: 1.7x the most vehicles measured in any catalogue condition
-# (295 on the off-ramp at 2400 veh/h exiting under the "v1" driver; 251 on the on-ramp
-# at 2200 veh/h merging under "paper-regime"; no equipped vehicle). Every per-vehicle
-# tensor is this wide, so it sets the memory of a decision (README, Speed).
-MAX_VEHICLES = 512
-EQUIPPED_COLOR = (220, 30, 30, 255)  # RGBA of equipped vehicles in sumo-gui
+PYTHON_BACKENDS = ("libsumo", "traci")  # the SUMO Python APIs this class drives
 NO_LEADER = ("", -1.0)  # libsumo reports this; TraCI reports None
 _label_counter = itertools.count()
-# The simulation that holds libsumo (one per process). A weak reference: an env dropped
-# without close() is collected, closes SUMO in __del__ and frees the process for the next.
-_libsumo_owner: weakref.ref[SumoSimulation] | None = None
-
-
-def libsumo_simulation() -> SumoSimulation | None:
-    """The simulation that holds this process's libsumo, or ``None`` (libsumo is free)."""
-    owner = _libsumo_owner() if _libsumo_owner is not None else None
-    return owner if owner is not None and owner.running else None
-
-
-def close_libsumo() -> None:
-    """Closes whatever simulation holds this process's libsumo (e.g. one a notebook lost track of)."""
-    owner = libsumo_simulation()
-    if owner is not None:
-        owner.close()
 
 
 class _LaneRoles(dict):
@@ -77,102 +55,8 @@ class _LaneRoles(dict):
         return -1
 
 
-class SumoError(RuntimeError):
-    """SUMO refused to start or failed during a run."""
-
-
-def find_sumo_binary(name: str = "sumo", explicit: str | Path | None = None) -> str:
-    """Path of a SUMO executable (``sumo``, ``sumo-gui``, ``netconvert``).
-
-    Looks at ``explicit`` (must exist), then ``$SUMO_HOME/bin``, then the eclipse-sumo
-    wheel, then ``PATH``.
-
-    Raises:
-        ValueError: the binary cannot be found.
-    """
-    if explicit is not None:
-        if Path(explicit).is_file() and os.access(explicit, os.X_OK):
-            return str(explicit)
-        raise ValueError(f"sumo_binary {str(explicit)!r} is not an executable file")
-    candidates = []
-    if os.environ.get("SUMO_HOME"):
-        candidates.append(Path(os.environ["SUMO_HOME"]) / "bin" / name)
-    try:
-        import sumo as sumo_wheel  # the eclipse-sumo wheel
-
-        candidates.append(Path(sumo_wheel.SUMO_HOME) / "bin" / name)
-    except (ImportError, AttributeError):
-        pass
-    for candidate in candidates:
-        if candidate.is_file():
-            return str(candidate)
-    found = shutil.which(name)
-    if found:
-        return found
-    raise ValueError(
-        f"SUMO binary {name!r} not found (looked in $SUMO_HOME/bin, the eclipse-sumo wheel "
-        f"and PATH); install it with `pip install eclipse-sumo==1.28.*` or pass sumo_binary"
-    )
-
-
-@dataclasses.dataclass(frozen=True)
-class VehicleClass:
-    """Static facts of a vehicle type: whether it is equipped, its length, its sigma."""
-
-    equipped: bool
-    length: float
-    sigma: float
-    min_gap: float = 0.0
-
-
-class IntervalRecord:
-    """Per-sub-step vehicle arrays of one decision interval (``K`` sub-steps, ``S`` slots).
-
-    Absent slots hold ``role = -1``; their speed/accel are NaN, gap is +inf.
-
-    Attributes:
-        speed, accel: [K, S] float32, m/s and m/s^2.
-        gap: [K, S] float32, bumper-to-bumper gap to the leader in m (+inf: none in range).
-        leader_speed: [K, S] float32 (NaN where there is no leader).
-        role: [K, S] int8, 0 mainline, 1 non-mainline, -1 absent or outside the segment.
-        collisions: [K] int64, collisions first seen at each sub-step.
-        arrivals: [K] int64, vehicles that left the network (reached the end of their
-            route) at each sub-step: the segment's throughput.
-        equipped, length, sigma: [S] statics of the slot's vehicle.
-        serial: [S] int64 id of the slot's vehicle (-1 when the slot is empty), so
-            consumers can tell a vehicle from the next one that reuses its slot.
-        used: the high-water mark of occupied slots this episode: every vehicle sits in
-            the first ``used`` columns (free slots are reused before new ones are opened).
-    """
-
-    def __init__(self, steps: int, slots: int):
-        self.speed = np.full((steps, slots), np.nan, np.float32)
-        self.accel = np.full((steps, slots), np.nan, np.float32)
-        self.gap = np.full((steps, slots), np.inf, np.float32)
-        self.leader_speed = np.full((steps, slots), np.nan, np.float32)
-        self.role = np.full((steps, slots), -1, np.int8)
-        self.collisions = np.zeros(steps, np.int64)
-        self.arrivals = np.zeros(steps, np.int64)
-        self.equipped = np.zeros(slots, bool)
-        self.length = np.zeros(slots, np.float32)
-        self.sigma = np.zeros(slots, np.float32)
-        self.serial = np.full(slots, -1, np.int64)
-        self.used = 0  # slots [0, used) may hold vehicles; the rest are empty
-
-    def clear(self, columns: int | None = None) -> None:
-        """Empties the record; ``columns``: only the first ones (the rest was never written)."""
-        used = slice(None) if columns is None else slice(0, columns)
-        self.speed[:, used] = np.nan
-        self.accel[:, used] = np.nan
-        self.gap[:, used] = np.inf
-        self.leader_speed[:, used] = np.nan
-        self.role[:, used] = -1
-        self.collisions.fill(0)
-        self.arrivals.fill(0)
-
-
-class SumoSimulation:
-    """One SUMO simulation, restarted (or reloaded) per episode.
+class SumoSimulation(Simulation):
+    """One SUMO simulation driven from Python (libsumo or TraCI), restarted (or reloaded) per episode.
 
     Args:
         net_file: the network.
@@ -190,7 +74,7 @@ class SumoSimulation:
 
     Examples:
         >>> from saint_torchrl import Scenario
-        >>> from saint_torchrl.environment.sumo import SumoSimulation, IntervalRecord
+        >>> from saint_torchrl.environment.sumo import IntervalRecord, SumoSimulation
         >>> scenario = Scenario.load("onramp")
         >>> sim = SumoSimulation(scenario.net_file, scenario.lane_roles(), {})
         >>> sim.start(route_file, seed=7)  # doctest: +SKIP
@@ -214,26 +98,23 @@ class SumoSimulation:
         time_to_teleport: float = 300.0,
         extra_args: Sequence[str] = (),
     ):
-        if backend not in BACKENDS:
-            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
-        if gui and backend != "traci":
-            raise ValueError("gui=True needs backend='traci' (libsumo has no GUI)")
-        if not max_vehicles >= 1:
-            raise ValueError(f"max_vehicles must be >= 1, got {max_vehicles}")
-        if not leader_lookahead > 0:
-            raise ValueError(f"leader_lookahead must be > 0 m, got {leader_lookahead}")
-        self.net_file = str(net_file)
-        self.lane_roles = dict(lane_roles)
-        self._roles = _LaneRoles(self.lane_roles)
-        self.vehicle_classes = dict(vehicle_classes)
+        if backend not in PYTHON_BACKENDS:
+            raise ValueError(f"backend must be one of {PYTHON_BACKENDS}, got {backend!r}")
         self.backend = backend
-        self.gui = gui
-        self.binary = find_sumo_binary("sumo-gui" if gui else "sumo", sumo_binary)
-        self.step_length = step_length
-        self.max_vehicles = int(max_vehicles)
-        self.leader_lookahead = float(leader_lookahead)
-        self.time_to_teleport = time_to_teleport
-        self.extra_args = tuple(extra_args)
+        self.supports_gui = backend == "traci"
+        super().__init__(
+            net_file,
+            lane_roles,
+            vehicle_classes,
+            gui=gui,
+            sumo_binary=sumo_binary,
+            step_length=step_length,
+            max_vehicles=max_vehicles,
+            leader_lookahead=leader_lookahead,
+            time_to_teleport=time_to_teleport,
+            extra_args=extra_args,
+        )
+        self._roles = _LaneRoles(self.lane_roles)
         self._api = None
         self._traci_label: str | None = None
         self._leader_parameter = None
@@ -255,43 +136,12 @@ class SumoSimulation:
         self._sigma = np.zeros(self.max_vehicles, np.float32)
         self._serial = np.full(self.max_vehicles, -1, np.int64)
 
-    def command(self, route_file: str | Path, seed: int) -> list[str]:
-        """The SUMO command line for one episode."""
-        args = [
-            self.binary,
-            "--net-file",
-            self.net_file,
-            "--route-files",
-            str(route_file),
-            "--step-length",
-            repr(self.step_length),
-            "--seed",
-            str(int(seed)),
-            # count only physical overlap (minGap changes would create phantom collisions)
-            "--collision.mingap-factor",
-            "0",
-            "--collision.action",
-            "warn",
-            "--collision.check-junctions",
-            "true",
-            "--time-to-teleport",
-            repr(float(self.time_to_teleport)),
-            "--no-step-log",
-            "true",
-            "--no-warnings",
-            "true",
-        ]
-        if self.gui:  # a fixed window size, so screenshots are the same on every display
-            args += ["--start", "true", "--quit-on-end", "true", "--window-size", "1200,480"]
-        return args + list(self.extra_args)
-
     @property
     def running(self) -> bool:
         return self._api is not None
 
     def start(self, route_file: str | Path, seed: int) -> None:
         """Starts SUMO on a route file, or reloads the running one (faster than restart)."""
-        global _libsumo_owner
         command = self.command(route_file, seed)
         if self._api is not None:
             try:
@@ -302,18 +152,11 @@ class SumoSimulation:
         try:
             if self._api is None:
                 if self.backend == "libsumo":
-                    owner = libsumo_simulation()
-                    if owner is not None and owner is not self:
-                        raise SumoError(
-                            "libsumo runs one simulation per process and another one is open: "
-                            "close it first (saint_torchrl.environment.sumo.close_libsumo() closes "
-                            "whichever it is), use backend='traci', or run envs in separate "
-                            "processes (ParallelEnv)"
-                        )
+                    claim_process_simulation("libsumo", self)
                     import libsumo
 
                     libsumo.start(command)
-                    self._api, _libsumo_owner = libsumo, weakref.ref(self)
+                    self._api = libsumo
                     self._leader_parameter = self.leader_lookahead
                 else:
                     import traci
@@ -326,8 +169,7 @@ class SumoSimulation:
             raise
         except Exception as error:  # TraCIException, FatalTraCIError, OSError
             self._api = None
-            if _libsumo_owner is not None and _libsumo_owner() is self:
-                _libsumo_owner = None
+            release_process_simulation("libsumo", self)
             raise SumoError(f"SUMO failed to start: {error}\ncommand: {' '.join(command)}") from error
         self._reset_vehicle_state()
         # the route file sets the equipped types' minGap again: forget what was commanded
@@ -339,7 +181,6 @@ class SumoSimulation:
 
     def close(self) -> None:
         """Closes SUMO. Safe to call twice, or before :meth:`start`."""
-        global _libsumo_owner
         if self._api is None:
             return
         try:
@@ -348,14 +189,7 @@ class SumoSimulation:
             logger.debug("ignoring error while closing SUMO: %s", error)
         finally:
             self._api = None
-            if _libsumo_owner is not None and _libsumo_owner() is self:
-                _libsumo_owner = None
-
-    def __del__(self):
-        try:
-            self.close()
-        except Exception:
-            pass
+            release_process_simulation("libsumo", self)
 
     # ----------------------------------------------------------------- control
     @property
@@ -372,10 +206,6 @@ class SumoSimulation:
     @property
     def time(self) -> float:
         return self.api.simulation.getTime()
-
-    @property
-    def equipped_types(self) -> list[str]:
-        return [name for name, cls in self.vehicle_classes.items() if cls.equipped]
 
     def set_equipped_gap(self, gap: float) -> None:
         """Commands every equipped vehicle, present and future, to hold ``gap`` metres.
@@ -431,6 +261,21 @@ class SumoSimulation:
         if not self.gui:
             raise ValueError("screenshots need sumo-gui: build the simulation with gui=True (backend='traci')")
         self._screenshot = (str(path), view)
+
+    def set_gui_view(
+        self, *, zoom: float | None = None, offset: tuple[float, float] | None = None, view: str = "View #0"
+    ) -> None:
+        """Zooms (percent) and centres (network x, y in m) sumo-gui's ``view``.
+
+        Raises:
+            ValueError: without ``gui=True``.
+        """
+        if not self.gui:
+            raise ValueError("the view needs sumo-gui: build the simulation with gui=True (backend='traci')")
+        if zoom is not None:
+            self.api.gui.setZoom(view, zoom)
+        if offset is not None:
+            self.api.gui.setOffset(view, *offset)
 
     def run_interval(self, record: IntervalRecord) -> None:
         """Advances ``record``'s sub-steps, filling it; frees the slots of arrived vehicles.

@@ -19,7 +19,7 @@ import os
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 import torch
@@ -28,8 +28,8 @@ from torchrl.collectors import Collector
 from torchrl.envs import EnvBase
 from torchrl.record.loggers import CSVLogger, WandbLogger
 
+from saint_torchrl.environment.conditions import DECISION_INTERVAL, EPISODE_LENGTH, TRAFFIC_SETTINGS, unused_settings
 from saint_torchrl.environment.demand import DEFAULT_DRIVER, LEGACY_DRIVER, HumanDriver, TrafficDemand
-from saint_torchrl.environment.highway import DECISION_INTERVAL, EPISODE_LENGTH, UNUSED_SETTINGS
 from saint_torchrl.environment.sumo import SumoError
 from saint_torchrl.method.rewards import (
     DEFAULT_TTC_READING,
@@ -40,7 +40,7 @@ from saint_torchrl.method.rewards import (
 )
 from saint_torchrl.method.training import (
     METHODS,
-    AgentSettings,
+    TTC_PERIOD,
     load_checkpoint,
     make_env,
     policy_state,
@@ -48,12 +48,25 @@ from saint_torchrl.method.training import (
 )
 from saint_torchrl.method.ttc_readings import check_reading
 
-__all__ = ["SETTINGS_BEFORE_THEY_EXISTED", "ProgressBar", "ProgressFactory", "RunConfig", "TrainingRun"]
+__all__ = [
+    "ATTEMPTS",
+    "COLLECTOR_BACKENDS",
+    "SETTINGS_BEFORE_THEY_EXISTED",
+    "ProgressBar",
+    "ProgressFactory",
+    "RunConfig",
+    "TrainingRun",
+    "retry_after",
+]
 
 logger = logging.getLogger(__name__)
 
 LOGGERS = ("csv", "wandb", "both", "none")
-BACKENDS = ("process", "ray")
+COLLECTOR_BACKENDS = ("process", "ray")  # where a multi-worker run's collector workers live
+# The one failure policy, of training episodes (TrainingRun.batches) and evaluation runs
+# (reproduction.sweeps): what fails is tried once more from its seed, then recorded as failed
+# and the work goes on with the next one.
+ATTEMPTS = 2
 # worker i of a multi-worker run draws its episodes from seed + WORKER_SEED_STRIDE * i
 WORKER_SEED_STRIDE = 1_000_003
 TRAFFIC_METRICS = ("near_collisions", "collisions", "mean_speed", "mean_abs_accel", "mean_abs_jerk")
@@ -69,6 +82,16 @@ class ProgressBar(Protocol):
 
 # Called like tqdm(total=..., initial=..., desc=..., unit=...): the library draws no bar itself.
 ProgressFactory = Callable[..., ProgressBar]
+
+
+def retry_after(attempt: int) -> bool:
+    """Whether a training episode or an evaluation run whose ``attempt``-th try failed is tried again.
+
+    Examples:
+        >>> retry_after(1), retry_after(2)  # retried once from its seed, then recorded as failed
+        (True, False)
+    """
+    return attempt < ATTEMPTS
 
 
 @dataclasses.dataclass
@@ -96,7 +119,7 @@ class RunConfig:
     # rewards and hierarchy
     alpha: tuple[float, float, float] = PAPER_ALPHA  # R_TTC weights: false positives, false negatives, collisions
     beta: tuple[float, float, float] = PAPER_BETA  # R_ACC weights: efficiency, safety, comfort
-    ttc_period: int = AgentSettings.ttc_period  # the TTC agent decides every K ACC decisions
+    ttc_period: int = TTC_PERIOD  # the TTC agent decides every K ACC decisions
     zhu_threshold: float = ZHU_TTC_THRESHOLD  # s, Zhu's fixed TTC*
     ttc_reading: str = DEFAULT_TTC_READING  # what one FP / FN of R_TTC is (docs/ttc_readings.md)
     # output
@@ -107,8 +130,8 @@ class RunConfig:
     progress: bool = True  # show a progress bar (drawn by the recipe, through train's progress)
     torch_threads: int = 1  # tiny MLPs: more threads only contend with SUMO for cores
 
-    # the folder name's prefix: the method for DQN runs, the algorithm for others
-    run_prefix = ""
+    algorithm: ClassVar[str] = "dqn"  # what trains the run: its saved config's "algorithm" (load_agents rebuilds it)
+    run_prefix: ClassVar[str] = ""  # the run folder's prefix (runs/<prefix>-<method>-...): none for DQN runs
 
     @property
     def remote_workers(self) -> bool:
@@ -120,18 +143,8 @@ class RunConfig:
         return Path(self.out_dir or f"runs/{prefix}{self.method}-{self.scenario}-s{self.seed}")
 
     def env_kwargs(self) -> dict:
-        """The env settings of this run (for :func:`~saint_torchrl.method.training.make_env`)."""
-        return dict(
-            scenario=self.scenario,
-            penetration_rate=self.penetration_rate,
-            merge_inflow=self.merge_inflow,
-            exit_inflow=self.exit_inflow,
-            mainline_inflow=self.mainline_inflow,
-            entry_inflow=self.entry_inflow,
-            driver=self.driver,
-            decision_interval=self.decision_interval,
-            episode_length=self.episode_length,
-        )
+        """The env settings of this run (for :func:`~saint_torchrl.method.training.make_env`): its traffic condition."""
+        return {name: getattr(self, name) for name in TRAFFIC_SETTINGS}
 
     def validate(self) -> None:
         """Raises ``ValueError`` naming the field and its allowed values."""
@@ -141,8 +154,8 @@ class RunConfig:
         HumanDriver.preset(self.driver)  # an unknown preset fails here, listing the presets
         if self.logger not in LOGGERS:
             raise ValueError(f"logger must be one of {LOGGERS}, got {self.logger!r}")
-        if self.backend not in BACKENDS:
-            raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
+        if self.backend not in COLLECTOR_BACKENDS:
+            raise ValueError(f"backend must be one of {COLLECTOR_BACKENDS}, got {self.backend!r}")
         for name in ("total_frames", "frames_per_batch", "checkpoint_frames", "workers", "ttc_period"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -179,7 +192,8 @@ RESUME_FREE = {
 
 def check_resumable(saved: dict, cfg: RunConfig) -> None:
     """Raises ``ValueError`` when ``cfg`` changes what a resumed run must keep."""
-    algorithm, saved_algorithm = cfg.run_prefix or "dqn", saved.get("algorithm", "dqn")
+    # a config saved before runs recorded their algorithm is a DQN run's (RunConfig's own)
+    algorithm, saved_algorithm = cfg.algorithm, saved.get("algorithm", RunConfig.algorithm)
     if algorithm != saved_algorithm:
         raise ValueError(f"--resume of a {saved_algorithm} run with the {algorithm} recipe; start a new run instead")
 
@@ -187,7 +201,7 @@ def check_resumable(saved: dict, cfg: RunConfig) -> None:
         return (tuple(old) if isinstance(old, list) else old) == new
 
     saved = {**SETTINGS_BEFORE_THEY_EXISTED, **saved}  # a setting added later had its old value then
-    unused = UNUSED_SETTINGS.get(cfg.scenario, ())  # a flow the scenario does not have cannot change its traffic
+    unused = unused_settings(cfg.scenario)  # a flow the scenario does not have cannot change its traffic
     changed = {
         k: (saved[k], v)
         for k, v in dataclasses.asdict(cfg).items()
@@ -394,7 +408,8 @@ class TrainingRun:
                     raise
                 self._collector.shutdown()
                 episode = self.episodes + self.skipped_episodes
-                retried = not any(f["episode"] == episode for f in self.failed_episodes)
+                attempt = 1 + sum(f["episode"] == episode for f in self.failed_episodes)
+                retried = retry_after(attempt)
                 self.failed_episodes.append({"episode": episode, "error": str(error), "retried": retried})
                 logger.warning(
                     "episode %d failed (%s); %s", episode, error, "retrying it once" if retried else "skipping it"
@@ -456,7 +471,7 @@ class TrainingRun:
 
     def config_record(self) -> dict:
         """The run's config as files store it, with the algorithm that trained it."""
-        return {**dataclasses.asdict(self.cfg), "algorithm": self.cfg.run_prefix or "dqn"}
+        return {**dataclasses.asdict(self.cfg), "algorithm": self.cfg.algorithm}
 
     def save(self, algorithm_state: dict) -> None:
         """An atomic checkpoint: the algorithm's state plus the run's own."""
@@ -494,8 +509,8 @@ class TrainingRun:
             "failed_episodes": self.failed_episodes,
             "episode_rewards": self.history,
         }
-        if self.cfg.run_prefix:
-            summary["algorithm"] = self.cfg.run_prefix
+        if self.cfg.algorithm != RunConfig.algorithm:  # a DQN run's summary names no algorithm
+            summary["algorithm"] = self.cfg.algorithm
         (self.dir / "summary.json").write_text(json.dumps(summary, indent=1))
         for log in self._loggers:
             if isinstance(log, WandbLogger):

@@ -45,6 +45,7 @@ from saint_torchrl.method.rewards import (
 
 __all__ = [
     "METHODS",
+    "TTC_PERIOD",
     "AgentSettings",
     "Agents",
     "Learner",
@@ -54,10 +55,12 @@ __all__ = [
     "save_checkpoint",
     "load_checkpoint",
     "load_policy_file",
+    "nest_agent_settings",
     "ttc_periods",
     "ttc_transitions",
     "TRANSITION_KEYS",
     "load_agents",
+    "run_file",
     "load_greedy_policy",
     "policy_state",
     "HardUpdateWithStatistics",
@@ -66,34 +69,39 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 METHODS = ("saint", "zhu")
+# the TTC agent decides at every ACC decision (the paper); K > 1 holds its TTC* for K decisions
+TTC_PERIOD = 1
 
 
 @dataclasses.dataclass(frozen=True)
 class AgentSettings:
-    """The paper's Table 1 (and section 4) defaults of the DQN agents, written once.
+    """The paper's Table 1 (and section 4): the DQN agents' networks, replay and exploration, written once.
 
-    Args:
-        hidden: units of the Q-networks' hidden layer.
-        gamma: discount per ACC decision.
-        lr: Adam learning rate.
-        target_update_episodes: episodes between hard target-network updates.
-        eps_init, eps_end: e-greedy start and floor.
-        ttc_eps_decay, acc_eps_decay: e-greedy decay per decision (the ACC agent's is
-            "slightly smaller").
-        ttc_period: the TTC agent decides every this many ACC decisions.
-        zhu_threshold: s, Zhu's fixed TTC*.
+    ``TrainConfig.agent`` holds one (the recipes' ``--agent.*`` flags), and
+    :func:`make_agents` and :func:`make_replay_buffer` take it whole. The hierarchy's own
+    settings (``ttc_period``, ``zhu_threshold``) belong to the run, not to an agent.
+
+    Examples:
+        >>> AgentSettings().lr, AgentSettings(hidden=64).hidden
+        (0.0001, 64)
     """
 
-    hidden: int = 30
-    gamma: float = 0.95
-    lr: float = 1e-4
-    target_update_episodes: int = 5
-    eps_init: float = 1.0
-    eps_end: float = 0.01
-    ttc_eps_decay: float = 0.99985
-    acc_eps_decay: float = 0.9998
-    ttc_period: int = 1
-    zhu_threshold: float = ZHU_TTC_THRESHOLD
+    hidden: int = 30  # units of the Q-networks' hidden layer
+    gamma: float = 0.95  # discount per ACC decision
+    lr: float = 1e-4  # Adam learning rate
+    batch_size: int = 64  # transitions per gradient step
+    buffer_size: int = 100_000  # replay capacity per agent, transitions
+    target_update_episodes: int = 5  # episodes between hard target-network copies
+    eps_init: float = 1.0  # e-greedy start
+    eps_end: float = 0.01  # e-greedy floor
+    ttc_eps_decay: float = 0.99985  # TTC agent's e-greedy decay per decision
+    acc_eps_decay: float = 0.9998  # ACC agent's decay ("slightly smaller")
+
+    def validate(self) -> None:
+        """Raises ``ValueError`` naming the field (as its ``--agent.`` flag) and its allowed values."""
+        for name in ("batch_size", "buffer_size"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"agent.{name} must be >= 1, got {getattr(self, name)}")
 
 
 TRANSITION_KEYS = {
@@ -249,21 +257,13 @@ class HardUpdateWithStatistics(HardUpdate):
                         target.get(key).data.copy_(value.data)
 
 
-def _learner(
-    agent: str,
-    n_actions: int,
-    *,
-    hidden: int,
-    gamma: float,
-    lr: float,
-    target_update_episodes: int,
-    eps_init: float,
-    eps_end: float,
-    eps_decay: float,
-) -> Learner:
-    network = make_q_network(n_actions, hidden=hidden)
+def _learner(agent: str, n_actions: int, settings: AgentSettings, *, gamma: float, eps_decay: float) -> Learner:
+    """One agent's DQN learner; ``gamma`` and ``eps_decay`` are the agent's own (the TTC agent's differ)."""
+    network = make_q_network(n_actions, hidden=settings.hidden)
     actor = make_acc_actor(network) if agent == "acc" else make_ttc_actor(network)
-    explore = ExponentialEGreedy(Categorical(n_actions), eps_init, eps_end, eps_decay, action_key=(agent, "action"))
+    explore = ExponentialEGreedy(
+        Categorical(n_actions), settings.eps_init, settings.eps_end, eps_decay, action_key=(agent, "action")
+    )
     loss = DQNLoss(actor, loss_function="l2", delay_value=True, action_space="categorical")
     loss.set_keys(
         action=(agent, "action"),
@@ -276,51 +276,34 @@ def _learner(
     )
     loss.make_value_estimator(gamma=gamma)
     # counted in episodes: the training loop calls step() once per finished episode
-    target = HardUpdateWithStatistics(loss, value_network_update_interval=target_update_episodes)
-    optimizer = torch.optim.Adam(loss.parameters(), lr=lr)
+    target = HardUpdateWithStatistics(loss, value_network_update_interval=settings.target_update_episodes)
+    optimizer = torch.optim.Adam(loss.parameters(), lr=settings.lr)
     return Learner(network, actor, explore, loss, target, optimizer)
 
 
 def make_agents(
     method: str,
+    settings: AgentSettings = AgentSettings(),
     *,
-    hidden: int = AgentSettings.hidden,
-    gamma: float = AgentSettings.gamma,
-    lr: float = AgentSettings.lr,
-    target_update_episodes: int = AgentSettings.target_update_episodes,
-    eps_init: float = AgentSettings.eps_init,
-    eps_end: float = AgentSettings.eps_end,
-    ttc_eps_decay: float = AgentSettings.ttc_eps_decay,
-    acc_eps_decay: float = AgentSettings.acc_eps_decay,
-    ttc_period: int = AgentSettings.ttc_period,
-    zhu_threshold: float = AgentSettings.zhu_threshold,
+    ttc_period: int = TTC_PERIOD,
+    zhu_threshold: float = ZHU_TTC_THRESHOLD,
 ) -> Agents:
     """Both DQN agents of SAINT-ACC (Table 1), or Zhu's single ACC agent.
 
-    Arguments as in :class:`AgentSettings` (whose values are the defaults).
+    Args:
+        method: ``"saint"`` (TTC + ACC agents) or ``"zhu"`` (ACC agent under a fixed TTC*).
+        settings: the agents' hyperparameters (Table 1).
+        ttc_period: the TTC agent decides every this many ACC decisions.
+        zhu_threshold: s, Zhu's fixed TTC*.
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-
-    def learner(agent: str, n_actions: int, gamma: float, eps_decay: float) -> Learner:
-        return _learner(
-            agent,
-            n_actions,
-            hidden=hidden,
-            gamma=gamma,
-            lr=lr,
-            target_update_episodes=target_update_episodes,
-            eps_init=eps_init,
-            eps_end=eps_end,
-            eps_decay=eps_decay,
-        )
-
-    acc = learner("acc", GAP_ACTIONS, gamma, acc_eps_decay)
+    acc = _learner("acc", GAP_ACTIONS, settings, gamma=settings.gamma, eps_decay=settings.acc_eps_decay)
     if method == "zhu":
         policy = make_hierarchical_policy(acc.actor, constant_threshold=zhu_threshold, acc_explore=acc.explore)
         return Agents({"acc": acc}, policy, GreedyDecision(acc.network, constant_threshold=zhu_threshold))
     # one TTC transition spans ttc_period ACC steps: its bootstrap discounts by gamma^K
-    ttc = learner("ttc", TTC_ACTIONS, gamma**ttc_period, ttc_eps_decay)
+    ttc = _learner("ttc", TTC_ACTIONS, settings, gamma=settings.gamma**ttc_period, eps_decay=settings.ttc_eps_decay)
     policy = make_hierarchical_policy(
         acc.actor, ttc.actor, acc_explore=acc.explore, ttc_explore=ttc.explore, ttc_period=ttc_period
     )
@@ -334,12 +317,16 @@ def make_agents(
     return Agents({"acc": acc, "ttc": ttc}, policy, greedy)
 
 
-def make_replay_buffer(size: int = 100_000, batch_size: int = 64) -> TensorDictReplayBuffer:
-    """Table 1: 100k transitions, batches of 64 (uniform sampling)."""
+def make_replay_buffer(
+    size: int = AgentSettings.buffer_size, batch_size: int = AgentSettings.batch_size
+) -> TensorDictReplayBuffer:
+    """An agent's replay buffer, uniform sampling (Table 1: 100k transitions, batches of 64)."""
     return TensorDictReplayBuffer(storage=LazyTensorStorage(size), batch_size=batch_size)
 
 
-def ttc_periods(data: TensorDictBase, period: int, gamma: float = 0.95, extra_keys: tuple = ()) -> TensorDictBase:
+def ttc_periods(
+    data: TensorDictBase, period: int, gamma: float = AgentSettings.gamma, extra_keys: tuple = ()
+) -> TensorDictBase:
     """The TTC agent's steps from a batch of ACC steps ``[..., T]``, as ``[envs, T / K]``.
 
     With ``period`` K > 1 the TTC agent acts every K steps, so one of its steps spans K
@@ -371,7 +358,7 @@ def ttc_periods(data: TensorDictBase, period: int, gamma: float = 0.95, extra_ke
     return out
 
 
-def ttc_transitions(data: TensorDictBase, period: int, gamma: float = 0.95) -> TensorDictBase:
+def ttc_transitions(data: TensorDictBase, period: int, gamma: float = AgentSettings.gamma) -> TensorDictBase:
     """The TTC agent's replay transitions (:func:`ttc_periods`, flat) from a batch of ACC steps."""
     return ttc_periods(data, period, gamma).reshape(-1).select(*TRANSITION_KEYS["ttc"])
 
@@ -388,6 +375,17 @@ def save_checkpoint(path: str | Path, state: dict, *, keep_previous: bool = True
     The new state goes to a temporary file renamed over ``path``; the old ``path`` is
     first hard-linked (copied where links are not supported) to the previous name, so
     at every moment ``path`` is a complete checkpoint, and so is the previous one.
+
+    Why not ``torchrl.checkpoint`` (TorchRL 0.15: ``Checkpoint``, ``RunCheckpointer``,
+    ``CheckpointRotation``, ``GlobalRNGState``): it offers what this function does
+    (atomic publishing, a rotation that keeps the last N, weights-only loading) plus a
+    manifest with library versions, but as a directory (or zip) of a manifest and one
+    payload per component, published by moving the old path aside and renaming the new
+    one in (two renames; a single file here, one ``os.replace``). Adopting it would
+    change the format of every ``checkpoint.pt`` a run resumes from and of every shared
+    ``policy.pt`` (``docs/results``: one file of a few KB), so the old format would need
+    its own reader beside it; its extra RNG streams (Python, NumPy) are ones training
+    never draws from. So the package keeps its own.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -448,6 +446,7 @@ def load_policy_file(path: str | Path) -> dict:
     state = _load_weights_only(path, "policy file")
     if not POLICY_KEYS <= set(state):
         raise ValueError(f"{path} is not a policy file of this package (needs {sorted(POLICY_KEYS)})")
+    state["config"] = nest_agent_settings(state["config"])
     return state
 
 
@@ -460,13 +459,53 @@ def load_checkpoint(path: str | Path) -> dict:
     state = _load_weights_only(path, "checkpoint")
     if not {"config", "frames", "agents"} <= set(state):
         raise ValueError(f"{path} is not a checkpoint of this package")
+    state["config"] = nest_agent_settings(state["config"])
     return state
+
+
+def agent_settings_class(algorithm: str) -> type:
+    """The settings dataclass of an algorithm's agents: :class:`AgentSettings` (DQN) or ``PPOSettings``."""
+    if algorithm == "ppo":
+        from saint_torchrl.method.ppo import PPOSettings  # ppo builds on this module
+
+        return PPOSettings
+    return AgentSettings
+
+
+def nest_agent_settings(config: dict) -> dict:
+    """A saved run config with its agents' settings under ``"agent"``, as runs record them now.
+
+    Runs recorded before the settings were nested (the policies in ``docs/results``, older
+    checkpoints) hold them as top-level keys (``"hidden"``, ``"lr"``, ...); they move under
+    ``"agent"``, so such a run resumes (``--resume`` compares the nested settings) and
+    rebuilds its agents as a new one does. A nested config is returned unchanged.
+
+    Examples:
+        >>> nest_agent_settings({"method": "zhu", "seed": 0, "hidden": 30, "lr": 1e-4})
+        {'method': 'zhu', 'seed': 0, 'agent': {'hidden': 30, 'lr': 0.0001}}
+    """
+    if "agent" in config:
+        return config
+    names = [field.name for field in dataclasses.fields(agent_settings_class(config.get("algorithm", "dqn")))]
+    flat = {key: value for key, value in config.items() if key not in names}
+    return {**flat, "agent": {name: config[name] for name in names if name in config}}
 
 
 def policy_state(agents: Agents, config: dict, frames: int) -> dict:
     """The trained actors only (a few KB): enough to rebuild the greedy policy."""
     actors = {name: learner.actor.state_dict() for name, learner in agents.items()}
     return {"config": config, "frames": frames, "actors": actors}
+
+
+def run_file(path: str | os.PathLike) -> Path:
+    """The file a trained run is read from: a run folder's ``checkpoint.pt`` if it has one, else its ``policy.pt``.
+
+    A file path is returned as it is (whether or not it exists).
+    """
+    path = Path(path)
+    if path.is_dir():
+        return path / "checkpoint.pt" if (path / "checkpoint.pt").is_file() else path / "policy.pt"
+    return path
 
 
 def load_agents(path: str | Path) -> tuple[Agents, dict]:
@@ -478,23 +517,20 @@ def load_agents(path: str | Path) -> tuple[Agents, dict]:
 
     Returns:
         the :class:`Agents` (greedy policy in eval mode) and the run's config plus
-        ``trained_frames``; ``algorithm`` says how they were trained (``"dqn"``, ``"ppo"``).
+        ``trained_frames``; ``algorithm`` says how they were trained (``"dqn"``, ``"ppo"``),
+        ``agent`` holds their settings (nested however old the run: :func:`nest_agent_settings`).
     """
-    path = Path(path)
-    if path.is_dir():
-        path = path / "checkpoint.pt" if (path / "checkpoint.pt").is_file() else path / "policy.pt"
+    path = run_file(path)
     state = load_checkpoint(path) if path.name == "checkpoint.pt" else load_policy_file(path)
     cfg = {"algorithm": "dqn", **state["config"], "trained_frames": state["frames"]}
+    settings = agent_settings_class(cfg["algorithm"])(**cfg["agent"])
+    hierarchy = dict(ttc_period=cfg["ttc_period"], zhu_threshold=cfg["zhu_threshold"])
     if cfg["algorithm"] == "ppo":
         from saint_torchrl.method.ppo import make_ppo_agents  # ppo builds on this module
 
-        agents = make_ppo_agents(
-            cfg["method"], hidden=cfg["hidden"], ttc_period=cfg["ttc_period"], zhu_threshold=cfg["zhu_threshold"]
-        )
+        agents = make_ppo_agents(cfg["method"], settings, **hierarchy)
     else:
-        agents = make_agents(
-            cfg["method"], hidden=cfg["hidden"], ttc_period=cfg["ttc_period"], zhu_threshold=cfg["zhu_threshold"]
-        )
+        agents = make_agents(cfg["method"], settings, **hierarchy)
     if "actors" in state:
         for name, learner in agents.items():
             learner.actor.load_state_dict(state["actors"][name])

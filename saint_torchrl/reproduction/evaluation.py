@@ -46,6 +46,7 @@ __all__ = [
     "ConstantActions",
     "RandomActions",
     "base_policy",
+    "constant_threshold",
     "evaluate",
     "make_policy",
     "play_episode",
@@ -112,6 +113,23 @@ class ConstantActions:
         return tensordict
 
 
+def constant_threshold(method: str, ttc_threshold: float | None = None) -> float | None:
+    """The constant TTC* (s) an evaluation method runs under; None where a TTC agent (or nothing) sets it.
+
+    Args:
+        method: one of :data:`EVALUATION_METHODS`.
+        ttc_threshold: the constant TTC* asked for: kept for ``fixed`` only (``ablation``'s is
+            :data:`ABLATION_THRESHOLD`, whatever is asked).
+
+    Examples:
+        >>> constant_threshold("ablation"), constant_threshold("fixed", 2.0), constant_threshold("saint", 2.0)
+        (4.0, 2.0, None)
+    """
+    if method == "ablation":
+        return ABLATION_THRESHOLD
+    return ttc_threshold if method == "fixed" else None
+
+
 # Base has no intelligent ACC: with no equipped vehicle the gap reaches no one. It still
 # writes a TTC* (Zhu's 4 s) so that reward transforms, if any, score Base's traffic on the
 # same footing as Zhu's.
@@ -139,7 +157,7 @@ def make_policy(
         return RandomActions(seed)
     if checkpoint is None:
         raise ValueError(f"method {method!r} needs a checkpoint")
-    threshold = ABLATION_THRESHOLD if method == "ablation" else ttc_threshold
+    threshold = constant_threshold(method, ttc_threshold)
     if method == "fixed" and (threshold is None or not 0.0 <= threshold <= MAX_TTC_THRESHOLD):
         raise ValueError(f"ttc_threshold must be in [0, {MAX_TTC_THRESHOLD:g}] s for method 'fixed', got {threshold}")
     agents, cfg = load_agents(checkpoint)

@@ -30,7 +30,7 @@ from saint_torchrl.reproduction.experiments import (
     Experiment,
     paper_experiments,
 )
-from saint_torchrl.reproduction.sweeps import BACKENDS, RunSpec
+from saint_torchrl.reproduction.sweeps import SWEEP_BACKENDS, RunSpec
 
 __all__ = ["SweepPlan", "build_specs", "find_checkpoint", "points_of"]
 
@@ -166,8 +166,8 @@ def build_specs(plan: SweepPlan) -> dict[str, tuple[Experiment, list[RunSpec]]]:
     )
     if plan.workers < 0:
         raise ValueError(f"workers must be >= 0 (0: all cores), got {plan.workers}")
-    if plan.backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {BACKENDS}, got {plan.backend!r}")
+    if plan.backend not in SWEEP_BACKENDS:
+        raise ValueError(f"backend must be one of {SWEEP_BACKENDS}, got {plan.backend!r}")
     built = {}
     for name in plan.selected():
         experiment = plan.keep_methods(experiments[name])

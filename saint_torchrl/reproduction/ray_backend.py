@@ -15,7 +15,6 @@ every node.
 
 from __future__ import annotations
 
-import logging
 from collections.abc import Callable, Sequence
 
 import torch
@@ -23,8 +22,6 @@ import torch
 from saint_torchrl.reproduction.sweeps import FailedRuns, RunSpec, execute
 
 __all__ = ["run_on_ray"]
-
-logger = logging.getLogger(__name__)
 
 
 def _import_ray():
@@ -73,11 +70,8 @@ def run_on_ray(
             try:
                 keep(ray.get(ready[0]))
             except Exception as error:  # the task's own exception, re-raised by Ray
-                if attempt == 1:  # once more from the same seed
-                    logger.warning("run %s failed (%s): retrying it once", spec.run_id, error)
-                    queue.insert(0, (spec, 2))
-                else:
-                    failures.record(spec, error)
+                if failures.retry(spec, attempt, error):  # once more from the same seed, first in the queue
+                    queue.insert(0, (spec, attempt + 1))
     finally:
         if started:
             ray.shutdown()

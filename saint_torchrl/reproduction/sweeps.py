@@ -21,6 +21,7 @@ import dataclasses
 import fcntl
 import functools
 import hashlib
+import itertools
 import json
 import logging
 import multiprocessing
@@ -31,13 +32,17 @@ from pathlib import Path
 
 import torch
 
+from saint_torchrl.environment.conditions import DECISION_INTERVAL, EPISODE_LENGTH, TRAFFIC_SETTINGS, unused_settings
 from saint_torchrl.environment.demand import DEFAULT_DRIVER, HumanDriver, TrafficDemand
-from saint_torchrl.environment.highway import DECISION_INTERVAL, EPISODE_LENGTH, TRAFFIC_SETTINGS, SumoHighwayEnv
-from saint_torchrl.method.runs import SETTINGS_BEFORE_THEY_EXISTED, ProgressFactory
-from saint_torchrl.reproduction.evaluation import ABLATION_THRESHOLD, make_policy, run_episode
+from saint_torchrl.environment.highway import SumoHighwayEnv
+from saint_torchrl.method.runs import SETTINGS_BEFORE_THEY_EXISTED, ProgressFactory, retry_after
+from saint_torchrl.method.training import run_file
+from saint_torchrl.reproduction.evaluation import constant_threshold, make_policy, run_episode
 
 __all__ = [
     "HARNESS_VERSION",
+    "NOT_USED",
+    "SWEEP_BACKENDS",
     "RunSpec",
     "available_cores",
     "checkpoint_digest",
@@ -52,8 +57,11 @@ logger = logging.getLogger(__name__)
 # version are not "done", so the same command reruns them (later lines win on reading).
 # (A new setting needs no bump: see SETTINGS_BEFORE_THEY_EXISTED.)
 HARNESS_VERSION = 1
-BACKENDS = ("process", "ray")
-_ENV_FIELDS = (*TRAFFIC_SETTINGS, "seed")
+SWEEP_BACKENDS = ("process", "ray")  # where a sweep's runs execute: a local process pool, or Ray tasks
+# What a run records for a setting its scenario does not use (environment.conditions.unused_settings):
+# the same run whatever the value given. 0.0 is also what runs recorded for a flow that did
+# not exist yet (the roundabout's entry flow), so their ids stay.
+NOT_USED = 0.0
 # A field added after runs were recorded (method.runs.SETTINGS_BEFORE_THEY_EXISTED) at the
 # value every earlier run had keeps the run id it had before the field existed, so the
 # recorded rows still count; any other value gets a new id.
@@ -64,12 +72,17 @@ _NEVER = object()
 class RunSpec:
     """One evaluation episode. Build it with :meth:`make`, which normalises the settings.
 
-    ``experiment``, ``x`` and ``run`` label the run; every other field determines it.
+    ``experiment``, ``x`` and ``run`` label the run; every other field determines it. The
+    traffic condition's fields are :data:`~saint_torchrl.environment.conditions.TRAFFIC_SETTINGS`;
+    those the scenario does not use (:func:`~saint_torchrl.environment.conditions.unused_settings`)
+    hold :data:`NOT_USED`.
 
     Examples:
         >>> spec = RunSpec.make(experiment="pr", method="base", scenario="onramp", x=0.4, run=0, seed=10000,
         ...                     penetration_rate=0.4)
         >>> spec.penetration_rate  # Base has no equipped vehicles whatever the nominal rate
+        0.0
+        >>> spec.exit_inflow  # an on-ramp has no off-ramp
         0.0
     """
 
@@ -117,32 +130,29 @@ class RunSpec:
         HumanDriver.preset(driver)  # an unknown preset fails here, before any run
         if method == "base":  # no intelligent ACC: the same traffic at every nominal rate and interval
             penetration_rate, decision_interval = 0.0, DECISION_INTERVAL
-        if method == "ablation":
-            ttc_threshold = ABLATION_THRESHOLD
-        elif method != "fixed":
-            ttc_threshold = None
-        # the other scenarios' inflows do not exist in this one (0.0: also what runs recorded
-        # before the roundabout existed, so their ids stay)
-        merge_inflow = merge_inflow if scenario == "onramp" else 0.0
-        exit_inflow = exit_inflow if scenario == "offramp" else 0.0
-        entry_inflow = entry_inflow if scenario == "roundabout" else 0.0
+        ttc_threshold = constant_threshold(method, ttc_threshold)
+        numbers = dict(
+            penetration_rate=penetration_rate,
+            merge_inflow=merge_inflow,
+            exit_inflow=exit_inflow,
+            mainline_inflow=mainline_inflow,
+            entry_inflow=entry_inflow,
+            decision_interval=decision_interval,
+            episode_length=episode_length,
+        )
+        unused = unused_settings(scenario)  # settings that do not exist in this scenario are NOT_USED
+        numbers = {name: NOT_USED if name in unused else float(value) for name, value in numbers.items()}
         sha = checkpoint_digest(checkpoint) if checkpoint is not None else None
         return cls(
             method=method,
             scenario=scenario,
             seed=int(seed),
-            penetration_rate=float(penetration_rate),
-            merge_inflow=float(merge_inflow),
-            exit_inflow=float(exit_inflow),
-            mainline_inflow=float(mainline_inflow),
-            decision_interval=float(decision_interval),
-            episode_length=float(episode_length),
+            **numbers,
             checkpoint=str(checkpoint) if checkpoint is not None else None,
             checkpoint_sha=sha,
             ttc_threshold=None if ttc_threshold is None else float(ttc_threshold),
             keep_latencies=keep_latencies,
             driver=driver,
-            entry_inflow=float(entry_inflow),
             experiment=experiment,
             x=float(x),
             run=int(run),
@@ -159,7 +169,9 @@ class RunSpec:
         return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:16]
 
     def env_kwargs(self) -> dict:
-        return {name: getattr(self, name) for name in _ENV_FIELDS}
+        """The env's arguments: the seed and the traffic condition, less the settings the scenario does not use."""
+        unused = unused_settings(self.scenario)  # NOT_USED here: the env keeps its default, which has no effect
+        return {**{name: getattr(self, name) for name in TRAFFIC_SETTINGS if name not in unused}, "seed": self.seed}
 
     def record(self) -> dict:
         """What determines the run (a shared run belongs to several points: no point labels)."""
@@ -169,9 +181,7 @@ class RunSpec:
 
 def checkpoint_digest(path: str | os.PathLike) -> str:
     """sha256 (first 16 hex digits) of a checkpoint file (a run folder: its policy file)."""
-    path = Path(path)
-    if path.is_dir():
-        path = path / "checkpoint.pt" if (path / "checkpoint.pt").is_file() else path / "policy.pt"
+    path = run_file(path)
     if not path.is_file():
         raise FileNotFoundError(f"checkpoint not found: {path}")
     stat = path.stat()
@@ -279,8 +289,8 @@ def run_sweep(
             :mod:`~saint_torchrl.reproduction.ray_backend`): the same rows either way.
         ray_address: the Ray cluster to use (default: start a local one).
     """
-    if backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if backend not in SWEEP_BACKENDS:
+        raise ValueError(f"backend must be one of {SWEEP_BACKENDS}, got {backend!r}")
     specs = list({spec.run_id: spec for spec in specs}.values())
     if workers is None and not (backend == "ray" and ray_address):
         workers = available_cores()
@@ -319,14 +329,7 @@ def run_sweep(
                 _init_worker(torch_threads)
                 try:
                     for spec in todo:
-                        try:
-                            keep(execute(spec))
-                        except Exception as error:  # once more from the same seed, then recorded as failed
-                            logger.warning("run %s failed (%s): retrying it once", spec.run_id, error)
-                            try:
-                                keep(execute(spec))
-                            except Exception as again:
-                                failures.record(spec, again)
+                        _run_here(spec, keep, failures)
                 finally:
                     torch.set_num_threads(threads)
             else:
@@ -335,6 +338,17 @@ def run_sweep(
             bar.close()
         failures.report()
         return {spec.run_id: done[spec.run_id] for spec in specs if spec.run_id in done}
+
+
+def _run_here(spec: RunSpec, keep, failures: FailedRuns) -> None:
+    """Runs ``spec`` in this process; a failed run is retried once, then recorded (:meth:`FailedRuns.retry`)."""
+    for attempt in itertools.count(1):
+        try:
+            keep(execute(spec))
+            return
+        except Exception as error:
+            if not failures.retry(spec, attempt, error):
+                return
 
 
 def _run_in_pool(todo: list[RunSpec], keep, workers: int, torch_threads: int, failures: FailedRuns) -> None:
@@ -351,11 +365,8 @@ def _run_in_pool(todo: list[RunSpec], keep, workers: int, torch_threads: int, fa
                 error = future.exception()
                 if error is None:
                     keep(future.result())
-                elif attempt == 1:  # once more from the same seed
-                    logger.warning("run %s failed (%s): retrying it once", spec.run_id, error)
-                    pending[pool.submit(execute, spec)] = (spec, 2)
-                else:
-                    failures.record(spec, error)
+                elif failures.retry(spec, attempt, error):
+                    pending[pool.submit(execute, spec)] = (spec, attempt + 1)
 
 
 def failures_path(results_path: Path) -> Path:
@@ -367,13 +378,22 @@ class FailedRuns:
     """The runs of this sweep that failed twice: never a row in the results, listed beside them.
 
     The list is rewritten by every sweep, so it names what the last sweep could not do;
-    rerunning the same command tries those runs again.
+    rerunning the same command tries those runs again. :meth:`retry` is the failure policy
+    of every backend (:func:`~saint_torchrl.method.runs.retry_after`).
     """
 
     def __init__(self, path: Path):
         self.path = path
         self.runs: list[dict] = []
         path.unlink(missing_ok=True)
+
+    def retry(self, spec: RunSpec, attempt: int, error: BaseException) -> bool:
+        """After ``spec``'s ``attempt``-th try failed: True to run it once more from its seed, else recorded."""
+        if retry_after(attempt):
+            logger.warning("run %s failed (%s): retrying it once", spec.run_id, error)
+            return True
+        self.record(spec, error)
+        return False
 
     def record(self, spec: RunSpec, error: BaseException) -> None:
         entry = {

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import pytest
 
-from saint_torchrl.reproduction import RunSpec, SweepPlan, build_specs
+from saint_torchrl.reproduction import RunSpec, SweepPlan, build_specs, load_results
 from saint_torchrl.reproduction.claims import CLAIMS, evaluate_claim, verdict
 from saint_torchrl.reproduction.experiments import ENTRY_INFLOWS, EXPERIMENT_NAMES, OPTIONAL_EXPERIMENTS
 from saint_torchrl.reproduction.figures import PAPER_FIGURES
+from saint_torchrl.reproduction.sweeps import NOT_USED
 
 NAME = "roundabout_entry_flow"
 
@@ -26,7 +30,7 @@ def test_the_experiment_builds_its_specs(tmp_path):
     assert len(specs) == 2 * len(ENTRY_INFLOWS) * 3
     assert {s.entry_inflow for s in specs} == set(ENTRY_INFLOWS) and all(s.entry_inflow == s.x for s in specs)
     assert {s.penetration_rate for s in specs if s.method != "base"} == {plan.penetration_rate}
-    assert all(s.merge_inflow == s.exit_inflow == 0.0 for s in specs)  # the ramps' flows do not exist here
+    assert all(s.merge_inflow == s.exit_inflow == s.mainline_inflow == NOT_USED for s in specs)  # unused here
     assert len({s.run_id for s in specs}) == len(specs)
     assert {s.env_kwargs()["entry_inflow"] for s in specs} == set(ENTRY_INFLOWS)
 
@@ -50,6 +54,16 @@ def test_the_ramps_runs_keep_their_ids():
     assert spec.entry_inflow == 0.0 and spec.run_id == "78a0be31d0cc527b"
     roundabout = dict(settings, scenario="roundabout")
     assert RunSpec.make(**roundabout, entry_inflow=300.0).run_id != RunSpec.make(**roundabout).run_id
+
+
+@pytest.mark.parametrize("sweep", ["docs/reproduction-paper-regime", "docs/reproduction-paper-regime-instantaneous"])
+def test_the_committed_roundabout_runs_are_found(sweep):
+    # recorded with mainline_inflow hashed, migrated when the roundabout stopped using it (issue 22)
+    saved = json.loads((Path(sweep) / "run_info.json").read_text())["config"]
+    _, specs = build_specs(SweepPlan.from_dict({**saved, "experiments": [NAME]}))[NAME]
+    rows = load_results(Path(sweep) / "results.jsonl")
+    assert len(specs) == 600 and all(spec.run_id in rows for spec in specs)
+    assert all(rows[spec.run_id]["mainline_inflow"] == NOT_USED for spec in specs)
 
 
 def test_the_claim_is_a_direction_over_base():

@@ -42,7 +42,8 @@ from saint_torchrl.environment import (
     ttc_threshold_of_action,
 )
 from saint_torchrl.method.rewards import PAPER_ALPHA
-from saint_torchrl.method.ttc_readings import READINGS, STATEFUL_READINGS, score
+from saint_torchrl.method.ttc_readings import READINGS, score_thresholds
+from saint_torchrl.method.ttc_readings import best_thresholds as best_of_grid
 from saint_torchrl.reproduction import ConstantActions, base_policy, play_episode
 
 THRESHOLDS = ttc_threshold_of_action(torch.arange(TTC_ACTIONS))  # the action grid, 0..10 s
@@ -139,30 +140,14 @@ def record(cfg: Config, condition: Condition, seed: int) -> dict[str, torch.Tens
 
 def rate(recording: dict[str, torch.Tensor], reading: str, decision_interval: float) -> dict[str, np.ndarray]:
     """Episode totals of FP, FN, TP for every TTC* of the grid: each [len(THRESHOLDS)]."""
-    n = len(THRESHOLDS)
     ttc, near, valid, vehicle = (recording[k] for k in (*RECORDED, "vehicle"))
-    decisions = ttc.shape[0]
-    if reading not in STATEFUL_READINGS:  # all decisions at once: batch [thresholds, decisions]
-        star = THRESHOLDS.view(n, 1, 1).expand(n, decisions, 1)
-        grow = lambda x: x.expand(n, *x.shape)  # noqa: E731
-        counts, _ = score(reading, grow(ttc), grow(near), grow(valid), None, star)
-        return {name: c.sum((1, 2)).numpy() for name, c in zip(("fp", "fn", "tp"), counts)}
-    totals = torch.zeros(3, n, dtype=torch.int64)
-    state, star = None, THRESHOLDS.view(n, 1)
-    for d in range(decisions):
-        ttc_d, near_d, valid_d = (x[d].expand(n, *x[d].shape) for x in (ttc, near, valid))
-        counts, state = score(
-            reading, ttc_d, near_d, valid_d, vehicle[d], star, state=state, decision_interval=decision_interval
-        )
-        totals += torch.stack([c.flatten() for c in counts])
-    return {name: totals[i].numpy() for i, name in enumerate(("fp", "fn", "tp"))}
+    counts = score_thresholds(reading, ttc, near, valid, vehicle, THRESHOLDS, decision_interval=decision_interval)
+    return {name: c.numpy() for name, c in zip(("fp", "fn", "tp"), counts)}
 
 
 def best_thresholds(rewards: np.ndarray) -> tuple[float, list[float]]:
     """(the best TTC*, every TTC* tied with it) of R_TTC over the grid (the smallest first)."""
-    top = rewards.max()
-    tied = [float(t) for t, r in zip(THRESHOLDS, rewards) if r >= top - 1e-9]
-    return tied[0], tied
+    return best_of_grid(rewards, THRESHOLDS.tolist())
 
 
 def main(cfg: Config) -> None:

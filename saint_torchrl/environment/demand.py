@@ -197,6 +197,11 @@ class AccVehicle:
         gap_control_gains: (space, speed) gains of the gap-control mode.
         gap_closing_gains: (space, speed) gains of the gap-closing mode.
         collision_avoidance_gains: (space, speed) gains of the collision-avoidance mode.
+        collision_avoidance_override: m/s by which SUMO's ACC model may exceed its safe
+            following speed (the vType attribute ``collisionAvoidanceOverride``, SUMO
+            1.15+); ``None`` leaves SUMO's default, 2 m/s, with which an ACC follower at
+            a small gap drives into a leader braking hard. 0 keeps the ACC within the
+            speed it can stop from.
     """
 
     time_headway: float = 0.1
@@ -204,6 +209,16 @@ class AccVehicle:
     gap_control_gains: tuple[float, float] = (0.45, 1.0)
     gap_closing_gains: tuple[float, float] = (0.2, 0.8)
     collision_avoidance_gains: tuple[float, float] = (0.45, 0.8)
+    collision_avoidance_override: float | None = None
+
+    def __post_init__(self):
+        if not self.time_headway > 0:
+            raise ValueError(f"time_headway must be > 0 s (SUMO rejects tau = 0), got {self.time_headway}")
+        if not self.control_period > 0:
+            raise ValueError(f"control_period must be > 0 s, got {self.control_period}")
+        override = self.collision_avoidance_override
+        if override is not None and not override >= 0:
+            raise ValueError(f"collision_avoidance_override must be >= 0 m/s or None (SUMO's 2), got {override}")
 
     def vtype_attributes(self, driver: HumanDriver, initial_gap: float) -> dict[str, str]:
         return {
@@ -218,6 +233,11 @@ class AccVehicle:
             "gapClosingControlGainSpeed": f"{self.gap_closing_gains[1]}",
             "collisionAvoidanceGainSpace": f"{self.collision_avoidance_gains[0]}",
             "collisionAvoidanceGainSpeed": f"{self.collision_avoidance_gains[1]}",
+            **(
+                {}
+                if self.collision_avoidance_override is None
+                else {"collisionAvoidanceOverride": f"{self.collision_avoidance_override}"}
+            ),
             **driver.steering_attributes(),
         }
 

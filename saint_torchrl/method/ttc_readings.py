@@ -69,10 +69,12 @@ __all__ = [
     "STATEFUL_READINGS",
     "Counts",
     "WarningState",
+    "best_thresholds",
     "check_reading",
     "horizon_steps",
     "instantaneous",
     "score",
+    "score_thresholds",
     "segment_decision",
     "vehicle_decision",
     "warnings",
@@ -355,3 +357,66 @@ def score(
     if state is None:
         state = WarningState.empty(ttc.shape[:-2])
     return warnings(ttc, near, valid, vehicle, threshold, horizon, state, measure=measure)
+
+
+def score_thresholds(
+    reading: str,
+    ttc: torch.Tensor,
+    near: torch.Tensor,
+    valid: torch.Tensor,
+    vehicle: torch.Tensor,
+    thresholds: torch.Tensor,
+    *,
+    decision_interval: float | None = None,
+    measure: SafetyMeasure = TIME_TO_COLLISION,
+) -> Counts:
+    """One recorded episode scored at every threshold of a grid: episode totals of FP, FN and TP.
+
+    With a policy that ignores TTC* the traffic does not depend on it, so one recording
+    serves the whole grid (``recipes/ttc_readings.py``, ``recipes/step_length.py``).
+
+    Args:
+        ttc, near, valid: [D, K, S] over the episode's D decisions.
+        vehicle: [D, S] serials.
+        thresholds: [n] the thresholds to score.
+
+    Returns:
+        :class:`Counts` of ``[n]`` int64 totals.
+
+    Examples:
+        >>> import torch
+        >>> ttc = torch.tensor([[[1.0], [1.0]]])  # one decision, two sub-steps, one vehicle
+        >>> near, valid = torch.tensor([[[False], [True]]]), torch.ones(1, 2, 1, dtype=torch.bool)
+        >>> score_thresholds("event", ttc, near, valid, torch.tensor([[0]]), torch.tensor([0.0, 2.0])).false_negatives
+        tensor([1, 0])
+    """
+    n, decisions = len(thresholds), ttc.shape[0]
+    if reading not in STATEFUL_READINGS:  # all decisions at once: batch [thresholds, decisions]
+        star = thresholds.view(n, 1, 1).expand(n, decisions, 1)
+        counts, _ = score(reading, *(x.expand(n, *x.shape) for x in (ttc, near, valid)), None, star, measure=measure)
+        return Counts(*(c.sum((1, 2)) for c in counts))
+    totals = torch.zeros(3, n, dtype=torch.int64)
+    state, star = None, thresholds.view(n, 1)
+    for d in range(decisions):
+        ttc_d, near_d, valid_d = (x[d].expand(n, *x[d].shape) for x in (ttc, near, valid))
+        counts, state = score(
+            reading,
+            ttc_d,
+            near_d,
+            valid_d,
+            vehicle[d],
+            star,
+            state=state,
+            decision_interval=decision_interval,
+            measure=measure,
+        )
+        totals += torch.stack([c.flatten() for c in counts])
+    return Counts(*totals.unbind(0))
+
+
+def best_thresholds(rewards, thresholds) -> tuple[float, list[float]]:
+    """(the best threshold, every threshold tied with it) of rewards over a grid (the smallest first)."""
+    rewards = np.asarray(rewards, dtype=float)
+    top = rewards.max()
+    tied = [float(t) for t, r in zip(thresholds, rewards) if r >= top - 1e-9]
+    return tied[0], tied

@@ -19,6 +19,7 @@ import numpy as np
 
 __all__ = [
     "MAX_VEHICLES",
+    "CollisionReport",
     "IntervalRecord",
     "Simulation",
     "SumoError",
@@ -116,6 +117,29 @@ def find_sumo_binary(name: str = "sumo", explicit: str | Path | None = None) -> 
         f"SUMO binary {name!r} not found (looked in $SUMO_HOME/bin, the eclipse-sumo wheel "
         f"and PATH); install it with `pip install eclipse-sumo==1.28.*` or pass sumo_binary"
     )
+
+
+@dataclasses.dataclass(frozen=True)
+class CollisionReport:
+    """One physical collision as SUMO reports it, the first time it is seen (for studies of who crashes).
+
+    Attributes:
+        time: s, the sim time of the step that first reported it.
+        collider, victim: vehicle ids (the collider is the follower that drove into the victim).
+        collider_type, victim_type: their vehicle type ids (``acc_*`` are equipped).
+        collider_speed, victim_speed: m/s at the collision.
+        lane: where it happened; kind: SUMO's collision type ("collision", "frontal", ...).
+    """
+
+    time: float
+    collider: str
+    victim: str
+    collider_type: str
+    victim_type: str
+    collider_speed: float
+    victim_speed: float
+    lane: str
+    kind: str
 
 
 @dataclasses.dataclass(frozen=True)
@@ -238,6 +262,8 @@ class Simulation:
         self.leader_lookahead = float(leader_lookahead)
         self.time_to_teleport = time_to_teleport
         self.extra_args = tuple(extra_args)
+        # every collision of the episode, once, as SUMO reported it (emptied at start())
+        self.collision_log: list[CollisionReport] = []
 
     def command(self, route_file: str | Path, seed: int) -> list[str]:
         """The SUMO command line for one episode."""

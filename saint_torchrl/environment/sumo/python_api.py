@@ -24,6 +24,7 @@ import numpy as np
 from saint_torchrl.environment.sumo.common import (
     EQUIPPED_COLOR,
     MAX_VEHICLES,
+    CollisionReport,
     IntervalRecord,
     Simulation,
     SumoError,
@@ -128,6 +129,7 @@ class SumoSimulation(Simulation):
         self._free = list(range(self.max_vehicles - 1, -1, -1))
         self._leaving: list[int] = []
         self._collided: set[tuple[str, str]] = set()
+        self.collision_log = []
         self._next_serial = 0
         self._used = 0
         self._min_gap = np.zeros(self.max_vehicles, np.float32)
@@ -462,4 +464,17 @@ class SumoSimulation(Simulation):
             if pair not in self._collided:
                 self._collided.add(pair)
                 new += 1
+                self.collision_log.append(
+                    CollisionReport(
+                        self._sim_time,
+                        collision.collider,
+                        collision.victim,
+                        collision.colliderType,
+                        collision.victimType,
+                        float(collision.colliderSpeed),
+                        float(collision.victimSpeed),
+                        collision.lane,
+                        collision.type,
+                    )
+                )
         return new

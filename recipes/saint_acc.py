@@ -8,8 +8,9 @@
     python recipes/saint_acc.py --help                           # every hyperparameter, with its unit
 
 Every hyperparameter is a field of ``saint_torchrl.method.TrainConfig`` (defaults: the
-paper's Table 1 and section 5) and a flag of the same name; the loop, top to bottom,
-is ``saint_torchrl.method.train``. A run directory holds the logs (csv and/or an
+paper's Table 1 and section 5) and a flag of the same name; the agents' Table 1 settings
+are its ``agent`` (``AgentSettings``): ``--agent.lr``, ``--agent.hidden``, ... The loop,
+top to bottom, is ``saint_torchrl.method.train``. A run directory holds the logs (csv and/or an
 offline wandb run), ``checkpoint.pt`` (everything needed to resume), ``policy.pt`` (the
 trained actors only, a few KB) and ``summary.json``.
 """

@@ -7,10 +7,10 @@
 
 The same env, rewards and run flags as ``recipes/saint_acc.py`` (``--total-frames``,
 ``--episode-length``, ``--seed``, ``--logger``, ``--out-dir``, ``--resume``,
-``--workers``, ...), with PPO's own (``--epochs``, ``--clip-epsilon``, ...): the fields of
-``saint_torchrl.method.ppo.PPOConfig``. The run directory is laid out as the DQN one;
-its ``policy.pt`` evaluates in the harness as method ``ppo``
-(``recipes/evaluate.py --experiments algorithms``).
+``--workers``, ...), with PPO's own (``--agent.epochs``, ``--agent.clip-epsilon``, ...):
+the fields of ``saint_torchrl.method.ppo.PPOConfig`` (its ``agent``: ``PPOSettings``).
+The run directory is laid out as the DQN one; its ``policy.pt`` evaluates in the
+harness as method ``ppo`` (``recipes/evaluate.py --experiments algorithms``).
 """
 
 from __future__ import annotations

@@ -74,7 +74,14 @@ def test_every_script_explains_every_flag(script, monkeypatch, capsys):
 
 
 @pytest.mark.parametrize(
-    "config", ["saint_torchrl.method.trainer:TrainConfig", "saint_torchrl.reproduction.plan:SweepPlan"]
+    "config",
+    [
+        "saint_torchrl.method.trainer:TrainConfig",
+        "saint_torchrl.method.training:AgentSettings",
+        "saint_torchrl.method.ppo:PPOConfig",
+        "saint_torchrl.method.ppo:PPOSettings",
+        "saint_torchrl.reproduction.plan:SweepPlan",
+    ],
 )
 def test_library_configs_explain_every_field(config):
     module_name, class_name = config.split(":")

@@ -6,8 +6,10 @@ one, never the reverse; ``pyproject.toml`` holds the contract that CI checks).
 =============  ===================================================================
  module         job
 =============  ===================================================================
+ safety         the safety measure thresholded (TTC): name, warning side, unit, grid
  actions        the action contract: gap and TTC* grids, both directions, the spec
- sumo           the only module that talks to SUMO (libsumo or TraCI)
+ conditions     the traffic condition's settings, defaults and timing, once
+ sumo           the only package that talks to SUMO (libsumo, TraCI, native)
  scenarios      the catalogue in ``envs/``, bring-your-own networks, netconvert
  roundabout     a roundabout's arms, turning shares and the exit each vehicle takes
  demand         vehicle types, named driver presets, the per-episode route file

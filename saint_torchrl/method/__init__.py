@@ -21,10 +21,19 @@ from __future__ import annotations
 from saint_torchrl.method.agents import ConstantThreshold, GreedyDecision, make_hierarchical_policy
 from saint_torchrl.method.rewards import ACCReward, RewardTransform, TTCReward, ZhuReward
 from saint_torchrl.method.trainer import TrainConfig, train
-from saint_torchrl.method.training import Agents, Learner, load_agents, load_greedy_policy, make_agents, make_env
+from saint_torchrl.method.training import (
+    AgentSettings,
+    Agents,
+    Learner,
+    load_agents,
+    load_greedy_policy,
+    make_agents,
+    make_env,
+)
 
 __all__ = [
     "ACCReward",
+    "AgentSettings",
     "Agents",
     "ConstantThreshold",
     "GreedyDecision",

@@ -29,25 +29,28 @@ from saint_torchrl.method.agents import (
     acc_next_observation,
     make_hierarchical_policy,
 )
+from saint_torchrl.method.rewards import ZHU_TTC_THRESHOLD
 from saint_torchrl.method.runs import ProgressFactory, RunConfig, TrainingRun
-from saint_torchrl.method.training import METHODS, Agents, AgentSettings, ttc_periods
+from saint_torchrl.method.training import METHODS, TTC_PERIOD, Agents, AgentSettings, ttc_periods
 
-__all__ = ["PPOConfig", "PPOLearner", "make_ppo_agents", "ppo_update", "train_ppo"]
+__all__ = ["PPOConfig", "PPOLearner", "PPOSettings", "make_ppo_agents", "ppo_update", "train_ppo"]
 
 PPO_KEYS = ("action_log_prob", "state_value", "advantage", "value_target")
 LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")
 
 
-@dataclasses.dataclass
-class PPOConfig(RunConfig):
-    """Every hyperparameter of a PPO training run; the fields before ``epochs`` are the DQN recipe's.
+@dataclasses.dataclass(frozen=True)
+class PPOSettings:
+    """The PPO learners' hyperparameters: networks, GAE, the clipped loss and its updates, written once.
+
+    ``PPOConfig.agent`` holds one (``recipes/saint_ppo.py``'s ``--agent.*`` flags);
+    :func:`make_ppo_agents` and :func:`ppo_update` take it whole.
 
     Examples:
-        >>> PPOConfig(seed=3).run_dir()
-        PosixPath('runs/ppo-saint-onramp-s3')
+        >>> PPOSettings().hidden, PPOSettings(lr=1e-3).lr
+        (64, 0.001)
     """
 
-    frames_per_batch: int = 840  # decisions per on-policy batch, all workers together (2 episodes)
     epochs: int = 10  # passes over each batch
     minibatch_size: int = 64  # decisions per gradient step
     hidden: int = 64  # units of the policy's and the value network's hidden layer
@@ -59,20 +62,40 @@ class PPOConfig(RunConfig):
     critic_coef: float = 1.0  # weight of the value loss
     max_grad_norm: float = 0.5  # gradient clipping per step
 
+    def validate(self) -> None:
+        """Raises ``ValueError`` naming the field (as its ``--agent.`` flag) and its allowed values."""
+        for name in ("epochs", "minibatch_size", "hidden"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"agent.{name} must be >= 1, got {getattr(self, name)}")
+        for name in ("gamma", "lmbda"):
+            if not 0 < getattr(self, name) <= 1:
+                raise ValueError(f"agent.{name} must be in (0, 1], got {getattr(self, name)}")
+        for name in ("lr", "clip_epsilon", "max_grad_norm"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"agent.{name} must be > 0, got {getattr(self, name)}")
+
+
+@dataclasses.dataclass
+class PPOConfig(RunConfig):
+    """Every hyperparameter of a PPO training run: the DQN recipe's run fields, PPO's batch and ``agent``.
+
+    Examples:
+        >>> PPOConfig(seed=3).run_dir()
+        PosixPath('runs/ppo-saint-onramp-s3')
+        >>> PPOConfig(agent=PPOSettings(epochs=4)).agent.epochs
+        4
+    """
+
+    frames_per_batch: int = 840  # decisions per on-policy batch, all workers together (2 episodes)
+    agent: PPOSettings = PPOSettings()  # the PPO learners' hyperparameters
+
+    algorithm = "ppo"
     run_prefix = "ppo"
 
     def validate(self) -> None:
         """Raises ``ValueError`` naming the field and its allowed values."""
         super().validate()
-        for name in ("epochs", "minibatch_size", "hidden"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        for name in ("gamma", "lmbda"):
-            if not 0 < getattr(self, name) <= 1:
-                raise ValueError(f"{name} must be in (0, 1], got {getattr(self, name)}")
-        for name in ("lr", "clip_epsilon", "max_grad_norm"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        self.agent.validate()
 
 
 @dataclasses.dataclass
@@ -99,20 +122,9 @@ def _mlp(outputs: int, hidden: int) -> nn.Sequential:
     )
 
 
-def _learner(
-    agent: str,
-    n_actions: int,
-    observation_key,
-    *,
-    hidden: int,
-    gamma: float,
-    lmbda: float,
-    clip_epsilon: float,
-    entropy_coef: float,
-    critic_coef: float,
-    lr: float,
-) -> PPOLearner:
-    network = _mlp(n_actions, hidden)
+def _learner(agent: str, n_actions: int, observation_key, settings: PPOSettings, *, gamma: float) -> PPOLearner:
+    """One agent's PPO learner; ``gamma`` is the agent's own (the TTC agent's spans its period)."""
+    network = _mlp(n_actions, settings.hidden)
     logits = TensorDictModule(network, in_keys=[observation_key], out_keys=[(agent, "logits")])
     actor = ProbabilisticActor(
         logits,
@@ -122,13 +134,13 @@ def _learner(
         return_log_prob=True,
         log_prob_key=(agent, "action_log_prob"),
     )
-    critic = ValueOperator(_mlp(1, hidden), in_keys=[observation_key], out_keys=[(agent, "state_value")])
+    critic = ValueOperator(_mlp(1, settings.hidden), in_keys=[observation_key], out_keys=[(agent, "state_value")])
     loss = ClipPPOLoss(
         actor,
         critic,
-        clip_epsilon=clip_epsilon,
-        entropy_coeff=entropy_coef,
-        critic_coeff=critic_coef,
+        clip_epsilon=settings.clip_epsilon,
+        entropy_coeff=settings.entropy_coef,
+        critic_coeff=settings.critic_coef,
         normalize_advantage=True,
     )
     loss.set_keys(
@@ -141,25 +153,25 @@ def _learner(
         done="done",
         terminated="terminated",
     )
-    loss.make_value_estimator(gamma=gamma, lmbda=lmbda)
-    optimizer = torch.optim.Adam(loss.parameters(), lr=lr)
+    loss.make_value_estimator(gamma=gamma, lmbda=settings.lmbda)
+    optimizer = torch.optim.Adam(loss.parameters(), lr=settings.lr)
     return PPOLearner(network, actor, critic, loss, optimizer)
 
 
 def make_ppo_agents(
     method: str,
+    settings: PPOSettings = PPOSettings(),
     *,
-    hidden: int = PPOConfig.hidden,
-    gamma: float = PPOConfig.gamma,
-    lmbda: float = PPOConfig.lmbda,
-    clip_epsilon: float = PPOConfig.clip_epsilon,
-    entropy_coef: float = PPOConfig.entropy_coef,
-    critic_coef: float = PPOConfig.critic_coef,
-    lr: float = PPOConfig.lr,
-    ttc_period: int = PPOConfig.ttc_period,
-    zhu_threshold: float = PPOConfig.zhu_threshold,
+    ttc_period: int = TTC_PERIOD,
+    zhu_threshold: float = ZHU_TTC_THRESHOLD,
 ) -> Agents:
     """SAINT-ACC's TTC and ACC agents (or Zhu's ACC agent) as PPO learners.
+
+    Args:
+        method: ``"saint"`` (TTC + ACC agents) or ``"zhu"`` (ACC agent under a fixed TTC*).
+        settings: the learners' hyperparameters.
+        ttc_period: the TTC agent decides every this many ACC decisions.
+        zhu_threshold: s, Zhu's fixed TTC*.
 
     Examples:
         >>> from tensordict import TensorDict
@@ -170,15 +182,12 @@ def make_ppo_agents(
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    shared = dict(
-        hidden=hidden, lmbda=lmbda, clip_epsilon=clip_epsilon, entropy_coef=entropy_coef, critic_coef=critic_coef, lr=lr
-    )
-    acc = _learner("acc", GAP_ACTIONS, ACC_OBSERVATION_KEY, gamma=gamma, **shared)
+    acc = _learner("acc", GAP_ACTIONS, ACC_OBSERVATION_KEY, settings, gamma=settings.gamma)
     if method == "zhu":
         policy = make_hierarchical_policy(acc.actor, constant_threshold=zhu_threshold)
         return Agents({"acc": acc}, policy, GreedyDecision(acc.network, constant_threshold=zhu_threshold))
     # one TTC step spans ttc_period ACC steps: it discounts by gamma^K
-    ttc = _learner("ttc", TTC_ACTIONS, "observation", gamma=gamma**ttc_period, **shared)
+    ttc = _learner("ttc", TTC_ACTIONS, "observation", settings, gamma=settings.gamma**ttc_period)
     policy = make_hierarchical_policy(acc.actor, ttc.actor, ttc_period=ttc_period)
     # the mode of a categorical is the argmax of its logits: the fused greedy decision applies
     greedy = GreedyDecision(acc.network, ttc.network) if ttc_period == 1 else policy
@@ -199,11 +208,11 @@ def _agent_steps(data: TensorDictBase, name: str, cfg: PPOConfig) -> TensorDictB
             ("next", "terminated"),
         ]
         return batch.select(*keys)
-    return ttc_periods(data, cfg.ttc_period, cfg.gamma, extra_keys=(("ttc", "action_log_prob"),))
+    return ttc_periods(data, cfg.ttc_period, cfg.agent.gamma, extra_keys=(("ttc", "action_log_prob"),))
 
 
-def ppo_update(learner: PPOLearner, steps: TensorDictBase, cfg: PPOConfig) -> dict[str, float]:
-    """GAE along the steps' last (time) dimension, then ``cfg.epochs`` passes of shuffled minibatches.
+def ppo_update(learner: PPOLearner, steps: TensorDictBase, settings: PPOSettings) -> dict[str, float]:
+    """GAE along the steps' last (time) dimension, then ``settings.epochs`` passes of shuffled minibatches.
 
     Returns the mean ``loss`` (objective + critic + entropy terms), ``loss_critic`` and
     ``entropy`` over the updates.
@@ -215,18 +224,18 @@ def ppo_update(learner: PPOLearner, steps: TensorDictBase, cfg: PPOConfig) -> di
     flat = steps.reshape(-1)
     sums = dict.fromkeys(LOSS_TERMS, 0.0)
     updates = 0
-    for _ in range(cfg.epochs):
-        for indices in torch.randperm(flat.numel()).split(cfg.minibatch_size):
+    for _ in range(settings.epochs):
+        for indices in torch.randperm(flat.numel()).split(settings.minibatch_size):
             terms = learner.loss(flat[indices])
             loss = terms["loss_objective"] + terms["loss_critic"] + terms["loss_entropy"]
             learner.optimizer.zero_grad()
             loss.backward()
-            torch.nn.utils.clip_grad_norm_(learner.loss.parameters(), cfg.max_grad_norm)
+            torch.nn.utils.clip_grad_norm_(learner.loss.parameters(), settings.max_grad_norm)
             learner.optimizer.step()
             for key in LOSS_TERMS:
                 sums[key] += terms[key].item()
             updates += 1
-    entropy = -sums["loss_entropy"] / updates / cfg.entropy_coef if cfg.entropy_coef else float("nan")
+    entropy = -sums["loss_entropy"] / updates / settings.entropy_coef if settings.entropy_coef else float("nan")
     return {"loss": sum(sums.values()) / updates, "loss_critic": sums["loss_critic"] / updates, "entropy": entropy}
 
 
@@ -234,25 +243,14 @@ def train_ppo(cfg: PPOConfig, progress: ProgressFactory | None = None) -> dict:
     """Trains the agents of ``cfg.method`` with PPO; returns the run's summary (also in ``summary.json``).
 
     Per batch: GAE per agent along each worker's time axis (once, before the epochs),
-    then ``epochs`` passes of shuffled minibatches through each agent's ``ClipPPOLoss``.
+    then ``agent.epochs`` passes of shuffled minibatches through each agent's ``ClipPPOLoss``.
 
     Args:
         cfg: the run.
         progress: makes the progress bar (e.g. ``tqdm``), shown when ``cfg.progress``.
     """
     run = TrainingRun(cfg, progress)  # seeds torch, checks the env's arguments, makes the run folder
-    agents = make_ppo_agents(
-        cfg.method,
-        hidden=cfg.hidden,
-        gamma=cfg.gamma,
-        lmbda=cfg.lmbda,
-        clip_epsilon=cfg.clip_epsilon,
-        entropy_coef=cfg.entropy_coef,
-        critic_coef=cfg.critic_coef,
-        lr=cfg.lr,
-        ttc_period=cfg.ttc_period,
-        zhu_threshold=cfg.zhu_threshold,
-    )
+    agents = make_ppo_agents(cfg.method, cfg.agent, ttc_period=cfg.ttc_period, zhu_threshold=cfg.zhu_threshold)
     state = run.resume()
     if state is not None:
         agents.load_state_dict(state["agents"])
@@ -267,7 +265,7 @@ def train_ppo(cfg: PPOConfig, progress: ProgressFactory | None = None) -> dict:
         data = data.exclude("traffic", ("next", "traffic"))
         acc_next_observation(data)
         for name, learner in agents.items():
-            for key, value in ppo_update(learner, _agent_steps(data, name, cfg), cfg).items():
+            for key, value in ppo_update(learner, _agent_steps(data, name, cfg), cfg.agent).items():
                 metrics[f"{name}/{key}"] = value
         if cfg.remote_workers:
             run.current_collector.update_policy_weights_()  # the new policy to the worker processes

@@ -1,7 +1,7 @@
 """The DQN training loop of SAINT-ACC and of the Zhu baseline, top to bottom.
 
-:class:`TrainConfig` holds every hyperparameter (defaults: the paper's Table 1 and
-section 5) and is the command line of ``recipes/saint_acc.py`` and ``recipes/zhu.py``.
+:class:`TrainConfig` holds every hyperparameter (defaults: the paper's Table 1, nested as
+``agent``, and section 5) and is the command line of ``recipes/saint_acc.py`` and ``recipes/zhu.py``.
 :func:`train` collects with TorchRL's ``Collector`` (one SUMO per worker process when
 ``workers > 1``), fills one replay buffer per agent, updates both DQN losses, logs to
 csv and/or an offline wandb run, and checkpoints atomically so that ``resume`` goes on
@@ -31,33 +31,27 @@ __all__ = ["ProgressBar", "ProgressFactory", "TrainConfig", "train"]
 class TrainConfig(RunConfig):
     """Every hyperparameter of a DQN training run; each field is a command-line flag of the recipes.
 
+    The agents' hyperparameters (Table 1) are one :class:`~saint_torchrl.method.training.AgentSettings`
+    in ``agent``, handed whole to ``make_agents``; on the command line they are ``--agent.hidden``,
+    ``--agent.lr``, ...
+
     Examples:
         >>> cfg = TrainConfig(method="zhu", total_frames=20, episode_length=10, logger="none")
         >>> cfg.run_dir()
         PosixPath('runs/zhu-onramp-s0')
+        >>> TrainConfig(agent=AgentSettings(lr=3e-4)).agent.lr
+        0.0003
     """
 
     # DQN collection
     updates_per_frame: float = 1.0  # gradient steps per collected decision
     warmup_frames: int = 256  # transitions in the buffer before learning starts
-    # Table 1
-    hidden: int = AgentSettings.hidden  # units of the Q-networks' hidden layer
-    gamma: float = AgentSettings.gamma  # discount per ACC decision
-    lr: float = AgentSettings.lr  # Adam learning rate
-    batch_size: int = 64  # transitions per gradient step
-    buffer_size: int = 100_000  # replay capacity per agent, transitions
-    target_update_episodes: int = AgentSettings.target_update_episodes  # episodes between target copies
-    eps_init: float = AgentSettings.eps_init  # e-greedy start
-    eps_end: float = AgentSettings.eps_end  # e-greedy floor
-    ttc_eps_decay: float = AgentSettings.ttc_eps_decay  # TTC agent's e-greedy decay per decision
-    acc_eps_decay: float = AgentSettings.acc_eps_decay  # ACC agent's decay ("slightly smaller")
+    agent: AgentSettings = AgentSettings()  # the DQN agents' hyperparameters (the paper's Table 1)
 
     def validate(self) -> None:
         """Raises ``ValueError`` naming the field and its allowed values."""
         super().validate()
-        for name in ("batch_size", "buffer_size"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        self.agent.validate()
         if self.updates_per_frame < 0:
             raise ValueError(f"updates_per_frame must be >= 0, got {self.updates_per_frame}")
 
@@ -70,20 +64,8 @@ def train(cfg: TrainConfig, progress: ProgressFactory | None = None) -> dict:
         progress: makes the progress bar (e.g. ``tqdm``), shown when ``cfg.progress``.
     """
     run = TrainingRun(cfg, progress)  # seeds torch, checks the env's arguments, makes the run folder
-    agents = make_agents(
-        cfg.method,
-        hidden=cfg.hidden,
-        gamma=cfg.gamma,
-        lr=cfg.lr,
-        target_update_episodes=cfg.target_update_episodes,
-        eps_init=cfg.eps_init,
-        eps_end=cfg.eps_end,
-        ttc_eps_decay=cfg.ttc_eps_decay,
-        acc_eps_decay=cfg.acc_eps_decay,
-        ttc_period=cfg.ttc_period,
-        zhu_threshold=cfg.zhu_threshold,
-    )
-    buffers = {name: make_replay_buffer(cfg.buffer_size, cfg.batch_size) for name in agents}
+    agents = make_agents(cfg.method, cfg.agent, ttc_period=cfg.ttc_period, zhu_threshold=cfg.zhu_threshold)
+    buffers = {name: make_replay_buffer(cfg.agent.buffer_size, cfg.agent.batch_size) for name in agents}
     updates_owed = 0.0
     state = run.resume()
     if state is not None:
@@ -107,7 +89,7 @@ def train(cfg: TrainConfig, progress: ProgressFactory | None = None) -> dict:
         acc_next_observation(data)
         buffers["acc"].extend(data.reshape(-1).select(*TRANSITION_KEYS["acc"]))
         if "ttc" in buffers:
-            buffers["ttc"].extend(ttc_transitions(data, cfg.ttc_period, cfg.gamma))
+            buffers["ttc"].extend(ttc_transitions(data, cfg.ttc_period, cfg.agent.gamma))
 
         if len(buffers["acc"]) >= cfg.warmup_frames:  # no backlog of updates from the warm-up
             updates_owed += cfg.updates_per_frame * data.numel()

@@ -14,7 +14,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from saint_torchrl import RewardTransform, SumoHighwayEnv
 from saint_torchrl.environment import action_of_gap
 from saint_torchrl.method.agents import acc_next_observation
-from saint_torchrl.method.ppo import PPOConfig, make_ppo_agents, ppo_update, train_ppo
+from saint_torchrl.method.ppo import PPOConfig, PPOSettings, make_ppo_agents, ppo_update, train_ppo
 from saint_torchrl.reproduction import make_policy
 
 PREFERRED_GAP = 18.0  # m
@@ -30,8 +30,8 @@ class PrefersOneGap(RewardTransform):
 
 def test_ppo_learns_a_gap_it_is_rewarded_for():
     torch.manual_seed(0)
-    cfg = PPOConfig(method="zhu", lr=3e-3, epochs=8, entropy_coef=0.0)
-    agents = make_ppo_agents("zhu", lr=cfg.lr, entropy_coef=cfg.entropy_coef)
+    settings = PPOSettings(lr=3e-3, epochs=8, entropy_coef=0.0)
+    agents = make_ppo_agents("zhu", settings)
     env = TransformedEnv(
         SumoHighwayEnv("onramp", seed=0, episode_length=40.0, max_vehicles=300),
         Compose(StepCounter(), PrefersOneGap(("acc", "reward"))),
@@ -55,7 +55,7 @@ def test_ppo_learns_a_gap_it_is_rewarded_for():
                     ("next", "terminated"),
                 )
             )
-            ppo_update(agents["acc"], steps, cfg)
+            ppo_update(agents["acc"], steps, settings)
     finally:
         collector.shutdown()
         env.close()
@@ -74,7 +74,12 @@ def offline_wandb(monkeypatch, tmp_path):
 
 
 SHORT = dict(
-    total_frames=240, episode_length=60.0, frames_per_batch=120, checkpoint_frames=120, epochs=2, progress=False
+    total_frames=240,
+    episode_length=60.0,
+    frames_per_batch=120,
+    checkpoint_frames=120,
+    agent=PPOSettings(epochs=2),
+    progress=False,
 )
 
 
@@ -105,8 +110,8 @@ def test_ppo_run_logs_checkpoints_resumes_and_evaluates(tmp_path):
 
 
 def test_bad_ppo_config_fails_before_simulation(tmp_path):
-    with pytest.raises(ValueError, match="lmbda must be in"):
-        train_ppo(PPOConfig(out_dir=str(tmp_path), lmbda=1.5, **SHORT))
+    with pytest.raises(ValueError, match="agent.lmbda must be in"):
+        train_ppo(PPOConfig(out_dir=str(tmp_path), **{**SHORT, "agent": PPOSettings(lmbda=1.5)}))
     with pytest.raises(ValueError, match="multiple of ttc_period"):
         PPOConfig(ttc_period=7, frames_per_batch=120).validate()
     assert not Path(tmp_path / "policy.pt").exists()
@@ -122,3 +127,12 @@ def test_a_dqn_acc_agent_under_a_ppo_ttc_agent():
     policy = make_hierarchical_policy(dqn["acc"].actor, ppo["ttc"].actor, acc_explore=dqn["acc"].explore)
     td = policy(TensorDict({"observation": torch.rand(4, 13)}, batch_size=[4]))
     assert td["ttc", "action_log_prob"].shape == (4,) and td["acc", "action_value"].shape == (4, 25)
+
+
+def test_a_ppo_policy_recorded_with_flat_settings_loads():
+    """The committed PPO policy predates the nested ``agent``: its settings move there on load."""
+    from saint_torchrl.method.training import load_agents
+
+    agents, cfg = load_agents("docs/results/ppo-onramp-s0-policy.pt")
+    assert cfg["algorithm"] == "ppo" and cfg["agent"] == {**vars(PPOSettings()), "hidden": 64}
+    assert "hidden" not in cfg and sorted(agents) == ["acc", "ttc"]

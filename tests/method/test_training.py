@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from pathlib import Path
@@ -14,6 +15,8 @@ from saint_torchrl.environment.traffic import TTC_FEATURE
 from saint_torchrl.method import TrainConfig as Config
 from saint_torchrl.method import train
 from saint_torchrl.method.training import (
+    AgentSettings,
+    load_agents,
     load_checkpoint,
     load_greedy_policy,
     make_agents,
@@ -81,11 +84,29 @@ def test_resume_with_another_configuration_is_refused(tmp_path):
     out = str(tmp_path / "run")
     train(Config(out_dir=out, logger="none", **SHORT))
     with pytest.raises(ValueError, match="different configuration.*gamma"):
-        train(Config(out_dir=out, logger="none", resume=True, gamma=0.5, **{**SHORT, "total_frames": 400}))
+        train(Config(out_dir=out, logger="none", resume=True, agent=AgentSettings(gamma=0.5), **SHORT))
+
+
+def test_a_run_recorded_with_flat_settings_resumes_and_loads(tmp_path):
+    """Runs recorded before ``agent`` was nested (top-level ``hidden``, ``lr``, ...) resume and rebuild."""
+    out = tmp_path / "run"
+    short = {**SHORT, "method": "zhu", "out_dir": str(out), "logger": "none", "checkpoint_frames": 60}
+    train(Config(**{**short, "total_frames": 60}))
+    path = out / "checkpoint.pt"
+    state = torch.load(path, weights_only=True)
+    flat = {key: value for key, value in state["config"].items() if key != "agent"}
+    torch.save({**state, "config": {**flat, **state["config"]["agent"]}}, path)  # as older runs wrote it
+    assert load_checkpoint(path)["config"]["agent"] == dataclasses.asdict(AgentSettings())
+    agents, cfg = load_agents(path)
+    assert cfg["agent"]["lr"] == AgentSettings.lr and sorted(agents) == ["acc"]
+    with pytest.raises(ValueError, match="different configuration.*'lr': 0.0001"):
+        train(Config(**{**short, "total_frames": 120}, resume=True, agent=AgentSettings(lr=1e-3)))
+    resumed = train(Config(**{**short, "total_frames": 120}, resume=True))
+    assert resumed["frames"] == 120 and "agent" in torch.load(path, weights_only=True)["config"]
 
 
 def test_target_network_follows_the_online_normalisation():
-    acc = make_agents("zhu", target_update_episodes=2)["acc"]
+    acc = make_agents("zhu", AgentSettings(target_update_episodes=2))["acc"]
     loss = acc.loss
     online = loss.value_network_params
     key = next(k for k, v in online.items(True, True) if "running_mean" in str(k))

@@ -27,7 +27,8 @@ __all__ = [
     "unused_settings",
 ]
 
-# The paper's timing (section 5); the traffic defaults are TrafficDemand's.
+# The timing: decisions every 1 s and 7-min episodes are the paper's (section 5); the paper gives no SUMO
+# step, 0.1 s is ours (docs/step_length.md). The traffic defaults are TrafficDemand's.
 STEP_LENGTH = 0.1  # s
 DECISION_INTERVAL = 1.0  # s
 EPISODE_LENGTH = 420.0  # s, 7 min

@@ -138,7 +138,7 @@ class SumoHighwayEnv(EnvBase):
         seed: base seed. Episode ``e`` draws its traffic and its SUMO ``--seed`` from
             ``(seed, e)``, so the same seed replays the same episodes.
         decision_interval: s between decisions; a whole multiple of ``step_length``.
-        step_length: SUMO sim step in s (paper: 0.1).
+        step_length: SUMO sim step in s (0.1; the paper gives none: docs/step_length.md).
         episode_length: s of simulated time per episode (paper: 7 min), a whole
             multiple of ``decision_interval``; episodes end truncated.
         mainline_inflow: veh/h per mainline lane (paper: 1800).

@@ -129,7 +129,9 @@ class SumoHighwayEnv(EnvBase):
     physical collisions, each counted once), ``vehicles``, ``arrivals`` (vehicles that
     left the network during the interval: throughput), ``mean_speed``,
     ``mean_abs_accel``, ``mean_abs_jerk``, ``travel_time`` (segment length over the
-    mainline space-mean speed: the paper's "delay") and ``congested_travel_time``.
+    mainline space-mean speed) and ``congested_travel_time``, ``segment_delay`` (the mean
+    delay to pass the segment of every vehicle on it, ramps included: the paper's "delay")
+    and ``congested_delay``.
 
     Args:
         scenario: a catalogue name (``"onramp"``, ``"offramp"``, ``"roundabout"``) or a

@@ -19,10 +19,12 @@ Array = TypeVar("Array", torch.Tensor, np.ndarray)
 
 __all__ = [
     "Array",
+    "DELAY_SPEED_FLOOR",
     "NEAR_COLLISION_GAP",
     "density",
     "jerk",
     "masked_mean",
+    "mean_delay",
     "near_collision",
     "onsets",
     "time_headway",
@@ -132,3 +134,28 @@ def travel_time(length: float, mean_speed: Array) -> Array:
         )
     mean_speed = np.asarray(mean_speed)
     return np.where(mean_speed > 0, length / np.maximum(mean_speed, mean_speed.dtype.type(1e-6)), np.inf)
+
+
+# A vehicle at a standstill has no finite time to pass; it counts as passing at this speed.
+DELAY_SPEED_FLOOR = 1.0  # m/s
+
+
+def mean_delay(length: float, speed: Array, mask: Array, free_speed: float, floor: float = DELAY_SPEED_FLOOR) -> float:
+    """Average delay (s) to pass ``length`` m of the vehicles where ``mask`` holds, at their current speeds.
+
+    Each vehicle-sample takes ``length / max(v, floor)`` to pass and ``length / free_speed``
+    in free flow; the delay is the mean of the difference over the masked samples (0 when
+    none is masked: an empty road has no delay). The mean of times, not the time at the
+    mean speed, so a queue of stopped vehicles counts in full.
+
+    Examples:
+        >>> import numpy as np
+        >>> speed, mask = np.array([[30.0, 10.0, 0.0]], np.float32), np.array([[True, True, False]])
+        >>> round(mean_delay(1500.0, speed, mask, 30.0), 3)  # (0 + 100) / 2
+        50.0
+    """
+    if not floor > 0 or not free_speed > 0:
+        raise ValueError(f"floor and free_speed must be > 0 m/s, got {floor} and {free_speed}")
+    xp = _namespace(speed)
+    pace = 1.0 / xp.maximum(speed, xp.full_like(speed, floor))  # s/m
+    return float(length * masked_mean(pace, mask)) - length / free_speed if bool(mask.any()) else 0.0

@@ -88,7 +88,10 @@ TTC_FEATURE = FEATURES.index("ttc_threshold")
 INF = float("inf")
 # The ``traffic`` tensordict, written once: key -> (shape, dtype, fill). Shapes: "step"
 # is [sub-steps, slots], "slot" is [slots], "decision" is [1]. The fill is what an
-# unused slot (or a reset) holds; ``congested_travel_time`` is filled per scenario.
+# unused slot (or a reset) holds; ``congested_travel_time`` and ``congested_delay`` are filled
+# per scenario. ``travel_time`` is the segment length over the mainline's space-mean speed;
+# ``segment_delay`` the mean delay to pass the segment of every vehicle on it (mainline and
+# non-mainline, measures.mean_delay): R_e's two readings (method.rewards.EFFICIENCY_READINGS).
 TRAFFIC_SCHEMA: dict[str, tuple[str, torch.dtype, float | bool]] = {
     "time_to_collision": ("step", torch.float32, INF),
     "near_collision": ("step", torch.bool, False),
@@ -105,7 +108,15 @@ TRAFFIC_SCHEMA: dict[str, tuple[str, torch.dtype, float | bool]] = {
     **{key: ("decision", torch.int64, 0) for key in ("near_collisions", "collisions", "vehicles", "arrivals")},
     **{
         key: ("decision", torch.float32, 0.0)
-        for key in ("mean_speed", "mean_abs_accel", "mean_abs_jerk", "travel_time", "congested_travel_time")
+        for key in (
+            "mean_speed",
+            "mean_abs_accel",
+            "mean_abs_jerk",
+            "travel_time",
+            "congested_travel_time",
+            "segment_delay",
+            "congested_delay",
+        )
     },
 }
 
@@ -244,6 +255,7 @@ class TrafficMeter:
             batch_size=[],
         )
         td["congested_travel_time"].fill_(self.segment_length / self.congested_speed)
+        td["congested_delay"].fill_(self.segment_length / self.congested_speed - self.segment_length / self.speed_limit)
         return td
 
     def measure(self, record: IntervalRecord, ttc_threshold: float, gap: float) -> tuple[TensorDict, torch.Tensor]:
@@ -300,6 +312,9 @@ class TrafficMeter:
             # an empty mainline flows freely: its travel time is the free-flow one
             travel_time=measures.travel_time(self.segment_length, mainline_speed),
             congested_travel_time=self.segment_length / self.congested_speed,
+            # every vehicle on the segment, mainline and ramp, stopped ones included
+            segment_delay=measures.mean_delay(self.segment_length, speed, valid, self.speed_limit),
+            congested_delay=self.segment_length / self.congested_speed - self.segment_length / self.speed_limit,
         )
         decision_counts = dict(
             near_collisions=np.count_nonzero(near),

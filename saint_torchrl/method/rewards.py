@@ -41,7 +41,9 @@ from saint_torchrl.method.ttc_readings import STATEFUL_READINGS, Counts, Warning
 
 __all__ = [
     "ACCReward",
+    "DEFAULT_EFFICIENCY",
     "DEFAULT_TTC_READING",
+    "EFFICIENCY_READINGS",
     "LEGACY_TTC_READING",
     "RewardTransform",
     "TTCReward",
@@ -67,7 +69,21 @@ PAPER_BETA = (1.0, 1.0, 1.0)  # R_ACC weights of efficiency, safety, comfort (se
 # under the paper-regime drivers. The literal per-sub-step "instantaneous" reading (the
 # default before) stays available.
 DEFAULT_TTC_READING = "event"
+# What R_e compares (ACCReward(efficiency=...)): "mainline_speed", the segment length over the
+# mainline's space-mean speed against segment_length / congested_speed (the reading of every
+# run before R_e was a setting); "segment_delay", the paper's words ("the average delay to pass
+# a given highway segment"): the mean delay of every vehicle on the segment, merging and
+# exiting ones included, against the delay of passing it at the congested speed.
+EFFICIENCY_READINGS = ("mainline_speed", "segment_delay")
+DEFAULT_EFFICIENCY = "mainline_speed"
 LEGACY_TTC_READING = "instantaneous"  # what runs recorded before the reading was a setting used
+
+
+# each R_e reading's (measured, congested) traffic entries
+_EFFICIENCY_KEYS = {
+    "mainline_speed": ("travel_time", "congested_travel_time"),
+    "segment_delay": ("segment_delay", "congested_delay"),
+}
 
 
 def read_threshold(tensordict: TensorDictBase) -> torch.Tensor:
@@ -381,8 +397,13 @@ class TTCReward(RewardTransform):
 class ACCReward(_ComfortReward):
     """The ACC agent's reward: R_ACC = b1 * R_e + b2 * R_s + b3 * R_c (paper, section 4.2).
 
-    * R_e = +1 if the travel time through the segment is at most
-      ``segment_length / congested_speed`` (``traffic/congested_travel_time``), else -1.
+    * R_e = +1 if the segment is not congested, else -1; ``efficiency`` says how that is
+      read (:data:`EFFICIENCY_READINGS`): ``"mainline_speed"``, the segment length over the
+      mainline's space-mean speed is at most ``segment_length / congested_speed``
+      (``traffic/travel_time`` against ``traffic/congested_travel_time``); or
+      ``"segment_delay"``, the mean delay to pass the segment of every vehicle on it,
+      mainline and ramp, stopped ones included (``traffic/segment_delay``), is at most
+      that of passing it at the congested speed (``traffic/congested_delay``).
     * R_s = sum over valid vehicles with 0 <= TTC_i <= TTC* of log(TTC_i / TTC*),
       averaged over the interval's sub-steps; TTC_i is floored at ``min_ttc`` so a
       touching vehicle costs log(min_ttc / TTC*), not -inf; 0 when TTC* = 0.
@@ -396,6 +417,7 @@ class ACCReward(_ComfortReward):
         reward_key: where the reward goes.
         decision_interval, accel_bound: s and m/s^2, only for a transform used without an
             env (on an env they are read from it; a value that disagrees is an error).
+        efficiency: the reading of R_e, one of :data:`EFFICIENCY_READINGS`.
 
     Examples:
         >>> from saint_torchrl.method.rewards import ACCReward
@@ -403,7 +425,9 @@ class ACCReward(_ComfortReward):
         6.76
     """
 
-    traffic_keys = ("travel_time", "congested_travel_time", "time_to_collision", "valid", "jerk", "jerk_valid")
+    def read_keys(self) -> tuple[str, ...]:
+        efficiency = _EFFICIENCY_KEYS[self.efficiency_reading]
+        return (*efficiency, "time_to_collision", "valid", "jerk", "jerk_valid")
 
     def __init__(
         self,
@@ -413,9 +437,13 @@ class ACCReward(_ComfortReward):
         reward_key=("acc", "reward"),
         decision_interval: float | None = None,
         accel_bound: float | None = None,
+        efficiency: str = DEFAULT_EFFICIENCY,
     ):
         if len(beta) != 3:
             raise ValueError(f"beta must be three weights, got {beta}")
+        if efficiency not in EFFICIENCY_READINGS:
+            raise ValueError(f"efficiency must be one of {', '.join(EFFICIENCY_READINGS)}; got {efficiency!r}")
+        self.efficiency_reading = efficiency  # read_keys() needs it before the base sets in_keys
         if not min_ttc > 0:
             raise ValueError(f"min_ttc must be > 0 s, got {min_ttc}")
         super().__init__(reward_key, decision_interval, accel_bound)
@@ -430,7 +458,8 @@ class ACCReward(_ComfortReward):
 
     def efficiency(self, traffic: TensorDictBase) -> torch.Tensor:
         """R_e, [..., 1]."""
-        fast = traffic["travel_time"] <= traffic["congested_travel_time"]
+        measured, congested = _EFFICIENCY_KEYS[self.efficiency_reading]
+        fast = traffic[measured] <= traffic[congested]
         return torch.where(fast, 1.0, -1.0)
 
     def comfort(self, traffic: TensorDictBase) -> torch.Tensor:

@@ -67,6 +67,9 @@ def test_every_key_holds_what_its_name_says():
     assert float(traffic["mean_abs_accel"]) == pytest.approx((0.5 + 1 + 2 + 0 + 1 + 1) / 6)
     assert float(traffic["travel_time"]) == pytest.approx(1000.0 / ((20 + 25 + 20 + 24) / 4))
     assert float(traffic["congested_travel_time"]) == pytest.approx(100.0)
+    paces = [1 / 20, 1 / 25, 1 / 10, 1 / 20, 1 / 24, 1 / 12]  # every vehicle, the ramp car's too
+    assert float(traffic["segment_delay"]) == pytest.approx(1000.0 * sum(paces) / 6 - 1000.0 / 30, rel=1e-5)
+    assert float(traffic["congested_delay"]) == pytest.approx(100.0 - 1000.0 / 30)
     feature = dict(zip(FEATURES, observation.tolist()))
     assert feature["mainline_density"] == pytest.approx(2 / 3.0 / 200)
     assert feature["non_mainline_density"] == pytest.approx(1 / 0.5 / 200)

@@ -207,3 +207,16 @@ def test_the_reward_thresholds_the_measure_it_is_given():
     assert reward(TTCReward(alpha=(1, 2, 0), reading="instantaneous"), td, next_td) == pytest.approx(-6.0)
     with pytest.raises(ValueError, match="measure must be one of"):
         TTCReward(measure="drac")
+
+
+def test_the_segment_delay_reading_of_r_e_sees_the_ramp_queue():
+    td, next_td = crafted(threshold=3.0)
+    traffic = next_td["traffic"]
+    traffic["segment_delay"] = torch.tensor([40.0])  # a ramp queue: every vehicle's delay counted
+    traffic["congested_delay"] = torch.tensor([33.3])
+    mainline, delay = ACCReward(**PAPER_ENV), ACCReward(efficiency="segment_delay", **PAPER_ENV)
+    assert mainline.efficiency(traffic).item() == 1.0  # the mainline flows: 60 s <= 83.3 s
+    assert delay.efficiency(traffic).item() == -1.0
+    assert ("traffic", "segment_delay") in delay.in_keys and ("traffic", "travel_time") not in delay.in_keys
+    with pytest.raises(ValueError, match="efficiency must be one of mainline_speed, segment_delay"):
+        ACCReward(efficiency="mean_speed")

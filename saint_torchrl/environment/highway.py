@@ -230,6 +230,9 @@ class SumoHighwayEnv(EnvBase):
             initial_ttc_threshold=initial_ttc_threshold,
             time_to_teleport=time_to_teleport,
         )
+        for name, value in dict(decision_interval=decision_interval, step_length=step_length).items():
+            if not math.isfinite(value):
+                raise ValueError(f"{name} must be a finite number of seconds, got {value}")
         if isinstance(max_vehicles, bool) or not isinstance(max_vehicles, (int, np.integer)) or max_vehicles < 1:
             raise ValueError(f"max_vehicles must be a positive integer, got {max_vehicles!r}")
         self.demand = TrafficDemand(
@@ -265,9 +268,9 @@ class SumoHighwayEnv(EnvBase):
             )
         if not near_collision_gap > 0:
             raise ValueError(f"near_collision_gap must be > 0 m, got {near_collision_gap}")
-        if not isinstance(seed, (int, np.integer)) or seed < 0:
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
-        if not isinstance(first_episode, (int, np.integer)) or first_episode < 0:
+        if isinstance(first_episode, bool) or not isinstance(first_episode, (int, np.integer)) or first_episode < 0:
             raise ValueError(f"first_episode must be a non-negative integer, got {first_episode!r}")
         self.first_episode = int(first_episode)
         super().__init__(device="cpu", batch_size=torch.Size([]))

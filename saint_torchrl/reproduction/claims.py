@@ -3,7 +3,8 @@
 A :class:`Claim` names an experiment, a metric and what the paper says (a gain in %,
 "up to", an average over the grid, or a direction). :func:`evaluate_claim` computes
 ours from a sweep's finished runs, paired by traffic seed, with a 95 % paired-bootstrap
-CI; :func:`verdict` applies the mechanical rule (:data:`VERDICT_RULE`);
+CI; :func:`judge` applies the mechanical rule (:data:`VERDICT_RULE`) and returns a
+:class:`Verdict`: its :class:`VerdictClass` and a detail, whose text is the table's sentence;
 :func:`claims_table` writes the table of ``REPRODUCTION.md`` (``recipes/report.py``) and
 :func:`verdict_changes` the tally of two reports' verdicts side by side.
 """
@@ -11,12 +12,15 @@ CI; :func:`verdict` applies the mechanical rule (:data:`VERDICT_RULE`);
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 import torch
 
 from saint_torchrl.reproduction.bootstrap import (
+    CONFIDENCE,
     HIGHER_IS_BETTER,
     RESAMPLES,
     agent_of,
@@ -30,13 +34,15 @@ from saint_torchrl.reproduction.sweeps import load_results
 
 __all__ = [
     "CLAIMS",
-    "VERDICT_CLASSES",
     "Claim",
     "VERDICT_RULE",
+    "Verdict",
+    "VerdictClass",
     "claim_verdicts",
     "claims_plan",
     "claims_table",
     "evaluate_claim",
+    "judge",
     "verdict",
     "verdict_changes",
 ]
@@ -44,18 +50,111 @@ __all__ = [
 SAFETY, SPEED, COMFORT = "near_collision_events", "mean_speed", "mean_abs_accel"
 MIN_RUNS = 5  # fewer paired runs get no verdict: a bootstrap CI of 1-4 runs means little
 MARGINAL = 1.0  # m/s: a "marginal" speed difference (the update-interval claim)
-VERDICT_RULE = (
-    "Verdict rule (mechanical): *reproduced* when our 95 % CI contains the paper's number and excludes 0 "
-    "(for a direction claim: excludes 0 on the claimed side); *inconclusive* when it contains both; "
-    "*partly (direction)* when it excludes 0 on the paper's side but misses its number (larger or "
-    "smaller); *not reproduced* when it contains 0 but not the paper's number; *contradicted* when it "
-    "excludes 0 on the other side. Gains are in % of the reference method's mean, positive = SAINT-ACC "
-    "better; safety = near-collision events; comfort = mean |acceleration|; direction claims are "
-    "differences in the metric's unit (m/s, events), and *≈ 0* counts as reproduced when the CI lies "
-    "within ±1 m/s, *not reproduced* when it lies beyond, *inconclusive* otherwise. Fewer than 5 paired "
-    'runs get no verdict. "Up to" claims give our best grid point (a maximum over points, so biased '
-    "upwards like the paper's)."
-)
+
+
+class VerdictClass(enum.Enum):
+    """The class of a verdict under :data:`VERDICT_RULE`, best first; the value is the name the tally prints.
+
+    Examples:
+        >>> VerdictClass.PARTLY.value
+        'partly (direction)'
+        >>> [kind.name for kind in VerdictClass][-1]
+        'NO_VERDICT'
+    """
+
+    REPRODUCED = "reproduced"
+    PARTLY = "partly (direction)"
+    INCONCLUSIVE = "inconclusive"
+    NOT_REPRODUCED = "not reproduced"
+    CONTRADICTED = "contradicted"
+    NO_VERDICT = "no verdict"  # no runs, too few runs, or undefined
+
+
+# why a claim gets no verdict: the whole text of a VerdictClass.NO_VERDICT verdict
+NO_RUNS = "no runs"
+NOT_TRAINED = "no runs (agents not trained)"
+TOO_FEW_RUNS = f"too few runs (< {MIN_RUNS})"
+UNDEFINED = "undefined (reference mean 0 in too many resamples)"
+NO_VERDICT_REASONS = (NO_RUNS, NOT_TRAINED, TOO_FEW_RUNS, UNDEFINED)
+
+
+@dataclasses.dataclass(frozen=True)
+class Verdict:
+    """A claim's verdict: its class and a detail; :attr:`text` (and ``str()``) is the claims table's sentence.
+
+    A graded verdict's detail follows its class in parentheses (inside them for
+    ``partly (direction)``, whose name has its own); a ``NO_VERDICT``'s detail is the reason,
+    and the whole text. :meth:`parse` reads a text back, and refuses one it did not write.
+
+    Examples:
+        >>> str(Verdict(VerdictClass.PARTLY, "ours larger"))
+        'partly (direction; ours larger)'
+        >>> Verdict(VerdictClass.NOT_REPRODUCED, "no effect found").text
+        'not reproduced (no effect found)'
+        >>> Verdict.parse("inconclusive (consistent with the paper and with no effect)").kind
+        <VerdictClass.INCONCLUSIVE: 'inconclusive'>
+        >>> Verdict.parse("too few runs (< 5)")
+        Verdict(kind=<VerdictClass.NO_VERDICT: 'no verdict'>, detail='too few runs (< 5)')
+    """
+
+    kind: VerdictClass
+    detail: str = ""
+
+    @property
+    def text(self) -> str:
+        """The sentence of the claims table's verdict column."""
+        name = self.kind.value
+        if self.kind is VerdictClass.NO_VERDICT:
+            return self.detail or name
+        if not self.detail:
+            return name
+        if name.endswith(")"):  # "partly (direction)": "partly (direction; ours larger)"
+            return f"{name[:-1]}; {self.detail})"
+        return f"{name} ({self.detail})"
+
+    def __str__(self) -> str:
+        return self.text
+
+    @classmethod
+    def parse(cls, text: str) -> Verdict:
+        """The verdict whose :attr:`text` is ``text`` (e.g. a committed table's verdict column).
+
+        Raises:
+            ValueError: ``text`` is no verdict's text (a reworded or unknown sentence).
+        """
+        if text in NO_VERDICT_REASONS or text == VerdictClass.NO_VERDICT.value:
+            return cls(VerdictClass.NO_VERDICT, "" if text == VerdictClass.NO_VERDICT.value else text)
+        for kind in VerdictClass:
+            name = kind.value
+            if kind is VerdictClass.NO_VERDICT:
+                continue
+            if text == name:
+                return cls(kind)
+            opening = f"{name[:-1]}; " if name.endswith(")") else f"{name} ("
+            if text.startswith(opening) and text.endswith(")") and len(text) > len(opening) + 1:
+                return cls(kind, text[len(opening) : -1])
+        raise ValueError(f"{text!r} is not the text of a verdict (classes: {[kind.value for kind in VerdictClass]})")
+
+
+def _verdict_rule(min_runs: int, marginal: float) -> str:
+    """The text of :data:`VERDICT_RULE` for a minimum of paired runs and a marginal difference (m/s)."""
+    c = VerdictClass
+    reproduced, not_reproduced, inconclusive = c.REPRODUCED.value, c.NOT_REPRODUCED.value, c.INCONCLUSIVE.value
+    return (
+        f"Verdict rule (mechanical): *{reproduced}* when our {CONFIDENCE * 100:g} % CI contains the paper's "
+        "number and excludes 0 (for a direction claim: excludes 0 on the claimed side); "
+        f"*{inconclusive}* when it contains both; *{c.PARTLY.value}* when it excludes 0 on the paper's side "
+        f"but misses its number (larger or smaller); *{not_reproduced}* when it contains 0 but not the "
+        f"paper's number; *{c.CONTRADICTED.value}* when it excludes 0 on the other side. Gains are in % of "
+        "the reference method's mean, positive = SAINT-ACC better; safety = near-collision events; comfort = "
+        "mean |acceleration|; direction claims are differences in the metric's unit (m/s, events), and *≈ 0* "
+        f"counts as {reproduced} when the CI lies within ±{marginal:g} m/s, *{not_reproduced}* when it lies "
+        f"beyond, *{inconclusive}* otherwise. Fewer than {min_runs} paired runs get {c.NO_VERDICT.value}. "
+        '"Up to" claims give our best grid point (a maximum over points, so biased upwards like the paper\'s).'
+    )
+
+
+VERDICT_RULE = _verdict_rule(MIN_RUNS, MARGINAL)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -264,36 +363,42 @@ def evaluate_claim(claim: Claim, points: Points) -> dict:
     raise ValueError(f"unknown claim kind {claim.kind!r}")
 
 
-def verdict(claim: Claim, result: dict) -> str:
-    """The mechanical verdict of :data:`VERDICT_RULE` for one claim's result."""
+def judge(claim: Claim, result: dict) -> Verdict:
+    """The mechanical verdict of :data:`VERDICT_RULE` for one claim's result (of :func:`evaluate_claim`)."""
+    V = VerdictClass
     if result.get("ours") is None:
-        return "no runs"
+        return Verdict(V.NO_VERDICT, NO_RUNS)
     if result["n"] < MIN_RUNS:
-        return f"too few runs (< {MIN_RUNS})"
+        return Verdict(V.NO_VERDICT, TOO_FEW_RUNS)
     low, high = result["low"], result["high"]
     if not (math.isfinite(low) and math.isfinite(high)):
-        return "undefined (reference mean 0 in too many resamples)"
+        return Verdict(V.NO_VERDICT, UNDEFINED)
     if claim.kind == "direction" or claim.paper is None:
         sign = claim.sign
         if sign == 0:  # "marginal": within MARGINAL of 0 (m/s)
             if -MARGINAL < low and high < MARGINAL:
-                return "reproduced"
-            return "not reproduced" if low >= MARGINAL or high <= -MARGINAL else "inconclusive"
+                return Verdict(V.REPRODUCED)
+            return Verdict(V.NOT_REPRODUCED if low >= MARGINAL or high <= -MARGINAL else V.INCONCLUSIVE)
         if (low > 0 and sign > 0) or (high < 0 and sign < 0):
-            return "reproduced"
+            return Verdict(V.REPRODUCED)
         if (high < 0 and sign > 0) or (low > 0 and sign < 0):
-            return "contradicted"
-        return "inconclusive"
+            return Verdict(V.CONTRADICTED)
+        return Verdict(V.INCONCLUSIVE)
     contains_paper, contains_zero = low <= claim.paper <= high, low <= 0 <= high
     if contains_paper and not contains_zero:
-        return "reproduced"
+        return Verdict(V.REPRODUCED)
     if contains_paper:
-        return "inconclusive (consistent with the paper and with no effect)"
+        return Verdict(V.INCONCLUSIVE, "consistent with the paper and with no effect")
     if (low > 0 and claim.paper > 0) or (high < 0 and claim.paper < 0):
-        return f"partly (direction; ours {'larger' if abs(low) > abs(claim.paper) else 'smaller'})"
+        return Verdict(V.PARTLY, f"ours {'larger' if abs(low) > abs(claim.paper) else 'smaller'}")
     if contains_zero:
-        return "not reproduced (no effect found)"
-    return "contradicted"
+        return Verdict(V.NOT_REPRODUCED, "no effect found")
+    return Verdict(V.CONTRADICTED)
+
+
+def verdict(claim: Claim, result: dict) -> str:
+    """The text of :func:`judge`'s verdict (kept for callers that compare sentences)."""
+    return judge(claim, result).text
 
 
 def claims_plan(plan: SweepPlan, runs: int | None = None) -> SweepPlan:
@@ -308,7 +413,7 @@ def claims_plan(plan: SweepPlan, runs: int | None = None) -> SweepPlan:
     )
 
 
-def claim_verdicts(plan: SweepPlan, results_dir: Path) -> list[tuple[Claim, dict, str]]:
+def claim_verdicts(plan: SweepPlan, results_dir: Path) -> list[tuple[Claim, dict, Verdict]]:
     """Every claim of :data:`CLAIMS` with our result and its verdict, from a sweep's results (no simulation)."""
     rows = load_results(results_dir / "results.jsonl")
     points, untrained = {}, set()
@@ -323,7 +428,9 @@ def claim_verdicts(plan: SweepPlan, results_dir: Path) -> list[tuple[Claim, dict
     for claim in CLAIMS:
         # an optional experiment the plan does not run has no runs here
         result = evaluate_claim(claim, points.get(claim.experiment, {}))
-        judged = "no runs (agents not trained)" if claim.experiment in untrained else verdict(claim, result)
+        judged = (
+            Verdict(VerdictClass.NO_VERDICT, NOT_TRAINED) if claim.experiment in untrained else judge(claim, result)
+        )
         checked.append((claim, result, judged))
     return checked
 
@@ -349,38 +456,33 @@ def claims_table(plan: SweepPlan, results_dir: Path) -> str:
     return "\n".join(lines)
 
 
-# The verdicts' classes, best first. A verdict's text starts with its class, less a closing
-# parenthesis that details may replace: "partly (direction; ours larger)".
-VERDICT_CLASSES = ("reproduced", "partly (direction)", "inconclusive", "not reproduced", "contradicted")
-NO_VERDICT = "no verdict"  # no runs, too few runs, or undefined
-
-
-def verdict_class(text: str) -> str:
-    """The class of a verdict of :func:`verdict`: one of :data:`VERDICT_CLASSES` or :data:`NO_VERDICT`."""
-    return next((name for name in VERDICT_CLASSES if text.startswith(name.rstrip(")"))), NO_VERDICT)
-
-
-def verdict_changes(before: list[str], after: list[str], labels: tuple[str, str] = ("before", "after")) -> str:
+def verdict_changes(
+    before: Sequence[Verdict | str], after: Sequence[Verdict | str], labels: tuple[str, str] = ("before", "after")
+) -> str:
     """Markdown: how many claims fall in each verdict class in two reports, and which claims moved.
 
     ``before`` and ``after`` are the verdicts of :data:`CLAIMS` in order (claim ``i`` of both is
-    the same claim), e.g. ``[v for _, _, v in claim_verdicts(plan, results_dir)]``.
+    the same claim), e.g. ``[v for _, _, v in claim_verdicts(plan, results_dir)]``, or their texts
+    (a committed table's verdict column), read back by :meth:`Verdict.parse`.
+
+    Raises:
+        ValueError: either side does not judge every claim, or holds a text that is no verdict's.
     """
     if not len(before) == len(after) == len(CLAIMS):
         raise ValueError(
             f"before and after must each judge the {len(CLAIMS)} claims, got {len(before)} and {len(after)} verdicts"
         )
-    classes = [*VERDICT_CLASSES, NO_VERDICT]
-    tally = [[sum(verdict_class(v) == name for v in side) for name in classes] for side in (before, after)]
+    sides = [[v if isinstance(v, Verdict) else Verdict.parse(v) for v in side] for side in (before, after)]
+    tally = [[sum(v.kind is kind for v in side) for kind in VerdictClass] for side in sides]
     lines = [
         f"| verdict | {labels[0]} | {labels[1]} |",
         "|---|---|---|",
-        *(f"| {name} | {tally[0][i]} | {tally[1][i]} |" for i, name in enumerate(classes)),
+        *(f"| {kind.value} | {tally[0][i]} | {tally[1][i]} |" for i, kind in enumerate(VerdictClass)),
     ]
     moved = [
         f"| {number} | {claim.text} | {old} | {new} |"
-        for number, (claim, old, new) in enumerate(zip(CLAIMS, before, after, strict=True), 1)
-        if verdict_class(old) != verdict_class(new)
+        for number, (claim, old, new) in enumerate(zip(CLAIMS, *sides, strict=True), 1)
+        if old.kind is not new.kind
     ]
     if moved:
         lines += ["", f"| # | claim | {labels[0]} | {labels[1]} |", "|---|---|---|---|", *moved]

@@ -74,15 +74,16 @@ def test_the_committed_sweeps_regenerate_their_claims_tables(block):
 
 
 def test_verdict_classes_and_their_tally():
-    from saint_torchrl.reproduction.claims import CLAIMS, NO_VERDICT, verdict_changes, verdict_class
+    from saint_torchrl.reproduction.claims import CLAIMS, Verdict, VerdictClass, verdict_changes
 
-    assert verdict_class("partly (direction; ours smaller)") == "partly (direction)"
-    assert verdict_class("inconclusive (consistent with the paper and with no effect)") == "inconclusive"
-    assert verdict_class("not reproduced (no effect found)") == "not reproduced"
-    assert verdict_class("reproduced") == "reproduced"
-    assert [verdict_class(v) for v in ("no runs", "too few runs (< 5)", "undefined (reference mean 0)")] == [
-        NO_VERDICT
-    ] * 3
+    assert Verdict.parse("partly (direction; ours smaller)") == Verdict(VerdictClass.PARTLY, "ours smaller")
+    assert (
+        Verdict.parse("inconclusive (consistent with the paper and with no effect)").kind is VerdictClass.INCONCLUSIVE
+    )
+    assert Verdict.parse("not reproduced (no effect found)").kind is VerdictClass.NOT_REPRODUCED
+    assert Verdict.parse("reproduced") == Verdict(VerdictClass.REPRODUCED)
+    reasons = ("no runs", "no runs (agents not trained)", "too few runs (< 5)")
+    assert {Verdict.parse(v).kind for v in reasons} == {VerdictClass.NO_VERDICT}
     before = ["contradicted"] * len(CLAIMS)
     after = ["reproduced", *before[1:]]
     text = verdict_changes(before, after, ("v1", "paper-regime"))
@@ -93,13 +94,70 @@ def test_verdict_classes_and_their_tally():
         verdict_changes(before, after[:-1])
 
 
+def _judged_by_class():
+    """One crafted (claim, result) per verdict class, and the verdict each must get."""
+    from saint_torchrl.reproduction.claims import MIN_RUNS, VerdictClass
+
+    claim = Claim("x", "penetration_on", "near_collision_events", "at", 40.0, x=0.8)
+    result = {"ours": 50.0, "n": MIN_RUNS}
+    return {
+        VerdictClass.REPRODUCED: (claim, {**result, "low": 30.0, "high": 60.0}),
+        VerdictClass.PARTLY: (claim, {**result, "low": 45.0, "high": 60.0}),
+        VerdictClass.INCONCLUSIVE: (claim, {**result, "low": -5.0, "high": 60.0}),
+        VerdictClass.NOT_REPRODUCED: (claim, {**result, "low": -5.0, "high": 20.0}),
+        VerdictClass.CONTRADICTED: (claim, {**result, "low": -50.0, "high": -20.0}),
+        VerdictClass.NO_VERDICT: (claim, {**result, "n": MIN_RUNS - 1, "low": 30.0, "high": 60.0}),
+    }
+
+
+def test_every_verdict_class_is_reachable_and_in_the_rule():
+    """Each class is what ``judge`` returns for some result, reads back from its text, and the rule names it."""
+    from saint_torchrl.reproduction.claims import VERDICT_RULE, Verdict, VerdictClass, judge
+
+    cases = _judged_by_class()
+    assert set(cases) == set(VerdictClass)
+    for kind, (claim, result) in cases.items():
+        judged = judge(claim, result)
+        assert judged.kind is kind and str(judged) == judged.text == verdict(claim, result)
+        assert Verdict.parse(judged.text) == judged
+        assert kind.value in VERDICT_RULE, kind
+
+
+def test_the_rule_is_written_from_its_constants():
+    from saint_torchrl.reproduction import claims
+
+    assert claims.VERDICT_RULE == claims._verdict_rule(claims.MIN_RUNS, claims.MARGINAL)
+    assert f"Fewer than {claims.MIN_RUNS} paired runs get no verdict." in claims.VERDICT_RULE
+    assert f"within ±{claims.MARGINAL:g} m/s" in claims.VERDICT_RULE
+    other = claims._verdict_rule(7, 2.5)
+    assert "Fewer than 7 paired runs" in other and "within ±2.5 m/s" in other
+
+
+def test_the_class_survives_rewording():
+    """The tally counts a verdict's class, not its sentence: a reworded detail stays in its class."""
+    from saint_torchrl.reproduction.claims import CLAIMS, Verdict, VerdictClass, verdict_changes
+
+    reworded = [Verdict(VerdictClass.INCONCLUSIVE, "a detail no code writes today")] * len(CLAIMS)
+    plain = [Verdict(VerdictClass.INCONCLUSIVE)] * len(CLAIMS)
+    text = verdict_changes(plain, reworded)
+    assert f"| inconclusive | {len(CLAIMS)} | {len(CLAIMS)} |" in text and "No claim changed class." in text
+    assert Verdict(VerdictClass.PARTLY, "reworded").text == "partly (direction; reworded)"
+    assert Verdict.parse("partly (direction; reworded)").kind is VerdictClass.PARTLY
+    # a text no verdict has is refused, not counted as "no verdict"
+    for junk in ("reproduced!", "mostly reproduced", "partly (direction)x", "no run", "inconclusive ()", ""):
+        with pytest.raises(ValueError, match="not the text of a verdict"):
+            Verdict.parse(junk)
+    with pytest.raises(ValueError, match="not the text of a verdict"):
+        verdict_changes(["reproduced"] * len(CLAIMS), ["reproduced (nearly"] + ["reproduced"] * (len(CLAIMS) - 1))
+
+
 def test_claims_of_untrained_agents_have_no_runs(tmp_path):
     """A rerun under way (some scenarios' agents not trained yet) still gets its table."""
     import shutil
     from pathlib import Path
 
     from saint_torchrl.reproduction import SweepPlan
-    from saint_torchrl.reproduction.claims import CLAIMS, claim_verdicts, claims_plan
+    from saint_torchrl.reproduction.claims import CLAIMS, VerdictClass, claim_verdicts, claims_plan
 
     policies = Path(__file__).resolve().parents[2] / "docs" / "results" / "paper-regime-event"
     for agent in ("saint", "zhu"):  # the on-ramp's agents only
@@ -107,8 +165,9 @@ def test_claims_of_untrained_agents_have_no_runs(tmp_path):
     (tmp_path / "results.jsonl").write_text("")
     plan = claims_plan(SweepPlan(experiments=("penetration_on",), runs=5, checkpoint_dir=str(tmp_path)))
     verdicts = {claim.experiment: judged for claim, _, judged in claim_verdicts(plan, tmp_path)}
-    assert verdicts["penetration_off"] == verdicts["exiting"] == "no runs (agents not trained)"
-    assert verdicts["penetration_on"] == verdicts["merging"] == "no runs"
+    assert {judged.kind for judged in verdicts.values()} == {VerdictClass.NO_VERDICT}
+    assert str(verdicts["penetration_off"]) == str(verdicts["exiting"]) == "no runs (agents not trained)"
+    assert str(verdicts["penetration_on"]) == str(verdicts["merging"]) == "no runs"
     assert len(verdicts) == len({claim.experiment for claim in CLAIMS})
 
 

@@ -79,6 +79,14 @@ class ReferenceSimulation(SumoSimulation):
             # SUMO's leader distance excludes the follower's own minGap
             record.gap[k, followers] = np.asarray(distance)[has_leader] + min_gap[followers]
             record.leader_speed[k, followers] = record.speed[k, leader_slot[has_leader]]
+            # the junction clamp (issue 19): a leader whose front is inside a junction is reported
+            # at distance 0; the gap is then front-to-front in the plane less the leader's length
+            for follower, ahead, d in zip(results, leader, distance):
+                if ahead in slot_of and d == 0.0 and results[ahead][VAR_LANE_ID].startswith(":"):
+                    fx, fy = api.vehicle.getPosition(follower)
+                    lx, ly = api.vehicle.getPosition(ahead)
+                    real = ((lx - fx) ** 2 + (ly - fy) ** 2) ** 0.5 - self._length[slot_of[ahead]]
+                    record.gap[k, slot_of[follower]] = max(real, 0.0)
         record.equipped[:] = self._equipped
         record.length[:] = self._length
         record.sigma[:] = self._sigma

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import itertools
 import logging
+import math
 import os
 import time
 from collections.abc import Container, Mapping, Sequence
@@ -359,12 +360,34 @@ class SumoSimulation(Simulation):
             # SUMO's leader distance excludes the follower's own minGap
             record.gap[k, followers] = distance[has_leader] + min_gap[followers]
             record.leader_speed[k, followers] = record.speed[k, leader_slot[has_leader]]
+            clamped = has_leader & (distance == 0.0)
+            if clamped.any():  # rare: a leader inside a junction (see _junction_gaps)
+                self._junction_gaps(record.gap, k, results, leaders, idx, leader_slot, np.flatnonzero(clamped))
         record.equipped[:] = self._equipped
         record.length[:] = self._length
         record.sigma[:] = self._sigma
         record.serial[:] = self._serial
         record.used = self._used
         self._release()
+
+    def _junction_gaps(self, gap, k, results, leaders, idx, leader_slot, candidates) -> None:
+        """Bumper gaps from positions where SUMO clamped the leader distance at 0.
+
+        When a leader's front is on a junction-internal lane, libsumo reports the leader
+        distance as 0 however far it is, so distance + minGap would give the follower's
+        minGap (an equipped follower 6 m behind such a leader was reported at 11 m). There
+        the gap is the straight-line distance between the two front bumpers less the
+        leader's length (exact on straight lanes; on a junction's curve it is a little
+        short). A distance of exactly 0 to a leader on a normal lane is left as SUMO says.
+        """
+        ids = list(results)
+        vehicle = self.api.vehicle
+        for i in candidates:
+            follower, leader = ids[i], leaders[i][0]
+            if not results[leader][VAR_LANE_ID].startswith(":"):
+                continue
+            (fx, fy), (lx, ly) = vehicle.getPosition(follower), vehicle.getPosition(leader)
+            gap[k, idx[i]] = max(math.hypot(lx - fx, ly - fy) - float(self._length[leader_slot[i]]), 0.0)
 
     def raw_episode(
         self,

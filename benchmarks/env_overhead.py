@@ -1,17 +1,24 @@
-"""Env overhead: ``env.rollout`` of a full episode versus a raw libsumo loop, same run.
+"""Env overhead: ``env.rollout`` of a full episode on each backend versus bare SUMO loops, same run.
 
-Three loops drive the same scenario, route file, SUMO seed and action sequence (a
-seeded random sequence drawn up front, so no loop pays for drawing it):
+Every loop drives the same scenario, route file, SUMO seed and action sequence (a seeded
+random sequence drawn up front, so no loop pays for drawing it):
 
-* **bare**: ``simulationStep()`` and the gap commands only: the physical floor;
-* **raw**: the bare loop plus the SUMO reads the env needs (departure/arrival
+* **bare (Python)**: libsumo's ``simulationStep()`` and the gap commands only: the
+  physical floor (``SumoSimulation.raw_episode(..., reads=False)``);
+* **raw (Python)**: the bare loop plus the SUMO reads the env needs (departure/arrival
   subscription, one subscription per departing vehicle, collisions, all subscription
   results per sub-step), nothing converted or measured;
-* **env**: ``env.rollout`` of ``SumoHighwayEnv`` replaying the same actions.
+* **bare (C++)** and **reads (C++)**: the same two loops in C++ on libsumocpp
+  (``NativeSimulation.raw_episode``; the reads are the native backend's getters);
+* **native interval loop**: ``NativeSimulation.start``, ``set_equipped_gap`` and
+  ``run_interval`` into an ``IntervalRecord``, without the env's measures or TorchRL;
+* **env**: ``env.rollout`` of ``SumoHighwayEnv`` replaying the same actions, on the
+  native backend and on libsumo (and over TraCI: ``--traci-repeats``).
 
-Repeats alternate the three; medians are reported. The last line is
-``ratio=<env/raw>`` (target <= 1.25); ``env/bare`` is printed beside it. Also times
-the env over TraCI, and reports the memory of one decision's ``traffic``.
+Repeats alternate the loops; medians are reported. The last line is
+``ratio=<env on the native backend / bare (Python)>`` (target <= 2); where the native
+backend is not built it is the libsumo env's, and says so. Also reports the memory of one
+decision's ``traffic``.
 
     python benchmarks/env_overhead.py                  # full 420 s episodes, 5 repeats
     python benchmarks/env_overhead.py --episode-length 60 --repeats 1 --traci-repeats 0
@@ -23,6 +30,7 @@ import dataclasses
 import resource
 import statistics
 import time
+from collections.abc import Callable
 
 import torch
 import tyro
@@ -30,15 +38,15 @@ from tensordict import TensorDictBase
 
 from saint_torchrl import SumoHighwayEnv, TrafficDemand
 from saint_torchrl.environment import EPISODE_LENGTH, GAP_ACTIONS, TTC_ACTIONS, gap_of_action
-from saint_torchrl.environment.sumo import MAX_VEHICLES
+from saint_torchrl.environment.sumo import DEFAULT_BACKEND, MAX_VEHICLES, IntervalRecord
 
 
 @dataclasses.dataclass
 class Config:
-    scenario: str = "onramp"  # "onramp" or "offramp"
+    scenario: str = "onramp"  # "onramp", "offramp" or "roundabout"
     penetration_rate: float = TrafficDemand.penetration_rate  # share of equipped vehicles
     episode_length: float = EPISODE_LENGTH  # s of simulated time
-    repeats: int = 5  # bare/raw/env triples; the ratios are of the medians
+    repeats: int = 5  # rounds of every loop; the ratios are of the medians
     traci_repeats: int = 1  # env episodes over TraCI (0: none)
     seed: int = 7  # traffic seed of every repeat (and of the action sequence)
     max_vehicles: int = MAX_VEHICLES  # slots of the env's per-vehicle tensors
@@ -58,7 +66,7 @@ class Replay:
         return tensordict
 
 
-def make_env(args: Config, backend: str = "libsumo") -> SumoHighwayEnv:
+def make_env(args: Config, backend: str) -> SumoHighwayEnv:
     return SumoHighwayEnv(
         args.scenario,
         penetration_rate=args.penetration_rate,
@@ -70,34 +78,50 @@ def make_env(args: Config, backend: str = "libsumo") -> SumoHighwayEnv:
     )
 
 
-def env_episode(args: Config, actions: tuple[torch.Tensor, torch.Tensor], backend: str) -> tuple[float, int]:
+def env_episode(args: Config, actions: tuple[torch.Tensor, torch.Tensor], backend: str) -> float:
     env = make_env(args, backend)
     try:
         policy = Replay(*actions)
         start = time.perf_counter()
-        td = env.rollout(len(actions[0]), policy=policy)
-        elapsed = time.perf_counter() - start
+        env.rollout(len(actions[0]), policy=policy)
+        return time.perf_counter() - start
     finally:
         env.close()
-    return elapsed, td.shape[0]
 
 
-def raw_episode(args: Config, actions: tuple[torch.Tensor, torch.Tensor], reads: bool) -> float:
-    """The same episode straight on libsumo: what the env cannot avoid doing."""
-    env = make_env(args)
+def raw_episode(args: Config, actions: tuple[torch.Tensor, torch.Tensor], backend: str, reads: bool) -> float:
+    """The same episode straight on libsumo (Python) or libsumocpp (C++): what the env cannot avoid doing."""
+    env = make_env(args, backend)
     try:
         route_file, sumo_seed = env.episode_inputs()
         gaps = [gap_of_action(int(a)) for a in actions[0]]
-        return env.simulation.raw_episode(
-            route_file, sumo_seed, gaps, env.steps_per_decision, env.initial_gap, reads=reads
-        )
+        sim = env.simulation  # SumoSimulation or NativeSimulation: both have raw_episode
+        return sim.raw_episode(route_file, sumo_seed, gaps, env.steps_per_decision, env.initial_gap, reads=reads)
+    finally:
+        env.close()
+
+
+def native_loop(args: Config, actions: tuple[torch.Tensor, torch.Tensor]) -> float:
+    """The native backend's interval loop the env drives, without the env's measures or TorchRL."""
+    env = make_env(args, "native")
+    try:
+        route_file, sumo_seed = env.episode_inputs()
+        gaps = [gap_of_action(int(a)) for a in actions[0]]
+        sim, record = env.simulation, IntervalRecord(env.steps_per_decision, env.max_vehicles)
+        start = time.perf_counter()
+        sim.start(route_file, sumo_seed)
+        sim.set_equipped_gap(env.initial_gap)
+        for gap in gaps:
+            sim.set_equipped_gap(gap)
+            sim.run_interval(record)
+        return time.perf_counter() - start
     finally:
         env.close()
 
 
 def traffic_bytes(args: Config) -> int:
     """Bytes of one decision's ``("next", "traffic")``."""
-    env = make_env(args)
+    env = make_env(args, "libsumo")
     try:
         return env.rollout(1)["next", "traffic"][0].bytes()
     finally:
@@ -107,37 +131,54 @@ def traffic_bytes(args: Config) -> int:
 def main(args: Config) -> None:
     import libsumo  # noqa: F401  (import cost is not per-episode cost)
 
+    native = DEFAULT_BACKEND == "native"  # the compiled backend is built
+    if native:
+        make_env(args, "native").close()  # loads libsumocpp (~0.4 s, once per process)
     decisions = round(args.episode_length)  # at most one decision per second of sim time
     generator = torch.Generator().manual_seed(args.seed)
     actions = (
         torch.randint(GAP_ACTIONS, (decisions,), generator=generator),
         torch.randint(TTC_ACTIONS, (decisions,), generator=generator),
     )
-    bare_times, raw_times, env_times = [], [], []
+    loops: dict[str, Callable[[], float]] = {
+        "bare (Python)": lambda: raw_episode(args, actions, "libsumo", reads=False),
+        "raw (Python)": lambda: raw_episode(args, actions, "libsumo", reads=True),
+        "env libsumo": lambda: env_episode(args, actions, "libsumo"),
+    }
+    if native:
+        loops |= {
+            "bare (C++)": lambda: raw_episode(args, actions, "native", reads=False),
+            "reads (C++)": lambda: raw_episode(args, actions, "native", reads=True),
+            "native interval loop": lambda: native_loop(args, actions),
+            "env native": lambda: env_episode(args, actions, "native"),
+        }
+    times: dict[str, list[float]] = {name: [] for name in loops}
     for repeat in range(args.repeats):
-        bare_times.append(raw_episode(args, actions, reads=False))
-        raw_times.append(raw_episode(args, actions, reads=True))
-        elapsed, steps = env_episode(args, actions, "libsumo")
-        env_times.append(elapsed)
-        print(
-            f"repeat {repeat}: bare {bare_times[-1]:.3f} s, raw {raw_times[-1]:.3f} s, "
-            f"env {env_times[-1]:.3f} s ({steps} decisions)"
-        )
-    traci_times = [env_episode(args, actions, "traci")[0] for _ in range(args.traci_repeats)]
-    bare, raw, env = (statistics.median(t) for t in (bare_times, raw_times, env_times))
+        for name, loop in loops.items():
+            times[name].append(loop())
+        print(f"repeat {repeat}: " + ", ".join(f"{name} {t[-1]:.3f} s" for name, t in times.items()))
+    median = {name: statistics.median(t) for name, t in times.items()}
+    bare = median["bare (Python)"]
     print(
         f"scenario={args.scenario} penetration={args.penetration_rate} driver={args.driver} "
-        f"episode={args.episode_length:g} s"
+        f"episode={args.episode_length:g} s, {decisions} decisions, medians of {args.repeats}"
     )
-    print(f"bare simulation median: {bare:.3f} s")
-    print(f"raw libsumo loop median: {raw:.3f} s (raw/bare = {raw / bare:.2f})")
-    print(f"env.rollout libsumo median: {env:.3f} s (env/bare = {env / bare:.2f})")
-    if traci_times:
-        traci = statistics.median(traci_times)
-        print(f"env.rollout traci median: {traci:.3f} s (traci/libsumo = {traci / env:.2f})")
+    for name, value in median.items():
+        print(f"{name + ' median:':28s} {value:7.3f} s  ({value / bare:5.2f} x bare Python)")
+    if native:
+        print(
+            f"env native / bare (C++) = {median['env native'] / median['bare (C++)']:.2f}; "
+            f"env libsumo / env native = {median['env libsumo'] / median['env native']:.2f}; "
+            f"env native / native interval loop = {median['env native'] / median['native interval loop']:.2f}"
+        )
+    if args.traci_repeats:
+        traci = statistics.median(env_episode(args, actions, "traci") for _ in range(args.traci_repeats))
+        print(f"env.rollout traci median: {traci:.3f} s (traci/libsumo = {traci / median['env libsumo']:.2f})")
     print(f"traffic per decision: {traffic_bytes(args) / 1024:.1f} KiB at max_vehicles={args.max_vehicles}")
     print(f"peak RSS of this process: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
-    print(f"ratio={env / raw:.3f}")
+    if not native:
+        print("the native backend is not built: the ratio is the libsumo env's (env/bare)")
+    print(f"ratio={median['env native' if native else 'env libsumo'] / bare:.3f}")
 
 
 if __name__ == "__main__":

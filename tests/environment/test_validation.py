@@ -25,7 +25,7 @@ from saint_torchrl import SumoHighwayEnv
         ({"episode_length": 0.5}, r"episode_length must be in \[decision_interval, 86400\]"),
         ({"initial_gap": 40}, r"initial_gap must be in \[1, 25\]"),
         ({"max_vehicles": 0}, r"max_vehicles must be a positive integer"),
-        ({"backend": "sumo-web"}, r"backend must be one of \('libsumo', 'traci'\)"),
+        ({"backend": "sumo-web"}, r"backend must be one of \('native', 'libsumo', 'traci'\)"),
         ({"gui": True}, r"gui=True needs backend='traci'"),
         ({"sumo_binary": "/no/such/sumo"}, r"sumo_binary '/no/such/sumo' is not an executable file"),
         ({"seed": -3}, r"seed must be a non-negative integer"),
@@ -78,15 +78,15 @@ def test_an_env_dropped_without_close_frees_libsumo():
 
     from saint_torchrl.environment import sumo
 
-    lost = SumoHighwayEnv("onramp", seed=0, episode_length=5.0)
+    lost = SumoHighwayEnv("onramp", seed=0, episode_length=5.0, backend="libsumo")
     lost.reset()
     assert sumo.libsumo_simulation() is lost.simulation
     del lost
     gc.collect()
     assert sumo.libsumo_simulation() is None
-    with SumoHighwayEnv("onramp", seed=1, episode_length=5.0) as env:  # the process is not locked out
+    with SumoHighwayEnv("onramp", seed=1, episode_length=5.0, backend="libsumo") as env:  # not locked out
         env.reset()
-        kept = SumoHighwayEnv("onramp", seed=2, episode_length=5.0)
+        kept = SumoHighwayEnv("onramp", seed=2, episode_length=5.0, backend="libsumo")
         with pytest.raises(sumo.SumoError, match="close_libsumo"):
             kept.reset()
         sumo.close_libsumo()  # closes env's simulation, whoever holds it

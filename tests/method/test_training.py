@@ -281,18 +281,21 @@ def test_a_damaged_checkpoint_names_the_one_kept_before_it(tmp_path):
 
 def _fail_at(monkeypatch, intervals: set[int]):
     """SUMO fails (as libsumo would: an exception mid-step) at these run_interval calls of the process."""
-    from saint_torchrl.environment.sumo import SumoSimulation
+    from saint_torchrl.environment.sumo import NativeSimulation, SumoSimulation
 
     calls = {"n": 0}
-    real = SumoSimulation._run_interval
 
-    def flaky(self, record):
-        calls["n"] += 1
-        if calls["n"] in intervals:
-            raise RuntimeError("injected: the simulation died")
-        return real(self, record)
+    def flaky(real):
+        def run(self, record):
+            calls["n"] += 1
+            if calls["n"] in intervals:
+                raise RuntimeError("injected: the simulation died")
+            return real(self, record)
 
-    monkeypatch.setattr(SumoSimulation, "_run_interval", flaky)
+        return run
+
+    for backend in (SumoSimulation, NativeSimulation):  # whichever the env runs on
+        monkeypatch.setattr(backend, "_run_interval", flaky(backend._run_interval))
 
 
 def test_a_failed_episode_is_retried_once_then_skipped(tmp_path, monkeypatch):

@@ -4,20 +4,27 @@ A backend is a :class:`~saint_torchrl.environment.sumo.common.Simulation` subcla
 fills an :class:`IntervalRecord` per decision interval. :func:`make_simulation` resolves a
 backend name (or takes a class) in this one place:
 
+- ``"native"``: each decision interval in C++ on SUMO's C++ library
+  (:class:`~saint_torchrl.environment.sumo.native.NativeSimulation`; the compiled module is
+  built by ``pip install`` where a C++ compiler is present); the default where it is built;
 - ``"libsumo"``: SUMO in-process through libsumo's Python module
-  (:class:`~saint_torchrl.environment.sumo.python_api.SumoSimulation`);
+  (:class:`~saint_torchrl.environment.sumo.python_api.SumoSimulation`), the same answers
+  bit for bit; the default where the native module is not built (logged once);
 - ``"traci"``: SUMO over a socket (several per process, and ``sumo-gui``).
 
 Examples:
     >>> from saint_torchrl.environment.sumo import SIMULATION_BACKENDS, simulation_class
     >>> "libsumo" in SIMULATION_BACKENDS and "traci" in SIMULATION_BACKENDS
     True
-    >>> simulation_class("traci").__name__
-    'SumoSimulation'
+    >>> simulation_class("traci").__name__, simulation_class("native").__name__
+    ('SumoSimulation', 'NativeSimulation')
+    >>> DEFAULT_BACKEND in ("native", "libsumo")
+    True
 """
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -25,6 +32,7 @@ from typing import Any
 from saint_torchrl.environment.sumo.common import (
     EQUIPPED_COLOR,
     MAX_VEHICLES,
+    CollisionReport,
     IntervalRecord,
     Simulation,
     SumoError,
@@ -33,6 +41,7 @@ from saint_torchrl.environment.sumo.common import (
     find_sumo_binary,
     libsumo_simulation,
 )
+from saint_torchrl.environment.sumo.native import BUILD_HINT, NativeSimulation, native_built
 from saint_torchrl.environment.sumo.python_api import PYTHON_BACKENDS, SumoSimulation
 
 __all__ = [
@@ -40,7 +49,9 @@ __all__ = [
     "EQUIPPED_COLOR",
     "MAX_VEHICLES",
     "SIMULATION_BACKENDS",
+    "CollisionReport",
     "IntervalRecord",
+    "NativeSimulation",
     "Simulation",
     "SumoError",
     "SumoSimulation",
@@ -52,9 +63,17 @@ __all__ = [
     "simulation_class",
 ]
 
+logger = logging.getLogger(__name__)
+
 # The names a simulation backend goes by.
-SIMULATION_BACKENDS: tuple[str, ...] = PYTHON_BACKENDS
-DEFAULT_BACKEND = "libsumo"
+SIMULATION_BACKENDS: tuple[str, ...] = (NativeSimulation.backend, *PYTHON_BACKENDS)
+# The native backend where its compiled module is installed (found, not loaded: loading
+# libsumocpp costs ~0.4 s, paid by the first native simulation), else libsumo.
+DEFAULT_BACKEND = NativeSimulation.backend if native_built() else "libsumo"
+if DEFAULT_BACKEND != NativeSimulation.backend:
+    logger.info(
+        "the native SUMO backend is not built, so the default backend is libsumo (same answers, slower): %s", BUILD_HINT
+    )
 
 
 def simulation_class(backend: str | type[Simulation]) -> type[Simulation]:
@@ -69,6 +88,8 @@ def simulation_class(backend: str | type[Simulation]) -> type[Simulation]:
         return backend
     if backend in PYTHON_BACKENDS:
         return SumoSimulation
+    if backend == NativeSimulation.backend:
+        return NativeSimulation
     raise ValueError(f"backend must be one of {SIMULATION_BACKENDS} or a Simulation subclass, got {backend!r}")
 
 
@@ -83,9 +104,13 @@ def make_simulation(
 
     ``options`` are :class:`Simulation`'s keyword arguments (``gui``, ``step_length``, ...). A
     :class:`SumoSimulation` subclass given as a class runs on libsumo (on TraCI with ``gui=True``).
+
+    Raises:
+        ValueError: an unknown backend, bad options, or ``"native"`` where its compiled
+            module is not built (the message says how to build it).
     """
     cls = simulation_class(backend)
     if issubclass(cls, SumoSimulation):  # one class drives both Python APIs: tell it which
-        name = backend if isinstance(backend, str) else "traci" if options.get("gui") else DEFAULT_BACKEND
+        name = backend if isinstance(backend, str) else "traci" if options.get("gui") else "libsumo"
         options = {**options, "backend": name}
     return cls(net_file, lane_roles, vehicle_classes, **options)

@@ -1,0 +1,336 @@
+"""The native backend: each decision interval in C++, on SUMO's own C++ library (libsumocpp).
+
+:class:`NativeSimulation` owns a simulation of the eclipse-sumo wheel's ``libsumocpp``
+through the compiled module ``saint_torchrl.environment.sumo._native._sumocpp`` (its C++
+source and CMake build beside it in ``_native/``, compiled by ``pip install``). One call runs a whole interval: the K
+sub-steps, the departures and arrivals, the reads of every vehicle (speed, acceleration,
+lane, leader within the lookahead), the collisions, straight into the
+:class:`~saint_torchrl.environment.sumo.common.IntervalRecord`'s arrays, with the slots,
+serials and gaps of :class:`~saint_torchrl.environment.sumo.python_api.SumoSimulation`,
+value for value (``tests/environment/test_native_backend.py`` compares whole episodes).
+
+The Python ``libsumo`` module is statically linked: it and ``libsumocpp`` are separate
+copies of SUMO, one simulation each per process, so a native and a libsumo simulation can
+run side by side in one process, but not two native ones.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import importlib.metadata
+import importlib.util
+import logging
+from collections.abc import Container, Mapping, Sequence
+from pathlib import Path
+from types import ModuleType
+
+from saint_torchrl.environment.sumo.common import (
+    MAX_VEHICLES,
+    CollisionReport,
+    IntervalRecord,
+    Simulation,
+    SumoError,
+    VehicleClass,
+    claim_process_simulation,
+    process_simulation,
+    release_process_simulation,
+)
+
+__all__ = ["BUILD_HINT", "NativeSimulation", "native_built", "native_extension"]
+
+logger = logging.getLogger(__name__)
+
+EXTENSION = "saint_torchrl.environment.sumo._native._sumocpp"
+LIBRARY = "native"  # the name this backend's SUMO copy goes by in claim_process_simulation
+BUILD_HINT = (
+    "it is compiled when the package is installed with a C++ compiler present: "
+    "reinstall with `pip install -e .` (or `pip install .`) from the source tree, "
+    "or pass backend='libsumo'"
+)
+_loaded: ModuleType | None = None
+_libsumocpp: ctypes.CDLL | None = None  # kept loaded for the extension's lifetime
+
+
+def native_built() -> bool:
+    """Whether the compiled module is installed; cheap: finds the file, loads nothing."""
+    try:
+        return importlib.util.find_spec(EXTENSION) is not None
+    except (ImportError, ValueError):
+        return False
+
+
+def native_extension() -> ModuleType:
+    """The compiled module, loaded on first use (loading libsumocpp takes ~0.4 s).
+
+    Loads the runtime environment's ``libsumocpp`` from the eclipse-sumo wheel first (by
+    path, wherever pip put it; ``RTLD_LOCAL``, so it never stands in for the Python libsumo
+    module's own copy of SUMO), then the module, whose dependency on it that satisfies.
+
+    Raises:
+        ValueError: the module is not built, does not load, or was built against another
+            SUMO release than the one installed; the message says why and how to rebuild.
+    """
+    global _loaded, _libsumocpp
+    if _loaded is not None:
+        return _loaded
+    if not native_built():
+        raise ValueError(f"backend='native' needs the compiled module {EXTENSION}, which is not built: {BUILD_HINT}")
+    try:
+        import sumo  # the eclipse-sumo wheel
+
+        library = Path(sumo.SUMO_HOME) / "lib64" / "libsumocpp.so"
+        if library.is_file() and _libsumocpp is None:
+            _libsumocpp = ctypes.CDLL(str(library), mode=ctypes.RTLD_LOCAL)
+        from saint_torchrl.environment.sumo._native import _sumocpp  # pyright: ignore[reportMissingModuleSource]
+    except (ImportError, OSError, AttributeError) as error:
+        raise ValueError(
+            f"backend='native': the compiled module {EXTENSION} does not load ({error}); {BUILD_HINT}"
+        ) from error
+    installed = importlib.metadata.version("eclipse-sumo")
+    if _sumocpp.SUMO_VERSION != installed:
+        raise ValueError(
+            f"backend='native': {EXTENSION} was built against eclipse-sumo {_sumocpp.SUMO_VERSION}, "
+            f"this environment has {installed}; {BUILD_HINT}"
+        )
+    _loaded = _sumocpp
+    return _sumocpp
+
+
+class NativeSimulation(Simulation):
+    """One SUMO simulation run by the compiled interval loop, restarted (or reloaded) per episode.
+
+    The same settings, command line, slots and records as
+    :class:`~saint_torchrl.environment.sumo.python_api.SumoSimulation` on libsumo, several
+    times faster per interval (no Python per vehicle or sub-step). No GUI and no ``api``:
+    everything the env reads comes through :meth:`run_interval`, :meth:`statistic` and
+    :meth:`vehicle_positions`.
+
+    Args:
+        net_file: the network.
+        lane_roles: lane id -> 0 mainline / 1 non-mainline; other lanes are outside.
+        vehicle_classes: vehicle type id -> :class:`VehicleClass`.
+        gui: must be ``False`` (the GUI runs over TraCI).
+        sumo_binary: explicit path of the ``sumo`` executable (only checked: the command
+            line's first word).
+        step_length: sim step in s.
+        max_vehicles: slots; exceeding them raises instead of dropping vehicles.
+        leader_lookahead: m, how far ahead SUMO searches each vehicle's leader.
+        time_to_teleport: s, SUMO's ``--time-to-teleport`` (-1 disables teleports).
+        extra_args: more SUMO command-line options.
+
+    Raises:
+        ValueError: the compiled module is not built (see :data:`BUILD_HINT`), or a bad
+            setting (as :class:`Simulation`).
+
+    Examples:
+        >>> from saint_torchrl import Scenario
+        >>> from saint_torchrl.environment.sumo import DEFAULT_BACKEND, IntervalRecord, make_simulation
+        >>> scenario = Scenario.load("onramp")
+        >>> sim = make_simulation(DEFAULT_BACKEND, scenario.net_file, scenario.lane_roles(), {})
+        >>> sim.backend == DEFAULT_BACKEND  # "native" where the compiled module is built
+        True
+        >>> record = IntervalRecord(10, sim.max_vehicles)
+        >>> sim.start(route_file, seed=7)  # doctest: +SKIP
+        >>> sim.run_interval(record)  # doctest: +SKIP
+        >>> sim.close()
+    """
+
+    backend = "native"
+    supports_gui = False
+
+    def __init__(
+        self,
+        net_file: str | Path,
+        lane_roles: Mapping[str, int],
+        vehicle_classes: Mapping[str, VehicleClass],
+        *,
+        gui: bool = False,
+        sumo_binary: str | Path | None = None,
+        step_length: float = 0.1,
+        max_vehicles: int = MAX_VEHICLES,
+        leader_lookahead: float = 250.0,
+        time_to_teleport: float = 300.0,
+        extra_args: Sequence[str] = (),
+    ):
+        self._running = False
+        super().__init__(
+            net_file,
+            lane_roles,
+            vehicle_classes,
+            gui=gui,
+            sumo_binary=sumo_binary,
+            step_length=step_length,
+            max_vehicles=max_vehicles,
+            leader_lookahead=leader_lookahead,
+            time_to_teleport=time_to_teleport,
+            extra_args=extra_args,
+        )
+        self._native = native_extension()
+        classes = [(name, c.equipped, c.length, c.sigma, c.min_gap) for name, c in self.vehicle_classes.items()]
+        roles = {lane: int(role) for lane, role in self.lane_roles.items()}
+        self._interval = self._native.Interval(self.max_vehicles, self.leader_lookahead, roles, classes)
+
+    # ----------------------------------------------------------------- lifecycle
+    @property
+    def running(self) -> bool:
+        return self._running
+
+    def start(self, route_file: str | Path, seed: int) -> None:
+        """Starts SUMO on a route file, or reloads the running one (faster than restart)."""
+        command = self.command(route_file, seed)
+        if self._running:
+            try:
+                self._native.load(command[1:])
+            except Exception as error:  # the previous simulation died: start a fresh one
+                logger.warning("reloading SUMO failed (%s); starting a new simulation", error)
+                self.close()
+        if not self._running:
+            claim_process_simulation(LIBRARY, self)
+            try:
+                self._native.start(command)
+            except Exception as error:
+                release_process_simulation(LIBRARY, self)
+                raise SumoError(f"SUMO failed to start: {error}\ncommand: {' '.join(command)}") from error
+            self._running = True
+        # new slots; the route file sets the equipped types' minGap again: forget what was commanded
+        self._interval.reset()
+        self.collision_log = []
+
+    def close(self) -> None:
+        """Closes SUMO. Safe to call twice, or before :meth:`start`."""
+        if not self._running:
+            return
+        try:
+            self._native.close()
+        except Exception as error:  # a crashed SUMO cannot be closed twice
+            logger.debug("ignoring error while closing SUMO: %s", error)
+        finally:
+            self._running = False
+            release_process_simulation(LIBRARY, self)
+
+    def _check_running(self) -> None:
+        if not self._running:
+            raise RuntimeError("SUMO is not running: call start() first")
+
+    @property
+    def time(self) -> float:
+        self._check_running()
+        return self._native.time()
+
+    # ----------------------------------------------------------------- control and stepping
+    def set_equipped_gap(self, gap: float) -> None:
+        """Commands every equipped vehicle, present and future, to hold ``gap`` metres.
+
+        Written as the ``minGap`` of the equipped vehicle types (one call per type), as on
+        the Python backends.
+        """
+        if gap == self._interval.equipped_gap:
+            return
+        self._check_running()
+        try:
+            self._interval.set_equipped_gap(gap)
+        except Exception as error:  # a dead simulation: closed, as run_interval does
+            self.close()
+            raise SumoError(f"SUMO failed while setting the gap: {type(error).__name__}: {error}") from error
+
+    def run_interval(self, record: IntervalRecord) -> None:
+        """Advances ``record``'s sub-steps, filling it; frees the slots of arrived vehicles.
+
+        Any failure (SUMO's, or a record of the wrong shape) closes the simulation and is
+        raised as :class:`SumoError` with the sim time, as on the Python backends; the next
+        :meth:`start` begins a fresh simulation.
+        """
+        self._check_running()
+        time_before = self._native.time()
+        try:
+            self._run_interval(record)
+        except SumoError:
+            self.close()
+            raise
+        except Exception as error:  # libsumo's TraCIException, ProcessError, ...
+            self.close()
+            raise SumoError(
+                f"SUMO failed between t={time_before:g} s and the next decision: {type(error).__name__}: {error}"
+            ) from error
+        finally:  # the collisions first seen in the interval, as SumoSimulation logs them
+            reports = self._interval.take_collisions()
+            if reports:
+                self.collision_log.extend(CollisionReport(*report) for report in reports)
+
+    def _run_interval(self, record: IntervalRecord) -> None:
+        """The interval itself, in C++ (the same seam as ``SumoSimulation._run_interval``)."""
+        try:
+            record.used = self._interval.run(
+                record.speed,
+                record.accel,
+                record.gap,
+                record.leader_speed,
+                record.role,
+                record.collisions,
+                record.arrivals,
+                record.equipped,
+                record.length,
+                record.sigma,
+                record.serial,
+                record.used,
+            )
+        except OverflowError as error:  # the C++ loop found no free slot
+            raise SumoError(
+                f"more than max_vehicles={self.max_vehicles} vehicles are in the simulation; "
+                f"raise max_vehicles (vehicles are never dropped silently)"
+            ) from error
+
+    def statistic(self, name: str) -> int:
+        """One of SUMO's running totals of this episode, e.g. ``"teleports.total"`` or ``"vehicles.waiting"``.
+
+        SUMO's ``stats.*`` simulation parameters, as
+        :meth:`~saint_torchrl.environment.sumo.python_api.SumoSimulation.statistic`; an
+        unknown name raises SUMO's error.
+        """
+        self._check_running()
+        return int(float(self._native.parameter("", f"stats.{name}")))
+
+    def vehicle_positions(self, edges: Container[str]) -> list[tuple[str, int, float, float]]:
+        """(edge, lane index, position on the lane in m, speed in m/s) of every vehicle on ``edges``.
+
+        In SUMO's vehicle order, as on the Python backends; vehicles inside junctions are
+        on no edge of a scenario and are skipped.
+        """
+        self._check_running()
+        return [row for row in self._native.vehicle_positions() if row[0] in edges]
+
+    def raw_episode(
+        self,
+        route_file: str | Path,
+        seed: int,
+        gaps: Sequence[float],
+        steps_per_decision: int,
+        initial_gap: float,
+        *,
+        reads: bool = True,
+    ) -> float:
+        """Wall time (s) of a bare C++ loop over one episode, as ``SumoSimulation.raw_episode`` in Python.
+
+        The same command line and gap commands; with ``reads`` the same SUMO getters as the
+        interval loop (departures, arrivals, collisions, each vehicle's speed,
+        acceleration, lane and leader every sub-step) but no slots, arrays or measures;
+        ``reads=False``: only the sub-steps and the gap commands.
+
+        Raises:
+            RuntimeError: this simulation is running.
+            SumoError: another native simulation holds this process's libsumocpp.
+        """
+        if self.running:
+            raise RuntimeError("raw_episode needs a closed simulation: close() first")
+        if process_simulation(LIBRARY) is not None:
+            raise SumoError("the native backend runs one simulation per process and another one is open")
+        command = self.command(route_file, seed)
+        return self._native.raw_episode(
+            command,
+            [float(gap) for gap in gaps],
+            int(steps_per_decision),
+            float(initial_gap),
+            self.equipped_types,
+            reads,
+            self.leader_lookahead,
+        )

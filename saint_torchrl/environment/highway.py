@@ -150,8 +150,9 @@ class SumoHighwayEnv(EnvBase):
         turning_shares: roundabouts: the share of entering vehicles taking the 1st, 2nd,
             ... exit (four arms: right, straight on, left), see
             :class:`~saint_torchrl.environment.demand.TrafficDemand`.
-        backend: the simulation backend: ``"libsumo"`` or ``"traci"`` (see
-            :data:`~saint_torchrl.environment.sumo.SIMULATION_BACKENDS`), or a
+        backend: the simulation backend: ``"native"`` (the compiled interval loop, the
+            default where it is built), ``"libsumo"`` (the default elsewhere) or ``"traci"``
+            (see :data:`~saint_torchrl.environment.sumo.SIMULATION_BACKENDS`), or a
             :class:`~saint_torchrl.environment.sumo.Simulation` subclass to run instead
             (built with the env's network, lane roles and vehicle classes).
         gui: show ``sumo-gui`` (TraCI backend).
@@ -163,7 +164,8 @@ class SumoHighwayEnv(EnvBase):
         initial_gap, initial_ttc_threshold: in force before the first decision.
         driver: non-equipped driver model, or the name of a calibration in
             :data:`~saint_torchrl.environment.demand.DRIVER_PRESETS` (``"paper-regime"``, ``"v1"``).
-        acc_vehicle: equipped vehicle model.
+        acc_vehicle: equipped vehicle model, or the name of one in
+            :data:`~saint_torchrl.environment.demand.ACC_PRESETS` (``"collision-free"``, ``"sumo-default"``).
         time_to_teleport: SUMO's ``--time-to-teleport`` in s.
         work_dir: where route files go (default: a private temporary folder).
         first_episode: index of the first episode drawn from ``seed`` (and after every
@@ -202,7 +204,7 @@ class SumoHighwayEnv(EnvBase):
         initial_gap: float = 10.0,
         initial_ttc_threshold: float = 4.0,
         driver: HumanDriver | str = HumanDriver(),
-        acc_vehicle: AccVehicle = AccVehicle(),
+        acc_vehicle: AccVehicle | str = AccVehicle(),
         time_to_teleport: float = 300.0,
         work_dir: str | Path | None = None,
         first_episode: int = 0,
@@ -211,6 +213,10 @@ class SumoHighwayEnv(EnvBase):
             driver = HumanDriver.preset(driver)  # an unknown name fails here, listing the presets
         elif not isinstance(driver, HumanDriver):
             raise ValueError(f"driver must be a HumanDriver or a preset name, got {type(driver).__name__}")
+        if isinstance(acc_vehicle, str):
+            acc_vehicle = AccVehicle.preset(acc_vehicle)  # an unknown name fails here, listing the presets
+        elif not isinstance(acc_vehicle, AccVehicle):
+            raise ValueError(f"acc_vehicle must be an AccVehicle or a preset name, got {type(acc_vehicle).__name__}")
         if isinstance(scenario, str):
             scenario = Scenario.load(scenario)
         elif not isinstance(scenario, Scenario):

@@ -126,7 +126,8 @@ class SumoHighwayEnv(EnvBase):
     may hold another vehicle in the next interval),
     ``jerk`` (m/s^3 over the interval) and ``jerk_valid`` [S], and per-decision
     scalars [1]: ``near_collisions`` (flagged vehicle-sub-steps), ``collisions`` (new
-    physical collisions, each counted once), ``vehicles``, ``arrivals`` (vehicles that
+    physical collisions, each counted once), ``equipped_collisions`` (those of them an
+    equipped vehicle drove into), ``vehicles``, ``arrivals`` (vehicles that
     left the network during the interval: throughput), ``mean_speed``,
     ``mean_abs_accel``, ``mean_abs_jerk``, ``travel_time`` (segment length over the
     mainline space-mean speed) and ``congested_travel_time``, ``segment_delay`` (the mean

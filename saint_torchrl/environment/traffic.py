@@ -105,7 +105,10 @@ TRAFFIC_SCHEMA: dict[str, tuple[str, torch.dtype, float | bool]] = {
     "vehicle": ("slot", torch.int64, -1),
     "jerk": ("slot", torch.float32, 0.0),
     "jerk_valid": ("slot", torch.bool, False),
-    **{key: ("decision", torch.int64, 0) for key in ("near_collisions", "collisions", "vehicles", "arrivals")},
+    **{
+        key: ("decision", torch.int64, 0)
+        for key in ("near_collisions", "collisions", "equipped_collisions", "vehicles", "arrivals")
+    },
     **{
         key: ("decision", torch.float32, 0.0)
         for key in (
@@ -319,6 +322,7 @@ class TrafficMeter:
         decision_counts = dict(
             near_collisions=np.count_nonzero(near),
             collisions=record.collisions.sum(),
+            equipped_collisions=record.equipped_collisions,
             vehicles=np.count_nonzero(valid[-1]),
             arrivals=record.arrivals.sum(),
         )

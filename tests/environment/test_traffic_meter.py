@@ -40,6 +40,7 @@ def record() -> IntervalRecord:
     rec.gap[:, 1] = [2.0, 1.5]  # slot 1 follows slot 0, inside the 2.5 m near-collision gap
     rec.leader_speed[:, 1] = rec.speed[:, 0]
     rec.collisions[:] = [0, 1]
+    rec.equipped_collisions = 1
     rec.arrivals[:] = [2, 0]
     rec.equipped[:3] = [False, True, False]
     rec.length[:3] = [4.0, 5.0, 4.5]
@@ -62,6 +63,7 @@ def test_every_key_holds_what_its_name_says():
     assert torch.equal(traffic["mainline"][:, :3], torch.tensor([[True, True, False]] * 2))
     assert traffic["vehicle"].tolist() == [7, 8, 9, -1]
     assert int(traffic["near_collisions"]) == 2 and int(traffic["collisions"]) == 1
+    assert int(traffic["equipped_collisions"]) == 1
     assert int(traffic["vehicles"]) == 3 and int(traffic["arrivals"]) == 2
     assert float(traffic["mean_speed"]) == pytest.approx((20 + 25 + 10 + 20 + 24 + 12) / 6)
     assert float(traffic["mean_abs_accel"]) == pytest.approx((0.5 + 1 + 2 + 0 + 1 + 1) / 6)

@@ -163,6 +163,8 @@ class IntervalRecord:
         leader_speed: [K, S] float32 (NaN where there is no leader).
         role: [K, S] int8, 0 mainline, 1 non-mainline, -1 absent or outside the segment.
         collisions: [K] int64, collisions first seen at each sub-step.
+        equipped_collisions: int, how many of the interval's new collisions had an equipped
+            collider (the follower that drove into its victim).
         arrivals: [K] int64, vehicles that left the network (reached the end of their
             route) at each sub-step: the segment's throughput.
         equipped, length, sigma: [S] statics of the slot's vehicle.
@@ -185,6 +187,7 @@ class IntervalRecord:
         self.sigma = np.zeros(slots, np.float32)
         self.serial = np.full(slots, -1, np.int64)
         self.used = 0  # slots [0, used) may hold vehicles; the rest are empty
+        self.equipped_collisions = 0  # of the interval's new collisions, those an equipped vehicle drove into
 
     def clear(self, columns: int | None = None) -> None:
         """Empties the record; ``columns``: only the first ones (the rest was never written)."""
@@ -196,6 +199,7 @@ class IntervalRecord:
         self.role[:, used] = -1
         self.collisions.fill(0)
         self.arrivals.fill(0)
+        self.equipped_collisions = 0
 
 
 class Simulation:
@@ -298,6 +302,11 @@ class Simulation:
     @property
     def equipped_types(self) -> list[str]:
         return [name for name, cls in self.vehicle_classes.items() if cls.equipped]
+
+    def _equipped_colliders(self, start: int) -> int:
+        """How many collisions logged since ``collision_log[start]`` an equipped vehicle caused."""
+        equipped = set(self.equipped_types)
+        return sum(report.collider_type in equipped for report in self.collision_log[start:])
 
     # ----------------------------------------------------------------- what a backend implements
     @property

@@ -242,6 +242,7 @@ class NativeSimulation(Simulation):
         """
         self._check_running()
         time_before = self._native.time()
+        logged = len(self.collision_log)
         try:
             self._run_interval(record)
         except SumoError:
@@ -256,6 +257,7 @@ class NativeSimulation(Simulation):
             reports = self._interval.take_collisions()
             if reports:
                 self.collision_log.extend(CollisionReport(*report) for report in reports)
+        record.equipped_collisions = self._equipped_colliders(logged)
 
     def _run_interval(self, record: IntervalRecord) -> None:
         """The interval itself, in C++ (the same seam as ``SumoSimulation._run_interval``)."""

@@ -288,6 +288,7 @@ class SumoSimulation(Simulation):
         time; the next :meth:`start` begins a fresh simulation.
         """
         time_before = self._sim_time
+        logged = len(self.collision_log)
         try:
             self._run_interval(record)
         except SumoError:
@@ -298,6 +299,7 @@ class SumoSimulation(Simulation):
             raise SumoError(
                 f"SUMO failed between t={time_before:g} s and the next decision: {type(error).__name__}: {error}"
             ) from error
+        record.equipped_collisions = self._equipped_colliders(logged)
 
     @property
     def _sim_time(self) -> float:

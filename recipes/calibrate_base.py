@@ -27,13 +27,10 @@ import multiprocessing as mp
 from pathlib import Path
 
 import tyro
-from matplotlib.figure import Figure
 from tqdm import tqdm
 
-from saint_torchrl import HumanDriver, SumoHighwayEnv, TrafficDemand
+from saint_torchrl import HumanDriver, TrafficDemand
 from saint_torchrl.environment import EPISODE_LENGTH
-from saint_torchrl.reproduction import base_policy, run_episode
-from saint_torchrl.reproduction.ranks import rank_correlation
 
 
 @dataclasses.dataclass
@@ -59,6 +56,10 @@ class Config:
 
 
 def base_episode(args: tuple[Config, float, int]) -> dict:
+    # torch and TorchRL load in the worker processes that simulate: --help needs neither
+    from saint_torchrl import SumoHighwayEnv
+    from saint_torchrl.reproduction import base_policy, run_episode
+
     cfg, inflow, seed = args
     flow = {"merge_inflow": inflow} if cfg.scenario == "onramp" else {"exit_inflow": inflow}
     env = SumoHighwayEnv(
@@ -92,6 +93,7 @@ def _mean(values: list[float]) -> float:
 
 def criteria(cfg: Config, summary: dict[float, dict[str, float]]) -> list[tuple[str, float, str, bool]]:
     """(criterion, value, threshold, passed) for the sweep's means over seeds."""
+    from saint_torchrl.reproduction.ranks import rank_correlation  # torch: not for --help
 
     def speed(inflow: float) -> float:
         if inflow not in summary:
@@ -206,6 +208,8 @@ def main(cfg: Config) -> None:
     for name, value, threshold, passed in checks:
         print(f"  {'PASS' if passed else 'FAIL'}  {name}: {value:.3f} (needs {threshold})")
     print(f"{sum(p for *_, p in checks)}/{len(checks)} criteria pass")
+
+    from matplotlib.figure import Figure  # matplotlib loads once there is a figure to draw
 
     fig = Figure(figsize=(10, 4))
     ax_near, ax_speed = fig.subplots(1, 2)

@@ -23,11 +23,8 @@ import tyro
 from tqdm import tqdm
 
 from saint_torchrl.environment import DEFAULT_DRIVER, TRAFFIC_SETTINGS, TrafficDemand
-from saint_torchrl.environment.highway import UNUSED_SETTINGS
-from saint_torchrl.method import TrainConfig, load_greedy_policy, make_env, train
-from saint_torchrl.method.rewards import DEFAULT_TTC_READING
-from saint_torchrl.method.runs import SETTINGS_BEFORE_THEY_EXISTED
-from saint_torchrl.reproduction import RandomActions, base_policy, evaluate
+from saint_torchrl.environment.conditions import UNUSED_SETTINGS
+from saint_torchrl.method.settings import DEFAULT_TTC_READING, SETTINGS_BEFORE_THEY_EXISTED, TrainConfig
 
 
 @dataclasses.dataclass
@@ -47,6 +44,10 @@ class Config:
 
 
 def main(cfg: Config) -> None:
+    # torch and TorchRL load here, once the command line is parsed: --help needs neither
+    from saint_torchrl.method import load_greedy_policy, make_env, train
+    from saint_torchrl.reproduction import RandomActions, base_policy, evaluate
+
     env_kwargs = dict(scenario=cfg.scenario, merge_inflow=cfg.merge_inflow, driver=cfg.driver)
     policies, trained_frames = {}, {}
     for method, given in (("saint", cfg.saint_run), ("zhu", cfg.zhu_run)):

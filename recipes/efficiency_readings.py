@@ -28,20 +28,16 @@ from pathlib import Path
 
 import numpy as np
 import tyro
-from matplotlib.figure import Figure
 from tqdm import tqdm
 
-from saint_torchrl import SumoHighwayEnv, TrafficDemand
+from saint_torchrl import TrafficDemand
 from saint_torchrl.environment import DEFAULT_DRIVER, EPISODE_LENGTH
-from saint_torchrl.environment.traffic import FEATURES
-from saint_torchrl.method.rewards import EFFICIENCY_READINGS
-from saint_torchrl.reproduction import ConstantActions, base_policy, play_episode
+from saint_torchrl.method.settings import EFFICIENCY_READINGS
 
 MEASURED = {
     "mainline_speed": ("travel_time", "congested_travel_time"),
     "segment_delay": ("segment_delay", "congested_delay"),
 }
-RAMP_DENSITY = FEATURES.index("non_mainline_density")
 
 
 @dataclasses.dataclass
@@ -79,6 +75,12 @@ def jobs(cfg: Config) -> list[Job]:
 
 def run(cfg: Config, job: Job) -> dict:
     """One episode: the share of R_e = +1 under each reading and the traffic beside it."""
+    # torch and TorchRL load in the worker processes that simulate: --help needs neither
+    from saint_torchrl import SumoHighwayEnv
+    from saint_torchrl.environment.traffic import FEATURES
+    from saint_torchrl.reproduction import ConstantActions, base_policy, play_episode
+
+    ramp_feature = FEATURES.index("non_mainline_density")
     env = SumoHighwayEnv(
         cfg.scenario,
         penetration_rate=job.penetration_rate,
@@ -98,7 +100,7 @@ def run(cfg: Config, job: Job) -> dict:
                 fast[reading].append(float(traffic[measured]) <= float(traffic[congested]))
             speeds.append(float(traffic["mean_speed"]))
             delays.append(float(traffic["segment_delay"]))
-            ramp_density.append(float(td["next", "observation"][RAMP_DENSITY]))
+            ramp_density.append(float(td["next", "observation"][ramp_feature]))
         backlog = env.simulation.statistic("vehicles.waiting")
     finally:
         env.close()
@@ -141,6 +143,8 @@ def table(rows: list[dict], cfg: Config) -> str:
 
 
 def plot(rows: list[dict], cfg: Config, path: Path) -> None:
+    from matplotlib.figure import Figure  # matplotlib loads once there is a figure to draw
+
     fig = Figure(figsize=(5 * len(cfg.merge_inflows), 8))
     axes = fig.subplots(2, len(cfg.merge_inflows), squeeze=False)
     for j, merge in enumerate(cfg.merge_inflows):

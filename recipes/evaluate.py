@@ -24,8 +24,7 @@ import logging
 import tyro
 from tqdm import tqdm
 
-from saint_torchrl.reproduction import SweepPlan
-from saint_torchrl.reproduction.pipeline import run_plan
+from saint_torchrl.reproduction.settings import SweepPlan  # torch-free: --help loads no torch
 
 
 def print_table(summary: list[dict], gains: list[dict]) -> None:
@@ -50,6 +49,9 @@ def print_table(summary: list[dict], gains: list[dict]) -> None:
 
 
 if __name__ == "__main__":
+    plan = tyro.cli(SweepPlan, description=__doc__)
+    from saint_torchrl.reproduction.pipeline import run_plan  # torch, TorchRL, matplotlib: only for a sweep
+
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    result = run_plan(tyro.cli(SweepPlan, description=__doc__), progress=tqdm)
+    result = run_plan(plan, progress=tqdm)
     print_table(result["summary"], result["gains"])

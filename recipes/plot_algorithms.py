@@ -15,7 +15,6 @@ import json
 from pathlib import Path
 
 import tyro
-from matplotlib.figure import Figure
 
 
 @dataclasses.dataclass
@@ -26,6 +25,8 @@ class Config:
 
 
 def main(cfg: Config) -> None:
+    from matplotlib.figure import Figure  # matplotlib loads once there is a figure to draw: not for --help
+
     figure = Figure(figsize=(11, 3.8), dpi=110)
     axes = dict(zip(("ttc", "acc"), figure.subplots(1, 2), strict=True))
     for entry in cfg.runs:

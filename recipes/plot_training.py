@@ -14,7 +14,6 @@ import json
 from pathlib import Path
 
 import tyro
-from matplotlib.figure import Figure
 
 
 def read(run: Path, name: str) -> tuple[list[float], list[float]]:
@@ -47,6 +46,8 @@ class Config:
 
 
 def main(args: Config) -> None:
+    from matplotlib.figure import Figure  # matplotlib loads once there is a figure to draw: not for --help
+
     runs = {"SAINT-ACC": Path(args.saint), **({"Zhu": Path(args.zhu)} if args.zhu else {})}
     fig = Figure(figsize=(22, 4))
     axes = fig.subplots(1, 5)

@@ -20,11 +20,8 @@ from pathlib import Path
 import tyro
 from tqdm import tqdm
 
-from saint_torchrl import SumoHighwayEnv
 from saint_torchrl.environment import DEFAULT_DRIVER, TrafficDemand
-from saint_torchrl.environment.actions import gap_of_action, ttc_threshold_of_action
-from saint_torchrl.method.rewards import DEFAULT_TTC_READING
-from saint_torchrl.reproduction.evaluation import make_policy, play_episode
+from saint_torchrl.method.settings import DEFAULT_TTC_READING
 
 SETTINGS = ("merge_inflow", "exit_inflow", "entry_inflow", "penetration_rate")
 
@@ -48,6 +45,11 @@ def shares(counts: collections.Counter, top: int) -> str:
 
 
 def main(cfg: Config) -> None:
+    # torch and TorchRL load here, once the command line is parsed: --help needs neither
+    from saint_torchrl import SumoHighwayEnv
+    from saint_torchrl.environment.actions import gap_of_action, ttc_threshold_of_action
+    from saint_torchrl.reproduction.evaluation import make_policy, play_episode
+
     if cfg.setting not in SETTINGS:
         raise ValueError(f"setting must be one of {SETTINGS}, got {cfg.setting!r}")
     if cfg.method not in ("saint", "zhu"):

@@ -28,8 +28,7 @@ from pathlib import Path
 
 import tyro
 
-from saint_torchrl.reproduction import SweepPlan
-from saint_torchrl.reproduction.claims import claim_verdicts, claims_plan, claims_table, verdict_changes
+from saint_torchrl.reproduction.settings import SweepPlan
 
 
 def block(name: str) -> tuple[str, str]:
@@ -60,6 +59,8 @@ def sweep_plan(results_dir: Path, runs: int | None) -> SweepPlan:
         )
     else:
         plan = SweepPlan()
+    from saint_torchrl.reproduction.claims import claims_plan  # imports torch: not for --help
+
     return claims_plan(plan, runs)
 
 
@@ -73,6 +74,8 @@ def replace_block(document: str, markers: tuple[str, str], text: str, path: Path
 
 
 def main(cfg: Config) -> None:
+    from saint_torchrl.reproduction.claims import claim_verdicts, claims_table, verdict_changes  # torch: not for --help
+
     results_dir = Path(cfg.results)
     plan = sweep_plan(results_dir, cfg.runs)
     path = Path(cfg.markdown)

@@ -15,8 +15,7 @@ import dataclasses
 import tyro
 from tqdm import tqdm
 
-from saint_torchrl import SumoHighwayEnv, TrafficDemand
-from saint_torchrl.reproduction import ConstantActions, RandomActions, base_policy, run_episode
+from saint_torchrl import TrafficDemand
 
 
 @dataclasses.dataclass
@@ -30,6 +29,10 @@ class Config:
 
 
 def main(cfg: Config) -> None:
+    # torch and TorchRL load here, once the command line is parsed: --help needs neither
+    from saint_torchrl import SumoHighwayEnv
+    from saint_torchrl.reproduction import ConstantActions, RandomActions, base_policy, run_episode
+
     fixed = ConstantActions(gap=cfg.fixed_gap)  # an off-grid gap fails here, before any simulation
     policies = {
         "Base (no ACC)": (0.0, lambda seed: base_policy),

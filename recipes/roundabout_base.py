@@ -22,13 +22,10 @@ from pathlib import Path
 
 import numpy as np
 import tyro
-from matplotlib.figure import Figure
 from tqdm import tqdm
 
-from saint_torchrl import HumanDriver, SumoHighwayEnv, TrafficDemand
-from saint_torchrl.environment import DEFAULT_DRIVER, EPISODE_LENGTH, measures
-from saint_torchrl.reproduction import base_policy, play_episode
-from saint_torchrl.reproduction.ranks import rank_correlation
+from saint_torchrl import HumanDriver, TrafficDemand
+from saint_torchrl.environment import DEFAULT_DRIVER, EPISODE_LENGTH
 
 
 @dataclasses.dataclass
@@ -58,6 +55,11 @@ COLUMNS = (
 
 def base_episode(cfg: Config, inflow: float, seed: int) -> dict:
     """One Base episode's counts, split between the entry/exit roads and the ring."""
+    # torch and TorchRL load once there is an episode to simulate: --help needs neither
+    from saint_torchrl import SumoHighwayEnv
+    from saint_torchrl.environment import measures
+    from saint_torchrl.reproduction import base_policy, play_episode
+
     env = SumoHighwayEnv(
         "roundabout",
         penetration_rate=0.0,
@@ -126,6 +128,8 @@ def main(cfg: Config) -> None:
     for m, s in summary.items():
         print(f"{m:>11.0f}" + "".join(f"{s[key]:>11.1f}" for key in COLUMNS))
 
+    from saint_torchrl.reproduction.ranks import rank_correlation  # torch: not for --help
+
     flows = list(cfg.entry_inflows)
     rank = rank_correlation(flows, [summary[m]["entry_events"] for m in flows])
     speed_rank = rank_correlation(flows, [summary[m]["mean_speed"] for m in flows])
@@ -145,6 +149,8 @@ def main(cfg: Config) -> None:
     for (name, value, threshold), ok in zip(checks, passed):
         print(f"  {'PASS' if ok else 'FAIL'}  {name}: {value:.3f} (needs {threshold})")
     print(f"{sum(passed)}/{len(passed)} checks pass")
+
+    from matplotlib.figure import Figure  # matplotlib loads once there is a figure to draw
 
     fig = Figure(figsize=(10, 4))
     ax_near, ax_speed = fig.subplots(1, 2)

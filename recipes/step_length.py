@@ -37,18 +37,13 @@ from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
-import torch
 import tyro
-from matplotlib.figure import Figure
 from tqdm import tqdm
 
-from saint_torchrl import SumoHighwayEnv, TrafficDemand
-from saint_torchrl.environment import DEFAULT_DRIVER, EPISODE_LENGTH, TTC_ACTIONS, ttc_threshold_of_action
-from saint_torchrl.method.rewards import DEFAULT_TTC_READING, PAPER_ALPHA
-from saint_torchrl.method.ttc_readings import best_thresholds, score_thresholds
-from saint_torchrl.reproduction import ConstantActions, base_policy, play_episode
+from saint_torchrl import TrafficDemand
+from saint_torchrl.environment import DEFAULT_DRIVER, EPISODE_LENGTH
+from saint_torchrl.method.settings import DEFAULT_TTC_READING, PAPER_ALPHA
 
-THRESHOLDS = ttc_threshold_of_action(torch.arange(TTC_ACTIONS))  # the action grid, 0..10 s
 METRICS = (
     "backlog_max",
     "backlog_end",
@@ -101,6 +96,15 @@ def jobs(cfg: Config) -> list[Job]:
 
 def run(cfg: Config, job: Job) -> dict:
     """One episode at one step length: the row of ``step_length.csv``."""
+    # torch and TorchRL load in the worker processes that simulate: --help needs neither
+    import torch
+
+    from saint_torchrl import SumoHighwayEnv
+    from saint_torchrl.environment import TTC_ACTIONS, ttc_threshold_of_action
+    from saint_torchrl.method.ttc_readings import best_thresholds, score_thresholds
+    from saint_torchrl.reproduction import ConstantActions, base_policy, play_episode
+
+    thresholds = ttc_threshold_of_action(torch.arange(TTC_ACTIONS))  # the action grid, 0..10 s
     torch.set_num_threads(1)
     env = SumoHighwayEnv(
         cfg.scenario,
@@ -132,11 +136,11 @@ def run(cfg: Config, job: Job) -> dict:
         env.close()
     wall = time.perf_counter() - start
     ttc, near, valid, vehicle = (torch.stack(recorded[key]) for key in (*keys, "vehicle"))
-    counts = score_thresholds(cfg.reading, ttc, near, valid, vehicle, THRESHOLDS, decision_interval=1.0)
+    counts = score_thresholds(cfg.reading, ttc, near, valid, vehicle, thresholds, decision_interval=1.0)
     a1, a2, a3 = PAPER_ALPHA
     rewards = -(a1 * counts.false_positives + a2 * counts.false_negatives + a3 * collisions).numpy()
     # at TTC* = 0 nothing is ever detected, so every near-collision onset is a false negative
-    onsets = int(score_thresholds("event", ttc, near, valid, vehicle, THRESHOLDS[:1]).false_negatives[0])
+    onsets = int(score_thresholds("event", ttc, near, valid, vehicle, thresholds[:1]).false_negatives[0])
     return {
         "step_length": job.step_length,
         "policy": job.policy,
@@ -150,7 +154,7 @@ def run(cfg: Config, job: Job) -> dict:
         "near_events": onsets,
         "near_seconds": float((near & valid).sum()) * job.step_length,
         "collisions": collisions,
-        "best_ttc": best_thresholds(rewards, THRESHOLDS.tolist())[0],
+        "best_ttc": best_thresholds(rewards, thresholds.tolist())[0],
         "wall_s": wall,
     }
 
@@ -187,6 +191,8 @@ def plot(rows: list[dict], cfg: Config, path: Path) -> None:
         "best_ttc": f"best TTC* (s), {cfg.reading} reading",
         "wall_s": "wall time per episode (s)",
     }
+    from matplotlib.figure import Figure  # matplotlib loads once there is a figure to draw
+
     fig = Figure(figsize=(15, 8.5))
     axes = fig.subplots(2, 3).ravel()
     policies = list(dict.fromkeys(row["policy"] for row in rows))
@@ -221,6 +227,8 @@ def plot(rows: list[dict], cfg: Config, path: Path) -> None:
 
 
 def main(cfg: Config) -> None:
+    from saint_torchrl import SumoHighwayEnv  # torch and TorchRL: not for --help
+
     for step in cfg.step_lengths:
         SumoHighwayEnv(cfg.scenario, step_length=step, episode_length=cfg.episode_length).close()  # bad values fail now
     if cfg.workers < 1:

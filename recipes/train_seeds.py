@@ -29,8 +29,7 @@ import tyro
 from tqdm import tqdm
 
 from saint_torchrl.environment import DEFAULT_DRIVER
-from saint_torchrl.method import TrainConfig, train
-from saint_torchrl.method.rewards import DEFAULT_TTC_READING
+from saint_torchrl.method.settings import DEFAULT_TTC_READING, TrainConfig
 
 
 @dataclasses.dataclass
@@ -71,6 +70,8 @@ def configs(cfg: Config) -> list[TrainConfig]:
 
 def train_one(run: TrainConfig) -> dict:
     """One training in a worker process; resumes when the run folder holds a checkpoint."""
+    from saint_torchrl.method import train  # torch and TorchRL load in the workers only: --help needs neither
+
     run = dataclasses.replace(run, resume=(Path(run.out_dir) / "checkpoint.pt").is_file())
     return train(run)
 

@@ -23,30 +23,24 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import itertools
 from collections import defaultdict
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import torch
 import tyro
-from matplotlib.figure import Figure
 from tqdm import tqdm
 
-from saint_torchrl import SumoHighwayEnv, TrafficDemand
-from saint_torchrl.environment import (
-    DECISION_INTERVAL,
-    DEFAULT_DRIVER,
-    EPISODE_LENGTH,
-    TTC_ACTIONS,
-    ttc_threshold_of_action,
-)
-from saint_torchrl.method.rewards import PAPER_ALPHA
-from saint_torchrl.method.ttc_readings import READINGS, score_thresholds
-from saint_torchrl.method.ttc_readings import best_thresholds as best_of_grid
-from saint_torchrl.reproduction import ConstantActions, base_policy, play_episode
+from saint_torchrl import TrafficDemand
+from saint_torchrl.environment import DECISION_INTERVAL, DEFAULT_DRIVER, EPISODE_LENGTH
+from saint_torchrl.method.settings import PAPER_ALPHA, READINGS
 
-THRESHOLDS = ttc_threshold_of_action(torch.arange(TTC_ACTIONS))  # the action grid, 0..10 s
+# torch, TorchRL and matplotlib load in the functions that use them, so that --help needs none of them
+if TYPE_CHECKING:
+    import torch
+
 RECORDED = ("time_to_collision", "near_collision", "valid")
 
 
@@ -90,8 +84,23 @@ def conditions(cfg: Config) -> list[Condition]:
     return base + acc
 
 
+@functools.cache
+def thresholds() -> torch.Tensor:
+    """The action grid of TTC*, 0..10 s."""
+    import torch
+
+    from saint_torchrl.environment import TTC_ACTIONS, ttc_threshold_of_action
+
+    return ttc_threshold_of_action(torch.arange(TTC_ACTIONS))
+
+
 def record(cfg: Config, condition: Condition, seed: int) -> dict[str, torch.Tensor]:
     """One episode's per-decision tensors, cut to the slots ever used: [D, K, U], [D, U], [D]."""
+    import torch
+
+    from saint_torchrl import SumoHighwayEnv
+    from saint_torchrl.reproduction import ConstantActions, base_policy, play_episode
+
     path = Path(cfg.cache_dir) / (
         f"{cfg.scenario}-{condition.policy}-p{condition.penetration_rate:g}-m{condition.merge_inflow:g}"
         f"-main{cfg.mainline_inflow:g}-s{seed}-{cfg.episode_length:g}s-{cfg.driver}.pt"
@@ -139,15 +148,19 @@ def record(cfg: Config, condition: Condition, seed: int) -> dict[str, torch.Tens
 
 
 def rate(recording: dict[str, torch.Tensor], reading: str, decision_interval: float) -> dict[str, np.ndarray]:
-    """Episode totals of FP, FN, TP for every TTC* of the grid: each [len(THRESHOLDS)]."""
+    """Episode totals of FP, FN, TP for every TTC* of the grid: each [len(thresholds())]."""
+    from saint_torchrl.method.ttc_readings import score_thresholds
+
     ttc, near, valid, vehicle = (recording[k] for k in (*RECORDED, "vehicle"))
-    counts = score_thresholds(reading, ttc, near, valid, vehicle, THRESHOLDS, decision_interval=decision_interval)
+    counts = score_thresholds(reading, ttc, near, valid, vehicle, thresholds(), decision_interval=decision_interval)
     return {name: c.numpy() for name, c in zip(("fp", "fn", "tp"), counts)}
 
 
 def best_thresholds(rewards: np.ndarray) -> tuple[float, list[float]]:
     """(the best TTC*, every TTC* tied with it) of R_TTC over the grid (the smallest first)."""
-    return best_of_grid(rewards, THRESHOLDS.tolist())
+    from saint_torchrl.method.ttc_readings import best_thresholds as best_of_grid
+
+    return best_of_grid(rewards, thresholds().tolist())
 
 
 def main(cfg: Config) -> None:
@@ -188,6 +201,8 @@ def read_rows(path: Path) -> list[dict]:
 
 def score_episodes(cfg: Config) -> list[dict]:
     """Records (or loads) every episode and scores it: one row per (episode, reading, TTC*)."""
+    import torch
+
     torch.set_num_threads(1)  # one core for SUMO and the scoring: the machine is shared
     interval = DECISION_INTERVAL  # the env default, which record() uses
     a1, a2, a3 = PAPER_ALPHA
@@ -199,7 +214,7 @@ def score_episodes(cfg: Config) -> list[dict]:
         near_steps = int((recording["near_collision"] & recording["valid"]).sum())
         for reading in cfg.readings:
             totals = rate(recording, reading, interval)
-            for i, threshold in enumerate(THRESHOLDS.tolist()):
+            for i, threshold in enumerate(thresholds().tolist()):
                 fp, fn, tp = (int(totals[k][i]) for k in ("fp", "fn", "tp"))
                 rows.append(
                     {
@@ -248,7 +263,7 @@ def summarize(cfg: Config, curves) -> str:
             agree += max(per_seed) - min(per_seed) <= 0.5
             total += 1
         n = len(bests)
-        zeros, tops = sum(b == 0 for b in bests), sum(b == float(THRESHOLDS[-1]) for b in bests)
+        zeros, tops = sum(b == 0 for b in bests), sum(b == float(thresholds()[-1]) for b in bests)
         lines.append(f"| {reading} | {zeros}/{n} | {tops}/{n} | {len(set(bests))} | {agree}/{total} |")
     return "\n".join(lines)
 
@@ -257,6 +272,8 @@ def plot(cfg: Config, curves, path: Path) -> None:
     readings = [r for r in READINGS if r in cfg.readings]
     cols = 3
     rows = -(-len(readings) // cols)
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(5 * cols, 4.2 * 2 * rows))
     axes = fig.subplots(2 * rows, cols, squeeze=False)
     groups = defaultdict(list)
@@ -298,7 +315,7 @@ def plot(cfg: Config, curves, path: Path) -> None:
             mean = np.mean(curves[reading, condition], axis=0)
             span = mean.max() - mean.min()
             ax.plot(
-                THRESHOLDS.numpy(),
+                thresholds().numpy(),
                 (mean - mean.max()) / (span if span > 0 else 1.0),
                 label=f"{condition.label}, {condition.merge_inflow:g} veh/h",
             )

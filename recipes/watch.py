@@ -17,9 +17,6 @@ import time
 
 import tyro
 
-from saint_torchrl import SumoHighwayEnv
-from saint_torchrl.reproduction import make_policy, play_episode
-
 VIEW = "View #0"
 
 
@@ -41,6 +38,10 @@ class Config:
 
 
 def main(cfg: Config) -> None:
+    # torch and TorchRL load here, once the command line is parsed: --help needs neither
+    from saint_torchrl import SumoHighwayEnv
+    from saint_torchrl.reproduction import make_policy, play_episode
+
     policy = make_policy(cfg.method, cfg.checkpoint if cfg.method != "base" else None)
     rate = 0.0 if cfg.method == "base" else cfg.penetration_rate
     env = SumoHighwayEnv(

@@ -5,23 +5,32 @@ Three layers, each importing only the ones before it: :mod:`saint_torchrl.enviro
 (reward transforms, agents, DQN training) and :mod:`saint_torchrl.reproduction` (the
 paper's experiments, sweeps, statistics, figures and claims; needs the ``harness``
 extra for its figures).
+
+Every name below is imported from its module when first used (PEP 562): ``import
+saint_torchrl`` itself loads neither torch nor TorchRL, only registers the Gymnasium ids.
 """
 
 from __future__ import annotations
 
-from saint_torchrl.environment import (
-    DRIVER_PRESETS,
-    AccVehicle,
-    HumanDriver,
-    Scenario,
-    SumoError,
-    SumoHighwayEnv,
-    TrafficDemand,
-    TrafficSummary,
-    available_scenarios,
-)
-from saint_torchrl.method import ACCReward, RewardTransform, TTCReward, ZhuReward, make_agents, make_env
-from saint_torchrl.method.gymnasium_view import SaintGymEnv, register_gymnasium_envs
+import importlib
+from typing import TYPE_CHECKING
+
+from saint_torchrl.method.gymnasium_registry import register_gymnasium_envs
+
+if TYPE_CHECKING:  # the same names, for type checkers and import-linter; at run time see _MODULES
+    from saint_torchrl.environment import (
+        DRIVER_PRESETS,
+        AccVehicle,
+        HumanDriver,
+        Scenario,
+        SumoError,
+        SumoHighwayEnv,
+        TrafficDemand,
+        TrafficSummary,
+        available_scenarios,
+    )
+    from saint_torchrl.method import ACCReward, RewardTransform, TTCReward, ZhuReward, make_agents, make_env
+    from saint_torchrl.method.gymnasium_view import SaintGymEnv
 
 register_gymnasium_envs()  # gymnasium.make("saint_torchrl/OnRamp-v0") works after `import saint_torchrl`
 
@@ -44,3 +53,34 @@ __all__ = [
     "make_env",
 ]
 __version__ = "0.1.0"
+
+# module -> the names imported from it on first use (the TYPE_CHECKING imports above, as data)
+_MODULES = {
+    "saint_torchrl.environment": (
+        "DRIVER_PRESETS",
+        "AccVehicle",
+        "HumanDriver",
+        "Scenario",
+        "SumoError",
+        "SumoHighwayEnv",
+        "TrafficDemand",
+        "TrafficSummary",
+        "available_scenarios",
+    ),
+    "saint_torchrl.method": ("ACCReward", "RewardTransform", "TTCReward", "ZhuReward", "make_agents", "make_env"),
+    "saint_torchrl.method.gymnasium_view": ("SaintGymEnv",),
+}
+_EXPORTS = {name: module for module, names in _MODULES.items() for name in names}
+
+
+def __getattr__(name: str) -> object:
+    """Imports ``name``'s module on first use (PEP 562) and keeps the name here."""
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(_EXPORTS[name]), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import importlib
 import inspect
 import os
 import runpy
@@ -85,8 +86,8 @@ def test_every_script_explains_every_flag(script, monkeypatch, capsys):
 )
 def test_library_configs_explain_every_field(config):
     module_name, class_name = config.split(":")
-    module = __import__(module_name, fromlist=[class_name])
-    assert not fields_without_help(inspect.getsource(module), class_name)
+    cls = getattr(importlib.import_module(module_name), class_name)
+    assert not fields_without_help(inspect.getsource(sys.modules[cls.__module__]), class_name)  # where it is written
 
 
 def test_the_library_prints_nothing_and_draws_no_bars():
@@ -112,3 +113,124 @@ def test_importing_the_package_changes_no_matplotlib_backend():
         check=True,
     ).stdout
     assert out.strip().lower() == "svg"
+
+
+# What a recipe's --help must not load: it parses a config dataclass and prints, nothing more.
+HEAVY = ("torch", "tensordict", "torchrl", "ray", "matplotlib", "wandb")
+RECIPES = sorted(ROOT.glob("recipes/*.py"))
+PACKAGES = ("saint_torchrl", "saint_torchrl.environment", "saint_torchrl.method", "saint_torchrl.reproduction")
+
+
+def modules_loaded_by(code: str, *args: str) -> list[str]:
+    """The HEAVY modules a fresh interpreter holds after running ``code`` (a test of imports, not of time)."""
+    report = f"\nimport sys; print(sorted(m for m in {HEAVY!r} if m in sys.modules))"
+    out = subprocess.run(
+        [sys.executable, "-c", code + report, *args], capture_output=True, text=True, check=True, cwd=ROOT
+    ).stdout
+    return ast.literal_eval(out.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("recipe", RECIPES, ids=lambda p: p.name)
+def test_a_recipes_help_loads_no_torch(recipe):
+    """``--help`` imports the config's torch-free modules only (torch alone takes seconds to import)."""
+    code = (
+        "import runpy, sys\n"
+        "sys.argv = [sys.argv[1], '--help']\n"
+        "try:\n"
+        "    runpy.run_path(sys.argv[0], run_name='__main__')\n"
+        "except SystemExit as done:\n"
+        "    assert done.code == 0, done.code"
+    )
+    assert modules_loaded_by(code, str(recipe)) == []
+
+
+def test_importing_the_package_and_the_configs_loads_no_torch():
+    code = (
+        f"import {', '.join(PACKAGES)}, saint_torchrl.method.settings, saint_torchrl.reproduction.settings\n"
+        "import gymnasium\n"
+        "assert gymnasium.spec('saint_torchrl/OnRamp-v0').kwargs == {'scenario': 'onramp'}  # registered all the same"
+    )
+    assert modules_loaded_by(code) == []
+
+
+def type_checking_imports(module) -> dict[str, str]:
+    """name -> module of the ``if TYPE_CHECKING:`` imports of a package's ``__init__``."""
+    tree = ast.parse(inspect.getsource(module))
+    blocks = [node for node in tree.body if isinstance(node, ast.If) and ast.unparse(node.test) == "TYPE_CHECKING"]
+    return {
+        alias.asname or alias.name: node.module
+        for block in blocks
+        for node in block.body
+        if isinstance(node, ast.ImportFrom) and node.module
+        for alias in node.names
+    }
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_lazy_packages_export_what_they_declare(package):
+    """Each package's names resolve on first use to the objects of the modules it says (PEP 562)."""
+    module = importlib.import_module(package)
+    exports = module._EXPORTS
+    assert sorted(exports) == sorted(module.__all__)
+    assert type_checking_imports(module) == exports  # what type checkers see is what runs
+    for name, source in exports.items():
+        assert getattr(module, name) is getattr(importlib.import_module(source), name), name
+    assert set(module.__all__) <= set(dir(module))
+    with pytest.raises(AttributeError):
+        module.not_a_name  # noqa: B018
+
+
+@pytest.mark.parametrize(
+    "old, new",
+    [
+        ("saint_torchrl.method.trainer:TrainConfig", "saint_torchrl.method.settings:TrainConfig"),
+        ("saint_torchrl.method.runs:RunConfig", "saint_torchrl.method.settings:RunConfig"),
+        ("saint_torchrl.method.runs:COLLECTOR_BACKENDS", "saint_torchrl.method.settings:COLLECTOR_BACKENDS"),
+        (
+            "saint_torchrl.method.runs:SETTINGS_BEFORE_THEY_EXISTED",
+            "saint_torchrl.method.settings:SETTINGS_BEFORE_THEY_EXISTED",
+        ),
+        ("saint_torchrl.method.training:AgentSettings", "saint_torchrl.method.settings:AgentSettings"),
+        ("saint_torchrl.method.training:METHODS", "saint_torchrl.method.settings:METHODS"),
+        ("saint_torchrl.method.training:TTC_PERIOD", "saint_torchrl.method.settings:TTC_PERIOD"),
+        ("saint_torchrl.method.ppo:PPOConfig", "saint_torchrl.method.settings:PPOConfig"),
+        ("saint_torchrl.method.ppo:PPOSettings", "saint_torchrl.method.settings:PPOSettings"),
+        ("saint_torchrl.method.rewards:PAPER_ALPHA", "saint_torchrl.method.settings:PAPER_ALPHA"),
+        ("saint_torchrl.method.rewards:PAPER_BETA", "saint_torchrl.method.settings:PAPER_BETA"),
+        ("saint_torchrl.method.rewards:ZHU_TTC_THRESHOLD", "saint_torchrl.method.settings:ZHU_TTC_THRESHOLD"),
+        ("saint_torchrl.method.rewards:DEFAULT_TTC_READING", "saint_torchrl.method.settings:DEFAULT_TTC_READING"),
+        ("saint_torchrl.method.rewards:LEGACY_TTC_READING", "saint_torchrl.method.settings:LEGACY_TTC_READING"),
+        ("saint_torchrl.method.rewards:EFFICIENCY_READINGS", "saint_torchrl.method.settings:EFFICIENCY_READINGS"),
+        ("saint_torchrl.method.rewards:DEFAULT_EFFICIENCY", "saint_torchrl.method.settings:DEFAULT_EFFICIENCY"),
+        ("saint_torchrl.method.ttc_readings:READINGS", "saint_torchrl.method.settings:READINGS"),
+        ("saint_torchrl.method.ttc_readings:check_reading", "saint_torchrl.method.settings:check_reading"),
+        ("saint_torchrl.method.gymnasium_view:GYM_IDS", "saint_torchrl.method.gymnasium_registry:GYM_IDS"),
+        (
+            "saint_torchrl.method.gymnasium_view:register_gymnasium_envs",
+            "saint_torchrl.method.gymnasium_registry:register_gymnasium_envs",
+        ),
+        ("saint_torchrl.reproduction.plan:SweepPlan", "saint_torchrl.reproduction.settings:SweepPlan"),
+        (
+            "saint_torchrl.reproduction.evaluation:EVALUATION_METHODS",
+            "saint_torchrl.reproduction.settings:EVALUATION_METHODS",
+        ),
+        *(
+            (f"saint_torchrl.reproduction.experiments:{name}", f"saint_torchrl.reproduction.settings:{name}")
+            for name in (
+                "EXPERIMENT_NAMES",
+                "OPTIONAL_EXPERIMENTS",
+                "PENETRATION_RATES",
+                "MERGE_INFLOWS",
+                "EXIT_INFLOWS",
+                "ENTRY_INFLOWS",
+                "DECISION_INTERVALS",
+                "TTC_THRESHOLDS",
+            )
+        ),
+    ],
+    ids=lambda pair: pair,
+)
+def test_the_settings_are_still_importable_from_their_old_homes(old, new):
+    """Written once in a torch-free module; every earlier import keeps working and names the same object."""
+    (old_module, name), (new_module, new_name) = old.split(":"), new.split(":")
+    assert getattr(importlib.import_module(old_module), name) is getattr(importlib.import_module(new_module), new_name)

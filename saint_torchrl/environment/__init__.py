@@ -17,40 +17,42 @@ one, never the reverse; ``pyproject.toml`` holds the contract that CI checks).
  traffic        one interval of SUMO arrays -> ``traffic`` and the 13 features
  highway        ``SumoHighwayEnv``, the TorchRL env
 =============  ===================================================================
+
+The names below are imported from their modules when first used (PEP 562), so that
+``import saint_torchrl.environment.demand`` (a config's defaults) does not load torch.
 """
 
 from __future__ import annotations
 
-from saint_torchrl.environment.actions import (
-    GAP_ACTIONS,
-    MAX_GAP,
-    MAX_TTC_THRESHOLD,
-    MIN_GAP,
-    TTC_ACTIONS,
-    action_of_gap,
-    action_of_ttc_threshold,
-    gap_of_action,
-    ttc_threshold_of_action,
-)
-from saint_torchrl.environment.demand import (
-    CAR_FOLLOW_MODELS,
-    DEFAULT_DRIVER,
-    DRIVER_PRESETS,
-    LEGACY_DRIVER,
-    AccVehicle,
-    HumanDriver,
-    TrafficDemand,
-)
-from saint_torchrl.environment.highway import (
-    DECISION_INTERVAL,
-    EPISODE_LENGTH,
-    STEP_LENGTH,
-    TRAFFIC_SETTINGS,
-    SumoHighwayEnv,
-)
-from saint_torchrl.environment.scenarios import Scenario, available_scenarios
-from saint_torchrl.environment.sumo import SumoError
-from saint_torchrl.environment.traffic import TrafficSummary
+import importlib
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # the same names, for type checkers and import-linter; at run time see _MODULES
+    from saint_torchrl.environment.actions import (
+        GAP_ACTIONS,
+        MAX_GAP,
+        MAX_TTC_THRESHOLD,
+        MIN_GAP,
+        TTC_ACTIONS,
+        action_of_gap,
+        action_of_ttc_threshold,
+        gap_of_action,
+        ttc_threshold_of_action,
+    )
+    from saint_torchrl.environment.conditions import DECISION_INTERVAL, EPISODE_LENGTH, STEP_LENGTH, TRAFFIC_SETTINGS
+    from saint_torchrl.environment.demand import (
+        CAR_FOLLOW_MODELS,
+        DEFAULT_DRIVER,
+        DRIVER_PRESETS,
+        LEGACY_DRIVER,
+        AccVehicle,
+        HumanDriver,
+        TrafficDemand,
+    )
+    from saint_torchrl.environment.highway import SumoHighwayEnv
+    from saint_torchrl.environment.scenarios import Scenario, available_scenarios
+    from saint_torchrl.environment.sumo import SumoError
+    from saint_torchrl.environment.traffic import TrafficSummary
 
 __all__ = [
     "CAR_FOLLOW_MODELS",
@@ -79,3 +81,46 @@ __all__ = [
     "gap_of_action",
     "ttc_threshold_of_action",
 ]
+
+# module -> the names imported from it on first use (the TYPE_CHECKING imports above, as data)
+_MODULES = {
+    "saint_torchrl.environment.actions": (
+        "GAP_ACTIONS",
+        "MAX_GAP",
+        "MAX_TTC_THRESHOLD",
+        "MIN_GAP",
+        "TTC_ACTIONS",
+        "action_of_gap",
+        "action_of_ttc_threshold",
+        "gap_of_action",
+        "ttc_threshold_of_action",
+    ),
+    "saint_torchrl.environment.conditions": ("DECISION_INTERVAL", "EPISODE_LENGTH", "STEP_LENGTH", "TRAFFIC_SETTINGS"),
+    "saint_torchrl.environment.demand": (
+        "CAR_FOLLOW_MODELS",
+        "DEFAULT_DRIVER",
+        "DRIVER_PRESETS",
+        "LEGACY_DRIVER",
+        "AccVehicle",
+        "HumanDriver",
+        "TrafficDemand",
+    ),
+    "saint_torchrl.environment.highway": ("SumoHighwayEnv",),
+    "saint_torchrl.environment.scenarios": ("Scenario", "available_scenarios"),
+    "saint_torchrl.environment.sumo": ("SumoError",),
+    "saint_torchrl.environment.traffic": ("TrafficSummary",),
+}
+_EXPORTS = {name: module for module, names in _MODULES.items() for name in names}
+
+
+def __getattr__(name: str) -> object:
+    """Imports ``name``'s module on first use (PEP 562) and keeps the name here."""
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(_EXPORTS[name]), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

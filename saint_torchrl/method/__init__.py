@@ -13,23 +13,24 @@ It imports the environment layer and nothing above it.
  training       builders: env + rewards, ``Learner`` per agent, replay buffers,
                 checkpoints and policy files
  trainer        ``TrainConfig`` and ``train``: the DQN training loop
+ settings       the config dataclasses and the constants they default to, torch-free
 =============  ===================================================================
+
+The names below are imported from their modules when first used (PEP 562), so that a
+recipe's ``--help`` (``method.settings``) does not load torch.
 """
 
 from __future__ import annotations
 
-from saint_torchrl.method.agents import ConstantThreshold, GreedyDecision, make_hierarchical_policy
-from saint_torchrl.method.rewards import ACCReward, RewardTransform, TTCReward, ZhuReward
-from saint_torchrl.method.trainer import TrainConfig, train
-from saint_torchrl.method.training import (
-    AgentSettings,
-    Agents,
-    Learner,
-    load_agents,
-    load_greedy_policy,
-    make_agents,
-    make_env,
-)
+import importlib
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # the same names, for type checkers and import-linter; at run time see _MODULES
+    from saint_torchrl.method.agents import ConstantThreshold, GreedyDecision, make_hierarchical_policy
+    from saint_torchrl.method.rewards import ACCReward, RewardTransform, TTCReward, ZhuReward
+    from saint_torchrl.method.settings import AgentSettings, TrainConfig
+    from saint_torchrl.method.trainer import train
+    from saint_torchrl.method.training import Agents, Learner, load_agents, load_greedy_policy, make_agents, make_env
 
 __all__ = [
     "ACCReward",
@@ -49,3 +50,33 @@ __all__ = [
     "make_hierarchical_policy",
     "train",
 ]
+
+# module -> the names imported from it on first use (the TYPE_CHECKING imports above, as data)
+_MODULES = {
+    "saint_torchrl.method.agents": ("ConstantThreshold", "GreedyDecision", "make_hierarchical_policy"),
+    "saint_torchrl.method.rewards": ("ACCReward", "RewardTransform", "TTCReward", "ZhuReward"),
+    "saint_torchrl.method.settings": ("AgentSettings", "TrainConfig"),
+    "saint_torchrl.method.trainer": ("train",),
+    "saint_torchrl.method.training": (
+        "Agents",
+        "Learner",
+        "load_agents",
+        "load_greedy_policy",
+        "make_agents",
+        "make_env",
+    ),
+}
+_EXPORTS = {name: module for module, names in _MODULES.items() for name in names}
+
+
+def __getattr__(name: str) -> object:
+    """Imports ``name``'s module on first use (PEP 562) and keeps the name here."""
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(_EXPORTS[name]), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

@@ -23,6 +23,7 @@ from torchrl.envs import Compose, TransformedEnv
 from saint_torchrl.environment.actions import GAP_ACTIONS, TTC_ACTIONS
 from saint_torchrl.environment.highway import SumoHighwayEnv
 from saint_torchrl.environment.traffic import DECISION_KEYS, OBSERVATION_SIZE, TrafficSummary
+from saint_torchrl.method.gymnasium_registry import GYM_IDS, register_gymnasium_envs  # re-exported (torch-free)
 from saint_torchrl.method.rewards import ACCReward, TTCReward, ZhuReward
 
 __all__ = ["GYM_IDS", "REWARDS", "SaintGymEnv", "register_gymnasium_envs"]
@@ -32,11 +33,6 @@ REWARDS = {
     "acc": (lambda: ACCReward(), ("acc", "reward")),  # SAINT-ACC's R_ACC, TTC* from the action
     "ttc": (lambda: TTCReward(), ("ttc", "reward")),  # SAINT-ACC's R_TTC (default reading)
     "zhu": (lambda: ZhuReward(), ("acc", "reward")),  # Zhu et al. (2020), TTC* fixed at 4 s
-}
-GYM_IDS = {
-    "saint_torchrl/OnRamp-v0": "onramp",
-    "saint_torchrl/OffRamp-v0": "offramp",
-    "saint_torchrl/Roundabout-v0": "roundabout",
 }
 
 
@@ -71,7 +67,7 @@ class SaintGymEnv(gymnasium.Env):
         (13,)
         >>> observation, reward, terminated, truncated, info = env.step({"acc": 9, "ttc": 8})
         >>> sorted(info)[:3]
-        ['arrivals', 'collisions', 'congested_travel_time']
+        ['arrivals', 'collisions', 'congested_delay']
         >>> env.close()
     """
 
@@ -153,12 +149,3 @@ class SaintGymEnv(gymnasium.Env):
         self._env.close(raise_if_closed=False)
         if self._frame_dir is not None:
             self._frame_dir.cleanup()
-
-
-def register_gymnasium_envs() -> None:
-    """Registers :data:`GYM_IDS` with Gymnasium (done on ``import saint_torchrl``; idempotent)."""
-    for gym_id, scenario in GYM_IDS.items():
-        if gym_id not in gymnasium.registry:
-            gymnasium.register(
-                id=gym_id, entry_point="saint_torchrl.method.gymnasium_view:SaintGymEnv", kwargs={"scenario": scenario}
-            )

@@ -29,73 +29,20 @@ from saint_torchrl.method.agents import (
     acc_next_observation,
     make_hierarchical_policy,
 )
-from saint_torchrl.method.rewards import ZHU_TTC_THRESHOLD
-from saint_torchrl.method.runs import ProgressFactory, RunConfig, TrainingRun
-from saint_torchrl.method.training import METHODS, TTC_PERIOD, Agents, AgentSettings, ttc_periods
+from saint_torchrl.method.runs import ProgressFactory, TrainingRun
+from saint_torchrl.method.settings import (  # PPOConfig, PPOSettings: torch-free, for --help; re-exported here
+    METHODS,
+    TTC_PERIOD,
+    ZHU_TTC_THRESHOLD,
+    PPOConfig,
+    PPOSettings,
+)
+from saint_torchrl.method.training import Agents, ttc_periods
 
 __all__ = ["PPOConfig", "PPOLearner", "PPOSettings", "make_ppo_agents", "ppo_update", "train_ppo"]
 
 PPO_KEYS = ("action_log_prob", "state_value", "advantage", "value_target")
 LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")
-
-
-@dataclasses.dataclass(frozen=True)
-class PPOSettings:
-    """The PPO learners' hyperparameters: networks, GAE, the clipped loss and its updates, written once.
-
-    ``PPOConfig.agent`` holds one (``recipes/saint_ppo.py``'s ``--agent.*`` flags);
-    :func:`make_ppo_agents` and :func:`ppo_update` take it whole.
-
-    Examples:
-        >>> PPOSettings().hidden, PPOSettings(lr=1e-3).lr
-        (64, 0.001)
-    """
-
-    epochs: int = 10  # passes over each batch
-    minibatch_size: int = 64  # decisions per gradient step
-    hidden: int = 64  # units of the policy's and the value network's hidden layer
-    gamma: float = AgentSettings.gamma  # discount per ACC decision (Table 1, as the DQN agents)
-    lmbda: float = 0.95  # GAE's lambda
-    lr: float = 3e-4  # Adam learning rate, actor and critic
-    clip_epsilon: float = 0.2  # PPO's ratio clip
-    entropy_coef: float = 0.01  # weight of the entropy bonus
-    critic_coef: float = 1.0  # weight of the value loss
-    max_grad_norm: float = 0.5  # gradient clipping per step
-
-    def validate(self) -> None:
-        """Raises ``ValueError`` naming the field (as its ``--agent.`` flag) and its allowed values."""
-        for name in ("epochs", "minibatch_size", "hidden"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"agent.{name} must be >= 1, got {getattr(self, name)}")
-        for name in ("gamma", "lmbda"):
-            if not 0 < getattr(self, name) <= 1:
-                raise ValueError(f"agent.{name} must be in (0, 1], got {getattr(self, name)}")
-        for name in ("lr", "clip_epsilon", "max_grad_norm"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"agent.{name} must be > 0, got {getattr(self, name)}")
-
-
-@dataclasses.dataclass
-class PPOConfig(RunConfig):
-    """Every hyperparameter of a PPO training run: the DQN recipe's run fields, PPO's batch and ``agent``.
-
-    Examples:
-        >>> PPOConfig(seed=3).run_dir()
-        PosixPath('runs/ppo-saint-onramp-s3')
-        >>> PPOConfig(agent=PPOSettings(epochs=4)).agent.epochs
-        4
-    """
-
-    frames_per_batch: int = 840  # decisions per on-policy batch, all workers together (2 episodes)
-    agent: PPOSettings = PPOSettings()  # the PPO learners' hyperparameters
-
-    algorithm = "ppo"
-    run_prefix = "ppo"
-
-    def validate(self) -> None:
-        """Raises ``ValueError`` naming the field and its allowed values."""
-        super().validate()
-        self.agent.validate()
 
 
 @dataclasses.dataclass

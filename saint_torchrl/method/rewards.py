@@ -37,6 +37,15 @@ from torchrl.envs import EnvBase, Transform, TransformedEnv
 from saint_torchrl.environment import measures
 from saint_torchrl.environment.actions import ttc_threshold_of_action
 from saint_torchrl.environment.safety import TIME_TO_COLLISION, SafetyMeasure, safety_measure
+from saint_torchrl.method.settings import (  # written there, torch-free, for the configs; re-exported here
+    DEFAULT_EFFICIENCY,
+    DEFAULT_TTC_READING,
+    EFFICIENCY_READINGS,
+    LEGACY_TTC_READING,
+    PAPER_ALPHA,
+    PAPER_BETA,
+    ZHU_TTC_THRESHOLD,
+)
 from saint_torchrl.method.ttc_readings import STATEFUL_READINGS, Counts, WarningState, check_reading, score
 
 __all__ = [
@@ -57,26 +66,10 @@ __all__ = [
 
 TRAFFIC = "traffic"
 THRESHOLD_KEY = ("ttc", "threshold")
-# Zhu et al. 2020 (TR-C 117:102662): lognormal fit of human time headways, and the fixed TTC*
+# Zhu et al. 2020 (TR-C 117:102662): lognormal fit of human time headways. The fixed TTC*
+# (ZHU_TTC_THRESHOLD), the weights (PAPER_ALPHA, PAPER_BETA) and the readings of R_TTC and R_e
+# (DEFAULT_TTC_READING, EFFICIENCY_READINGS, ...) are written in method.settings, torch-free.
 ZHU_MU, ZHU_SIGMA = 0.422618, 0.43659
-ZHU_TTC_THRESHOLD = 4.0  # s
-PAPER_ALPHA = (1.0, 2.0, 10.0)  # R_TTC weights of FP, FN, collisions (section 4.1)
-PAPER_BETA = (1.0, 1.0, 1.0)  # R_ACC weights of efficiency, safety, comfort (section 4.2)
-# What one FP / FN of R_TTC is (method.ttc_readings). "event" (a warning or a
-# near-collision onset is one record, same instant) is the reading whose best TTC* is
-# interior and moves with the traffic under both driver calibrations in the no-learning
-# study (docs/ttc_readings.md); "predictive" is degenerate (TTC* = 10 s) in heavy merging
-# under the paper-regime drivers. The literal per-sub-step "instantaneous" reading (the
-# default before) stays available.
-DEFAULT_TTC_READING = "event"
-# What R_e compares (ACCReward(efficiency=...)): "mainline_speed", the segment length over the
-# mainline's space-mean speed against segment_length / congested_speed (the reading of every
-# run before R_e was a setting); "segment_delay", the paper's words ("the average delay to pass
-# a given highway segment"): the mean delay of every vehicle on the segment, merging and
-# exiting ones included, against the delay of passing it at the congested speed.
-EFFICIENCY_READINGS = ("mainline_speed", "segment_delay")
-DEFAULT_EFFICIENCY = "mainline_speed"
-LEGACY_TTC_READING = "instantaneous"  # what runs recorded before the reading was a setting used
 
 
 # each R_e reading's (measured, congested) traffic entries

@@ -1,12 +1,13 @@
 """What every training run shares, whatever its algorithm: config, collection, logs, checkpoints.
 
-:class:`RunConfig` holds the fields of a run that do not depend on the algorithm (what
-to train, the budget, the output); ``TrainConfig`` (DQN) and ``PPOConfig`` add their
-own. :class:`TrainingRun` is the plumbing of one run: its folder, the collector (one
-SUMO per worker process when ``workers > 1``, each worker's exploration seeded), the
-csv/wandb loggers, the per-batch traffic metrics and episode counts, atomic
-checkpoints and ``resume``, ``policy.pt`` and ``summary.json``. The algorithms' loops
-(``trainer.train``, ``ppo.train_ppo``) read top to bottom around it.
+:class:`RunConfig` (written torch-free in :mod:`saint_torchrl.method.settings`) holds the
+fields of a run that do not depend on the algorithm (what to train, the budget, the
+output); ``TrainConfig`` (DQN) and ``PPOConfig`` add their own. :class:`TrainingRun` is
+the plumbing of one run: its folder, the collector (one SUMO per worker process when
+``workers > 1``, each worker's exploration seeded), the csv/wandb loggers, the per-batch
+traffic metrics and episode counts, atomic checkpoints and ``resume``, ``policy.pt`` and
+``summary.json``. The algorithms' loops (``trainer.train``, ``ppo.train_ppo``) read top to
+bottom around it.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import os
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any, ClassVar, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 import torch
@@ -28,25 +29,14 @@ from torchrl.collectors import Collector
 from torchrl.envs import EnvBase
 from torchrl.record.loggers import CSVLogger, WandbLogger
 
-from saint_torchrl.environment.conditions import DECISION_INTERVAL, EPISODE_LENGTH, TRAFFIC_SETTINGS, unused_settings
-from saint_torchrl.environment.demand import DEFAULT_DRIVER, LEGACY_DRIVER, HumanDriver, TrafficDemand
+from saint_torchrl.environment.conditions import unused_settings
 from saint_torchrl.environment.sumo import SumoError
-from saint_torchrl.method.rewards import (
-    DEFAULT_TTC_READING,
-    LEGACY_TTC_READING,
-    PAPER_ALPHA,
-    PAPER_BETA,
-    ZHU_TTC_THRESHOLD,
+from saint_torchrl.method.settings import (  # torch-free, for the recipes' --help; re-exported here
+    COLLECTOR_BACKENDS,
+    SETTINGS_BEFORE_THEY_EXISTED,
+    RunConfig,
 )
-from saint_torchrl.method.training import (
-    METHODS,
-    TTC_PERIOD,
-    load_checkpoint,
-    make_env,
-    policy_state,
-    save_checkpoint,
-)
-from saint_torchrl.method.ttc_readings import check_reading
+from saint_torchrl.method.training import load_checkpoint, make_env, policy_state, save_checkpoint
 
 __all__ = [
     "ATTEMPTS",
@@ -61,8 +51,6 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-LOGGERS = ("csv", "wandb", "both", "none")
-COLLECTOR_BACKENDS = ("process", "ray")  # where a multi-worker run's collector workers live
 # The one failure policy, of training episodes (TrainingRun.batches) and evaluation runs
 # (reproduction.sweeps): what fails is tried once more from its seed, then recorded as failed
 # and the work goes on with the next one.
@@ -94,87 +82,7 @@ def retry_after(attempt: int) -> bool:
     return attempt < ATTEMPTS
 
 
-@dataclasses.dataclass
-class RunConfig:
-    """The fields every training run has, whatever the algorithm (see ``TrainConfig``, ``PPOConfig``)."""
-
-    # what to train
-    method: str = "saint"  # "saint" (TTC + ACC agents) or "zhu" (ACC agent, TTC* = 4 s)
-    scenario: str = "onramp"  # a catalogue scenario: "onramp", "offramp" or "roundabout"
-    penetration_rate: float = TrafficDemand.penetration_rate  # share of equipped vehicles, 0..1
-    merge_inflow: float = TrafficDemand.merge_inflow  # veh/h entering from the on-ramp
-    exit_inflow: float = TrafficDemand.exit_inflow  # veh/h leaving by the off-ramp
-    mainline_inflow: float = TrafficDemand.mainline_inflow  # veh/h per mainline lane (paper)
-    entry_inflow: float = TrafficDemand.entry_inflow  # veh/h entering at each arm of the roundabout
-    driver: str = DEFAULT_DRIVER  # the human drivers' calibration: "paper-regime" or "v1" (docs/calibration.md)
-    decision_interval: float = DECISION_INTERVAL  # s between ACC decisions (paper)
-    episode_length: float = EPISODE_LENGTH  # s of simulated time per episode (paper: 7 min)
-    seed: int = 0  # seeds torch and the env's episodes
-    # budget and collection
-    total_frames: int = 42_000  # ACC decisions in all (100 episodes of 420)
-    frames_per_batch: int = 10  # decisions per collector iteration, all workers together
-    workers: int = 1  # > 1: one SUMO per worker process
-    backend: str = "process"  # where workers run: "process" (this machine) or "ray" (pip install -e ".[ray]")
-    ray_address: str = ""  # the Ray cluster ("auto", "ray://head:10001"); empty: a local one
-    # rewards and hierarchy
-    alpha: tuple[float, float, float] = PAPER_ALPHA  # R_TTC weights: false positives, false negatives, collisions
-    beta: tuple[float, float, float] = PAPER_BETA  # R_ACC weights: efficiency, safety, comfort
-    ttc_period: int = TTC_PERIOD  # the TTC agent decides every K ACC decisions
-    zhu_threshold: float = ZHU_TTC_THRESHOLD  # s, Zhu's fixed TTC*
-    ttc_reading: str = DEFAULT_TTC_READING  # what one FP / FN of R_TTC is (docs/ttc_readings.md)
-    # output
-    logger: str = "csv"  # "csv", "wandb" (offline without an API key), "both" or "none"
-    out_dir: str = ""  # run directory; default runs/<method>-<scenario>-s<seed> (PPO: runs/ppo-...)
-    checkpoint_frames: int = 4200  # decisions between checkpoints and at the end; whole episodes resume bit-identically
-    resume: bool = False  # go on from out_dir's checkpoint.pt
-    progress: bool = True  # show a progress bar (drawn by the recipe, through train's progress)
-    torch_threads: int = 1  # tiny MLPs: more threads only contend with SUMO for cores
-
-    algorithm: ClassVar[str] = "dqn"  # what trains the run: its saved config's "algorithm" (load_agents rebuilds it)
-    run_prefix: ClassVar[str] = ""  # the run folder's prefix (runs/<prefix>-<method>-...): none for DQN runs
-
-    @property
-    def remote_workers(self) -> bool:
-        """Whether the envs (and the policy's copies) live in other processes than the learner."""
-        return self.workers > 1 or self.backend == "ray"
-
-    def run_dir(self) -> Path:
-        prefix = f"{self.run_prefix}-" if self.run_prefix else ""
-        return Path(self.out_dir or f"runs/{prefix}{self.method}-{self.scenario}-s{self.seed}")
-
-    def env_kwargs(self) -> dict:
-        """The env settings of this run (for :func:`~saint_torchrl.method.training.make_env`): its traffic condition."""
-        return {name: getattr(self, name) for name in TRAFFIC_SETTINGS}
-
-    def validate(self) -> None:
-        """Raises ``ValueError`` naming the field and its allowed values."""
-        if self.method not in METHODS:
-            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
-        check_reading(self.ttc_reading, name="ttc_reading")
-        HumanDriver.preset(self.driver)  # an unknown preset fails here, listing the presets
-        if self.logger not in LOGGERS:
-            raise ValueError(f"logger must be one of {LOGGERS}, got {self.logger!r}")
-        if self.backend not in COLLECTOR_BACKENDS:
-            raise ValueError(f"backend must be one of {COLLECTOR_BACKENDS}, got {self.backend!r}")
-        for name in ("total_frames", "frames_per_batch", "checkpoint_frames", "workers", "ttc_period"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.frames_per_batch % self.workers:
-            raise ValueError(
-                f"frames_per_batch ({self.frames_per_batch}) must be a multiple of workers ({self.workers})"
-            )
-        if (self.frames_per_batch // self.workers) % self.ttc_period:
-            raise ValueError(
-                f"frames_per_batch / workers ({self.frames_per_batch // self.workers}) must be a "
-                f"multiple of ttc_period ({self.ttc_period})"
-            )
-
-
 # what may differ between a run and its resumption
-# Settings added after runs were already recorded, with the value those runs used: a
-# checkpoint that lacks one resumes (and is checked) with that value, not today's default.
-# Before the roundabout no run had an entry flow; the ramps' runs record 0.0 for it (RunSpec).
-SETTINGS_BEFORE_THEY_EXISTED = {"ttc_reading": LEGACY_TTC_READING, "driver": LEGACY_DRIVER, "entry_inflow": 0.0}
 RESUME_FREE = {
     "total_frames",
     "resume",

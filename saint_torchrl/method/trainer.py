@@ -1,7 +1,8 @@
 """The DQN training loop of SAINT-ACC and of the Zhu baseline, top to bottom.
 
-:class:`TrainConfig` holds every hyperparameter (defaults: the paper's Table 1, nested as
-``agent``, and section 5) and is the command line of ``recipes/saint_acc.py`` and ``recipes/zhu.py``.
+:class:`TrainConfig` (written torch-free in :mod:`saint_torchrl.method.settings`) holds every
+hyperparameter (defaults: the paper's Table 1, nested as ``agent``, and section 5) and is the
+command line of ``recipes/saint_acc.py`` and ``recipes/zhu.py``.
 :func:`train` collects with TorchRL's ``Collector`` (one SUMO per worker process when
 ``workers > 1``), fills one replay buffer per agent, updates both DQN losses, logs to
 csv and/or an offline wandb run, and checkpoints atomically so that ``resume`` goes on
@@ -12,48 +13,12 @@ A run directory holds the logs, ``checkpoint.pt`` (everything needed to resume),
 
 from __future__ import annotations
 
-import dataclasses
-
 from saint_torchrl.method.agents import acc_next_observation
-from saint_torchrl.method.runs import ProgressBar, ProgressFactory, RunConfig, TrainingRun
-from saint_torchrl.method.training import (
-    TRANSITION_KEYS,
-    AgentSettings,
-    make_agents,
-    make_replay_buffer,
-    ttc_transitions,
-)
+from saint_torchrl.method.runs import ProgressBar, ProgressFactory, TrainingRun
+from saint_torchrl.method.settings import TrainConfig  # torch-free, for the recipes' --help; re-exported here
+from saint_torchrl.method.training import TRANSITION_KEYS, make_agents, make_replay_buffer, ttc_transitions
 
 __all__ = ["ProgressBar", "ProgressFactory", "TrainConfig", "train"]
-
-
-@dataclasses.dataclass
-class TrainConfig(RunConfig):
-    """Every hyperparameter of a DQN training run; each field is a command-line flag of the recipes.
-
-    The agents' hyperparameters (Table 1) are one :class:`~saint_torchrl.method.training.AgentSettings`
-    in ``agent``, handed whole to ``make_agents``; on the command line they are ``--agent.hidden``,
-    ``--agent.lr``, ...
-
-    Examples:
-        >>> cfg = TrainConfig(method="zhu", total_frames=20, episode_length=10, logger="none")
-        >>> cfg.run_dir()
-        PosixPath('runs/zhu-onramp-s0')
-        >>> TrainConfig(agent=AgentSettings(lr=3e-4)).agent.lr
-        0.0003
-    """
-
-    # DQN collection
-    updates_per_frame: float = 1.0  # gradient steps per collected decision
-    warmup_frames: int = 256  # transitions in the buffer before learning starts
-    agent: AgentSettings = AgentSettings()  # the DQN agents' hyperparameters (the paper's Table 1)
-
-    def validate(self) -> None:
-        """Raises ``ValueError`` naming the field and its allowed values."""
-        super().validate()
-        self.agent.validate()
-        if self.updates_per_frame < 0:
-            raise ValueError(f"updates_per_frame must be >= 0, got {self.updates_per_frame}")
 
 
 def train(cfg: TrainConfig, progress: ProgressFactory | None = None) -> dict:

@@ -33,14 +33,16 @@ from saint_torchrl.method.agents import (
     make_q_network,
     make_ttc_actor,
 )
-from saint_torchrl.method.rewards import (
+from saint_torchrl.method.rewards import ACCReward, TTCReward, ZhuReward
+from saint_torchrl.method.settings import (  # the configs, torch-free (AgentSettings, METHODS, TTC_PERIOD re-exported)
     DEFAULT_TTC_READING,
+    METHODS,
     PAPER_ALPHA,
     PAPER_BETA,
+    TTC_PERIOD,
     ZHU_TTC_THRESHOLD,
-    ACCReward,
-    TTCReward,
-    ZhuReward,
+    AgentSettings,
+    PPOSettings,
 )
 
 __all__ = [
@@ -67,42 +69,6 @@ __all__ = [
 ]
 
 logger = logging.getLogger(__name__)
-
-METHODS = ("saint", "zhu")
-# the TTC agent decides at every ACC decision (the paper); K > 1 holds its TTC* for K decisions
-TTC_PERIOD = 1
-
-
-@dataclasses.dataclass(frozen=True)
-class AgentSettings:
-    """The paper's Table 1 (and section 4): the DQN agents' networks, replay and exploration, written once.
-
-    ``TrainConfig.agent`` holds one (the recipes' ``--agent.*`` flags), and
-    :func:`make_agents` and :func:`make_replay_buffer` take it whole. The hierarchy's own
-    settings (``ttc_period``, ``zhu_threshold``) belong to the run, not to an agent.
-
-    Examples:
-        >>> AgentSettings().lr, AgentSettings(hidden=64).hidden
-        (0.0001, 64)
-    """
-
-    hidden: int = 30  # units of the Q-networks' hidden layer
-    gamma: float = 0.95  # discount per ACC decision
-    lr: float = 1e-4  # Adam learning rate
-    batch_size: int = 64  # transitions per gradient step
-    buffer_size: int = 100_000  # replay capacity per agent, transitions
-    target_update_episodes: int = 5  # episodes between hard target-network copies
-    eps_init: float = 1.0  # e-greedy start
-    eps_end: float = 0.01  # e-greedy floor
-    ttc_eps_decay: float = 0.99985  # TTC agent's e-greedy decay per decision
-    acc_eps_decay: float = 0.9998  # ACC agent's decay ("slightly smaller")
-
-    def validate(self) -> None:
-        """Raises ``ValueError`` naming the field (as its ``--agent.`` flag) and its allowed values."""
-        for name in ("batch_size", "buffer_size"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"agent.{name} must be >= 1, got {getattr(self, name)}")
-
 
 TRANSITION_KEYS = {
     "ttc": [
@@ -466,8 +432,6 @@ def load_checkpoint(path: str | Path) -> dict:
 def agent_settings_class(algorithm: str) -> type:
     """The settings dataclass of an algorithm's agents: :class:`AgentSettings` (DQN) or ``PPOSettings``."""
     if algorithm == "ppo":
-        from saint_torchrl.method.ppo import PPOSettings  # ppo builds on this module
-
         return PPOSettings
     return AgentSettings
 

@@ -63,6 +63,7 @@ import numpy as np
 import torch
 
 from saint_torchrl.environment.safety import TIME_TO_COLLISION, SafetyMeasure
+from saint_torchrl.method.settings import READINGS, check_reading  # the readings' names, torch-free for the configs
 
 __all__ = [
     "READINGS",
@@ -80,7 +81,6 @@ __all__ = [
     "warnings",
 ]
 
-READINGS = ("instantaneous", "vehicle_decision", "segment_decision", "event", "predictive", "predictive_interval")
 STATEFUL_READINGS = ("event", "predictive", "predictive_interval")
 _UNCOVERED = -2  # a deadline below -1: not covered at the last sub-step of the previous interval
 
@@ -91,13 +91,6 @@ class Counts(NamedTuple):
     false_positives: torch.Tensor
     false_negatives: torch.Tensor
     true_positives: torch.Tensor
-
-
-def check_reading(reading: str, *, name: str = "reading") -> str:
-    """``reading`` if it is one of :data:`READINGS`, else ``ValueError`` naming ``name`` and listing them."""
-    if reading not in READINGS:
-        raise ValueError(f"{name} must be one of {', '.join(READINGS)}; got {reading!r}")
-    return reading
 
 
 def _flags(ttc, near, valid, threshold, measure: SafetyMeasure) -> tuple[torch.Tensor, torch.Tensor]:

@@ -10,7 +10,8 @@ It imports the environment and method layers; the recipes import it.
  experiments     the paper's experiments as data: grids, methods, held settings
  sweeps          ``RunSpec`` (one episode, identified by a hash), the streamed
                  results file, parallel resumable runs
- plan            ``SweepPlan`` (the sweep's configuration) and the specs it builds
+ plan            the specs a ``SweepPlan`` builds
+ settings        ``SweepPlan`` (the sweep's configuration), the grids, torch-free
  bootstrap       bootstrap CIs per point and paired gains
  ranks           Spearman's rank correlation (the calibration recipes' checks)
  claims          the paper's claims as data, their verdicts, the claims table
@@ -18,25 +19,32 @@ It imports the environment and method layers; the recipes import it.
  trajectories    per-vehicle mainline positions over an episode
 ==============  ==================================================================
 
-``figures`` needs matplotlib (the ``harness`` extra); it is not imported here.
+``figures`` needs matplotlib (the ``harness`` extra); it is not imported here. The names
+below are imported from their modules when first used (PEP 562), so that
+``recipes/evaluate.py --help`` (``reproduction.settings``) does not load torch.
 """
 
 from __future__ import annotations
 
-from saint_torchrl.reproduction.evaluation import (
-    EVALUATION_METHODS,
-    METRICS,
-    ConstantActions,
-    RandomActions,
-    base_policy,
-    evaluate,
-    make_policy,
-    play_episode,
-    run_episode,
-)
-from saint_torchrl.reproduction.experiments import Experiment, paper_experiments
-from saint_torchrl.reproduction.plan import SweepPlan, build_specs, points_of
-from saint_torchrl.reproduction.sweeps import RunSpec, load_results, run_sweep
+import importlib
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # the same names, for type checkers and import-linter; at run time see _MODULES
+    from saint_torchrl.reproduction.evaluation import (
+        EVALUATION_METHODS,
+        METRICS,
+        ConstantActions,
+        RandomActions,
+        base_policy,
+        evaluate,
+        make_policy,
+        play_episode,
+        run_episode,
+    )
+    from saint_torchrl.reproduction.experiments import Experiment, paper_experiments
+    from saint_torchrl.reproduction.plan import build_specs, points_of
+    from saint_torchrl.reproduction.settings import SweepPlan
+    from saint_torchrl.reproduction.sweeps import RunSpec, load_results, run_sweep
 
 __all__ = [
     "EVALUATION_METHODS",
@@ -57,3 +65,36 @@ __all__ = [
     "run_episode",
     "run_sweep",
 ]
+
+# module -> the names imported from it on first use (the TYPE_CHECKING imports above, as data)
+_MODULES = {
+    "saint_torchrl.reproduction.evaluation": (
+        "EVALUATION_METHODS",
+        "METRICS",
+        "ConstantActions",
+        "RandomActions",
+        "base_policy",
+        "evaluate",
+        "make_policy",
+        "play_episode",
+        "run_episode",
+    ),
+    "saint_torchrl.reproduction.experiments": ("Experiment", "paper_experiments"),
+    "saint_torchrl.reproduction.plan": ("build_specs", "points_of"),
+    "saint_torchrl.reproduction.settings": ("SweepPlan",),
+    "saint_torchrl.reproduction.sweeps": ("RunSpec", "load_results", "run_sweep"),
+}
+_EXPORTS = {name: module for module, names in _MODULES.items() for name in names}
+
+
+def __getattr__(name: str) -> object:
+    """Imports ``name``'s module on first use (PEP 562) and keeps the name here."""
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(_EXPORTS[name]), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

@@ -39,6 +39,7 @@ from saint_torchrl.environment.actions import (
 from saint_torchrl.method.agents import GreedyDecision
 from saint_torchrl.method.rewards import ZHU_TTC_THRESHOLD
 from saint_torchrl.method.training import load_agents
+from saint_torchrl.reproduction.settings import EVALUATION_METHODS  # torch-free, for SweepPlan; re-exported here
 
 __all__ = [
     "METRICS",
@@ -66,7 +67,6 @@ METRICS = (
 )
 _SUMMED = {"near_collisions", "collisions"}  # per-decision scalars summed over the episode
 _AVERAGED = ("mean_speed", "mean_abs_accel", "mean_abs_jerk")  # averaged over decisions
-EVALUATION_METHODS = ("base", "zhu", "saint", "ablation", "fixed", "random", "ppo")
 ABLATION_THRESHOLD = ZHU_TTC_THRESHOLD  # s: the ablation's constant TTC* is Zhu's
 REWARD_AGENTS = ("ttc", "acc")
 

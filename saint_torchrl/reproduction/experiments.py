@@ -36,7 +36,17 @@ from saint_torchrl.environment.actions import MAX_TTC_THRESHOLD
 from saint_torchrl.environment.demand import DEFAULT_DRIVER, MAX_LANE_FLOW, TrafficDemand
 from saint_torchrl.environment.highway import EPISODE_LENGTH
 from saint_torchrl.environment.scenarios import SCENARIO_KINDS
-from saint_torchrl.reproduction.evaluation import EVALUATION_METHODS
+from saint_torchrl.reproduction.settings import (  # the grids and names, torch-free for --help; re-exported here
+    DECISION_INTERVALS,
+    ENTRY_INFLOWS,
+    EVALUATION_METHODS,
+    EXIT_INFLOWS,
+    EXPERIMENT_NAMES,
+    MERGE_INFLOWS,
+    OPTIONAL_EXPERIMENTS,
+    PENETRATION_RATES,
+    TTC_THRESHOLDS,
+)
 from saint_torchrl.reproduction.sweeps import RunSpec
 
 __all__ = [
@@ -74,9 +84,6 @@ CHECKPOINT_METHOD = {
     "ablation": "saint",
     "fixed": "saint",
 }
-# the paper's experiments ("all"); OPTIONAL_EXPERIMENTS run only when named
-EXPERIMENT_NAMES = ("penetration_on", "penetration_off", "merging", "exiting", "interval", "motivation", "latency")
-OPTIONAL_EXPERIMENTS = ("algorithms", "roundabout_entry_flow")
 ALGORITHM_RATES = (0.2, 0.8)  # penetration rates of the DQN-vs-PPO comparison
 
 
@@ -186,15 +193,6 @@ class Experiment:
 def _nth(paths: str | Sequence[str], run: int) -> str:
     """The checkpoint run ``run`` evaluates: the only one, or the ``run mod n``-th."""
     return paths if isinstance(paths, str) else paths[run % len(paths)]
-
-
-PENETRATION_RATES = (0.05, 0.1, 0.2, 0.4, 0.8)
-MERGE_INFLOWS = (200.0, 600.0, 1000.0, 1400.0, 1800.0)
-EXIT_INFLOWS = (400.0, 800.0, 1200.0, 1600.0, 2000.0)
-# veh/h per arm: light to saturated (the four entries saturate together at ~600, docs/roundabout.md)
-ENTRY_INFLOWS = (200.0, 400.0, 600.0, 800.0, 1000.0)
-DECISION_INTERVALS = (1.0, 2.0, 3.0, 5.0, 7.0, 10.0)
-TTC_THRESHOLDS = tuple(float(t) for t in range(int(MAX_TTC_THRESHOLD) + 1))  # s, every whole second
 
 
 def paper_experiments(

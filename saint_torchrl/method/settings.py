@@ -1,0 +1,286 @@
+"""The settings of a training run: its config dataclasses and the constants their defaults are, torch-free.
+
+:class:`RunConfig` (the fields every run has), :class:`TrainConfig` (DQN, with the paper's
+Table 1 nested as :class:`AgentSettings`) and :class:`PPOConfig` (with :class:`PPOSettings`)
+are the recipes' command lines; the reward weights, the readings of R_TTC and R_e and the
+hierarchy's defaults are written here once. Nothing here imports torch, so a recipe's
+``--help`` (and a config's ``validate``) costs no torch import. The modules that use them
+re-export them: ``method.rewards`` the reward constants, ``method.ttc_readings``
+:data:`READINGS` and :func:`check_reading`, ``method.training`` :class:`AgentSettings`,
+``method.runs`` :class:`RunConfig`, ``method.trainer`` :class:`TrainConfig` and
+``method.ppo`` :class:`PPOConfig` and :class:`PPOSettings`.
+
+Examples:
+    >>> TrainConfig(method="zhu", seed=3).run_dir(), PPOConfig(seed=3).run_dir()
+    (PosixPath('runs/zhu-onramp-s3'), PosixPath('runs/ppo-saint-onramp-s3'))
+    >>> TrainConfig(logger="stdout").validate()
+    Traceback (most recent call last):
+    ...
+    ValueError: logger must be one of ('csv', 'wandb', 'both', 'none'), got 'stdout'
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import ClassVar
+
+from saint_torchrl.environment.conditions import DECISION_INTERVAL, EPISODE_LENGTH, TRAFFIC_SETTINGS
+from saint_torchrl.environment.demand import DEFAULT_DRIVER, LEGACY_DRIVER, HumanDriver, TrafficDemand
+
+__all__ = [
+    "COLLECTOR_BACKENDS",
+    "DEFAULT_EFFICIENCY",
+    "DEFAULT_TTC_READING",
+    "EFFICIENCY_READINGS",
+    "LEGACY_TTC_READING",
+    "LOGGERS",
+    "METHODS",
+    "PAPER_ALPHA",
+    "PAPER_BETA",
+    "READINGS",
+    "SETTINGS_BEFORE_THEY_EXISTED",
+    "TTC_PERIOD",
+    "ZHU_TTC_THRESHOLD",
+    "AgentSettings",
+    "PPOConfig",
+    "PPOSettings",
+    "RunConfig",
+    "TrainConfig",
+    "check_reading",
+]
+
+METHODS = ("saint", "zhu")
+# the TTC agent decides at every ACC decision (the paper); K > 1 holds its TTC* for K decisions
+TTC_PERIOD = 1
+# Zhu et al. 2020 (TR-C 117:102662): the fixed TTC*
+ZHU_TTC_THRESHOLD = 4.0  # s
+PAPER_ALPHA = (1.0, 2.0, 10.0)  # R_TTC weights of FP, FN, collisions (section 4.1)
+PAPER_BETA = (1.0, 1.0, 1.0)  # R_ACC weights of efficiency, safety, comfort (section 4.2)
+# What one FP / FN of R_TTC can be (method.ttc_readings has them as functions).
+READINGS = ("instantaneous", "vehicle_decision", "segment_decision", "event", "predictive", "predictive_interval")
+# What one FP / FN of R_TTC is (method.ttc_readings). "event" (a warning or a
+# near-collision onset is one record, same instant) is the reading whose best TTC* is
+# interior and moves with the traffic under both driver calibrations in the no-learning
+# study (docs/ttc_readings.md); "predictive" is degenerate (TTC* = 10 s) in heavy merging
+# under the paper-regime drivers. The literal per-sub-step "instantaneous" reading (the
+# default before) stays available.
+DEFAULT_TTC_READING = "event"
+LEGACY_TTC_READING = "instantaneous"  # what runs recorded before the reading was a setting used
+# What R_e compares (ACCReward(efficiency=...)): "mainline_speed", the segment length over the
+# mainline's space-mean speed against segment_length / congested_speed (the reading of every
+# run before R_e was a setting); "segment_delay", the paper's words ("the average delay to pass
+# a given highway segment"): the mean delay of every vehicle on the segment, merging and
+# exiting ones included, against the delay of passing it at the congested speed.
+EFFICIENCY_READINGS = ("mainline_speed", "segment_delay")
+DEFAULT_EFFICIENCY = "mainline_speed"
+
+LOGGERS = ("csv", "wandb", "both", "none")
+COLLECTOR_BACKENDS = ("process", "ray")  # where a multi-worker run's collector workers live
+# Settings added after runs were already recorded, with the value those runs used: a
+# checkpoint that lacks one resumes (and is checked) with that value, not today's default.
+# Before the roundabout no run had an entry flow; the ramps' runs record 0.0 for it (RunSpec).
+SETTINGS_BEFORE_THEY_EXISTED = {"ttc_reading": LEGACY_TTC_READING, "driver": LEGACY_DRIVER, "entry_inflow": 0.0}
+
+
+def check_reading(reading: str, *, name: str = "reading") -> str:
+    """``reading`` if it is one of :data:`READINGS`, else ``ValueError`` naming ``name`` and listing them."""
+    if reading not in READINGS:
+        raise ValueError(f"{name} must be one of {', '.join(READINGS)}; got {reading!r}")
+    return reading
+
+
+@dataclasses.dataclass(frozen=True)
+class AgentSettings:
+    """The paper's Table 1 (and section 4): the DQN agents' networks, replay and exploration, written once.
+
+    ``TrainConfig.agent`` holds one (the recipes' ``--agent.*`` flags), and
+    :func:`~saint_torchrl.method.training.make_agents` and
+    :func:`~saint_torchrl.method.training.make_replay_buffer` take it whole. The hierarchy's own
+    settings (``ttc_period``, ``zhu_threshold``) belong to the run, not to an agent.
+
+    Examples:
+        >>> AgentSettings().lr, AgentSettings(hidden=64).hidden
+        (0.0001, 64)
+    """
+
+    hidden: int = 30  # units of the Q-networks' hidden layer
+    gamma: float = 0.95  # discount per ACC decision
+    lr: float = 1e-4  # Adam learning rate
+    batch_size: int = 64  # transitions per gradient step
+    buffer_size: int = 100_000  # replay capacity per agent, transitions
+    target_update_episodes: int = 5  # episodes between hard target-network copies
+    eps_init: float = 1.0  # e-greedy start
+    eps_end: float = 0.01  # e-greedy floor
+    ttc_eps_decay: float = 0.99985  # TTC agent's e-greedy decay per decision
+    acc_eps_decay: float = 0.9998  # ACC agent's decay ("slightly smaller")
+
+    def validate(self) -> None:
+        """Raises ``ValueError`` naming the field (as its ``--agent.`` flag) and its allowed values."""
+        for name in ("batch_size", "buffer_size"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"agent.{name} must be >= 1, got {getattr(self, name)}")
+
+
+@dataclasses.dataclass
+class RunConfig:
+    """The fields every training run has, whatever the algorithm (see ``TrainConfig``, ``PPOConfig``)."""
+
+    # what to train
+    method: str = "saint"  # "saint" (TTC + ACC agents) or "zhu" (ACC agent, TTC* = 4 s)
+    scenario: str = "onramp"  # a catalogue scenario: "onramp", "offramp" or "roundabout"
+    penetration_rate: float = TrafficDemand.penetration_rate  # share of equipped vehicles, 0..1
+    merge_inflow: float = TrafficDemand.merge_inflow  # veh/h entering from the on-ramp
+    exit_inflow: float = TrafficDemand.exit_inflow  # veh/h leaving by the off-ramp
+    mainline_inflow: float = TrafficDemand.mainline_inflow  # veh/h per mainline lane (paper)
+    entry_inflow: float = TrafficDemand.entry_inflow  # veh/h entering at each arm of the roundabout
+    driver: str = DEFAULT_DRIVER  # the human drivers' calibration: "paper-regime" or "v1" (docs/calibration.md)
+    decision_interval: float = DECISION_INTERVAL  # s between ACC decisions (paper)
+    episode_length: float = EPISODE_LENGTH  # s of simulated time per episode (paper: 7 min)
+    seed: int = 0  # seeds torch and the env's episodes
+    # budget and collection
+    total_frames: int = 42_000  # ACC decisions in all (100 episodes of 420)
+    frames_per_batch: int = 10  # decisions per collector iteration, all workers together
+    workers: int = 1  # > 1: one SUMO per worker process
+    backend: str = "process"  # where workers run: "process" (this machine) or "ray" (pip install -e ".[ray]")
+    ray_address: str = ""  # the Ray cluster ("auto", "ray://head:10001"); empty: a local one
+    # rewards and hierarchy
+    alpha: tuple[float, float, float] = PAPER_ALPHA  # R_TTC weights: false positives, false negatives, collisions
+    beta: tuple[float, float, float] = PAPER_BETA  # R_ACC weights: efficiency, safety, comfort
+    ttc_period: int = TTC_PERIOD  # the TTC agent decides every K ACC decisions
+    zhu_threshold: float = ZHU_TTC_THRESHOLD  # s, Zhu's fixed TTC*
+    ttc_reading: str = DEFAULT_TTC_READING  # what one FP / FN of R_TTC is (docs/ttc_readings.md)
+    # output
+    logger: str = "csv"  # "csv", "wandb" (offline without an API key), "both" or "none"
+    out_dir: str = ""  # run directory; default runs/<method>-<scenario>-s<seed> (PPO: runs/ppo-...)
+    checkpoint_frames: int = 4200  # decisions between checkpoints and at the end; whole episodes resume bit-identically
+    resume: bool = False  # go on from out_dir's checkpoint.pt
+    progress: bool = True  # show a progress bar (drawn by the recipe, through train's progress)
+    torch_threads: int = 1  # tiny MLPs: more threads only contend with SUMO for cores
+
+    algorithm: ClassVar[str] = "dqn"  # what trains the run: its saved config's "algorithm" (load_agents rebuilds it)
+    run_prefix: ClassVar[str] = ""  # the run folder's prefix (runs/<prefix>-<method>-...): none for DQN runs
+
+    @property
+    def remote_workers(self) -> bool:
+        """Whether the envs (and the policy's copies) live in other processes than the learner."""
+        return self.workers > 1 or self.backend == "ray"
+
+    def run_dir(self) -> Path:
+        prefix = f"{self.run_prefix}-" if self.run_prefix else ""
+        return Path(self.out_dir or f"runs/{prefix}{self.method}-{self.scenario}-s{self.seed}")
+
+    def env_kwargs(self) -> dict:
+        """The env settings of this run (for :func:`~saint_torchrl.method.training.make_env`): its traffic condition."""
+        return {name: getattr(self, name) for name in TRAFFIC_SETTINGS}
+
+    def validate(self) -> None:
+        """Raises ``ValueError`` naming the field and its allowed values."""
+        if self.method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
+        check_reading(self.ttc_reading, name="ttc_reading")
+        HumanDriver.preset(self.driver)  # an unknown preset fails here, listing the presets
+        if self.logger not in LOGGERS:
+            raise ValueError(f"logger must be one of {LOGGERS}, got {self.logger!r}")
+        if self.backend not in COLLECTOR_BACKENDS:
+            raise ValueError(f"backend must be one of {COLLECTOR_BACKENDS}, got {self.backend!r}")
+        for name in ("total_frames", "frames_per_batch", "checkpoint_frames", "workers", "ttc_period"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.frames_per_batch % self.workers:
+            raise ValueError(
+                f"frames_per_batch ({self.frames_per_batch}) must be a multiple of workers ({self.workers})"
+            )
+        if (self.frames_per_batch // self.workers) % self.ttc_period:
+            raise ValueError(
+                f"frames_per_batch / workers ({self.frames_per_batch // self.workers}) must be a "
+                f"multiple of ttc_period ({self.ttc_period})"
+            )
+
+
+@dataclasses.dataclass
+class TrainConfig(RunConfig):
+    """Every hyperparameter of a DQN training run; each field is a command-line flag of the recipes.
+
+    The agents' hyperparameters (Table 1) are one :class:`AgentSettings` in ``agent``, handed
+    whole to ``make_agents``; on the command line they are ``--agent.hidden``, ``--agent.lr``, ...
+
+    Examples:
+        >>> cfg = TrainConfig(method="zhu", total_frames=20, episode_length=10, logger="none")
+        >>> cfg.run_dir()
+        PosixPath('runs/zhu-onramp-s0')
+        >>> TrainConfig(agent=AgentSettings(lr=3e-4)).agent.lr
+        0.0003
+    """
+
+    # DQN collection
+    updates_per_frame: float = 1.0  # gradient steps per collected decision
+    warmup_frames: int = 256  # transitions in the buffer before learning starts
+    agent: AgentSettings = AgentSettings()  # the DQN agents' hyperparameters (the paper's Table 1)
+
+    def validate(self) -> None:
+        """Raises ``ValueError`` naming the field and its allowed values."""
+        super().validate()
+        self.agent.validate()
+        if self.updates_per_frame < 0:
+            raise ValueError(f"updates_per_frame must be >= 0, got {self.updates_per_frame}")
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOSettings:
+    """The PPO learners' hyperparameters: networks, GAE, the clipped loss and its updates, written once.
+
+    ``PPOConfig.agent`` holds one (``recipes/saint_ppo.py``'s ``--agent.*`` flags);
+    :func:`~saint_torchrl.method.ppo.make_ppo_agents` and :func:`~saint_torchrl.method.ppo.ppo_update`
+    take it whole.
+
+    Examples:
+        >>> PPOSettings().hidden, PPOSettings(lr=1e-3).lr
+        (64, 0.001)
+    """
+
+    epochs: int = 10  # passes over each batch
+    minibatch_size: int = 64  # decisions per gradient step
+    hidden: int = 64  # units of the policy's and the value network's hidden layer
+    gamma: float = AgentSettings.gamma  # discount per ACC decision (Table 1, as the DQN agents)
+    lmbda: float = 0.95  # GAE's lambda
+    lr: float = 3e-4  # Adam learning rate, actor and critic
+    clip_epsilon: float = 0.2  # PPO's ratio clip
+    entropy_coef: float = 0.01  # weight of the entropy bonus
+    critic_coef: float = 1.0  # weight of the value loss
+    max_grad_norm: float = 0.5  # gradient clipping per step
+
+    def validate(self) -> None:
+        """Raises ``ValueError`` naming the field (as its ``--agent.`` flag) and its allowed values."""
+        for name in ("epochs", "minibatch_size", "hidden"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"agent.{name} must be >= 1, got {getattr(self, name)}")
+        for name in ("gamma", "lmbda"):
+            if not 0 < getattr(self, name) <= 1:
+                raise ValueError(f"agent.{name} must be in (0, 1], got {getattr(self, name)}")
+        for name in ("lr", "clip_epsilon", "max_grad_norm"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"agent.{name} must be > 0, got {getattr(self, name)}")
+
+
+@dataclasses.dataclass
+class PPOConfig(RunConfig):
+    """Every hyperparameter of a PPO training run: the DQN recipe's run fields, PPO's batch and ``agent``.
+
+    Examples:
+        >>> PPOConfig(seed=3).run_dir()
+        PosixPath('runs/ppo-saint-onramp-s3')
+        >>> PPOConfig(agent=PPOSettings(epochs=4)).agent.epochs
+        4
+    """
+
+    frames_per_batch: int = 840  # decisions per on-policy batch, all workers together (2 episodes)
+    agent: PPOSettings = PPOSettings()  # the PPO learners' hyperparameters
+
+    algorithm = "ppo"
+    run_prefix = "ppo"
+
+    def validate(self) -> None:
+        """Raises ``ValueError`` naming the field and its allowed values."""
+        super().validate()
+        self.agent.validate()

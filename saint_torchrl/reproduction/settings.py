@@ -1,0 +1,152 @@
+"""The settings of a reproduction sweep: :class:`SweepPlan`, the paper's grids and the names it checks, torch-free.
+
+:class:`SweepPlan` is ``recipes/evaluate.py``'s command line (and ``recipes/report.py``
+rebuilds a finished sweep's plan with :meth:`SweepPlan.from_dict`); nothing here imports
+torch, so ``--help`` costs no torch import. The modules of use re-export what is written
+here: ``reproduction.plan`` :class:`SweepPlan` (and builds its runs, ``build_specs``),
+``reproduction.experiments`` the grids and the experiments' names, ``reproduction.evaluation``
+:data:`EVALUATION_METHODS`.
+
+Examples:
+    >>> SweepPlan(experiments=("all", "algorithms")).selected()[-2:]
+    ['latency', 'algorithms']
+    >>> SweepPlan(checkpoint_seeds=(0, 0)).training_seeds()
+    Traceback (most recent call last):
+    ...
+    ValueError: checkpoint_seeds must be distinct non-negative integers, got (0, 0)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import TYPE_CHECKING, Any
+
+from saint_torchrl.environment.conditions import EPISODE_LENGTH
+from saint_torchrl.environment.demand import DEFAULT_DRIVER, TrafficDemand
+from saint_torchrl.method.settings import SETTINGS_BEFORE_THEY_EXISTED
+
+if TYPE_CHECKING:
+    from saint_torchrl.reproduction.experiments import Experiment
+
+__all__ = [
+    "DECISION_INTERVALS",
+    "ENTRY_INFLOWS",
+    "EVALUATION_METHODS",
+    "EXIT_INFLOWS",
+    "EXPERIMENT_NAMES",
+    "MERGE_INFLOWS",
+    "OPTIONAL_EXPERIMENTS",
+    "PENETRATION_RATES",
+    "TTC_THRESHOLDS",
+    "SweepPlan",
+]
+
+# the methods the harness evaluates greedily (reproduction.evaluation.make_policy builds each)
+EVALUATION_METHODS = ("base", "zhu", "saint", "ablation", "fixed", "random", "ppo")
+# the paper's experiments ("all"); OPTIONAL_EXPERIMENTS run only when named (reproduction.experiments)
+EXPERIMENT_NAMES = ("penetration_on", "penetration_off", "merging", "exiting", "interval", "motivation", "latency")
+OPTIONAL_EXPERIMENTS = ("algorithms", "roundabout_entry_flow")
+# the grids of the paper's sweeps (section 5)
+PENETRATION_RATES = (0.05, 0.1, 0.2, 0.4, 0.8)
+MERGE_INFLOWS = (200.0, 600.0, 1000.0, 1400.0, 1800.0)
+EXIT_INFLOWS = (400.0, 800.0, 1200.0, 1600.0, 2000.0)
+# veh/h per arm: light to saturated (the four entries saturate together at ~600, docs/roundabout.md)
+ENTRY_INFLOWS = (200.0, 400.0, 600.0, 800.0, 1000.0)
+DECISION_INTERVALS = (1.0, 2.0, 3.0, 5.0, 7.0, 10.0)
+# s, every whole second of the paper's 0-10 s, the TTC* grid's range (environment.actions.MAX_TTC_THRESHOLD,
+# not imported: it loads torch; tests/reproduction/test_settings.py checks the two agree)
+TTC_THRESHOLDS = tuple(float(t) for t in range(11))
+
+
+@dataclasses.dataclass
+class SweepPlan:
+    """Which experiments, methods, grids and agents a reproduction sweep evaluates.
+
+    Examples:
+        >>> from saint_torchrl.reproduction.plan import build_specs
+        >>> plan = SweepPlan(experiments=("latency",), runs=2, checkpoint_dir="docs/results")
+        >>> [len(specs) for _, specs in build_specs(plan).values()]
+        [4]
+    """
+
+    # what to run
+    experiments: tuple[str, ...] = ("all",)  # names from saint_torchrl.reproduction.experiments, or "all"
+    methods: tuple[str, ...] = ("all",)  # keep only these methods in every experiment, or "all"
+    runs: int = 10  # runs per point and method (paper: 200)
+    workers: int = 0  # processes, one SUMO each; 0 = all cores (Ray with --ray-address: the cluster's CPUs)
+    backend: str = "process"  # "process" (a local pool) or "ray" (Ray tasks; pip install -e ".[ray]")
+    ray_address: str = ""  # the Ray cluster ("auto", "ray://head:10001"); empty: a local one
+    first_seed: int = 10_000  # traffic seed of run 0 (training episodes come from seed 0)
+    # the agents
+    checkpoint_dir: str = "docs/results"  # holds <agent>-<scenario>-s<seed>-policy.pt or <agent>-<scenario>-s<seed>/
+    checkpoint_seed: int = 0  # training seed in the checkpoint names
+    checkpoint_seeds: tuple[int, ...] = ()  # several agents: run i evaluates seed i mod their number (empty: one)
+    # grids (paper section 5)
+    penetration_rates: tuple[float, ...] = PENETRATION_RATES  # shares of equipped vehicles
+    merge_inflows: tuple[float, ...] = MERGE_INFLOWS  # veh/h
+    exit_inflows: tuple[float, ...] = EXIT_INFLOWS  # veh/h
+    entry_inflows: tuple[float, ...] = ENTRY_INFLOWS  # veh/h per arm, the roundabout (roundabout_entry_flow)
+    decision_intervals: tuple[float, ...] = DECISION_INTERVALS  # s
+    ttc_thresholds: tuple[float, ...] = TTC_THRESHOLDS  # s, the motivation sweep
+    # held settings where not swept (the agents' training settings)
+    penetration_rate: float = TrafficDemand.penetration_rate  # share of equipped vehicles
+    merge_inflow: float = TrafficDemand.merge_inflow  # veh/h
+    exit_inflow: float = TrafficDemand.exit_inflow  # veh/h
+    episode_length: float = EPISODE_LENGTH  # s (paper: 7 min)
+    driver: str = DEFAULT_DRIVER  # the human drivers' calibration: "paper-regime" or "v1" (docs/calibration.md)
+    # the space-time diagram (Base vs SAINT-ACC, on-ramp)
+    spacetime: bool = True  # draw it (two extra episodes)
+    spacetime_penetration_rate: float = 0.8  # share of equipped vehicles in SAINT-ACC's panel
+    spacetime_seed: int = 10_000  # traffic seed of both panels
+    # output
+    out_dir: str = "results/paper"  # results.jsonl, summary.csv, gains.csv, figures/, run_info.json
+    progress: bool = True  # show a progress bar with an ETA (drawn by the recipe)
+    summarize_only: bool = False  # no new runs: statistics and figures of the runs already done (no space-time)
+
+    @classmethod
+    def from_dict(cls, saved: dict) -> SweepPlan:
+        """A plan from its ``dataclasses.asdict`` (JSON turns tuples into lists; unknown keys are refused)."""
+        names = {field.name for field in dataclasses.fields(cls)}
+        unknown = set(saved) - names
+        if unknown:
+            raise ValueError(f"not fields of SweepPlan: {sorted(unknown)}")
+        values: dict[str, Any] = {
+            key: tuple(value) if isinstance(value, list) else value for key, value in saved.items()
+        }
+        for key, old in SETTINGS_BEFORE_THEY_EXISTED.items():  # a sweep recorded before a setting used its old value
+            if key in names:
+                values.setdefault(key, old)
+        return cls(**values)
+
+    def training_seeds(self) -> tuple[int, ...]:
+        """The training seeds whose agents are evaluated (run ``i`` uses seed ``i`` mod their number)."""
+        seeds = self.checkpoint_seeds or (self.checkpoint_seed,)
+        if len(set(seeds)) != len(seeds) or any(not isinstance(s, int) or s < 0 for s in seeds):
+            raise ValueError(f"checkpoint_seeds must be distinct non-negative integers, got {seeds}")
+        return tuple(seeds)
+
+    def selected(self) -> list[str]:
+        """The experiments to run: "all" is the paper's; optional ones run when named (also beside "all")."""
+        known = (*EXPERIMENT_NAMES, *OPTIONAL_EXPERIMENTS)
+        unknown = set(self.experiments) - {"all", *known}
+        if unknown:
+            raise ValueError(f"experiments must be among {known} or 'all', got {sorted(unknown)}")
+        if "all" in self.experiments:
+            return [*EXPERIMENT_NAMES, *(name for name in self.experiments if name in OPTIONAL_EXPERIMENTS)]
+        return list(self.experiments)
+
+    def keep_methods(self, experiment: Experiment) -> Experiment | None:
+        unknown = set(self.methods) - {"all", *EVALUATION_METHODS}
+        if unknown:
+            raise ValueError(f"methods must be among {EVALUATION_METHODS} or 'all', got {sorted(unknown)}")
+        if "all" in self.methods:
+            return experiment
+        methods = tuple(m for m in experiment.methods if m in self.methods)
+        if not methods and "all" in self.experiments:
+            return None  # "all experiments" means those that evaluate one of these methods
+        if not methods:
+            raise ValueError(
+                f"methods={self.methods} leaves experiment {experiment.name!r} (methods "
+                f"{experiment.methods}) with none; drop it from experiments"
+            )
+        return dataclasses.replace(experiment, methods=methods)

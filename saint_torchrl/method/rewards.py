@@ -44,6 +44,7 @@ from saint_torchrl.method.settings import (  # written there, torch-free, for th
     LEGACY_TTC_READING,
     PAPER_ALPHA,
     PAPER_BETA,
+    ZHU_COLLISION_PENALTY,
     ZHU_TTC_THRESHOLD,
 )
 from saint_torchrl.method.ttc_readings import STATEFUL_READINGS, Counts, WarningState, check_reading, score
@@ -478,8 +479,18 @@ class ZhuReward(_ComfortReward):
     The log-TTC and comfort terms are SAINT's (:func:`log_ttc_penalty`,
     :func:`comfort_penalty`) with Zhu's threshold and vehicles.
 
+    Zhu et al. also charge -100 when the ego vehicle collides, and end its episode there.
+    Here one agent drives every equipped vehicle, so the penalty is charged for each new
+    collision an equipped vehicle drove into (``traffic/equipped_collisions``), averaged
+    over the equipped vehicle-sub-steps as F_TTC and F_e are (each a per-vehicle, per-0.1 s
+    reward of Zhu's, averaged over the fleet); the episode does *not* end: one vehicle's
+    crash does not stop the others', and ending a 7-minute fleet episode at its first crash
+    would leave the agent hardly any decisions after one.
+
     Args:
         ttc_threshold: s, Zhu's fixed TTC* (4).
+        collision_penalty: charged per collision an equipped vehicle causes (Zhu et al.: 100;
+            0 switches it off, the reward of runs before it was a setting).
         min_ttc: s.
         reward_key: where the reward goes.
         decision_interval, accel_bound: only for a transform used without an env.
@@ -490,12 +501,15 @@ class ZhuReward(_ComfortReward):
         4.0
     """
 
-    traffic_keys = ("equipped", "valid", "time_to_collision", "gap", "speed", "jerk", "jerk_valid")
+    def read_keys(self) -> tuple[str, ...]:
+        collisions = ("equipped_collisions",) if self.collision_penalty else ()
+        return ("equipped", "valid", "time_to_collision", "gap", "speed", "jerk", "jerk_valid", *collisions)
 
     def __init__(
         self,
         ttc_threshold: float = ZHU_TTC_THRESHOLD,
         *,
+        collision_penalty: float = ZHU_COLLISION_PENALTY,
         min_ttc: float = 0.1,
         reward_key=("acc", "reward"),
         decision_interval: float | None = None,
@@ -503,6 +517,9 @@ class ZhuReward(_ComfortReward):
     ):
         if not ttc_threshold > 0:
             raise ValueError(f"ttc_threshold must be > 0 s, got {ttc_threshold}")
+        if not collision_penalty >= 0:
+            raise ValueError(f"collision_penalty must be >= 0, got {collision_penalty}")
+        self.collision_penalty = float(collision_penalty)  # read_keys() needs it before the base sets in_keys
         super().__init__(reward_key, decision_interval, accel_bound)
         self.ttc_threshold = float(ttc_threshold)
         self.min_ttc = float(min_ttc)
@@ -515,4 +532,7 @@ class ZhuReward(_ComfortReward):
         f_e = torch.where(equipped, f_e, torch.zeros_like(f_e))
         count = _sum_per_decision(equipped).clamp(min=1)
         f_jerk = comfort_penalty(traffic["jerk"], traffic["jerk_valid"] & traffic["equipped"], self.jerk_bound)
-        return _sum_per_decision(f_ttc) / count + _sum_per_decision(f_e) / count + f_jerk
+        reward = _sum_per_decision(f_ttc) / count + _sum_per_decision(f_e) / count + f_jerk
+        if self.collision_penalty:
+            reward = reward - self.collision_penalty * traffic["equipped_collisions"] / count
+        return reward

@@ -188,6 +188,8 @@ class TrainingRun:
             beta=cfg.beta,
             zhu_threshold=cfg.zhu_threshold,
             ttc_reading=cfg.ttc_reading,
+            efficiency=cfg.efficiency,
+            zhu_collision_penalty=cfg.zhu_collision_penalty,
             **cfg.env_kwargs(),
         )
         self.make_env(seed=cfg.seed).close()  # bad arguments fail here, before any SUMO or worker starts

@@ -25,8 +25,16 @@ import dataclasses
 from pathlib import Path
 from typing import ClassVar
 
-from saint_torchrl.environment.conditions import DECISION_INTERVAL, EPISODE_LENGTH, TRAFFIC_SETTINGS
-from saint_torchrl.environment.demand import DEFAULT_DRIVER, LEGACY_DRIVER, HumanDriver, TrafficDemand
+from saint_torchrl.environment.conditions import DECISION_INTERVAL, EPISODE_LENGTH, STEP_LENGTH, TRAFFIC_SETTINGS
+from saint_torchrl.environment.demand import (
+    DEFAULT_ACC,
+    DEFAULT_DRIVER,
+    LEGACY_ACC,
+    LEGACY_DRIVER,
+    AccVehicle,
+    HumanDriver,
+    TrafficDemand,
+)
 
 __all__ = [
     "COLLECTOR_BACKENDS",
@@ -41,6 +49,7 @@ __all__ = [
     "READINGS",
     "SETTINGS_BEFORE_THEY_EXISTED",
     "TTC_PERIOD",
+    "ZHU_COLLISION_PENALTY",
     "ZHU_TTC_THRESHOLD",
     "AgentSettings",
     "PPOConfig",
@@ -55,6 +64,10 @@ METHODS = ("saint", "zhu")
 TTC_PERIOD = 1
 # Zhu et al. 2020 (TR-C 117:102662): the fixed TTC*
 ZHU_TTC_THRESHOLD = 4.0  # s
+# Zhu et al.'s collision penalty: -100 when the ego vehicle collides (their episode then ends).
+# ZhuReward charges it per collision an equipped vehicle causes, averaged over the fleet like
+# its other terms; 0 is the reward of every run before it was a setting.
+ZHU_COLLISION_PENALTY = 100.0
 PAPER_ALPHA = (1.0, 2.0, 10.0)  # R_TTC weights of FP, FN, collisions (section 4.1)
 PAPER_BETA = (1.0, 1.0, 1.0)  # R_ACC weights of efficiency, safety, comfort (section 4.2)
 # What one FP / FN of R_TTC can be (method.ttc_readings has them as functions).
@@ -80,7 +93,15 @@ COLLECTOR_BACKENDS = ("process", "ray")  # where a multi-worker run's collector 
 # Settings added after runs were already recorded, with the value those runs used: a
 # checkpoint that lacks one resumes (and is checked) with that value, not today's default.
 # Before the roundabout no run had an entry flow; the ramps' runs record 0.0 for it (RunSpec).
-SETTINGS_BEFORE_THEY_EXISTED = {"ttc_reading": LEGACY_TTC_READING, "driver": LEGACY_DRIVER, "entry_inflow": 0.0}
+SETTINGS_BEFORE_THEY_EXISTED = {
+    "ttc_reading": LEGACY_TTC_READING,
+    "driver": LEGACY_DRIVER,
+    "entry_inflow": 0.0,
+    "acc_vehicle": LEGACY_ACC,
+    "step_length": STEP_LENGTH,
+    "efficiency": "mainline_speed",
+    "zhu_collision_penalty": 0.0,
+}
 
 
 def check_reading(reading: str, *, name: str = "reading") -> str:
@@ -135,8 +156,10 @@ class RunConfig:
     mainline_inflow: float = TrafficDemand.mainline_inflow  # veh/h per mainline lane (paper)
     entry_inflow: float = TrafficDemand.entry_inflow  # veh/h entering at each arm of the roundabout
     driver: str = DEFAULT_DRIVER  # the human drivers' calibration: "paper-regime" or "v1" (docs/calibration.md)
+    acc_vehicle: str = DEFAULT_ACC  # the equipped vehicle: "safe-following" or "sumo-default" (docs/acc_collisions.md)
     decision_interval: float = DECISION_INTERVAL  # s between ACC decisions (paper)
     episode_length: float = EPISODE_LENGTH  # s of simulated time per episode (paper: 7 min)
+    step_length: float = STEP_LENGTH  # s, SUMO's step (ours; the paper gives none: docs/step_length.md)
     seed: int = 0  # seeds torch and the env's episodes
     # budget and collection
     total_frames: int = 42_000  # ACC decisions in all (100 episodes of 420)
@@ -150,6 +173,8 @@ class RunConfig:
     ttc_period: int = TTC_PERIOD  # the TTC agent decides every K ACC decisions
     zhu_threshold: float = ZHU_TTC_THRESHOLD  # s, Zhu's fixed TTC*
     ttc_reading: str = DEFAULT_TTC_READING  # what one FP / FN of R_TTC is (docs/ttc_readings.md)
+    efficiency: str = DEFAULT_EFFICIENCY  # R_e: "mainline_speed" or "segment_delay" (docs/efficiency_readings.md)
+    zhu_collision_penalty: float = ZHU_COLLISION_PENALTY  # Zhu's charge per collision an equipped car causes (0: none)
     # output
     logger: str = "csv"  # "csv", "wandb" (offline without an API key), "both" or "none"
     out_dir: str = ""  # run directory; default runs/<method>-<scenario>-s<seed> (PPO: runs/ppo-...)
@@ -179,6 +204,11 @@ class RunConfig:
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
         check_reading(self.ttc_reading, name="ttc_reading")
+        AccVehicle.preset(self.acc_vehicle)  # an unknown preset fails here, listing the presets
+        if self.efficiency not in EFFICIENCY_READINGS:
+            raise ValueError(f"efficiency must be one of {', '.join(EFFICIENCY_READINGS)}; got {self.efficiency!r}")
+        if not self.zhu_collision_penalty >= 0:
+            raise ValueError(f"zhu_collision_penalty must be >= 0, got {self.zhu_collision_penalty}")
         HumanDriver.preset(self.driver)  # an unknown preset fails here, listing the presets
         if self.logger not in LOGGERS:
             raise ValueError(f"logger must be one of {LOGGERS}, got {self.logger!r}")

@@ -35,11 +35,13 @@ from saint_torchrl.method.agents import (
 )
 from saint_torchrl.method.rewards import ACCReward, TTCReward, ZhuReward
 from saint_torchrl.method.settings import (  # the configs, torch-free (AgentSettings, METHODS, TTC_PERIOD re-exported)
+    DEFAULT_EFFICIENCY,
     DEFAULT_TTC_READING,
     METHODS,
     PAPER_ALPHA,
     PAPER_BETA,
     TTC_PERIOD,
+    ZHU_COLLISION_PENALTY,
     ZHU_TTC_THRESHOLD,
     AgentSettings,
     PPOSettings,
@@ -98,6 +100,8 @@ def make_env(
     beta: tuple[float, float, float] = PAPER_BETA,
     zhu_threshold: float = ZHU_TTC_THRESHOLD,
     ttc_reading: str = DEFAULT_TTC_READING,
+    efficiency: str = DEFAULT_EFFICIENCY,
+    zhu_collision_penalty: float = ZHU_COLLISION_PENALTY,
     keep_traffic: bool = False,
     **env_kwargs,
 ) -> EnvBase:
@@ -112,6 +116,8 @@ def make_env(
         alpha, beta: the SAINT reward weights.
         zhu_threshold: Zhu's fixed TTC* (s).
         ttc_reading: what one FP / FN of R_TTC is (``TTCReward``'s ``reading``; SAINT only).
+        efficiency: R_e's reading (``ACCReward``'s ``efficiency``; SAINT only).
+        zhu_collision_penalty: ``ZhuReward``'s ``collision_penalty`` (Zhu only).
         keep_traffic: keep the per-vehicle ``traffic`` tensors after the rewards (for
             metrics that need them, e.g. near-collision events). By default only the
             per-decision scalars remain (:class:`~saint_torchrl.environment.traffic.TrafficSummary`),
@@ -128,15 +134,16 @@ def make_env(
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     base = SumoHighwayEnv(**env_kwargs)  # validates every argument; starts no SUMO yet
     if method == "saint":
-        rewards = [TTCReward(alpha, reading=ttc_reading), ACCReward(beta)]
+        rewards = [TTCReward(alpha, reading=ttc_reading), ACCReward(beta, efficiency=efficiency)]
         keys = [("ttc", "reward"), ("acc", "reward")]
     else:
-        rewards = [ZhuReward(zhu_threshold)]
+        rewards = [ZhuReward(zhu_threshold, collision_penalty=zhu_collision_penalty)]
         keys = [("acc", "reward")]
     episode_keys = [(agent, "episode_reward") for agent, _ in keys]
     tail = [] if keep_traffic else [TrafficSummary()]
     env = TransformedEnv(base, Compose(StepCounter(), *rewards, RewardSum(in_keys=keys, out_keys=episode_keys), *tail))
     env.set_seed(seed)
+    env.observation_spec  # noqa: B018 (builds the specs: a misordered transform fails here, not at its first step)
     return env
 
 

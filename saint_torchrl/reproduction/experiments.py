@@ -33,8 +33,8 @@ import dataclasses
 from collections.abc import Sequence
 
 from saint_torchrl.environment.actions import MAX_TTC_THRESHOLD
-from saint_torchrl.environment.demand import DEFAULT_DRIVER, MAX_LANE_FLOW, TrafficDemand
-from saint_torchrl.environment.highway import EPISODE_LENGTH
+from saint_torchrl.environment.conditions import EPISODE_LENGTH, STEP_LENGTH
+from saint_torchrl.environment.demand import DEFAULT_ACC, DEFAULT_DRIVER, MAX_LANE_FLOW, TrafficDemand
 from saint_torchrl.environment.scenarios import SCENARIO_KINDS
 from saint_torchrl.reproduction.settings import (  # the grids and names, torch-free for --help; re-exported here
     DECISION_INTERVALS,
@@ -208,6 +208,8 @@ def paper_experiments(
     exit_inflow: float = TrafficDemand.exit_inflow,
     episode_length: float = EPISODE_LENGTH,
     driver: str = DEFAULT_DRIVER,
+    acc_vehicle: str = DEFAULT_ACC,
+    step_length: float = STEP_LENGTH,
 ) -> dict[str, Experiment]:
     """The paper's experiments (see the module table), with their grids as arguments.
 
@@ -221,8 +223,10 @@ def paper_experiments(
             (the agents are trained at these).
         episode_length: s per run (paper: 7 min).
         driver: the human drivers' calibration (a preset of ``DRIVER_PRESETS``).
+        acc_vehicle: the equipped vehicle (a preset of ``ACC_PRESETS``).
+        step_length: s, SUMO's step.
     """
-    held = {"episode_length": episode_length, "driver": driver}
+    held = {"episode_length": episode_length, "driver": driver, "acc_vehicle": acc_vehicle, "step_length": step_length}
     on = {**held, "merge_inflow": merge_inflow}
     off = {**held, "exit_inflow": exit_inflow}
     comparison = ("base", "zhu", "saint")

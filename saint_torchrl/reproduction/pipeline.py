@@ -129,6 +129,8 @@ def spacetime(cfg: SweepPlan, path: Path) -> Path:
             merge_inflow=cfg.merge_inflow,
             episode_length=cfg.episode_length,
             driver=cfg.driver,
+            acc_vehicle=cfg.acc_vehicle,
+            step_length=cfg.step_length,
         )
         try:
             trajectories[method] = record_trajectories(env, policy)

@@ -56,6 +56,8 @@ def build_specs(plan: SweepPlan) -> dict[str, tuple[Experiment, list[RunSpec]]]:
         exit_inflow=plan.exit_inflow,
         episode_length=plan.episode_length,
         driver=plan.driver,
+        acc_vehicle=plan.acc_vehicle,
+        step_length=plan.step_length,
     )
     if plan.workers < 0:
         raise ValueError(f"workers must be >= 0 (0: all cores), got {plan.workers}")

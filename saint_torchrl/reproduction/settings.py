@@ -21,8 +21,8 @@ from __future__ import annotations
 import dataclasses
 from typing import TYPE_CHECKING, Any
 
-from saint_torchrl.environment.conditions import EPISODE_LENGTH
-from saint_torchrl.environment.demand import DEFAULT_DRIVER, TrafficDemand
+from saint_torchrl.environment.conditions import EPISODE_LENGTH, STEP_LENGTH
+from saint_torchrl.environment.demand import DEFAULT_ACC, DEFAULT_DRIVER, TrafficDemand
 from saint_torchrl.method.settings import SETTINGS_BEFORE_THEY_EXISTED
 
 if TYPE_CHECKING:
@@ -94,6 +94,8 @@ class SweepPlan:
     exit_inflow: float = TrafficDemand.exit_inflow  # veh/h
     episode_length: float = EPISODE_LENGTH  # s (paper: 7 min)
     driver: str = DEFAULT_DRIVER  # the human drivers' calibration: "paper-regime" or "v1" (docs/calibration.md)
+    acc_vehicle: str = DEFAULT_ACC  # the equipped vehicle: "safe-following" or "sumo-default" (docs/acc_collisions.md)
+    step_length: float = STEP_LENGTH  # s, SUMO's step (docs/step_length.md)
     # the space-time diagram (Base vs SAINT-ACC, on-ramp)
     spacetime: bool = True  # draw it (two extra episodes)
     spacetime_penetration_rate: float = 0.8  # share of equipped vehicles in SAINT-ACC's panel

@@ -32,8 +32,21 @@ from pathlib import Path
 
 import torch
 
-from saint_torchrl.environment.conditions import DECISION_INTERVAL, EPISODE_LENGTH, TRAFFIC_SETTINGS, unused_settings
-from saint_torchrl.environment.demand import DEFAULT_DRIVER, HumanDriver, TrafficDemand
+from saint_torchrl.environment.conditions import (
+    DECISION_INTERVAL,
+    EPISODE_LENGTH,
+    STEP_LENGTH,
+    TRAFFIC_SETTINGS,
+    unused_settings,
+)
+from saint_torchrl.environment.demand import (
+    DEFAULT_ACC,
+    DEFAULT_DRIVER,
+    LEGACY_ACC,
+    AccVehicle,
+    HumanDriver,
+    TrafficDemand,
+)
 from saint_torchrl.environment.highway import SumoHighwayEnv
 from saint_torchrl.method.runs import SETTINGS_BEFORE_THEY_EXISTED, ProgressFactory, retry_after
 from saint_torchrl.method.training import run_file
@@ -101,6 +114,8 @@ class RunSpec:
     keep_latencies: bool = False
     driver: str = DEFAULT_DRIVER
     entry_inflow: float = 0.0
+    acc_vehicle: str = DEFAULT_ACC
+    step_length: float = STEP_LENGTH
     experiment: str = ""
     x: float = 0.0
     run: int = 0
@@ -126,10 +141,14 @@ class RunSpec:
         ttc_threshold: float | None = None,
         keep_latencies: bool = False,
         driver: str = DEFAULT_DRIVER,
+        acc_vehicle: str = DEFAULT_ACC,
+        step_length: float = STEP_LENGTH,
     ) -> RunSpec:
         HumanDriver.preset(driver)  # an unknown preset fails here, before any run
+        AccVehicle.preset(acc_vehicle)
         if method == "base":  # no intelligent ACC: the same traffic at every nominal rate and interval
             penetration_rate, decision_interval = 0.0, DECISION_INTERVAL
+            acc_vehicle = LEGACY_ACC  # no equipped vehicle drives it: Base's recorded runs keep their ids
         ttc_threshold = constant_threshold(method, ttc_threshold)
         numbers = dict(
             penetration_rate=penetration_rate,
@@ -153,6 +172,8 @@ class RunSpec:
             ttc_threshold=None if ttc_threshold is None else float(ttc_threshold),
             keep_latencies=keep_latencies,
             driver=driver,
+            acc_vehicle=acc_vehicle,
+            step_length=float(step_length),
             experiment=experiment,
             x=float(x),
             run=int(run),

@@ -34,6 +34,7 @@ def crafted(threshold=None, ttc_action=None):
             "jerk": torch.tensor([2.0, 4.0, 0.0]),
             "jerk_valid": torch.tensor([True, True, False]),
             "collisions": torch.tensor([1]),
+            "equipped_collisions": torch.tensor([1]),
             "travel_time": torch.tensor([60.0]),
             "congested_travel_time": torch.tensor([1500.0 / 18.0]),
         },
@@ -124,7 +125,13 @@ def test_zhu_reward_over_equipped_vehicles():
     f_ttc = math.log(1 / 4) / 2
     f_e = lognormal_pdf(torch.tensor(1.5)).item() / 2
     f_jerk = -(2.0**2) / 27.04
-    assert reward(ZhuReward(**PAPER_ENV), td, next_td) == pytest.approx(f_ttc + f_e + f_jerk, rel=1e-5)
+    without = reward(ZhuReward(collision_penalty=0, **PAPER_ENV), td, next_td)
+    assert without == pytest.approx(f_ttc + f_e + f_jerk, rel=1e-5)
+    # Zhu's -100 for the one collision an equipped vehicle caused, over its 2 vehicle-sub-steps
+    assert reward(ZhuReward(**PAPER_ENV), td, next_td) == pytest.approx(without - 100 / 2, rel=1e-5)
+    assert ("traffic", "equipped_collisions") not in ZhuReward(collision_penalty=0).in_keys
+    with pytest.raises(ValueError, match="collision_penalty must be >= 0"):
+        ZhuReward(collision_penalty=-1)
 
 
 def test_lognormal_pdf_matches_the_formula():

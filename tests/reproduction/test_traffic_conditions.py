@@ -16,7 +16,7 @@ import pytest
 
 from saint_torchrl.environment import highway
 from saint_torchrl.environment.conditions import TRAFFIC_DEFAULTS, TRAFFIC_SETTINGS, UNUSED_SETTINGS, unused_settings
-from saint_torchrl.environment.demand import HumanDriver, TrafficDemand, write_routes
+from saint_torchrl.environment.demand import AccVehicle, HumanDriver, TrafficDemand, write_routes
 from saint_torchrl.environment.highway import SumoHighwayEnv
 from saint_torchrl.environment.scenarios import SCENARIO_KINDS, Scenario
 from saint_torchrl.method.runs import RunConfig, check_resumable
@@ -34,11 +34,15 @@ def test_one_list_and_one_rule():
 def test_the_env_takes_every_setting_with_its_default():
     parameters = inspect.signature(SumoHighwayEnv.__init__).parameters
     defaults = {name: parameters[name].default for name in TRAFFIC_SETTINGS}
-    driver = defaults.pop("driver")
+    driver, acc = defaults.pop("driver"), defaults.pop("acc_vehicle")  # presets, given by name or object
     assert (HumanDriver.preset(driver) if isinstance(driver, str) else driver) == HumanDriver.preset(
         str(TRAFFIC_DEFAULTS["driver"])
     )
-    assert defaults == {name: value for name, value in TRAFFIC_DEFAULTS.items() if name != "driver"}
+    assert (AccVehicle.preset(acc) if isinstance(acc, str) else acc) == AccVehicle.preset(
+        str(TRAFFIC_DEFAULTS["acc_vehicle"])
+    )
+    presets = ("driver", "acc_vehicle")
+    assert defaults == {name: value for name, value in TRAFFIC_DEFAULTS.items() if name not in presets}
 
 
 def test_a_training_run_carries_every_setting_with_its_default():

@@ -95,6 +95,7 @@ RESUME_FREE = {
     "frames_per_batch",
     "backend",
     "ray_address",
+    "sumo_backend",
 }
 
 
@@ -191,6 +192,7 @@ class TrainingRun:
             efficiency=cfg.efficiency,
             zhu_collision_penalty=cfg.zhu_collision_penalty,
             **cfg.env_kwargs(),
+            **cfg.simulation_kwargs(),
         )
         self.make_env(seed=cfg.seed).close()  # bad arguments fail here, before any SUMO or worker starts
         self.progress = progress

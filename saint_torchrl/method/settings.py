@@ -167,6 +167,7 @@ class RunConfig:
     workers: int = 1  # > 1: one SUMO per worker process
     backend: str = "process"  # where workers run: "process" (this machine) or "ray" (pip install -e ".[ray]")
     ray_address: str = ""  # the Ray cluster ("auto", "ray://head:10001"); empty: a local one
+    sumo_backend: str = ""  # how the envs drive SUMO: "native", "libsumo" or "traci"; empty: the default (same answers)
     # rewards and hierarchy
     alpha: tuple[float, float, float] = PAPER_ALPHA  # R_TTC weights: false positives, false negatives, collisions
     beta: tuple[float, float, float] = PAPER_BETA  # R_ACC weights: efficiency, safety, comfort
@@ -198,6 +199,10 @@ class RunConfig:
     def env_kwargs(self) -> dict:
         """The env settings of this run (for :func:`~saint_torchrl.method.training.make_env`): its traffic condition."""
         return {name: getattr(self, name) for name in TRAFFIC_SETTINGS}
+
+    def simulation_kwargs(self) -> dict:
+        """How the envs drive SUMO (``backend``), where the run names one: it changes no number."""
+        return {"backend": self.sumo_backend} if self.sumo_backend else {}
 
     def validate(self) -> None:
         """Raises ``ValueError`` naming the field and its allowed values."""

@@ -221,6 +221,23 @@ def test_same_seed_same_training_run(tmp_path):
             assert torch.equal(value, again[agent][key]), (agent, key)
 
 
+def test_a_training_run_is_the_same_on_the_native_and_libsumo_backends(tmp_path):
+    from saint_torchrl.environment.sumo.native import native_built
+
+    if not native_built():
+        pytest.skip("the native backend is not built here")
+
+    def weights(backend):
+        cfg = Config(out_dir=str(tmp_path / backend), logger="none", sumo_backend=backend, **SHORT)
+        train(cfg)
+        return torch.load(tmp_path / backend / "policy.pt", weights_only=False)["actors"]
+
+    native, libsumo = weights("native"), weights("libsumo")
+    for agent in ("acc", "ttc"):
+        for key, value in native[agent].items():
+            assert torch.equal(value, libsumo[agent][key]), (agent, key)
+
+
 class _SideEffect:
     """Unpickling this touches a file: what a crafted policy.pt could do."""
 

@@ -5,8 +5,11 @@ deduplicated as the harness does (a shared run, e.g. Base at penetration 0, runs
 once), then times a sample: run 0 of every point and method, through
 :func:`~saint_torchrl.reproduction.run_sweep` with ``--workers`` processes into a fresh
 results file. Every point carries the same weight in the grid, so the sample's wall
-time per run, times the grid's runs, projects the grid. The last line is
-``projected_hours=<h>`` (target < 4 on 2 workers).
+time per run, times the grid's runs, projects the grid. Beside it, the projection for a
+Ray cluster of ``--cluster-workers`` single-CPU workers from the measured cost of one run
+inside a worker (perfect scaling: an optimistic bound, since this machine cannot measure
+the cluster's scheduling overhead). The last line is ``projected_hours=<h>`` (target < 4
+on 2 workers).
 
     python benchmarks/grid_projection.py                     # the whole sample (~110 runs)
     python benchmarks/grid_projection.py --experiments latency interval
@@ -33,6 +36,7 @@ class Config:
     experiments: tuple[str, ...] = ("all",)  # the paper's experiments, or some of them
     checkpoint_dir: str = "docs/results"  # the agents evaluated
     driver: str = ""  # the human drivers' calibration ("paper-regime", "v1"); empty: the plan's default
+    cluster_workers: int = 16  # single-CPU workers of the Ray cluster projected beside this machine
 
 
 def main(args: Config) -> None:
@@ -53,6 +57,11 @@ def main(args: Config) -> None:
     print(
         f"sample: {len(rows)} runs in {wall:.1f} s on {args.workers} worker(s) = {per_run:.3f} s per run "
         f"(mean episode {inside:.2f} s inside a worker)"
+    )
+    cluster_hours = len(grid) * inside / args.cluster_workers / 3600
+    print(
+        f"Ray cluster of {args.cluster_workers} single-CPU workers: {cluster_hours:.2f} h "
+        f"({len(grid)} runs x {inside:.2f} s per run inside a worker / {args.cluster_workers}, perfect scaling)"
     )
     print(f"projected_hours={len(grid) * per_run / 3600:.2f}")
 

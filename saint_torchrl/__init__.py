@@ -19,6 +19,7 @@ from saint_torchrl.method.gymnasium_registry import register_gymnasium_envs
 
 if TYPE_CHECKING:  # the same names, for type checkers and import-linter; at run time see _MODULES
     from saint_torchrl.environment import (
+        ACC_PRESETS,
         DRIVER_PRESETS,
         AccVehicle,
         HumanDriver,
@@ -35,6 +36,7 @@ if TYPE_CHECKING:  # the same names, for type checkers and import-linter; at run
 register_gymnasium_envs()  # gymnasium.make("saint_torchrl/OnRamp-v0") works after `import saint_torchrl`
 
 __all__ = [
+    "ACC_PRESETS",
     "DRIVER_PRESETS",
     "ACCReward",
     "AccVehicle",
@@ -57,6 +59,7 @@ __version__ = "0.1.0"
 # module -> the names imported from it on first use (the TYPE_CHECKING imports above, as data)
 _MODULES = {
     "saint_torchrl.environment": (
+        "ACC_PRESETS",
         "DRIVER_PRESETS",
         "AccVehicle",
         "HumanDriver",

@@ -41,9 +41,12 @@ if TYPE_CHECKING:  # the same names, for type checkers and import-linter; at run
     )
     from saint_torchrl.environment.conditions import DECISION_INTERVAL, EPISODE_LENGTH, STEP_LENGTH, TRAFFIC_SETTINGS
     from saint_torchrl.environment.demand import (
+        ACC_PRESETS,
         CAR_FOLLOW_MODELS,
+        DEFAULT_ACC,
         DEFAULT_DRIVER,
         DRIVER_PRESETS,
+        LEGACY_ACC,
         LEGACY_DRIVER,
         AccVehicle,
         HumanDriver,
@@ -55,10 +58,13 @@ if TYPE_CHECKING:  # the same names, for type checkers and import-linter; at run
     from saint_torchrl.environment.traffic import TrafficSummary
 
 __all__ = [
+    "ACC_PRESETS",
     "CAR_FOLLOW_MODELS",
     "DECISION_INTERVAL",
+    "DEFAULT_ACC",
     "DEFAULT_DRIVER",
     "DRIVER_PRESETS",
+    "LEGACY_ACC",
     "LEGACY_DRIVER",
     "EPISODE_LENGTH",
     "GAP_ACTIONS",
@@ -97,9 +103,12 @@ _MODULES = {
     ),
     "saint_torchrl.environment.conditions": ("DECISION_INTERVAL", "EPISODE_LENGTH", "STEP_LENGTH", "TRAFFIC_SETTINGS"),
     "saint_torchrl.environment.demand": (
+        "ACC_PRESETS",
         "CAR_FOLLOW_MODELS",
+        "DEFAULT_ACC",
         "DEFAULT_DRIVER",
         "DRIVER_PRESETS",
+        "LEGACY_ACC",
         "LEGACY_DRIVER",
         "AccVehicle",
         "HumanDriver",

@@ -8,7 +8,8 @@ which mainline vehicles exit and (roundabout) which exit each entering vehicle t
   :class:`HumanDriver`, its named calibrations :data:`DRIVER_PRESETS` and
   ``docs/calibration.md`` for why these values.
 * ``acc_*`` (equipped): SUMO's ACC car-following model (Milanés & Shladover 2014)
-  holding the gap the ACC agent commands, see :class:`AccVehicle`.
+  holding the gap the ACC agent commands, see :class:`AccVehicle`, its named variants
+  :data:`ACC_PRESETS` and ``docs/acc_collisions.md`` for why these values.
 """
 
 from __future__ import annotations
@@ -25,9 +26,12 @@ from saint_torchrl.environment.roundabout import check_turning_shares, draw_exit
 from saint_torchrl.environment.scenarios import Scenario
 
 __all__ = [
+    "ACC_PRESETS",
     "CAR_FOLLOW_MODELS",
+    "DEFAULT_ACC",
     "DEFAULT_DRIVER",
     "DRIVER_PRESETS",
+    "LEGACY_ACC",
     "LEGACY_DRIVER",
     "LENGTH_BINS",
     "AccVehicle",
@@ -191,17 +195,49 @@ class AccVehicle:
     so shrinking the gap does not ripple into the platoon. The driver still steers:
     lane-change parameters are the human driver's.
 
+    The defaults are the ``"safe-following"`` preset: the ACC never drives faster than
+    the speed it can stop from behind its leader (``docs/acc_collisions.md``). Because
+    SUMO computes that speed from the spacing less ``minGap``, a commanded gap that
+    jumps above the current spacing makes the ACC brake at its emergency deceleration
+    (9 m/s^2), and the human behind it may not stop; the gap is best opened gradually
+    (about 1 m/s, ``docs/acc_collisions.md``). The equipped vehicle before the presets,
+    with SUMO's own 2 m/s override, is the ``"sumo-default"`` preset (:data:`ACC_PRESETS`,
+    :meth:`preset`); it writes the same route files as before the presets existed.
+
     Args:
         time_headway: ACC ``tau`` in s (> 0).
         control_period: SUMO ``actionStepLength`` in s (the controller's update period).
-        gap_control_gains: (space, speed) gains of the gap-control mode.
+        gap_control_gains: (space, speed) gains of the gap-control mode. SUMO uses this
+            mode only when the spacing error is within 0.2 m and the speed within 0.1 m/s
+            of the lane's limit, but it also derives the ACC's *secure gap* from it,
+            ``speed_gain / space_gain * (v - v_other) + tau * v``, the gap SUMO's
+            insertion and lane-change checks require in front of an equipped vehicle.
+            The ratio, 2.2 s here, is what keeps vehicles from cutting in ahead of an
+            equipped one too close to brake for: a driver merging from a standstill at the
+            end of the on-ramp's acceleration lane needs 76 m ahead of an ACC at 33 m/s
+            (it can stop in ~64 m); at a 1 s ratio such cut-ins 38 m ahead were accepted
+            and ended in collisions at 16 m/s. Behind a faster vehicle the secure gap is
+            negative, which lets SUMO insert a faster vehicle on top of an equipped one
+            near the lane start (SUMO's insertion check has no overlap test of its own
+            then; ``docs/acc_collisions.md``).
         gap_closing_gains: (space, speed) gains of the gap-closing mode.
         collision_avoidance_gains: (space, speed) gains of the collision-avoidance mode.
         collision_avoidance_override: m/s by which SUMO's ACC model may exceed its safe
             following speed (the vType attribute ``collisionAvoidanceOverride``, SUMO
-            1.15+); ``None`` leaves SUMO's default, 2 m/s, with which an ACC follower at
-            a small gap drives into a leader braking hard. 0 keeps the ACC within the
-            speed it can stop from.
+            1.15+). 0 (default) keeps the ACC within the speed it can stop from, as a
+            real ACC's collision avoidance does; ``None`` leaves SUMO's default, 2 m/s,
+            with which an ACC follower at a small gap drives into a leader braking hard
+            (4.5 m/s^2 from 25 m/s with the 1 m gap: into the leader at 19 m/s, 2.6 m/s
+            faster than it; ``tests/environment/test_acc_safety.py``).
+
+    Examples:
+        >>> from saint_torchrl.environment.demand import AccVehicle
+        >>> AccVehicle() == AccVehicle.preset("safe-following")
+        True
+        >>> AccVehicle.preset("sumo-default").collision_avoidance_override is None
+        True
+        >>> AccVehicle().vtype_attributes(HumanDriver(), 10.0)["collisionAvoidanceOverride"]
+        '0.0'
     """
 
     time_headway: float = 0.1
@@ -209,18 +245,40 @@ class AccVehicle:
     gap_control_gains: tuple[float, float] = (0.45, 1.0)
     gap_closing_gains: tuple[float, float] = (0.2, 0.8)
     collision_avoidance_gains: tuple[float, float] = (0.45, 0.8)
-    collision_avoidance_override: float | None = None
+    collision_avoidance_override: float | None = 0.0
 
     def __post_init__(self):
         if not self.time_headway > 0:
             raise ValueError(f"time_headway must be > 0 s (SUMO rejects tau = 0), got {self.time_headway}")
         if not self.control_period > 0:
             raise ValueError(f"control_period must be > 0 s, got {self.control_period}")
+        for name in ("gap_control_gains", "gap_closing_gains", "collision_avoidance_gains"):
+            gains = getattr(self, name)
+            if len(gains) != 2 or not all(float(g) >= 0 for g in gains):  # NaN fails too
+                raise ValueError(f"{name} must be two gains >= 0 (space, speed), got {gains!r}")
+        if not self.gap_control_gains[0] > 0:  # SUMO divides by it (the secure gap)
+            raise ValueError(f"gap_control_gains' space gain must be > 0, got {self.gap_control_gains[0]}")
         override = self.collision_avoidance_override
         if override is not None and not override >= 0:
             raise ValueError(f"collision_avoidance_override must be >= 0 m/s or None (SUMO's 2), got {override}")
 
+    @classmethod
+    def preset(cls, name: str) -> AccVehicle:
+        """The named equipped vehicle from :data:`ACC_PRESETS`.
+
+        Args:
+            name: ``"safe-following"`` (the default) or ``"sumo-default"`` (before the presets).
+
+        Raises:
+            ValueError: for an unknown name, listing the allowed ones.
+        """
+        try:
+            return ACC_PRESETS[name]
+        except (KeyError, TypeError):
+            raise ValueError(f"acc preset must be one of {sorted(ACC_PRESETS)}, got {name!r}") from None
+
     def vtype_attributes(self, driver: HumanDriver, initial_gap: float) -> dict[str, str]:
+        """The ``<vType>`` attributes of the equipped types (the driver steers: its lane changing)."""
         return {
             "carFollowModel": "ACC",
             "tau": f"{self.time_headway}",
@@ -240,6 +298,32 @@ class AccVehicle:
             ),
             **driver.steering_attributes(),
         }
+
+
+DEFAULT_ACC = "safe-following"  # the preset AccVehicle() is
+LEGACY_ACC = "sumo-default"  # the equipped vehicle of everything recorded before the presets existed
+
+#: The named equipped vehicles (``docs/acc_collisions.md``), so that results under each
+#: can be compared: ``"safe-following"`` is the default :class:`AccVehicle` (no
+#: collision-avoidance override); ``"sumo-default"`` is the equipped vehicle before the
+#: presets, with SUMO's 2 m/s override, whose followers drive into leaders braking hard
+#: at small gaps (60 episodes of the committed Zhu and SAINT-ACC agents, three scenarios,
+#: 5-80 % penetration: 420 real collisions with an equipped collider under
+#: ``"sumo-default"``, none under ``"safe-following"``). Every trained agent committed
+#: before the presets ran under ``"sumo-default"``.
+ACC_PRESETS: Mapping[str, AccVehicle] = MappingProxyType(
+    {
+        "safe-following": AccVehicle(),
+        "sumo-default": AccVehicle(
+            time_headway=0.1,
+            control_period=0.1,
+            gap_control_gains=(0.45, 1.0),
+            gap_closing_gains=(0.2, 0.8),
+            collision_avoidance_gains=(0.45, 0.8),
+            collision_avoidance_override=None,
+        ),
+    }
+)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -166,7 +166,7 @@ class SumoHighwayEnv(EnvBase):
         driver: non-equipped driver model, or the name of a calibration in
             :data:`~saint_torchrl.environment.demand.DRIVER_PRESETS` (``"paper-regime"``, ``"v1"``).
         acc_vehicle: equipped vehicle model, or the name of one in
-            :data:`~saint_torchrl.environment.demand.ACC_PRESETS` (``"collision-free"``, ``"sumo-default"``).
+            :data:`~saint_torchrl.environment.demand.ACC_PRESETS` (``"safe-following"``, ``"sumo-default"``).
         time_to_teleport: SUMO's ``--time-to-teleport`` in s.
         work_dir: where route files go (default: a private temporary folder).
         first_episode: index of the first episode drawn from ``seed`` (and after every

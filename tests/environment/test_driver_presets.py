@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from saint_torchrl import DRIVER_PRESETS, HumanDriver, Scenario, SumoHighwayEnv, TrafficDemand
-from saint_torchrl.environment.demand import write_routes
+from saint_torchrl.environment.demand import AccVehicle, write_routes
 from saint_torchrl.reproduction import base_policy, run_episode
 
 # The <vType> lines the first calibration wrote before presets existed (commit ae320b2).
@@ -48,7 +48,13 @@ def test_v1_reproduces_the_first_calibrations_vtypes_exactly(tmp_path):
     }
     routes = tmp_path / "v1.rou.xml"
     write_routes(
-        routes, Scenario.load("onramp"), TrafficDemand(), horizon=10.0, rng=np.random.default_rng(0), driver=v1
+        routes,
+        Scenario.load("onramp"),
+        TrafficDemand(),
+        horizon=10.0,
+        rng=np.random.default_rng(0),
+        driver=v1,
+        acc_vehicle=AccVehicle.preset("sumo-default"),  # the first calibration's equipped vehicle
     )
     lines = [line.strip() for line in routes.read_text().splitlines()]
     assert V1_HUMAN in lines

@@ -31,7 +31,10 @@ class ClampWatch(SumoSimulation):
 
 def test_a_follower_behind_a_leader_in_a_junction_gets_its_real_gap():
     # equipped vehicles holding 11 m queue at the roundabout's entries, their leaders half inside the ring
-    env = SumoHighwayEnv("roundabout", penetration_rate=0.4, seed=1, episode_length=60.0, backend=ClampWatch)
+    # (SUMO's own ACC, whose queues at seed 1 put the situation in the first minute)
+    env = SumoHighwayEnv(
+        "roundabout", penetration_rate=0.4, seed=1, episode_length=60.0, backend=ClampWatch, acc_vehicle="sumo-default"
+    )
     try:
         for _ in play_episode(env, ConstantActions(gap=11.0)):
             pass

@@ -51,7 +51,13 @@ def ssm_ttc(path) -> dict[tuple[float, str, str], float]:
 def test_our_ttc_equals_sumo_ssm_for_the_same_pairs(tmp_path):
     path = tmp_path / "ssm.xml"
     env = SumoHighwayEnv(
-        "onramp", penetration_rate=0.2, seed=3, episode_length=60.0, decision_interval=0.1, backend=ssm_simulation(path)
+        "onramp",
+        penetration_rate=0.2,
+        merge_inflow=2000.0,  # heavy merging: many close follower-leader pairs to compare
+        seed=3,
+        episode_length=90.0,
+        decision_interval=0.1,
+        backend=ssm_simulation(path),
     )
     try:
         for _ in play_episode(env, ConstantActions(gap=3.0)):

@@ -189,14 +189,18 @@ class AccVehicle:
 
     The ACC agent's gap ``g`` is written as the vehicle type's ``minGap`` at each
     decision. SUMO's ACC model regulates the spacing error ``s - minGap - tau * v`` to
-    zero, so with ``tau = 0.1 s`` a platoon at steady speed ``v`` holds a bumper gap of
-    ``g + 0.1 v`` (``g + 1.5`` m at 15 m/s; SUMO rejects ``tau = 0``). The gains are
+    zero, so a platoon at steady speed ``v`` holds a bumper gap of ``g + tau v``. With the
+    default ``tau = 0.8 s`` (ISO 15622's shortest selectable time gap) the 1-25 m actions
+    mean 0.84-1.8 s of time headway at 25 m/s and 1.3-13.3 s at 2 m/s; the first choice,
+    0.1 s (0.14-1.1 s at 25 m/s, shorter than any real ACC offers), is the
+    ``"safe-following"`` preset (``docs/time_gap.md``; SUMO rejects ``tau = 0``). The gains are
     raised from SUMO's defaults so the gap settles within ~20 s, and gap closing is slow
     so shrinking the gap does not ripple into the platoon. The driver still steers:
     lane-change parameters are the human driver's.
 
-    The defaults are the ``"safe-following"`` preset: the ACC never drives faster than
-    the speed it can stop from behind its leader (``docs/acc_collisions.md``). Because
+    The defaults are the ``"iso-time-gap"`` preset; it and ``"safe-following"`` never
+    drive faster than the speed they can stop from behind their leader
+    (``docs/acc_collisions.md``). Because
     SUMO computes that speed from the spacing less ``minGap``, a commanded gap that
     jumps above the current spacing makes the ACC brake at its emergency deceleration
     (9 m/s^2), and the human behind it may not stop; the gap is best opened gradually
@@ -205,7 +209,8 @@ class AccVehicle:
     :meth:`preset`); it writes the same route files as before the presets existed.
 
     Args:
-        time_headway: ACC ``tau`` in s (> 0).
+        time_headway: ACC ``tau`` in s (> 0): the time gap held on top of the commanded
+            gap (0.8 s, ``docs/time_gap.md``).
         control_period: SUMO ``actionStepLength`` in s (the controller's update period).
         gap_control_gains: (space, speed) gains of the gap-control mode. SUMO uses this
             mode only when the spacing error is within 0.2 m and the speed within 0.1 m/s
@@ -232,15 +237,17 @@ class AccVehicle:
 
     Examples:
         >>> from saint_torchrl.environment.demand import AccVehicle
-        >>> AccVehicle() == AccVehicle.preset("safe-following")
+        >>> AccVehicle() == AccVehicle.preset("iso-time-gap")
         True
+        >>> AccVehicle.preset("safe-following").time_headway
+        0.1
         >>> AccVehicle.preset("sumo-default").collision_avoidance_override is None
         True
         >>> AccVehicle().vtype_attributes(HumanDriver(), 10.0)["collisionAvoidanceOverride"]
         '0.0'
     """
 
-    time_headway: float = 0.1
+    time_headway: float = 0.8
     control_period: float = 0.1
     gap_control_gains: tuple[float, float] = (0.45, 1.0)
     gap_closing_gains: tuple[float, float] = (0.2, 0.8)
@@ -300,20 +307,22 @@ class AccVehicle:
         }
 
 
-DEFAULT_ACC = "safe-following"  # the preset AccVehicle() is
+DEFAULT_ACC = "iso-time-gap"  # the preset AccVehicle() is
 LEGACY_ACC = "sumo-default"  # the equipped vehicle of everything recorded before the presets existed
 
-#: The named equipped vehicles (``docs/acc_collisions.md``), so that results under each
-#: can be compared: ``"safe-following"`` is the default :class:`AccVehicle` (no
-#: collision-avoidance override); ``"sumo-default"`` is the equipped vehicle before the
-#: presets, with SUMO's 2 m/s override, whose followers drive into leaders braking hard
-#: at small gaps (60 episodes of the committed Zhu and SAINT-ACC agents, three scenarios,
-#: 5-80 % penetration: 420 real collisions with an equipped collider under
-#: ``"sumo-default"``, none under ``"safe-following"``). Every trained agent committed
-#: before the presets ran under ``"sumo-default"``.
+#: The named equipped vehicles (``docs/acc_collisions.md``, ``docs/time_gap.md``), so that
+#: results under each can be compared: ``"iso-time-gap"`` is the default :class:`AccVehicle`
+#: (no collision-avoidance override, a 0.8 s time gap: ISO 15622's shortest); ``"safe-following"``
+#: the same with the first choice of time gap, 0.1 s; ``"sumo-default"`` is the equipped
+#: vehicle before the presets (0.1 s, SUMO's 2 m/s override), whose followers drive into
+#: leaders braking hard at small gaps (60 episodes of the committed Zhu and SAINT-ACC agents,
+#: three scenarios, 5-80 % penetration: 420 real collisions with an equipped collider under
+#: ``"sumo-default"``, none under ``"safe-following"``). Every trained agent committed before
+#: the presets ran under ``"sumo-default"``.
 ACC_PRESETS: Mapping[str, AccVehicle] = MappingProxyType(
     {
-        "safe-following": AccVehicle(),
+        "iso-time-gap": AccVehicle(),
+        "safe-following": AccVehicle(time_headway=0.1),
         "sumo-default": AccVehicle(
             time_headway=0.1,
             control_period=0.1,

@@ -113,8 +113,8 @@ class SumoHighwayEnv(EnvBase):
     **How the gap is enforced.** Equipped vehicles drive SUMO's ACC car-following model
     (Milanés & Shladover 2014). The commanded gap is written as ``minGap`` of the
     equipped vehicle types (all equipped vehicles, present and future, at once); the
-    ACC model regulates the bumper gap to ``minGap + tau * v`` with ``tau = 0.1 s``, so
-    at steady speed the gap is the commanded one plus 0.1 s x speed (see
+    ACC model regulates the bumper gap to ``minGap + tau * v`` with ``tau = 0.8 s`` by
+    default, so at steady speed the gap is the commanded one plus 0.8 s x speed (see
     :class:`~saint_torchrl.environment.demand.AccVehicle`; tested on a platoon).
 
     Keys: ``observation`` [13] (see :mod:`saint_torchrl.environment.traffic` for each feature);
@@ -166,7 +166,8 @@ class SumoHighwayEnv(EnvBase):
         driver: non-equipped driver model, or the name of a calibration in
             :data:`~saint_torchrl.environment.demand.DRIVER_PRESETS` (``"paper-regime"``, ``"v1"``).
         acc_vehicle: equipped vehicle model, or the name of one in
-            :data:`~saint_torchrl.environment.demand.ACC_PRESETS` (``"safe-following"``, ``"sumo-default"``).
+            :data:`~saint_torchrl.environment.demand.ACC_PRESETS` (``"iso-time-gap"``, the default,
+            ``"safe-following"``, ``"sumo-default"``).
         time_to_teleport: SUMO's ``--time-to-teleport`` in s.
         work_dir: where route files go (default: a private temporary folder).
         first_episode: index of the first episode drawn from ``seed`` (and after every

@@ -156,7 +156,7 @@ class RunConfig:
     mainline_inflow: float = TrafficDemand.mainline_inflow  # veh/h per mainline lane (paper)
     entry_inflow: float = TrafficDemand.entry_inflow  # veh/h entering at each arm of the roundabout
     driver: str = DEFAULT_DRIVER  # the human drivers' calibration: "paper-regime" or "v1" (docs/calibration.md)
-    acc_vehicle: str = DEFAULT_ACC  # the equipped vehicle: "safe-following" or "sumo-default" (docs/acc_collisions.md)
+    acc_vehicle: str = DEFAULT_ACC  # the equipped vehicle: a preset of ACC_PRESETS (docs/acc_collisions.md)
     decision_interval: float = DECISION_INTERVAL  # s between ACC decisions (paper)
     episode_length: float = EPISODE_LENGTH  # s of simulated time per episode (paper: 7 min)
     step_length: float = STEP_LENGTH  # s, SUMO's step (ours; the paper gives none: docs/step_length.md)

@@ -94,7 +94,7 @@ class SweepPlan:
     exit_inflow: float = TrafficDemand.exit_inflow  # veh/h
     episode_length: float = EPISODE_LENGTH  # s (paper: 7 min)
     driver: str = DEFAULT_DRIVER  # the human drivers' calibration: "paper-regime" or "v1" (docs/calibration.md)
-    acc_vehicle: str = DEFAULT_ACC  # the equipped vehicle: "safe-following" or "sumo-default" (docs/acc_collisions.md)
+    acc_vehicle: str = DEFAULT_ACC  # the equipped vehicle: a preset of ACC_PRESETS (docs/acc_collisions.md)
     step_length: float = STEP_LENGTH  # s, SUMO's step (docs/step_length.md)
     # the space-time diagram (Base vs SAINT-ACC, on-ramp)
     spacetime: bool = True  # draw it (two extra episodes)

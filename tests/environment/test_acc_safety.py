@@ -77,10 +77,11 @@ def test_the_presets_are_named_and_the_default_never_exceeds_its_safe_speed():
 @pytest.mark.parametrize("preset", sorted(ACC_PRESETS))
 def test_a_leader_braking_hard_in_front_of_the_smallest_gap(simulation, tmp_path, preset):
     # A platoon of two at 25 m/s, the equipped follower at the smallest commanded gap
-    # (1 m + 0.1 s x 25 m/s = 3.5 m); then the leader brakes at 4.5 m/s^2 down to 5 m/s.
+    # (1 m + tau x 25 m/s: 3.5 m at 0.1 s); then the leader brakes at 4.5 m/s^2 down to 5 m/s.
     path = tmp_path / "brake.rou.xml"
     leader_front = 200.0
-    follower_front = leader_front - HUMAN_LENGTH - (MIN_GAP + 0.1 * 25.0)
+    held = MIN_GAP + AccVehicle.preset(preset).time_headway * 25.0
+    follower_front = leader_front - HUMAN_LENGTH - held
     routes(
         path,
         AccVehicle.preset(preset),
@@ -94,7 +95,7 @@ def test_a_leader_braking_hard_in_front_of_the_smallest_gap(simulation, tmp_path
     run(simulation, 10.0, lambda t: api.vehicle.setSpeed("leader", 25.0))  # the follower settles
     assert api.vehicle.getLeader("follower", 50.0)[0] == "leader"
     settled = api.vehicle.getLeader("follower", 50.0)[1] + MIN_GAP  # the bumper gap
-    assert settled == pytest.approx(MIN_GAP + 0.1 * 25.0, abs=0.5)
+    assert settled == pytest.approx(held, abs=0.5)
     speed = [25.0]
 
     def brake(t):
@@ -110,13 +111,19 @@ def test_a_leader_braking_hard_in_front_of_the_smallest_gap(simulation, tmp_path
         assert api.vehicle.getLeader("follower", 50.0)[1] + MIN_GAP > 0.5  # it stopped short, by the margin
 
 
-@pytest.mark.xfail(
+INSERTION_BUG = pytest.mark.xfail(
     strict=True,
     reason="SUMO's insertion check (MSLane::isInsertionSuccess) tests for an overlap with the follower only when "
-    "the gap is below the follower's secure gap, and an ACC's is negative behind a faster vehicle "
+    "the gap is below the follower's secure gap, and an ACC's is negative behind a faster vehicle at tau = 0.1 s "
     "(docs/acc_collisions.md): when this passes, SUMO has fixed it",
 )
-@pytest.mark.parametrize("preset", sorted(ACC_PRESETS))
+
+
+@pytest.mark.parametrize(
+    "preset",
+    # tau = 0.8 s keeps the secure gap positive here (2.2 s x (30 - 36) m/s + 0.8 s x 30 m/s = 10.8 m)
+    [pytest.param(name, marks=INSERTION_BUG) if ACC_PRESETS[name].time_headway < 0.5 else name for name in ACC_PRESETS],
+)
 def test_no_faster_vehicle_is_inserted_on_top_of_an_equipped_one(simulation, tmp_path, preset):
     # Seen on the on-ramp (80 %, traffic seed 0, t = 45 s, at a constant 1 m gap): after an
     # insertion backlog two vehicles
@@ -140,10 +147,14 @@ def test_no_faster_vehicle_is_inserted_on_top_of_an_equipped_one(simulation, tmp
 
 # The 1 s ratio of speed gain to space gain that was tried (it narrows the insertion gap of
 # the next test but lets drivers cut in too close ahead of equipped vehicles).
-ONE_SECOND_RATIO = AccVehicle(gap_control_gains=(0.45, 0.45))
+ONE_SECOND_RATIO = AccVehicle(time_headway=0.1, gap_control_gains=(0.45, 0.45))
 
 
-@pytest.mark.parametrize("acc", [AccVehicle(), ONE_SECOND_RATIO], ids=["default", "1-s-ratio"])
+@pytest.mark.parametrize(
+    "acc",
+    [AccVehicle(), AccVehicle.preset("safe-following"), ONE_SECOND_RATIO],
+    ids=["default", "safe-following", "1-s-ratio"],
+)
 def test_no_driver_cuts_in_from_a_standstill_ahead_of_an_equipped_vehicle(two_lane_net, tmp_path, acc):
     # Seen on the on-ramp (40 %, seed 10001, t = 156 s): a driver stopped at the end of the
     # acceleration lane changes into the mainline 38 m ahead of an ACC at 33 m/s, which
@@ -192,11 +203,13 @@ def test_a_commanded_gap_rising_past_the_spacing_brakes_at_the_emergency_deceler
     # computes the ACC's safe speed from the spacing less minGap, so a commanded gap that
     # jumps past the spacing brakes the ACC at emergencyDecel (9 m/s^2), which the human
     # behind it may not survive. A 1 m step (the proposed opening rate, 1 m/s at one
-    # decision a second) costs a moment of moderate braking at 25 m/s.
+    # decision a second) costs a moment of moderate braking at 25 m/s. With tau = 0.1 s
+    # ("safe-following"): at the default 0.8 s the spacing at 25 m/s (21 m) stays above a
+    # 6 m minGap, so the jump no longer brakes at all at speed (only in queues, where tau v is small).
     path = tmp_path / "rise.rou.xml"
     routes(
         path,
-        AccVehicle(),
+        AccVehicle.preset("safe-following"),
         '  <vehicle id="leader" type="human" route="r" depart="0" departPos="200" departSpeed="25"/>\n'
         '  <vehicle id="follower" type="acc" route="r" depart="0" departPos="192" departSpeed="25"/>\n',
     )

@@ -85,8 +85,10 @@ LEGACY_TTC_READING = "instantaneous"  # what runs recorded before the reading wa
 # run before R_e was a setting); "segment_delay", the paper's words ("the average delay to pass
 # a given highway segment"): the mean delay of every vehicle on the segment, merging and
 # exiting ones included, against the delay of passing it at the congested speed.
+# "segment_delay" is the default: the paper's words, and the reading that still varies with the
+# gap at 80 % penetration where the mainline one is +1 whatever the gap (docs/efficiency_readings.md).
 EFFICIENCY_READINGS = ("mainline_speed", "segment_delay")
-DEFAULT_EFFICIENCY = "mainline_speed"
+DEFAULT_EFFICIENCY = "segment_delay"
 
 LOGGERS = ("csv", "wandb", "both", "none")
 COLLECTOR_BACKENDS = ("process", "ray")  # where a multi-worker run's collector workers live

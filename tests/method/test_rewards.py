@@ -37,6 +37,8 @@ def crafted(threshold=None, ttc_action=None):
             "equipped_collisions": torch.tensor([1]),
             "travel_time": torch.tensor([60.0]),
             "congested_travel_time": torch.tensor([1500.0 / 18.0]),
+            "segment_delay": torch.tensor([20.0]),  # both readings of R_e say +1 here
+            "congested_delay": torch.tensor([1500.0 / 18.0 - 1500.0 / 33.33]),
         },
         batch_size=[],
     )
@@ -221,7 +223,7 @@ def test_the_segment_delay_reading_of_r_e_sees_the_ramp_queue():
     traffic = next_td["traffic"]
     traffic["segment_delay"] = torch.tensor([40.0])  # a ramp queue: every vehicle's delay counted
     traffic["congested_delay"] = torch.tensor([33.3])
-    mainline, delay = ACCReward(**PAPER_ENV), ACCReward(efficiency="segment_delay", **PAPER_ENV)
+    mainline, delay = ACCReward(efficiency="mainline_speed", **PAPER_ENV), ACCReward(**PAPER_ENV)
     assert mainline.efficiency(traffic).item() == 1.0  # the mainline flows: 60 s <= 83.3 s
     assert delay.efficiency(traffic).item() == -1.0
     assert ("traffic", "segment_delay") in delay.in_keys and ("traffic", "travel_time") not in delay.in_keys

@@ -176,7 +176,7 @@ class TrafficSummary(Transform):
         >>> from saint_torchrl import SumoHighwayEnv
         >>> env = TransformedEnv(SumoHighwayEnv("onramp", seed=0, episode_length=5), TrafficSummary())
         >>> sorted(env.rollout(2)["next", "traffic"].keys())[:3]
-        ['arrivals', 'collisions', 'congested_travel_time']
+        ['arrivals', 'collisions', 'congested_delay']
         >>> env.close()
     """
 

@@ -99,8 +99,8 @@ def hold_gap(gap: float):
 def test_gaps_behind_a_leader_in_a_junction_equal_libsumo():
     """Where SUMO clamps the leader distance at 0, both backends take the gap from positions, bit for bit."""
     # equipped vehicles holding 11 m queue at the roundabout's entries, their leaders half inside the ring
-    # (with the first calibration's ACC gains: the situation arises a few times a minute)
-    acc = AccVehicle(gap_control_gains=(0.45, 1.0), collision_avoidance_override=None)
+    # (SUMO's own ACC at a 0.1 s time gap, the first choice: the situation arises a few times a minute)
+    acc = AccVehicle.preset("sumo-default")
     settings = dict(penetration_rate=0.4, seed=2, episode_length=60.0, acc_vehicle=acc)
     runs = []
     for backend in (ClampCount, "native"):

@@ -493,6 +493,9 @@ static double raw_episode(const std::vector<std::string>& command, const std::ve
 NB_MODULE(_sumocpp, m) {
     m.doc() = "One decision interval of SUMO in C++ (libsumocpp), for saint_torchrl's native backend.";
     m.attr("SUMO_VERSION") = SAINT_SUMO_VERSION;  // the eclipse-sumo release this was compiled against
+    // An env still referenced when the interpreter exits (a notebook, a failed doctest) is not
+    // a leak worth a page of warnings: its simulation is closed by the OS with the process.
+    nb::set_leak_warnings(false);
 
     nb::class_<Interval>(m, "Interval")
         .def(nb::init<int, double, std::unordered_map<std::string, int>,

@@ -19,10 +19,8 @@ It writes ``efficiency_readings.csv`` and ``efficiency_readings.png`` under
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import itertools
-import multiprocessing as mp
 from collections import defaultdict
 from pathlib import Path
 
@@ -33,6 +31,7 @@ from tqdm import tqdm
 from saint_torchrl import TrafficDemand
 from saint_torchrl.environment import DEFAULT_DRIVER, EPISODE_LENGTH
 from saint_torchrl.method.settings import EFFICIENCY_READINGS
+from saint_torchrl.reproduction.studies import run_in_processes, write_rows
 
 MEASURED = {
     "mainline_speed": ("travel_time", "congested_travel_time"),
@@ -118,10 +117,6 @@ def run(cfg: Config, job: Job) -> dict:
     }
 
 
-def _run(args) -> dict:
-    return run(*args)
-
-
 def table(rows: list[dict], cfg: Config) -> str:
     """Markdown: per penetration and merging inflow, R_e's share of +1 per gap under each reading, and its best gap."""
     mean = defaultdict(list)
@@ -173,17 +168,9 @@ def plot(rows: list[dict], cfg: Config, path: Path) -> None:
 
 
 def main(cfg: Config) -> None:
-    if cfg.workers < 1:
-        raise ValueError(f"workers must be >= 1, got {cfg.workers}")
-    todo = jobs(cfg)
-    with mp.get_context("spawn").Pool(cfg.workers) as pool:
-        rows = list(tqdm(pool.imap(_run, [(cfg, job) for job in todo]), total=len(todo), desc="episodes"))
+    rows = run_in_processes(run, [(cfg, job) for job in jobs(cfg)], workers=cfg.workers, progress=tqdm)
     out = Path(cfg.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / "efficiency_readings.csv", "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    write_rows(out / "efficiency_readings.csv", rows)
     plot(rows, cfg, out / "efficiency_readings.png")
     print(table(rows, cfg))
     print(f"wrote {out / 'efficiency_readings.csv'} and {out / 'efficiency_readings.png'}")

@@ -28,10 +28,8 @@ It writes ``step_length.csv`` (one row per episode) and ``step_length.png`` unde
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import itertools
-import multiprocessing as mp
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -43,6 +41,7 @@ from tqdm import tqdm
 from saint_torchrl import TrafficDemand
 from saint_torchrl.environment import DEFAULT_DRIVER, EPISODE_LENGTH
 from saint_torchrl.method.settings import DEFAULT_TTC_READING, PAPER_ALPHA
+from saint_torchrl.reproduction.studies import run_in_processes, write_rows
 
 METRICS = (
     "backlog_max",
@@ -159,10 +158,6 @@ def run(cfg: Config, job: Job) -> dict:
     }
 
 
-def _run(args) -> dict:
-    return run(*args)
-
-
 def table(rows: list[dict], cfg: Config) -> str:
     """Markdown: per condition and step length, the seed mean (and range) of each metric."""
     groups: dict[tuple, list[dict]] = defaultdict(list)
@@ -231,17 +226,9 @@ def main(cfg: Config) -> None:
 
     for step in cfg.step_lengths:
         SumoHighwayEnv(cfg.scenario, step_length=step, episode_length=cfg.episode_length).close()  # bad values fail now
-    if cfg.workers < 1:
-        raise ValueError(f"workers must be >= 1, got {cfg.workers}")
-    todo = jobs(cfg)
-    with mp.get_context("spawn").Pool(cfg.workers) as pool:
-        rows = list(tqdm(pool.imap(_run, [(cfg, job) for job in todo]), total=len(todo), desc="episodes"))
+    rows = run_in_processes(run, [(cfg, job) for job in jobs(cfg)], workers=cfg.workers, progress=tqdm)
     out = Path(cfg.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / "step_length.csv", "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    write_rows(out / "step_length.csv", rows)
     plot(rows, cfg, out / "step_length.png")
     print(table(rows, cfg))
     print(f"wrote {out / 'step_length.csv'} and {out / 'step_length.png'}")

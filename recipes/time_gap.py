@@ -23,10 +23,8 @@ It writes ``time_gap.csv`` and ``time_gap.png`` under ``--out-dir`` and prints t
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import itertools
-import multiprocessing as mp
 from collections import defaultdict
 from pathlib import Path
 
@@ -36,6 +34,7 @@ from tqdm import tqdm
 
 from saint_torchrl import AccVehicle, TrafficDemand
 from saint_torchrl.environment import DEFAULT_DRIVER, EPISODE_LENGTH
+from saint_torchrl.reproduction.studies import run_in_processes, write_rows
 
 AT_SPEED, QUEUE_SPEED = 15.0, 5.0  # m/s: headways "at speed" above, "in a queue" below
 
@@ -148,10 +147,6 @@ def run(cfg: Config, job: Job) -> dict:
     }
 
 
-def _run(args) -> dict:
-    return run(*args)
-
-
 METRICS = (
     "headway_at_speed",
     "headway_in_queue",
@@ -212,17 +207,9 @@ def plot(rows: list[dict], cfg: Config, path: Path) -> None:
 def main(cfg: Config) -> None:
     for tau in cfg.time_gaps:
         dataclasses.replace(AccVehicle(), time_headway=tau)  # a bad tau fails here, before any run
-    if cfg.workers < 1:
-        raise ValueError(f"workers must be >= 1, got {cfg.workers}")
-    todo = jobs(cfg)
-    with mp.get_context("spawn").Pool(cfg.workers) as pool:
-        rows = list(tqdm(pool.imap(_run, [(cfg, job) for job in todo]), total=len(todo), desc="episodes"))
+    rows = run_in_processes(run, [(cfg, job) for job in jobs(cfg)], workers=cfg.workers, progress=tqdm)
     out = Path(cfg.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / "time_gap.csv", "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    write_rows(out / "time_gap.csv", rows)
     plot(rows, cfg, out / "time_gap.png")
     print(table(rows))
     print(f"wrote {out / 'time_gap.csv'} and {out / 'time_gap.png'}")

@@ -24,8 +24,9 @@ The names below are imported from their modules when first used (PEP 562), so th
 
 from __future__ import annotations
 
-import importlib
 from typing import TYPE_CHECKING
+
+from saint_torchrl._lazy import lazy_exports
 
 if TYPE_CHECKING:  # the same names, for type checkers and import-linter; at run time see _MODULES
     from saint_torchrl.environment.actions import (
@@ -119,17 +120,4 @@ _MODULES = {
     "saint_torchrl.environment.sumo": ("SumoError",),
     "saint_torchrl.environment.traffic": ("TrafficSummary",),
 }
-_EXPORTS = {name: module for module, names in _MODULES.items() for name in names}
-
-
-def __getattr__(name: str) -> object:
-    """Imports ``name``'s module on first use (PEP 562) and keeps the name here."""
-    if name not in _EXPORTS:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(_EXPORTS[name]), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted({*globals(), *__all__})
+_EXPORTS, __getattr__, __dir__ = lazy_exports(__name__, globals(), _MODULES)

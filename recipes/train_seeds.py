@@ -1,6 +1,7 @@
-"""Train several seeds of SAINT-ACC and Zhu per scenario, a few at a time, resumable.
+"""Train several seeds of SAINT-ACC, Zhu and the trained ablation per scenario, a few at a time, resumable.
 
-    python recipes/train_seeds.py                                  # 5 seeds x (saint, zhu) x (onramp, offramp)
+    python recipes/train_seeds.py                                  # 5 seeds x 3 methods x (onramp, offramp)
+    python recipes/train_seeds.py --methods saint zhu              # no trained ablation
     python recipes/train_seeds.py --scenarios onramp --seeds 0 1   # a part of it
     python recipes/train_seeds.py --scenarios roundabout           # the roundabout's agents (section 4.1)
     python recipes/train_seeds.py --total-frames 2000 --runs-dir runs/try --policy-dir runs/try/policies
@@ -12,9 +13,11 @@ exists) is skipped, an interrupted one resumes from its last checkpoint. Every f
 policy (a few KB) and its summary are copied to ``<policy-dir>`` as
 ``<method>-<scenario>-s<seed>-policy.pt`` / ``-summary.json`` (default
 ``docs/results/<driver>-<reading>/``), where ``recipes/evaluate.py --checkpoint-dir``
-finds them. The ablation needs no training of its own: it evaluates SAINT-ACC's ACC
-agent with a constant TTC*. Zhu's training does not depend on the R_TTC reading, so a
-finished Zhu policy can be copied between the reading folders of one driver.
+finds them. ``ablation_trained`` is SAINT-ACC's ACC agent trained alone under its reward
+with TTC* held at 4 s (the harness's ``ablation`` needs no training: it runs SAINT-ACC's
+own ACC agent with a constant TTC*). Zhu's and the ablation's trainings do not depend on
+the R_TTC reading, so their finished policies can be copied between the reading folders
+of one driver.
 """
 
 from __future__ import annotations
@@ -29,12 +32,12 @@ import tyro
 from tqdm import tqdm
 
 from saint_torchrl.environment import DEFAULT_DRIVER
-from saint_torchrl.method.settings import DEFAULT_TTC_READING, TrainConfig
+from saint_torchrl.method.settings import DEFAULT_TTC_READING, METHODS, TrainConfig
 
 
 @dataclasses.dataclass
 class Config:
-    methods: tuple[str, ...] = ("saint", "zhu")  # "saint" (TTC + ACC agents) and/or "zhu"
+    methods: tuple[str, ...] = METHODS  # "saint" (TTC + ACC agents), "zhu", "ablation_trained" (TTC* held at 4 s)
     scenarios: tuple[str, ...] = ("onramp", "offramp")  # catalogue scenarios, trained in this order (or "roundabout")
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4)  # training seeds (torch and the training traffic)
     workers: int = 2  # trainings at once, each in its own process with its own SUMO

@@ -31,11 +31,12 @@ from saint_torchrl.method.agents import (
 )
 from saint_torchrl.method.runs import ProgressFactory, TrainingRun
 from saint_torchrl.method.settings import (  # PPOConfig, PPOSettings: torch-free, for --help; re-exported here
-    METHODS,
+    ABLATION_TTC_THRESHOLD,
     TTC_PERIOD,
     ZHU_TTC_THRESHOLD,
     PPOConfig,
     PPOSettings,
+    held_threshold,
 )
 from saint_torchrl.method.training import Agents, ttc_periods
 
@@ -111,14 +112,17 @@ def make_ppo_agents(
     *,
     ttc_period: int = TTC_PERIOD,
     zhu_threshold: float = ZHU_TTC_THRESHOLD,
+    ablation_threshold: float = ABLATION_TTC_THRESHOLD,
 ) -> Agents:
-    """SAINT-ACC's TTC and ACC agents (or Zhu's ACC agent) as PPO learners.
+    """SAINT-ACC's TTC and ACC agents (or one ACC agent under a constant TTC*) as PPO learners.
 
     Args:
-        method: ``"saint"`` (TTC + ACC agents) or ``"zhu"`` (ACC agent under a fixed TTC*).
+        method: ``"saint"`` (TTC + ACC agents), ``"zhu"`` or ``"ablation_trained"`` (an
+            ACC agent under a fixed TTC*).
         settings: the learners' hyperparameters.
         ttc_period: the TTC agent decides every this many ACC decisions.
         zhu_threshold: s, Zhu's fixed TTC*.
+        ablation_threshold: s, the fixed TTC* of ``ablation_trained``.
 
     Examples:
         >>> from tensordict import TensorDict
@@ -127,12 +131,11 @@ def make_ppo_agents(
         >>> sorted(agents), td["ttc", "action_log_prob"].shape
         (['acc', 'ttc'], torch.Size([]))
     """
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    threshold = held_threshold(method, zhu_threshold=zhu_threshold, ablation_threshold=ablation_threshold)
     acc = _learner("acc", GAP_ACTIONS, ACC_OBSERVATION_KEY, settings, gamma=settings.gamma)
-    if method == "zhu":
-        policy = make_hierarchical_policy(acc.actor, constant_threshold=zhu_threshold)
-        return Agents({"acc": acc}, policy, GreedyDecision(acc.network, constant_threshold=zhu_threshold))
+    if threshold is not None:
+        policy = make_hierarchical_policy(acc.actor, constant_threshold=threshold)
+        return Agents({"acc": acc}, policy, GreedyDecision(acc.network, constant_threshold=threshold))
     # one TTC step spans ttc_period ACC steps: it discounts by gamma^K
     ttc = _learner("ttc", TTC_ACTIONS, "observation", settings, gamma=settings.gamma**ttc_period)
     policy = make_hierarchical_policy(acc.actor, ttc.actor, ttc_period=ttc_period)
@@ -197,7 +200,7 @@ def train_ppo(cfg: PPOConfig, progress: ProgressFactory | None = None) -> dict:
         progress: makes the progress bar (e.g. ``tqdm``), shown when ``cfg.progress``.
     """
     run = TrainingRun(cfg, progress)  # seeds torch, checks the env's arguments, makes the run folder
-    agents = make_ppo_agents(cfg.method, cfg.agent, ttc_period=cfg.ttc_period, zhu_threshold=cfg.zhu_threshold)
+    agents = make_ppo_agents(cfg.method, cfg.agent, **cfg.hierarchy())
     state = run.resume()
     if state is not None:
         agents.load_state_dict(state["agents"])

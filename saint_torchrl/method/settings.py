@@ -49,6 +49,7 @@ __all__ = [
     "READINGS",
     "SETTINGS_BEFORE_THEY_EXISTED",
     "TTC_PERIOD",
+    "ABLATION_TTC_THRESHOLD",
     "ZHU_COLLISION_PENALTY",
     "ZHU_TTC_THRESHOLD",
     "AgentSettings",
@@ -57,13 +58,21 @@ __all__ = [
     "RunConfig",
     "TrainConfig",
     "check_reading",
+    "held_threshold",
 ]
 
-METHODS = ("saint", "zhu")
+# "saint": the TTC and ACC agents; "zhu": Zhu et al.'s ACC agent (ZhuReward, TTC* fixed);
+# "ablation_trained": SAINT-ACC's ACC agent alone, trained under ACCReward with TTC* held at
+# ABLATION_TTC_THRESHOLD (the paper's "ACC agent without the TTC agent", trained as such)
+METHODS = ("saint", "zhu", "ablation_trained")
 # the TTC agent decides at every ACC decision (the paper); K > 1 holds its TTC* for K decisions
 TTC_PERIOD = 1
 # Zhu et al. 2020 (TR-C 117:102662): the fixed TTC*
 ZHU_TTC_THRESHOLD = 4.0  # s
+# the TTC* the ablations hold (trained: ablation_trained; substituted: the harness's "ablation"): Zhu's
+ABLATION_TTC_THRESHOLD = ZHU_TTC_THRESHOLD  # s
+# the TTC agent's range of TTC* (environment.actions.MAX_TTC_THRESHOLD, which loads torch)
+MAX_HELD_THRESHOLD = 10.0  # s
 # Zhu et al.'s collision penalty: -100 when the ego vehicle collides (their episode then ends).
 # ZhuReward charges it per collision an equipped vehicle causes, averaged over the fleet like
 # its other terms; 0 is the reward of every run before it was a setting.
@@ -103,7 +112,22 @@ SETTINGS_BEFORE_THEY_EXISTED = {
     "step_length": STEP_LENGTH,
     "efficiency": "mainline_speed",
     "zhu_collision_penalty": 0.0,
+    "trained_ablation": False,  # SweepPlan: sweeps before the trained ablation evaluated none
 }
+
+
+def held_threshold(
+    method: str, *, zhu_threshold: float = ZHU_TTC_THRESHOLD, ablation_threshold: float = ABLATION_TTC_THRESHOLD
+) -> float | None:
+    """The constant TTC* (s) a method's ACC agent trains under; None for SAINT-ACC, whose TTC agent sets it.
+
+    Examples:
+        >>> held_threshold("zhu"), held_threshold("ablation_trained", ablation_threshold=2.0), held_threshold("saint")
+        (4.0, 2.0, None)
+    """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    return {"zhu": zhu_threshold, "ablation_trained": ablation_threshold}.get(method)
 
 
 def check_reading(reading: str, *, name: str = "reading") -> str:
@@ -150,7 +174,7 @@ class RunConfig:
     """The fields every training run has, whatever the algorithm (see ``TrainConfig``, ``PPOConfig``)."""
 
     # what to train
-    method: str = "saint"  # "saint" (TTC + ACC agents) or "zhu" (ACC agent, TTC* = 4 s)
+    method: str = "saint"  # "saint" (TTC + ACC agents), "zhu" (ACC agent, TTC* = 4 s) or "ablation_trained"
     scenario: str = "onramp"  # a catalogue scenario: "onramp", "offramp" or "roundabout"
     penetration_rate: float = TrafficDemand.penetration_rate  # share of equipped vehicles, 0..1
     merge_inflow: float = TrafficDemand.merge_inflow  # veh/h entering from the on-ramp
@@ -175,6 +199,7 @@ class RunConfig:
     beta: tuple[float, float, float] = PAPER_BETA  # R_ACC weights: efficiency, safety, comfort
     ttc_period: int = TTC_PERIOD  # the TTC agent decides every K ACC decisions
     zhu_threshold: float = ZHU_TTC_THRESHOLD  # s, Zhu's fixed TTC*
+    ablation_threshold: float = ABLATION_TTC_THRESHOLD  # s, the TTC* ablation_trained's ACC agent trains under
     ttc_reading: str = DEFAULT_TTC_READING  # what one FP / FN of R_TTC is (docs/ttc_readings.md)
     efficiency: str = DEFAULT_EFFICIENCY  # R_e: "mainline_speed" or "segment_delay" (docs/efficiency_readings.md)
     zhu_collision_penalty: float = ZHU_COLLISION_PENALTY  # Zhu's charge per collision an equipped car causes (0: none)
@@ -202,6 +227,14 @@ class RunConfig:
         """The env settings of this run (for :func:`~saint_torchrl.method.training.make_env`): its traffic condition."""
         return {name: getattr(self, name) for name in TRAFFIC_SETTINGS}
 
+    def hierarchy(self) -> dict:
+        """How the agents are put together (the keywords of ``make_agents`` and ``make_ppo_agents``)."""
+        return {
+            "ttc_period": self.ttc_period,
+            "zhu_threshold": self.zhu_threshold,
+            "ablation_threshold": self.ablation_threshold,
+        }
+
     def simulation_kwargs(self) -> dict:
         """How the envs drive SUMO (``backend``), where the run names one: it changes no number."""
         return {"backend": self.sumo_backend} if self.sumo_backend else {}
@@ -214,6 +247,9 @@ class RunConfig:
         AccVehicle.preset(self.acc_vehicle)  # an unknown preset fails here, listing the presets
         if self.efficiency not in EFFICIENCY_READINGS:
             raise ValueError(f"efficiency must be one of {', '.join(EFFICIENCY_READINGS)}; got {self.efficiency!r}")
+        for name in ("zhu_threshold", "ablation_threshold"):
+            if not 0.0 < getattr(self, name) <= MAX_HELD_THRESHOLD:
+                raise ValueError(f"{name} must be in (0, {MAX_HELD_THRESHOLD:g}] s, got {getattr(self, name)}")
         if not self.zhu_collision_penalty >= 0:
             raise ValueError(f"zhu_collision_penalty must be >= 0, got {self.zhu_collision_penalty}")
         HumanDriver.preset(self.driver)  # an unknown preset fails here, listing the presets

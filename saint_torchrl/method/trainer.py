@@ -29,7 +29,7 @@ def train(cfg: TrainConfig, progress: ProgressFactory | None = None) -> dict:
         progress: makes the progress bar (e.g. ``tqdm``), shown when ``cfg.progress``.
     """
     run = TrainingRun(cfg, progress)  # seeds torch, checks the env's arguments, makes the run folder
-    agents = make_agents(cfg.method, cfg.agent, ttc_period=cfg.ttc_period, zhu_threshold=cfg.zhu_threshold)
+    agents = make_agents(cfg.method, cfg.agent, **cfg.hierarchy())
     buffers = {name: make_replay_buffer(cfg.agent.buffer_size, cfg.agent.batch_size) for name in agents}
     updates_owed = 0.0
     state = run.resume()

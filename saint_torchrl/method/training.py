@@ -41,10 +41,12 @@ from saint_torchrl.method.settings import (  # the configs, torch-free (AgentSet
     PAPER_ALPHA,
     PAPER_BETA,
     TTC_PERIOD,
+    ABLATION_TTC_THRESHOLD,
     ZHU_COLLISION_PENALTY,
     ZHU_TTC_THRESHOLD,
     AgentSettings,
     PPOSettings,
+    held_threshold,
 )
 
 __all__ = [
@@ -111,7 +113,8 @@ def make_env(
     per worker with distinct seeds (:func:`~saint_torchrl.method.trainer.train` does).
 
     Args:
-        method: ``"saint"`` (TTCReward + ACCReward) or ``"zhu"`` (ZhuReward).
+        method: ``"saint"`` (TTCReward + ACCReward), ``"zhu"`` (ZhuReward) or
+            ``"ablation_trained"`` (ACCReward alone: its TTC* comes from the policy's constant).
         seed: base seed of the env's episodes.
         alpha, beta: the SAINT reward weights.
         zhu_threshold: Zhu's fixed TTC* (s).
@@ -136,6 +139,9 @@ def make_env(
     if method == "saint":
         rewards = [TTCReward(alpha, reading=ttc_reading), ACCReward(beta, efficiency=efficiency)]
         keys = [("ttc", "reward"), ("acc", "reward")]
+    elif method == "ablation_trained":
+        rewards = [ACCReward(beta, efficiency=efficiency)]
+        keys = [("acc", "reward")]
     else:
         rewards = [ZhuReward(zhu_threshold, collision_penalty=zhu_collision_penalty)]
         keys = [("acc", "reward")]
@@ -260,21 +266,23 @@ def make_agents(
     *,
     ttc_period: int = TTC_PERIOD,
     zhu_threshold: float = ZHU_TTC_THRESHOLD,
+    ablation_threshold: float = ABLATION_TTC_THRESHOLD,
 ) -> Agents:
-    """Both DQN agents of SAINT-ACC (Table 1), or Zhu's single ACC agent.
+    """Both DQN agents of SAINT-ACC (Table 1), or a single ACC agent under a constant TTC*.
 
     Args:
-        method: ``"saint"`` (TTC + ACC agents) or ``"zhu"`` (ACC agent under a fixed TTC*).
+        method: ``"saint"`` (TTC + ACC agents), ``"zhu"`` or ``"ablation_trained"`` (an
+            ACC agent under a fixed TTC*).
         settings: the agents' hyperparameters (Table 1).
         ttc_period: the TTC agent decides every this many ACC decisions.
         zhu_threshold: s, Zhu's fixed TTC*.
+        ablation_threshold: s, the fixed TTC* of ``ablation_trained``.
     """
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    threshold = held_threshold(method, zhu_threshold=zhu_threshold, ablation_threshold=ablation_threshold)
     acc = _learner("acc", GAP_ACTIONS, settings, gamma=settings.gamma, eps_decay=settings.acc_eps_decay)
-    if method == "zhu":
-        policy = make_hierarchical_policy(acc.actor, constant_threshold=zhu_threshold, acc_explore=acc.explore)
-        return Agents({"acc": acc}, policy, GreedyDecision(acc.network, constant_threshold=zhu_threshold))
+    if threshold is not None:
+        policy = make_hierarchical_policy(acc.actor, constant_threshold=threshold, acc_explore=acc.explore)
+        return Agents({"acc": acc}, policy, GreedyDecision(acc.network, constant_threshold=threshold))
     # one TTC transition spans ttc_period ACC steps: its bootstrap discounts by gamma^K
     ttc = _learner("ttc", TTC_ACTIONS, settings, gamma=settings.gamma**ttc_period, eps_decay=settings.ttc_eps_decay)
     policy = make_hierarchical_policy(
@@ -495,7 +503,11 @@ def load_agents(path: str | Path) -> tuple[Agents, dict]:
     state = load_checkpoint(path) if path.name == "checkpoint.pt" else load_policy_file(path)
     cfg = {"algorithm": "dqn", **state["config"], "trained_frames": state["frames"]}
     settings = agent_settings_class(cfg["algorithm"])(**cfg["agent"])
-    hierarchy = dict(ttc_period=cfg["ttc_period"], zhu_threshold=cfg["zhu_threshold"])
+    hierarchy = {
+        "ttc_period": cfg["ttc_period"],
+        "zhu_threshold": cfg["zhu_threshold"],
+        "ablation_threshold": cfg.get("ablation_threshold", ABLATION_TTC_THRESHOLD),  # older runs: none trained
+    }
     if cfg["algorithm"] == "ppo":
         from saint_torchrl.method.ppo import make_ppo_agents  # ppo builds on this module
 

@@ -29,7 +29,7 @@ from saint_torchrl.reproduction.bootstrap import (
     resample_indices,
 )
 from saint_torchrl.reproduction.experiments import OPTIONAL_EXPERIMENTS
-from saint_torchrl.reproduction.plan import Points, SweepPlan, build_specs, points_of
+from saint_torchrl.reproduction.plan import Points, SweepPlan, build_specs, points_of, selected_experiments
 from saint_torchrl.reproduction.sweeps import load_results
 
 __all__ = [
@@ -280,6 +280,26 @@ CLAIMS = [
         None,
         "base",
     ),
+    # section 5's "ACC agent without the TTC agent" (no number: "does not improve the performance
+    # much"; "similar results for safety"), against the ACC agent trained with TTC* held at 4 s
+    Claim(
+        "ablation: SAINT-ACC raises mean speed over its ACC agent trained without the TTC agent "
+        "(TTC* held at 4 s; on-ramp, mean over penetration rates)",
+        "penetration_on",
+        SPEED,
+        "mean",
+        None,
+        "ablation_trained",
+    ),
+    Claim(
+        "ablation: SAINT-ACC is safer than its ACC agent trained without the TTC agent "
+        "(TTC* held at 4 s; on-ramp, mean over penetration rates)",
+        "penetration_on",
+        SAFETY,
+        "mean",
+        None,
+        "ablation_trained",
+    ),
 ]
 
 
@@ -416,21 +436,24 @@ def claims_plan(plan: SweepPlan, runs: int | None = None) -> SweepPlan:
 def claim_verdicts(plan: SweepPlan, results_dir: Path) -> list[tuple[Claim, dict, Verdict]]:
     """Every claim of :data:`CLAIMS` with our result and its verdict, from a sweep's results (no simulation)."""
     rows = load_results(results_dir / "results.jsonl")
-    points, untrained = {}, set()
-    for name in plan.selected():
-        try:
-            built = build_specs(dataclasses.replace(plan, experiments=(name,)))
-        except FileNotFoundError:  # its agents are not trained yet (e.g. a rerun under way): no runs either
-            untrained.add(name)
-            continue
-        points.update({experiment: points_of(specs, rows) for experiment, (_, specs) in built.items()})
+    points: dict[str, Points] = {}
+    untrained = set()  # (experiment, method) whose agents are not trained yet (e.g. a rerun under way): no runs
+    for name, experiment in selected_experiments(plan).items():
+        specs = []
+        for method in experiment.methods:  # one method at a time: one missing agent hides no other's runs
+            try:
+                built = build_specs(dataclasses.replace(plan, experiments=(name,), methods=(method,)))
+            except FileNotFoundError:
+                untrained.add((name, method))
+                continue
+            specs.extend(built[name][1])
+        points[name] = points_of(specs, rows)
     checked = []
     for claim in CLAIMS:
         # an optional experiment the plan does not run has no runs here
         result = evaluate_claim(claim, points.get(claim.experiment, {}))
-        judged = (
-            Verdict(VerdictClass.NO_VERDICT, NOT_TRAINED) if claim.experiment in untrained else judge(claim, result)
-        )
+        missing = {(claim.experiment, claim.method), (claim.experiment, claim.versus)} & untrained
+        judged = Verdict(VerdictClass.NO_VERDICT, NOT_TRAINED) if missing else judge(claim, result)
         checked.append((claim, result, judged))
     return checked
 

@@ -11,9 +11,11 @@ every reward the env's transforms write (``ttc_reward``, ``acc_reward``).
 
 Methods (:func:`make_policy`): ``base`` (no intelligent ACC: evaluate it with
 ``penetration_rate=0``), ``zhu``, ``saint``, ``ablation`` (SAINT-ACC's ACC agent with a
-constant TTC* instead of its TTC agent), ``fixed`` (the same with any constant TTC*: the
-motivation sweep), ``random`` and ``ppo`` (SAINT-ACC's two agents trained with PPO,
-``recipes/saint_ppo.py``).
+constant TTC* substituted for its TTC agent at evaluation), ``ablation_trained`` (an ACC
+agent trained under SAINT-ACC's reward with TTC* held constant, ``method="ablation_trained"``
+in training: the ablation that says whether learning TTC* helps), ``fixed`` (SAINT-ACC's
+ACC agent with any constant TTC*: the motivation sweep), ``random`` and ``ppo``
+(SAINT-ACC's two agents trained with PPO, ``recipes/saint_ppo.py``).
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ from saint_torchrl.environment.actions import (
     action_of_ttc_threshold,
 )
 from saint_torchrl.method.agents import GreedyDecision
-from saint_torchrl.method.rewards import ZHU_TTC_THRESHOLD
+from saint_torchrl.method.settings import ABLATION_TTC_THRESHOLD, ZHU_TTC_THRESHOLD
 from saint_torchrl.method.training import load_agents
 from saint_torchrl.reproduction.settings import EVALUATION_METHODS  # torch-free, for SweepPlan; re-exported here
 
@@ -67,7 +69,9 @@ METRICS = (
 )
 _SUMMED = {"near_collisions", "collisions"}  # per-decision scalars summed over the episode
 _AVERAGED = ("mean_speed", "mean_abs_accel", "mean_abs_jerk")  # averaged over decisions
-ABLATION_THRESHOLD = ZHU_TTC_THRESHOLD  # s: the ablation's constant TTC* is Zhu's
+ABLATION_THRESHOLD = ABLATION_TTC_THRESHOLD  # s: the ablation's constant TTC* is Zhu's
+# the training method of the checkpoint each evaluation method loads (the others need none)
+TRAINED_AS = {"zhu": "zhu", "ablation_trained": "ablation_trained", "ppo": "saint"}
 REWARD_AGENTS = ("ttc", "acc")
 
 
@@ -145,7 +149,8 @@ def make_policy(
         method: one of :data:`EVALUATION_METHODS`.
         checkpoint: the trained run (``policy.pt``, ``checkpoint.pt`` or a run folder):
             Zhu's for ``zhu``, SAINT-ACC's for ``saint``, ``ablation`` and ``fixed``, the
-            PPO-trained SAINT-ACC's for ``ppo``.
+            PPO-trained SAINT-ACC's for ``ppo``, an ``ablation_trained`` run's for
+            ``ablation_trained`` (which acts under the TTC* it was trained with).
         ttc_threshold: the constant TTC* in s for ``fixed`` (``ablation``: 4 s, Zhu's).
         seed: the action seed of ``random``.
     """
@@ -161,14 +166,14 @@ def make_policy(
     if method == "fixed" and (threshold is None or not 0.0 <= threshold <= MAX_TTC_THRESHOLD):
         raise ValueError(f"ttc_threshold must be in [0, {MAX_TTC_THRESHOLD:g}] s for method 'fixed', got {threshold}")
     agents, cfg = load_agents(checkpoint)
-    expected = "zhu" if method == "zhu" else "saint"
+    expected = TRAINED_AS.get(method, "saint")
     algorithm = "ppo" if method == "ppo" else "dqn"
     if cfg["method"] != expected or cfg["algorithm"] != algorithm:
         raise ValueError(
             f"method {method!r} needs a {algorithm} {expected} checkpoint, {checkpoint} is a "
             f"{cfg['algorithm']} {cfg['method']} run"
         )
-    if method in ("zhu", "saint", "ppo"):
+    if method in ("zhu", "saint", "ppo", "ablation_trained"):
         return agents.greedy_policy
     return GreedyDecision(agents["acc"].network, constant_threshold=threshold).eval()
 

@@ -10,8 +10,8 @@ section-5 experiments; :class:`~saint_torchrl.reproduction.sweeps.RunSpec` s com
 =======================  ============  =============================  ========================================
  name                     scenario      x                              methods
 =======================  ============  =============================  ========================================
- penetration_on           onramp        penetration rate               base, zhu, saint, ablation
- penetration_off          offramp       penetration rate               base, zhu, saint, ablation
+ penetration_on           onramp        penetration rate               base, zhu, saint, ablation(s)
+ penetration_off          offramp       penetration rate               base, zhu, saint, ablation(s)
  merging                  onramp        merging inflow (veh/h)         base, zhu, saint
  exiting                  offramp       exiting inflow (veh/h)         base, zhu, saint
  interval                 onramp        decision interval (s)          saint
@@ -20,6 +20,10 @@ section-5 experiments; :class:`~saint_torchrl.reproduction.sweeps.RunSpec` s com
  algorithms               onramp        penetration rate (20, 80 %)    zhu, saint, ppo (optional: DQN vs PPO)
  roundabout_entry_flow    roundabout    entry flow (veh/h per arm)     base, zhu, saint (optional)
 =======================  ============  =============================  ========================================
+
+"ablation(s)": ``ablation`` (SAINT-ACC's ACC agent under TTC* = 4 s, substituted at
+evaluation) and, unless ``trained_ablation=False``, ``ablation_trained`` (an ACC agent
+trained with TTC* held at 4 s, ``recipes/train_seeds.py --methods ablation_trained``).
 
 The roundabout experiment (the paper's section 4.1 and its roundabout figure, which
 shows the mean speed of SAINT-ACC over Base there) runs only when named, like
@@ -82,6 +86,7 @@ CHECKPOINT_METHOD = {
     "zhu": "zhu",
     "saint": "saint",
     "ablation": "saint",
+    "ablation_trained": "ablation_trained",
     "fixed": "saint",
 }
 ALGORITHM_RATES = (0.2, 0.8)  # penetration rates of the DQN-vs-PPO comparison
@@ -210,6 +215,7 @@ def paper_experiments(
     driver: str = DEFAULT_DRIVER,
     acc_vehicle: str = DEFAULT_ACC,
     step_length: float = STEP_LENGTH,
+    trained_ablation: bool = True,
 ) -> dict[str, Experiment]:
     """The paper's experiments (see the module table), with their grids as arguments.
 
@@ -225,17 +231,19 @@ def paper_experiments(
         driver: the human drivers' calibration (a preset of ``DRIVER_PRESETS``).
         acc_vehicle: the equipped vehicle (a preset of ``ACC_PRESETS``).
         step_length: s, SUMO's step.
+        trained_ablation: the penetration sweeps also evaluate ``ablation_trained``.
     """
     held = {"episode_length": episode_length, "driver": driver, "acc_vehicle": acc_vehicle, "step_length": step_length}
     on = {**held, "merge_inflow": merge_inflow}
     off = {**held, "exit_inflow": exit_inflow}
     comparison = ("base", "zhu", "saint")
+    ablations = ("ablation", "ablation_trained") if trained_ablation else ("ablation",)
     experiments = [
         Experiment(
-            "penetration_on", "onramp", "penetration_rate", tuple(penetration_rates), (*comparison, "ablation"), on
+            "penetration_on", "onramp", "penetration_rate", tuple(penetration_rates), (*comparison, *ablations), on
         ),
         Experiment(
-            "penetration_off", "offramp", "penetration_rate", tuple(penetration_rates), (*comparison, "ablation"), off
+            "penetration_off", "offramp", "penetration_rate", tuple(penetration_rates), (*comparison, *ablations), off
         ),
         Experiment(
             "merging",

@@ -18,13 +18,13 @@ from saint_torchrl.reproduction.experiments import Experiment, paper_experiments
 from saint_torchrl.reproduction.settings import SweepPlan  # torch-free, for evaluate.py's --help; re-exported here
 from saint_torchrl.reproduction.sweeps import SWEEP_BACKENDS, RunSpec
 
-__all__ = ["SweepPlan", "build_specs", "find_checkpoint", "points_of"]
+__all__ = ["SweepPlan", "build_specs", "find_checkpoint", "points_of", "selected_experiments"]
 
 Points = dict[tuple[float, str], list[dict]]
 
 
 def find_checkpoint(plan: SweepPlan, agent: str, scenario: str, seed: int | None = None) -> Path:
-    """The policy file of ``agent`` (``"saint"``, ``"zhu"``) for ``scenario`` in the plan's folder.
+    """The policy file of ``agent`` (a training method: ``"saint"``, ``"zhu"``, ...) for ``scenario`` in the plan's folder.
 
     Args:
         seed: the training seed (default: the plan's first).
@@ -39,11 +39,12 @@ def find_checkpoint(plan: SweepPlan, agent: str, scenario: str, seed: int | None
         f"no {agent} checkpoint for the {scenario} in {plan.checkpoint_dir} (looked for "
         f"{', '.join(str(c) for c in candidates)}); train one with "
         f"`python recipes/saint_acc.py --method {agent} --scenario {scenario} --seed {seed}`"
+        + (" (or sweep without it: --no-trained-ablation)" if agent == "ablation_trained" else "")
     )
 
 
-def build_specs(plan: SweepPlan) -> dict[str, tuple[Experiment, list[RunSpec]]]:
-    """experiment name -> (Experiment, its RunSpecs); raises on any bad setting, simulating nothing."""
+def selected_experiments(plan: SweepPlan) -> dict[str, Experiment]:
+    """The plan's experiments with its grids, settings and methods (checks names, simulates nothing)."""
     experiments = paper_experiments(
         penetration_rates=plan.penetration_rates,
         merge_inflows=plan.merge_inflows,
@@ -58,16 +59,21 @@ def build_specs(plan: SweepPlan) -> dict[str, tuple[Experiment, list[RunSpec]]]:
         driver=plan.driver,
         acc_vehicle=plan.acc_vehicle,
         step_length=plan.step_length,
+        trained_ablation=plan.trained_ablation,
     )
+    selected = {name: plan.keep_methods(experiments[name]) for name in plan.selected()}
+    return {name: experiment for name, experiment in selected.items() if experiment is not None}
+
+
+def build_specs(plan: SweepPlan) -> dict[str, tuple[Experiment, list[RunSpec]]]:
+    """experiment name -> (Experiment, its RunSpecs); raises on any bad setting, simulating nothing."""
+    experiments = selected_experiments(plan)
     if plan.workers < 0:
         raise ValueError(f"workers must be >= 0 (0: all cores), got {plan.workers}")
     if plan.backend not in SWEEP_BACKENDS:
         raise ValueError(f"backend must be one of {SWEEP_BACKENDS}, got {plan.backend!r}")
     built = {}
-    for name in plan.selected():
-        experiment = plan.keep_methods(experiments[name])
-        if experiment is None:
-            continue
+    for name, experiment in experiments.items():
         experiment.validate(plan.runs)
         checkpoints = {
             agent: [str(find_checkpoint(plan, agent, scenario, seed)) for seed in plan.training_seeds()]

@@ -42,7 +42,7 @@ __all__ = [
 ]
 
 # the methods the harness evaluates greedily (reproduction.evaluation.make_policy builds each)
-EVALUATION_METHODS = ("base", "zhu", "saint", "ablation", "fixed", "random", "ppo")
+EVALUATION_METHODS = ("base", "zhu", "saint", "ablation", "ablation_trained", "fixed", "random", "ppo")
 # the paper's experiments ("all"); OPTIONAL_EXPERIMENTS run only when named (reproduction.experiments)
 EXPERIMENT_NAMES = ("penetration_on", "penetration_off", "merging", "exiting", "interval", "motivation", "latency")
 OPTIONAL_EXPERIMENTS = ("algorithms", "roundabout_entry_flow")
@@ -81,6 +81,7 @@ class SweepPlan:
     checkpoint_dir: str = "docs/results"  # holds <agent>-<scenario>-s<seed>-policy.pt or <agent>-<scenario>-s<seed>/
     checkpoint_seed: int = 0  # training seed in the checkpoint names
     checkpoint_seeds: tuple[int, ...] = ()  # several agents: run i evaluates seed i mod their number (empty: one)
+    trained_ablation: bool = True  # penetration sweeps also run ablation_trained (TTC* held at 4 s in training)
     # grids (paper section 5)
     penetration_rates: tuple[float, ...] = PENETRATION_RATES  # shares of equipped vehicles
     merge_inflows: tuple[float, ...] = MERGE_INFLOWS  # veh/h

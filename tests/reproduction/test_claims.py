@@ -164,11 +164,15 @@ def test_claims_of_untrained_agents_have_no_runs(tmp_path):
         shutil.copy(policies / f"{agent}-onramp-s0-policy.pt", tmp_path)
     (tmp_path / "results.jsonl").write_text("")
     plan = claims_plan(SweepPlan(experiments=("penetration_on",), runs=5, checkpoint_dir=str(tmp_path)))
-    verdicts = {claim.experiment: judged for claim, _, judged in claim_verdicts(plan, tmp_path)}
-    assert {judged.kind for judged in verdicts.values()} == {VerdictClass.NO_VERDICT}
-    assert str(verdicts["penetration_off"]) == str(verdicts["exiting"]) == "no runs (agents not trained)"
-    assert str(verdicts["penetration_on"]) == str(verdicts["merging"]) == "no runs"
-    assert len(verdicts) == len({claim.experiment for claim in CLAIMS})
+    judged = claim_verdicts(plan, tmp_path)
+    verdicts = {(claim.experiment, claim.versus): verdict for claim, _, verdict in judged}
+    assert {verdict.kind for verdict in verdicts.values()} == {VerdictClass.NO_VERDICT}
+    not_trained = "no runs (agents not trained)"
+    assert str(verdicts["penetration_off", "zhu"]) == str(verdicts["exiting", "base"]) == not_trained
+    assert str(verdicts["penetration_on", "zhu"]) == str(verdicts["merging", "zhu"]) == "no runs"
+    # the on-ramp's trained ablation is missing: its claims say so, and hide none of the others' runs
+    assert str(verdicts["penetration_on", "ablation_trained"]) == not_trained
+    assert len(judged) == len(CLAIMS)
 
 
 # REPRODUCTION.md's tally blocks: (claims block before, claims block after, column labels)

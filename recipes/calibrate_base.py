@@ -30,6 +30,7 @@ import tyro
 from tqdm import tqdm
 
 from saint_torchrl import HumanDriver, TrafficDemand
+from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import EPISODE_LENGTH
 
 
@@ -241,4 +242,5 @@ def main(cfg: Config) -> None:
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Config, description=__doc__))
+    with recipe():
+        main(tyro.cli(Config, description=__doc__))

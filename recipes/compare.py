@@ -2,12 +2,14 @@
 
     python recipes/compare.py                       # ~4 minutes on 2 cores
     python recipes/compare.py --train-frames 42000 --eval-seeds 10
-    python recipes/compare.py --saint-run docs/results/saint-onramp-s0-policy.pt \\
-        --zhu-run docs/results/zhu-onramp-s0-policy.pt     # evaluate the committed agents
+    python recipes/compare.py --saint-run docs/results/iso-time-gap-segment-delay/saint-onramp-s0-policy.pt \\
+        --zhu-run docs/results/iso-time-gap-segment-delay/zhu-onramp-s0-policy.pt   # the committed agents
 
 Both methods train on the same scenario and budget (``saint_torchrl.method.train``),
 then each method, Base and a random policy included, runs one greedy episode on each
-held-out traffic seed (paired: seed i is the same traffic for every method).
+held-out traffic seed (paired: seed i is the same traffic for every method). A given run
+is labelled by what its file is (its saved method and algorithm: a PPO run of SAINT-ACC is
+"SAINT-ACC (PPO)"). The penetration rate defaults to the agents' training rate (20 %).
 """
 
 from __future__ import annotations
@@ -22,15 +24,17 @@ from pathlib import Path
 import tyro
 from tqdm import tqdm
 
+from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import DEFAULT_DRIVER, TRAFFIC_SETTINGS, TrafficDemand
 from saint_torchrl.environment.conditions import UNUSED_SETTINGS
 from saint_torchrl.method.settings import DEFAULT_TTC_READING, SETTINGS_BEFORE_THEY_EXISTED, TrainConfig
+from saint_torchrl.reproduction.settings import trained_label
 
 
 @dataclasses.dataclass
 class Config:
     scenario: str = "onramp"  # "onramp" or "offramp"
-    penetration_rate: float = 0.4  # share of equipped vehicles, training and evaluation
+    penetration_rate: float = TrafficDemand.penetration_rate  # share of equipped vehicles, training and evaluation
     merge_inflow: float = TrafficDemand.merge_inflow  # veh/h
     driver: str = DEFAULT_DRIVER  # human drivers' calibration: "paper-regime" or "v1" (docs/calibration.md)
     ttc_reading: str = DEFAULT_TTC_READING  # what one FP / FN of R_TTC is (docs/ttc_readings.md)
@@ -50,6 +54,7 @@ def main(cfg: Config) -> None:
 
     env_kwargs = dict(scenario=cfg.scenario, merge_inflow=cfg.merge_inflow, driver=cfg.driver)
     policies, trained_frames = {}, {}
+    labels = {"random": "random", "base": "Base"}
     for method, given in (("saint", cfg.saint_run), ("zhu", cfg.zhu_run)):
         if given:
             run_dir = given
@@ -71,6 +76,7 @@ def main(cfg: Config) -> None:
             print(f"trained {method}: {run['frames']} frames in {run['wall_time_s']:.0f} s")
         policy, trained = load_greedy_policy(run_dir)
         trained_frames[method] = trained["trained_frames"]
+        labels[method] = trained_label(trained["method"], trained["algorithm"])  # what the file is, not its flag
         evaluated = {**dataclasses.asdict(TrainConfig()), **env_kwargs, "penetration_rate": cfg.penetration_rate}
         trained = {**SETTINGS_BEFORE_THEY_EXISTED, **trained}  # an older run used the earlier values
         for key in TRAFFIC_SETTINGS:
@@ -92,11 +98,10 @@ def main(cfg: Config) -> None:
 
     Path(cfg.out_dir).mkdir(parents=True, exist_ok=True)
     (Path(cfg.out_dir) / "results.json").write_text(json.dumps(results, indent=1))
-    labels = {"saint": "SAINT-ACC", "zhu": "Zhu", "random": "random", "base": "Base"}
     print(
         f"\n{cfg.scenario}, penetration {cfg.penetration_rate:.0%}, merging {cfg.merge_inflow:g} veh/h, "
         f"driver {cfg.driver!r}, R_TTC reading {cfg.ttc_reading!r}; "
-        f"trained decisions: SAINT {trained_frames['saint']}, Zhu {trained_frames['zhu']}; "
+        f"trained decisions: {labels['saint']} {trained_frames['saint']}, {labels['zhu']} {trained_frames['zhu']}; "
         f"{cfg.eval_seeds} held-out seeds (mean ± sd)"
     )
     columns = [
@@ -108,16 +113,17 @@ def main(cfg: Config) -> None:
         ("acc_reward", "SAINT R_ACC", 0),
     ]
     print("(R_TTC and R_ACC: SAINT-ACC's own episode rewards, computed for every method's traffic)")
-    print(f"{'method':<10}" + "".join(f"{title:>20}" for _, title, _ in columns))
+    width = max(10, *(len(label) + 1 for label in labels.values()))
+    print(f"{'method':<{width}}" + "".join(f"{title:>20}" for _, title, _ in columns))
     for name, runs in results.items():
         cells = []
         for key, _, digits in columns:
             values = [run[key] for run in runs]
             sd = statistics.stdev(values) if len(values) > 1 else 0.0
             cells.append(f"{statistics.mean(values):.{digits}f} ± {sd:.{digits}f}")
-        print(f"{labels[name]:<10}" + "".join(f"{cell:>20}" for cell in cells))
+        print(f"{labels[name]:<{width}}" + "".join(f"{cell:>20}" for cell in cells))
 
 
 if __name__ == "__main__":
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
-    main(tyro.cli(Config, description=__doc__))
+    with recipe(logging.INFO):
+        main(tyro.cli(Config, description=__doc__))

@@ -3,13 +3,24 @@
     python recipes/evaluate.py                                   # every experiment, 10 runs / point
     python recipes/evaluate.py --experiments penetration_on --runs 200
     python recipes/evaluate.py --experiments merging exiting --workers 2 --out-dir results/density
+    python recipes/evaluate.py --agent mine=runs/saint-onramp-s0 --runs 20 --out-dir results/mine   # your agent
 
 Every setting is a field of ``saint_torchrl.reproduction.SweepPlan`` and a flag of the
 same name (``--help`` lists them with their units).
-Methods are evaluated greedily from the checkpoints in ``checkpoint_dir``
-(``<agent>-<scenario>-s<checkpoint_seed>-policy.pt``, or the run folder
-``<agent>-<scenario>-s<checkpoint_seed>/`` that ``recipes/saint_acc.py`` writes).
+Methods are evaluated greedily from the checkpoints in ``checkpoint_dir`` (default: the
+current report's agents, ``docs/results/iso-time-gap-segment-delay``, on-ramp ones so far;
+``docs/results/paper-regime-event`` has the previous report's, every scenario):
+``<agent>-<scenario>-s<checkpoint_seed>-policy.pt``, or the run folder
+``<agent>-<scenario>-s<checkpoint_seed>/`` that ``recipes/saint_acc.py`` writes.
 Run ``i`` of every method and point uses traffic seed ``first_seed + i``.
+
+``--agent NAME=PATH`` (several allowed) evaluates your own trained agents (a ``policy.pt``,
+``checkpoint.pt`` or run folder of any method, DQN or PPO), each a method named NAME, on
+the same seeds as Base, Zhu and SAINT-ACC, in the experiments that evaluate SAINT-ACC on
+the scenario it was trained on (or in those named by ``--experiments``), with its paired
+gains over every other method (docs/evaluate_your_agent.md).
+A method given in ``--methods`` that a named experiment lacks is an error; under
+``--experiments all`` the experiments with none of them are left out.
 
 ``out_dir`` receives ``results.jsonl`` (one line per finished run, appended as runs
 end: rerunning the same command skips them), ``summary.csv`` (mean and 95 % bootstrap
@@ -24,13 +35,16 @@ import logging
 import tyro
 from tqdm import tqdm
 
-from saint_torchrl.reproduction.settings import SweepPlan  # torch-free: --help loads no torch
+from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
+from saint_torchrl.reproduction.settings import EVALUATION_METHODS, SweepPlan  # torch-free: --help loads no torch
 
 
 def print_table(summary: list[dict], gains: list[dict]) -> None:
     by_key = {(r["experiment"], r["x"], r["method"], r["metric"]): r for r in summary}
+    width = max([9, *(len(r["method"]) for r in summary)])  # your agents are named by you
     print(
-        f"{'experiment':16} {'x':>7} {'method':9} {'near-coll. events':>22} {'mean speed m/s':>20} {'|accel| m/s2':>18}"
+        f"{'experiment':16} {'x':>7} {'method':{width}} {'near-coll. events':>22} {'mean speed m/s':>20} "
+        f"{'|accel| m/s2':>18}"
     )
     for experiment, x, method, metric in by_key:
         if metric != "near_collision_events":
@@ -39,19 +53,23 @@ def print_table(summary: list[dict], gains: list[dict]) -> None:
         for m in ("near_collision_events", "mean_speed", "mean_abs_accel"):
             s = by_key[(experiment, x, method, m)]
             cells.append(f"{s['estimate']:.4g} [{s['ci_low']:.3g}, {s['ci_high']:.3g}]")
-        print(f"{experiment:16} {x:7g} {method:9} {cells[0]:>22} {cells[1]:>20} {cells[2]:>18}")
+        print(f"{experiment:16} {x:7g} {method:{width}} {cells[0]:>22} {cells[1]:>20} {cells[2]:>18}")
     for g in gains:
-        if g["metric"] in ("near_collision_events", "mean_speed") and g["versus"] in ("zhu", "base"):
+        own = g["method"] not in EVALUATION_METHODS  # your agent: its gains over Base, Zhu and SAINT-ACC
+        if g["metric"] in ("near_collision_events", "mean_speed") and g["versus"] in (
+            ("zhu", "base", "saint") if own else ("zhu", "base")
+        ):
+            name = g["method"] if own else "SAINT"
             print(
-                f"gain SAINT vs {g['versus']:5} {g['experiment']:16} x={g['x']:<6g} {g['metric']:22} "
+                f"gain {name} vs {g['versus']:5} {g['experiment']:16} x={g['x']:<6g} {g['metric']:22} "
                 f"{g['gain_pct']:+7.1f} % [{g['gain_pct_ci_low']:+.1f}, {g['gain_pct_ci_high']:+.1f}]"
             )
 
 
 if __name__ == "__main__":
-    plan = tyro.cli(SweepPlan, description=__doc__)
-    from saint_torchrl.reproduction.pipeline import run_plan  # torch, TorchRL, matplotlib: only for a sweep
+    with recipe(logging.INFO):
+        plan = tyro.cli(SweepPlan, description=__doc__)
+        from saint_torchrl.reproduction.pipeline import run_plan  # torch, TorchRL, matplotlib: only for a sweep
 
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
-    result = run_plan(plan, progress=tqdm)
-    print_table(result["summary"], result["gains"])
+        result = run_plan(plan, progress=tqdm)
+        print_table(result["summary"], result["gains"])

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import tyro
 
+from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
+
 
 @dataclasses.dataclass
 class Config:
@@ -54,4 +56,5 @@ def main(cfg: Config) -> None:
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Config, description=__doc__))
+    with recipe():
+        main(tyro.cli(Config, description=__doc__))

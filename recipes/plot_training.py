@@ -15,6 +15,8 @@ from pathlib import Path
 
 import tyro
 
+from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
+
 
 def read(run: Path, name: str) -> tuple[list[float], list[float]]:
     files = list((run / "csv").glob(f"*/scalars/{name}.csv"))
@@ -83,4 +85,5 @@ def main(args: Config) -> None:
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Config, description=__doc__))
+    with recipe():
+        main(tyro.cli(Config, description=__doc__))

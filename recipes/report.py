@@ -18,6 +18,13 @@ replace the text between ``<!-- tally:begin -->`` and ``<!-- tally:end -->``
     python recipes/report.py --results docs/reproduction-paper-regime-instantaneous \
         --block claims-instantaneous --before docs/reproduction-paper-regime \
         --tally-block tally-instantaneous --labels "event (chosen)" "instantaneous (literal)"
+
+With ``--matrix SWEEP ...``, the verdicts of the central claims under each sweep's readings
+(drivers, ACC vehicle, R_e, R_TTC, Zhu's penalty; trained or substituted agents) replace
+the text between ``<!-- matrix:begin -->`` and ``<!-- matrix:end -->`` instead:
+
+    python recipes/report.py --matrix docs/reproduction docs/reproduction-paper-regime \
+        docs/reproduction-fidelity
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ from pathlib import Path
 
 import tyro
 
+from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.reproduction.settings import SweepPlan
 
 
@@ -45,6 +53,8 @@ class Config:
     before: str = ""  # another finished sweep's out_dir whose verdicts are tallied beside these; empty: none
     labels: tuple[str, str] = ("before", "now")  # the tally's column names: --before's sweep, then --results'
     tally_block: str = "tally"  # with --before, the tally goes between <!-- TALLY_BLOCK:begin --> and ...:end -->
+    matrix: tuple[str, ...] = ()  # finished sweeps: write their readings x claims matrix (no claims table)
+    matrix_block: str = "matrix"  # with --matrix, it goes between <!-- MATRIX_BLOCK:begin --> and ...:end -->
 
 
 def sweep_plan(results_dir: Path, runs: int | None) -> SweepPlan:
@@ -76,9 +86,17 @@ def replace_block(document: str, markers: tuple[str, str], text: str, path: Path
 def main(cfg: Config) -> None:
     from saint_torchrl.reproduction.claims import claim_verdicts, claims_table, verdict_changes  # torch: not for --help
 
+    path = Path(cfg.markdown)
+    if cfg.matrix:
+        from saint_torchrl.reproduction.readings_matrix import readings_matrix  # torch: not for --help
+
+        text = readings_matrix(cfg.matrix)
+        document = path.read_text() if path.is_file() else "\n".join(block(cfg.matrix_block)) + "\n"
+        path.write_text(replace_block(document, block(cfg.matrix_block), text, path))
+        print(text)
+        return
     results_dir = Path(cfg.results)
     plan = sweep_plan(results_dir, cfg.runs)
-    path = Path(cfg.markdown)
     begin, end = block(cfg.block)
     document = path.read_text() if path.is_file() else f"{begin}\n{end}\n"
     text = claims_table(plan, results_dir)
@@ -95,4 +113,5 @@ def main(cfg: Config) -> None:
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Config, description=__doc__))
+    with recipe():
+        main(tyro.cli(Config, description=__doc__))

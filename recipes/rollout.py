@@ -16,6 +16,7 @@ import tyro
 from tqdm import tqdm
 
 from saint_torchrl import TrafficDemand
+from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 
 
 @dataclasses.dataclass
@@ -65,4 +66,5 @@ def main(cfg: Config) -> None:
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Config, description=__doc__))
+    with recipe():
+        main(tyro.cli(Config, description=__doc__))

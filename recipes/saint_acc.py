@@ -23,15 +23,16 @@ import logging
 import tyro
 from tqdm import tqdm
 
+from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.method.settings import TrainConfig  # torch-free: --help loads no torch
 
 if __name__ == "__main__":
-    cfg = tyro.cli(TrainConfig, description=__doc__)
-    from saint_torchrl.method import train  # torch, TorchRL: only once there is a run to train
+    with recipe(logging.INFO):
+        cfg = tyro.cli(TrainConfig, description=__doc__)
+        from saint_torchrl.method import train  # torch, TorchRL: only once there is a run to train
 
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
-    result = train(cfg, progress=tqdm)
-    print(
-        f"trained {result['method']} for {result['frames']} frames ({result['episodes']} episodes) "
-        f"in {result['wall_time_s']:.0f} s -> {result['run_dir']}"
-    )
+        result = train(cfg, progress=tqdm)
+        print(
+            f"trained {result['method']} for {result['frames']} frames ({result['episodes']} episodes) "
+            f"in {result['wall_time_s']:.0f} s -> {result['run_dir']}"
+        )

@@ -39,6 +39,7 @@ import tyro
 from tqdm import tqdm
 
 from saint_torchrl import TrafficDemand
+from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import DEFAULT_DRIVER, EPISODE_LENGTH
 from saint_torchrl.method.settings import DEFAULT_TTC_READING, PAPER_ALPHA
 from saint_torchrl.reproduction.studies import run_in_processes, write_rows
@@ -235,4 +236,5 @@ def main(cfg: Config) -> None:
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Config, description=__doc__))
+    with recipe():
+        main(tyro.cli(Config, description=__doc__))

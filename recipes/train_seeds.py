@@ -31,6 +31,7 @@ from pathlib import Path
 import tyro
 from tqdm import tqdm
 
+from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import DEFAULT_DRIVER
 from saint_torchrl.method.settings import DEFAULT_TTC_READING, METHODS, TrainConfig
 
@@ -110,4 +111,5 @@ def main(cfg: Config) -> None:
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Config, description=__doc__))
+    with recipe():
+        main(tyro.cli(Config, description=__doc__))

@@ -34,6 +34,7 @@ import tyro
 from tqdm import tqdm
 
 from saint_torchrl import TrafficDemand
+from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import DECISION_INTERVAL, DEFAULT_DRIVER, EPISODE_LENGTH
 from saint_torchrl.method.settings import PAPER_ALPHA, READINGS
 
@@ -336,4 +337,5 @@ def plot(cfg: Config, curves, path: Path) -> None:
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Config, description=__doc__))
+    with recipe():
+        main(tyro.cli(Config, description=__doc__))

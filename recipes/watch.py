@@ -17,6 +17,8 @@ import time
 
 import tyro
 
+from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
+
 VIEW = "View #0"
 
 
@@ -69,4 +71,5 @@ def main(cfg: Config) -> None:
 
 
 if __name__ == "__main__":
-    main(tyro.cli(Config, description=__doc__))
+    with recipe():
+        main(tyro.cli(Config, description=__doc__))

@@ -30,9 +30,13 @@ def imported_modules(path: Path) -> set[str]:
 
 
 def test_the_layers_hold():
-    from importlinter.cli import lint_imports
-
-    assert lint_imports(config_filename=str(ROOT / "pyproject.toml"), no_cache=True, no_logo=True) == 0
+    # in its own process: import-linter configures logging and would disable the loggers that exist
+    # here, so that later tests' caplog would see nothing
+    linter = Path(sys.executable).with_name("lint-imports")
+    result = subprocess.run(
+        [str(linter), "--config", str(ROOT / "pyproject.toml"), "--no-cache"], capture_output=True, text=True
+    )
+    assert result.returncode == 0, result.stdout[-3000:]
 
 
 @pytest.mark.parametrize("script", SCRIPTS, ids=lambda p: f"{p.parent.name}/{p.name}")
@@ -90,14 +94,20 @@ def test_library_configs_explain_every_field(config):
     assert not fields_without_help(inspect.getsource(sys.modules[cls.__module__]), class_name)  # where it is written
 
 
+# The one exception: the recipes' entry point prints their error line and routes their logs
+# around their bars (tqdm.contrib.logging), drawing none itself; only recipes enter it.
+ENTRY_POINT = ROOT / "saint_torchrl" / "cli.py"
+
+
 def test_the_library_prints_nothing_and_draws_no_bars():
     for path in LIBRARY:
         tree = ast.parse(path.read_text())
         calls = [
             node.func.id for node in ast.walk(tree) if isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
         ]
-        assert "print" not in calls, f"{path} prints (the library logs)"
-        assert not {m for m in imported_modules(path) if m.split(".")[0] in ("tqdm", "tyro")}, path
+        allowed = {"tqdm.contrib.logging"} if path == ENTRY_POINT else set()
+        assert path == ENTRY_POINT or "print" not in calls, f"{path} prints (the library logs)"
+        assert not {m for m in imported_modules(path) - allowed if m.split(".")[0] in ("tqdm", "tyro")}, path
 
 
 def test_importing_the_package_changes_no_matplotlib_backend():

@@ -274,7 +274,8 @@ class AccVehicle:
         """The named equipped vehicle from :data:`ACC_PRESETS`.
 
         Args:
-            name: ``"safe-following"`` (the default) or ``"sumo-default"`` (before the presets).
+            name: ``"iso-time-gap"`` (the default: tau 0.8 s, override 0), ``"safe-following"``
+                (tau 0.1 s, override 0) or ``"sumo-default"`` (before the presets).
 
         Raises:
             ValueError: for an unknown name, listing the allowed ones.

@@ -162,7 +162,8 @@ class SumoHighwayEnv(EnvBase):
             network raise an error naming this parameter, nothing is dropped.
         leader_lookahead: m within which leaders are found (TTC is +inf beyond).
         near_collision_gap: m (paper: 2.5).
-        initial_gap, initial_ttc_threshold: in force before the first decision.
+        initial_gap: m, the gap in force before the first decision.
+        initial_ttc_threshold: s, the TTC* in force before the first decision.
         driver: non-equipped driver model, or the name of a calibration in
             :data:`~saint_torchrl.environment.demand.DRIVER_PRESETS` (``"paper-regime"``, ``"v1"``).
         acc_vehicle: equipped vehicle model, or the name of one in

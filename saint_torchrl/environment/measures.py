@@ -18,10 +18,13 @@ import torch
 Array = TypeVar("Array", torch.Tensor, np.ndarray)
 
 __all__ = [
+    "AT_SPEED",
     "Array",
     "DELAY_SPEED_FLOOR",
+    "EVENT_GROUPS",
     "NEAR_COLLISION_GAP",
     "density",
+    "event_groups",
     "jerk",
     "masked_mean",
     "mean_delay",
@@ -33,6 +36,18 @@ __all__ = [
 ]
 
 NEAR_COLLISION_GAP = 2.5  # m, SUMO's default minGap, the paper's near-collision gap
+# m/s: a near-collision event whose follower moves at least this fast is "at speed"; slower
+# ones are queue creep (stop-and-go at walking pace, e.g. 77 % of SAINT-ACC's at 20 %)
+AT_SPEED = 5.0
+# the groups event_groups splits near-collision events into: by speed, and by who and where
+EVENT_GROUPS = (
+    "at_speed",
+    "creep",
+    "equipped_mainline",
+    "equipped_non_mainline",
+    "human_mainline",
+    "human_non_mainline",
+)
 
 
 def _namespace(array) -> Any:
@@ -87,6 +102,44 @@ def onsets(flags: torch.Tensor, previous: torch.Tensor | None = None) -> torch.T
     """
     before = torch.zeros_like(flags[:1]) if previous is None else previous.reshape(1, -1)
     return flags & ~torch.cat([before, flags[:-1]])
+
+
+def event_groups(
+    events: Array, speed: Array, equipped: Array, mainline: Array, at_speed: float = AT_SPEED
+) -> dict[str, int]:
+    """Near-collision events counted per group of :data:`EVENT_GROUPS`.
+
+    ``at_speed`` and ``creep`` split the events by the follower's speed at its onset;
+    the other four by whether the follower is equipped and on the mainline (the ramps'
+    and the roundabout's arms are ``non_mainline``). Each split sums to ``events.sum()``.
+
+    Args:
+        events: [K, S] onsets of near collisions (:func:`onsets`).
+        speed: [K, S] the followers' speeds, m/s.
+        equipped: [S] whether each slot's vehicle has the intelligent ACC.
+        mainline: [K, S] whether the follower is on the mainline.
+        at_speed: m/s, the speed from which an event is at speed.
+
+    Examples:
+        >>> import torch
+        >>> events = torch.tensor([[True, False], [False, True]])
+        >>> speed = torch.tensor([[12.0, 0.0], [3.0, 2.0]])
+        >>> groups = event_groups(events, speed, torch.tensor([True, False]), torch.tensor([[True, False]] * 2))
+        >>> groups["at_speed"], groups["creep"], groups["equipped_mainline"], groups["human_non_mainline"]
+        (1, 1, 1, 1)
+    """
+    fast = speed >= at_speed
+    slots = equipped.reshape(1, -1)  # the slots' flags, broadcast over the sub-steps
+    equipped_events, human_events = events & slots, events & ~slots
+    masks = {
+        "at_speed": events & fast,
+        "creep": events & ~fast,
+        "equipped_mainline": equipped_events & mainline,
+        "equipped_non_mainline": equipped_events & ~mainline,
+        "human_mainline": human_events & mainline,
+        "human_non_mainline": human_events & ~mainline,
+    }
+    return {group: int(masks[group].sum()) for group in EVENT_GROUPS}
 
 
 def time_headway(gap: Array, speed: Array, min_speed: float = 0.1) -> Array:

@@ -40,8 +40,10 @@ class SafetyMeasure:
             value above it does (DRAC).
         undefined: the value the traffic holds where the measure is undefined (TTC: +inf,
             no closing leader); it never warns.
-        grid_low, grid_step, grid_size: the agent's thresholds ``grid_low + grid_step * a``
+        grid_low: the agent's lowest threshold; its thresholds are ``grid_low + grid_step * a``
             for actions ``a = 0 .. grid_size - 1``.
+        grid_step: the step between two thresholds.
+        grid_size: how many thresholds (actions) there are.
         is_time: the threshold is a time in s, so a warning may be held for it (the
             ``predictive`` reading's horizon).
 

@@ -22,6 +22,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+from saint_torchrl.environment.malformed import EMPTY, MalformedFileError, describe_file
 from saint_torchrl.environment.roundabout import check_arms
 from saint_torchrl.environment.sumo import find_sumo_binary
 
@@ -42,6 +43,9 @@ MAINLINE, NON_MAINLINE, OUTSIDE = 0, 1, -1
 SCENARIO_KINDS = ("onramp", "offramp", "roundabout")
 # Options are part of the cache key: changing them rebuilds every cached network.
 NETCONVERT_OPTIONS = ("--no-turnarounds", "true", "--offset.disable-normalization", "true")
+PLAIN_XML_ROOTS = ("nodes", "edges", "connections")  # the root element of each plain-XML source, in order
+NETWORK_REMEDY = "pass a .net.xml written by netconvert (or plain-XML sources to Scenario.from_plain_xml)"
+METADATA_REMEDY = "copy envs/onramp/scenario.toml and edit it (CONTRIBUTING.md, Add a scenario)"
 
 
 def catalogue_dir() -> Path:
@@ -126,6 +130,8 @@ def build_network(
     target = target_dir / f"{name}-{digest.hexdigest()[:16]}.net.xml"
     if target.is_file():
         return target
+    for path, root in zip(sources, PLAIN_XML_ROOTS):  # a cached build's sources were fine: checked on a miss only
+        _check_plain_xml(path, root)
     target_dir.mkdir(parents=True, exist_ok=True)
     command = [netconvert, "--node-files", str(sources[0]), "--edge-files", str(sources[1])]
     if connections is not None:
@@ -140,13 +146,33 @@ def build_network(
             check=False,
         )
         if result.returncode != 0:
-            raise ValueError(f"netconvert failed to build {name!r}:\n{result.stderr.strip()}")
+            lines = result.stderr.strip().splitlines()
+            errors = [line for line in lines if line.startswith("Error")] or lines[:1]
+            raise MalformedFileError(
+                f"netconvert could not build {name!r} from {', '.join(map(str, sources))}: "
+                f"{'; '.join(errors[:3]) or f'exit status {result.returncode}'}"
+            )
         os.replace(tmp, target)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
     logger.info("built network %s", target)
     return target
+
+
+def _check_plain_xml(path: Path, root: str) -> None:
+    """A plain-XML source that is no XML, or another source's kind, named before netconvert sees it."""
+    try:
+        found = ET.parse(path).getroot().tag
+    except ET.ParseError as error:
+        raise MalformedFileError(
+            f"{path} {describe_file(path)}, not well-formed plain-XML {root} for netconvert ({error}); "
+            f"pass a SUMO <{root}> file (envs/onramp/ has examples)"
+        ) from error
+    if found == "net":
+        raise MalformedFileError(f"{path} is a SUMO network, not plain-XML {root}: pass it to Scenario.from_network")
+    if found in PLAIN_XML_ROOTS and found != root:
+        raise MalformedFileError(f"{path} holds plain-XML {found} where the {root} belong: check the order of files")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -166,20 +192,33 @@ class RoadNetwork:
 
     @classmethod
     def read(cls, net_file: str | Path) -> RoadNetwork:
+        """The lanes of a ``.net.xml``; :class:`MalformedFileError` naming the file when it is not a network."""
         lane_edge, lane_length, internal_from, internal_length = {}, {}, {}, {}
-        for _, element in ET.iterparse(str(net_file)):
-            if element.tag == "edge" and element.get("function") == "internal":
-                for lane in element.iter("lane"):
-                    internal_length[lane.get("id")] = float(lane.get("length"))
-            elif element.tag == "edge":
-                for lane in element.iter("lane"):
-                    lane_edge[lane.get("id")] = element.get("id")
-                    lane_length[lane.get("id")] = float(lane.get("length"))
-            elif element.tag == "connection" and element.get("via"):
-                origin = f"{element.get('from')}_{element.get('fromLane')}"
-                internal_from[element.get("via")] = origin
-            if element.tag in ("edge", "connection"):
-                element.clear()
+        element = None
+        try:
+            for _, element in ET.iterparse(str(net_file)):
+                if element.tag == "edge" and element.get("function") == "internal":
+                    for lane in element.iter("lane"):
+                        internal_length[_lane_id(lane, net_file)] = _lane_length(lane, net_file)
+                elif element.tag == "edge":
+                    for lane in element.iter("lane"):
+                        lane_id = _lane_id(lane, net_file)
+                        lane_edge[lane_id], lane_length[lane_id] = element.get("id"), _lane_length(lane, net_file)
+                elif element.tag == "connection" and element.get("via"):
+                    origin = f"{element.get('from')}_{element.get('fromLane')}"
+                    internal_from[element.get("via")] = origin
+                if element.tag in ("edge", "connection"):
+                    element.clear()
+        except ET.ParseError as error:
+            raise MalformedFileError(
+                f"{net_file} {describe_file(net_file)}, not a well-formed SUMO network ({error}); {NETWORK_REMEDY}"
+            ) from error
+        root = element.tag if element is not None else None  # iterparse ends with the root element
+        if root != "net":
+            what = f"is plain-XML {root}" if root in PLAIN_XML_ROOTS else f"is an XML file of <{root}>"
+            raise MalformedFileError(f"{net_file} {what}, not a SUMO network (<net>); {NETWORK_REMEDY}")
+        if not lane_edge:
+            raise MalformedFileError(f"{net_file} is a SUMO network without a single lane; {NETWORK_REMEDY}")
         return cls(lane_edge, lane_length, internal_from, internal_length)
 
     @property
@@ -190,6 +229,27 @@ class RoadNetwork:
         return sorted(
             (lane for lane, e in self.lane_edge.items() if e == edge), key=lambda lane: int(lane.rsplit("_", 1)[1])
         )
+
+
+def _lane_id(lane: ET.Element, net_file: str | Path) -> str:
+    lane_id = lane.get("id")
+    # lanes_of sorts a lane by the index after its edge's id: <edge>_<index>
+    if not lane_id or not lane_id.rpartition("_")[2].isdigit():
+        raise MalformedFileError(f"{net_file} is a SUMO network with a lane id {lane_id!r}; {NETWORK_REMEDY}")
+    return lane_id
+
+
+def _lane_length(lane: ET.Element, net_file: str | Path) -> float:
+    try:
+        length = float(lane.get("length", "nan"))
+    except ValueError:
+        length = math.nan
+    if not math.isfinite(length) or length < 0:
+        raise MalformedFileError(
+            f"{net_file} is a SUMO network whose lane {lane.get('id')!r} has length {lane.get('length')!r}, "
+            f"not metres; {NETWORK_REMEDY}"
+        )
+    return length
 
 
 ROAD_EDGE_FIELDS = ("entry_edge", "exit_edge", "ramp_edge")
@@ -367,23 +427,28 @@ class Scenario:
         if name not in known:
             raise ValueError(f"unknown scenario {name!r}; known scenarios are {known}")
         folder = catalogue_dir() / name
-        with open(folder / "scenario.toml", "rb") as handle:
-            meta = tomllib.load(handle)
+        metadata = folder / "scenario.toml"
+        meta = _read_metadata(metadata)
         sources = meta["sources"]
-        net_file = build_network(
-            folder / sources["nodes"],
-            folder / sources["edges"],
-            folder / sources["connections"] if "connections" in sources else None,
-            name=name,
-        )
-        return cls(
-            name=meta.get("name", name),
-            kind=meta["kind"],
-            net_file=net_file,
-            **meta["roads"],
-            **meta["geometry"],
-            **meta.get("traffic", {}),
-        )
+        try:
+            net_file = build_network(
+                folder / sources["nodes"],
+                folder / sources["edges"],
+                folder / sources["connections"] if "connections" in sources else None,
+                name=name,
+            )
+            return cls(
+                name=meta.get("name", name),
+                kind=meta["kind"],
+                net_file=net_file,
+                **meta["roads"],
+                **meta["geometry"],
+                **meta.get("traffic", {}),
+            )
+        except MalformedFileError:  # a source or the built network, named already
+            raise
+        except ValueError as error:  # the checks of a field: the metadata that gave it is what to fix
+            raise MalformedFileError(f"{metadata} describes a scenario that does not check out: {error}") from error
 
     @classmethod
     def from_network(cls, net_file: str | Path, mapping: Mapping, *, name: str | None = None) -> Scenario:
@@ -437,3 +502,54 @@ class Scenario:
         """A scenario built by ``netconvert`` from the user's plain-XML sources."""
         net_file = build_network(nodes, edges, connections, name=name)
         return cls.from_network(net_file, mapping, name=name)
+
+
+def _read_metadata(path: Path) -> dict:
+    """A catalogue ``scenario.toml``, checked to hold the tables :meth:`Scenario.load` reads, of known keys.
+
+    Raises:
+        MalformedFileError: naming the file and what is wrong (not TOML, a table missing, an unknown key).
+    """
+    looks = describe_file(path)
+    try:
+        with open(path, "rb") as handle:
+            meta = tomllib.load(handle)
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
+        raise MalformedFileError(f"{path} {looks}, not valid TOML ({error}); {METADATA_REMEDY}") from error
+    if looks == EMPTY:
+        raise MalformedFileError(f"{path} {looks}; {METADATA_REMEDY}")
+    missing = [key for key in ("kind", "sources", "roads", "geometry") if key not in meta]
+    if missing:
+        raise MalformedFileError(
+            f"{path} lacks {', '.join(missing)} (it has {', '.join(meta) or 'nothing'}); {METADATA_REMEDY}"
+        )
+    fields = {field.name for field in dataclasses.fields(Scenario)} - {"name", "kind", "net_file", "network"}
+    seen: set[str] = set()
+    for table in ("sources", "roads", "geometry", "traffic"):
+        entries = meta.get(table, {})
+        if not isinstance(entries, dict):
+            raise MalformedFileError(f"{path}: {table} must be a table ([{table}]), got {entries!r}")
+        if table == "sources":
+            files = [entries.get("nodes"), entries.get("edges"), entries.get("connections", "")]
+            if not all(isinstance(file, str) for file in files) or set(entries) - set(PLAIN_XML_ROOTS):
+                raise MalformedFileError(
+                    f'{path}: [sources] names its plain-XML files as nodes = "...", edges = "..." and optionally '
+                    f'connections = "..." (file names beside it), got {entries!r}'
+                )
+            continue
+        unknown = sorted(set(entries) - fields)
+        twice = sorted(seen & set(entries))
+        if unknown or twice:
+            problem = f"unknown keys {unknown}" if unknown else f"keys {twice} given in more than one table"
+            raise MalformedFileError(f"{path}: [{table}] has {problem}; the keys are {sorted(fields)}")
+        seen |= set(entries)
+    needed = [
+        field.name
+        for field in dataclasses.fields(Scenario)
+        if field.name in fields
+        and field.default is dataclasses.MISSING
+        and field.default_factory is dataclasses.MISSING
+    ]
+    if missing := [name for name in needed if name not in seen]:
+        raise MalformedFileError(f"{path} lacks {', '.join(missing)} (in [roads] or [geometry]); {METADATA_REMEDY}")
+    return meta

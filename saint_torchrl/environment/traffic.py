@@ -227,7 +227,8 @@ class TrafficMeter:
         speed_limit: m/s, normalises speeds.
         lane_km: (mainline, non-mainline) total lane length in km.
         ramp_length: m.
-        max_accel, max_decel: m/s^2, normalise features 0 and 1.
+        max_accel: m/s^2, normalises feature 0.
+        max_decel: m/s^2, normalises feature 1.
         near_collision_gap: m.
     """
 

@@ -98,7 +98,9 @@ class ExponentialEGreedy(EGreedyModule):
 
     Args:
         spec: the action spec.
-        eps_init, eps_end, decay: Table 1's (1.0, 0.01, 0.99985).
+        eps_init: Table 1's 1.0.
+        eps_end: Table 1's 0.01.
+        decay: Table 1's 0.99985.
         action_key: the action to perturb.
 
     Examples:
@@ -264,7 +266,8 @@ def make_hierarchical_policy(
         acc_actor: the ACC agent (:func:`make_acc_actor`).
         ttc_actor: the TTC agent (:func:`make_ttc_actor`); omit it with ``constant_threshold``.
         constant_threshold: a fixed TTC* in s instead of the TTC agent.
-        acc_explore, ttc_explore: e-greedy modules; omit them for the greedy policy.
+        acc_explore: the ACC agent's e-greedy module; omit it for the greedy policy.
+        ttc_explore: the TTC agent's e-greedy module; omit it for the greedy policy.
         ttc_period: the TTC agent decides every ``ttc_period`` ACC decisions (needs
             ``StepCounter`` on the env when > 1).
 

@@ -22,6 +22,7 @@ from torchrl.envs import Compose, TransformedEnv
 
 from saint_torchrl.environment.actions import GAP_ACTIONS, TTC_ACTIONS
 from saint_torchrl.environment.highway import SumoHighwayEnv
+from saint_torchrl.environment.sumo.display import VirtualDisplay, check_display, find_xvfb
 from saint_torchrl.environment.traffic import DECISION_KEYS, OBSERVATION_SIZE, TrafficSummary
 from saint_torchrl.method.gymnasium_registry import GYM_IDS, register_gymnasium_envs  # re-exported (torch-free)
 from saint_torchrl.method.rewards import ACCReward, TTCReward, ZhuReward
@@ -47,9 +48,13 @@ class SaintGymEnv(gymnasium.Env):
         flat_actions: present the two actions as ``MultiDiscrete([25, 21])`` (gap, TTC*)
             instead of ``Dict(acc=Discrete(25), ttc=Discrete(21))``, for libraries that need
             a flat space (Stable-Baselines3).
-        render_mode: ``None`` or ``"rgb_array"``: sumo-gui (over TraCI; it needs a display,
-            e.g. Xvfb) and :meth:`render` returns its view at the last decision's end as
-            an ``[H, W, 3]`` uint8 array (equipped vehicles red).
+        render_mode: ``None`` or ``"rgb_array"``: sumo-gui (over TraCI) and :meth:`render`
+            returns its view at the last decision's end as an ``[H, W, 3]`` uint8 array
+            (equipped vehicles red). Headless: where Xvfb is installed, the env draws on a
+            virtual display of its own (:attr:`display`, started at the first reset, stopped
+            by :meth:`close`), else on ``$DISPLAY``; with neither, construction fails at once
+            with :class:`~saint_torchrl.environment.sumo.display.DisplayUnavailable`, naming
+            the fix (``apt-get install xvfb``).
         **env_kwargs: passed to :class:`~saint_torchrl.environment.highway.SumoHighwayEnv`
             (``penetration_rate``, ``merge_inflow``, ``seed``, ...; ``seed`` is the base
             seed until ``reset(seed=...)`` sets another).
@@ -89,6 +94,7 @@ class SaintGymEnv(gymnasium.Env):
         if render_mode == "rgb_array":
             if env_kwargs.get("backend", "traci") != "traci":
                 raise ValueError("render_mode='rgb_array' runs sumo-gui, which needs backend='traci'")
+            check_display("render_mode='rgb_array'", virtual=True)  # before any SUMO: sumo-gui would die
             env_kwargs = {**env_kwargs, "backend": "traci", "gui": True}
         make_reward, self._reward_key = REWARDS[reward]
         self._base = SumoHighwayEnv(scenario, **env_kwargs)  # checks every argument; starts no SUMO
@@ -104,12 +110,16 @@ class SaintGymEnv(gymnasium.Env):
         self.observation_space = spaces.Box(-1.0, 2.0, (OBSERVATION_SIZE,), np.float32)
         self._td: TensorDict | None = None
         self._frame_dir = tempfile.TemporaryDirectory(prefix="saint-frames-") if render_mode else None
+        # an Xvfb of its own where there is one: no window on a desktop, the same frames on every machine
+        self.display = VirtualDisplay() if render_mode and find_xvfb() else None
         self._frame: np.ndarray | None = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         if seed is not None:
             self._base.set_seed(int(seed))  # the seed's first episode, as a new env would draw
+        if self.display is not None:
+            self._base.simulation.display = self.display.start()  # started once (again if it died)
         td = self._env.reset()
         self._td = td.select("observation")
         self._frame = None
@@ -149,3 +159,5 @@ class SaintGymEnv(gymnasium.Env):
         self._env.close(raise_if_closed=False)
         if self._frame_dir is not None:
             self._frame_dir.cleanup()
+        if self.display is not None:
+            self.display.stop()  # after sumo-gui has closed

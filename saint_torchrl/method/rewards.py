@@ -409,8 +409,9 @@ class ACCReward(_ComfortReward):
         beta: (b1, b2, b3); the paper's (1, 1, 1).
         min_ttc: s, floor of TTC_i in the log.
         reward_key: where the reward goes.
-        decision_interval, accel_bound: s and m/s^2, only for a transform used without an
-            env (on an env they are read from it; a value that disagrees is an error).
+        decision_interval: s, only for a transform used without an env (on an env it is
+            read from it; a value that disagrees is an error).
+        accel_bound: m/s^2, likewise.
         efficiency: the reading of R_e, one of :data:`EFFICIENCY_READINGS`.
 
     Examples:
@@ -493,7 +494,8 @@ class ZhuReward(_ComfortReward):
             0 switches it off, the reward of runs before it was a setting).
         min_ttc: s.
         reward_key: where the reward goes.
-        decision_interval, accel_bound: only for a transform used without an env.
+        decision_interval: s, only for a transform used without an env.
+        accel_bound: m/s^2, only for a transform used without an env.
 
     Examples:
         >>> from saint_torchrl.method.rewards import ZhuReward

@@ -31,6 +31,7 @@ from torchrl.record.loggers import CSVLogger, WandbLogger
 
 from saint_torchrl.environment.conditions import unused_settings
 from saint_torchrl.environment.sumo import SumoError
+from saint_torchrl.manifest import run_manifest, write_manifest
 from saint_torchrl.method.settings import (  # torch-free, for the recipes' --help; re-exported here
     COLLECTOR_BACKENDS,
     SETTINGS_BEFORE_THEY_EXISTED,
@@ -121,11 +122,15 @@ def check_resumable(saved: dict, cfg: RunConfig) -> None:
         raise ValueError(f"--resume with a different configuration ({detail}); start a new run instead")
 
 
-def make_loggers(cfg: RunConfig, run_dir: Path) -> list:
+def make_loggers(cfg: RunConfig, run_dir: Path, manifest: dict | None = None) -> list:
+    """The run's loggers, each given the config and the run's manifest (csv: ``texts/hparams0.txt``)."""
     name = run_dir.name
     loggers = []
     if cfg.logger in ("csv", "both"):
-        loggers.append(CSVLogger(name, log_dir=str(run_dir / "csv")))
+        csv_logger = CSVLogger(name, log_dir=str(run_dir / "csv"))
+        config = {**dataclasses.asdict(cfg), "algorithm": cfg.algorithm}
+        csv_logger.log_hparams({**config, "manifest": json.dumps(manifest)} if manifest else config)
+        loggers.append(csv_logger)
     if cfg.logger in ("wandb", "both"):
         # offline unless the user has an API key: a run never blocks on the network
         offline = not os.environ.get("WANDB_API_KEY") or os.environ.get("WANDB_MODE") == "offline"
@@ -135,7 +140,7 @@ def make_loggers(cfg: RunConfig, run_dir: Path) -> list:
                 offline=offline,
                 save_dir=str(run_dir),
                 project="saint-torchrl",
-                config=dataclasses.asdict(cfg),
+                config={**dataclasses.asdict(cfg), **({"manifest": manifest} if manifest else {})},
                 log_env_packages=False,
             )
         )
@@ -179,7 +184,9 @@ class TrainingRun:
         cfg.validate()
         self.cfg = cfg
         self.dir = cfg.run_dir()
-        self.dir.mkdir(parents=True, exist_ok=True)
+        self.checkpoint_path = self.dir / "checkpoint.pt"
+        if cfg.resume and not self.checkpoint_path.is_file():  # before the folder exists: a typo makes none
+            raise FileNotFoundError(f"no checkpoint at {self.checkpoint_path}: nothing to resume")
         torch.manual_seed(cfg.seed)
         torch.set_num_threads(cfg.torch_threads)
         self.make_env = functools.partial(
@@ -195,11 +202,15 @@ class TrainingRun:
             **cfg.simulation_kwargs(),
         )
         self.make_env(seed=cfg.seed).close()  # bad arguments fail here, before any SUMO or worker starts
+        self.dir.mkdir(parents=True, exist_ok=True)  # only once every setting is known good
+        # what a reader needs to redo the run elsewhere; a resumed run on another setup keeps the earlier one
+        self.manifest = write_manifest(
+            self.dir / "manifest.json", run_manifest("training", self.config_record(), seeds=self.derived_seeds())
+        )
         self.progress = progress
         self.frames = self.episodes = 0
         self.history: list[dict] = []
         self.earlier_wall = 0.0
-        self.checkpoint_path = self.dir / "checkpoint.pt"
         self._start = time.perf_counter()
         self._last_checkpoint = 0
         self._first_frame = 0
@@ -239,7 +250,7 @@ class TrainingRun:
         cfg = self.cfg
         first = self._collector is None  # not a fresh collector after a failed episode
         if first:
-            self._loggers = make_loggers(cfg, self.dir)
+            self._loggers = make_loggers(cfg, self.dir, self.manifest)
         # a resumed run goes on with its seeds' next episodes; a skipped failed episode is passed over
         first_episode = self.episodes // cfg.workers + self.skipped_episodes
         if not cfg.remote_workers:
@@ -381,6 +392,16 @@ class TrainingRun:
             self._bar.update(data.numel())
             self._bar.set_postfix(**postfix)
 
+    def derived_seeds(self) -> dict:
+        """The seeds the run derives from ``cfg.seed``: torch's, each worker's episodes (and exploration)."""
+        seeds: dict = {
+            "torch_seed": self.cfg.seed,
+            "worker_env_seeds": [self.cfg.seed + WORKER_SEED_STRIDE * i for i in range(self.cfg.workers)],
+        }
+        if self.cfg.remote_workers:  # depends on where a (resumed) collector starts: the rule, not numbers
+            seeds["worker_exploration_seeds"] = "numpy SeedSequence([seed, worker, first episode]).generate_state(1)"
+        return seeds
+
     def config_record(self) -> dict:
         """The run's config as files store it, with the algorithm that trained it."""
         return {**dataclasses.asdict(self.cfg), "algorithm": self.cfg.algorithm}
@@ -397,6 +418,7 @@ class TrainingRun:
                 "history": self.history,
                 "failed_episodes": self.failed_episodes,
                 "wall_time_s": self.earlier_wall + time.perf_counter() - self._start,
+                "manifest": self.manifest,
                 **algorithm_state,
             },
         )
@@ -409,7 +431,9 @@ class TrainingRun:
             self._collector.shutdown()
         self.save(checkpoint())
         save_checkpoint(
-            self.dir / "policy.pt", policy_state(agents, self.config_record(), self.frames), keep_previous=False
+            self.dir / "policy.pt",
+            {**policy_state(agents, self.config_record(), self.frames), "manifest": self.manifest},
+            keep_previous=False,
         )
         summary = {
             "method": self.cfg.method,
@@ -420,6 +444,7 @@ class TrainingRun:
             "run_dir": str(self.dir),
             "failed_episodes": self.failed_episodes,
             "episode_rewards": self.history,
+            "manifest": self.manifest,
         }
         if self.cfg.algorithm != RunConfig.algorithm:  # a DQN run's summary names no algorithm
             summary["algorithm"] = self.cfg.algorithm

@@ -240,7 +240,12 @@ class RunConfig:
         return {"backend": self.sumo_backend} if self.sumo_backend else {}
 
     def validate(self) -> None:
-        """Raises ``ValueError`` naming the field and its allowed values."""
+        """Raises ``ValueError`` naming the field and its allowed values.
+
+        The budget is whole batches: ``total_frames`` a multiple of ``frames_per_batch`` (the
+        message names the nearest valid budgets), each batch split evenly over the workers and
+        into whole TTC periods.
+        """
         if self.method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {self.method!r}")
         check_reading(self.ttc_reading, name="ttc_reading")
@@ -268,6 +273,14 @@ class RunConfig:
             raise ValueError(
                 f"frames_per_batch / workers ({self.frames_per_batch // self.workers}) must be a "
                 f"multiple of ttc_period ({self.ttc_period})"
+            )
+        if self.total_frames % self.frames_per_batch:
+            # TorchRL's collector would round the budget up to whole batches, past the progress bar's total
+            below = self.total_frames - self.total_frames % self.frames_per_batch
+            nearest = f"{below} or {below + self.frames_per_batch}" if below else f"{self.frames_per_batch}"
+            raise ValueError(
+                f"total_frames must be a whole number of batches (a multiple of frames_per_batch="
+                f"{self.frames_per_batch}), got {self.total_frames}: use {nearest}"
             )
 
 

@@ -23,6 +23,7 @@ from torchrl.objectives import DQNLoss, HardUpdate
 
 from saint_torchrl.environment.actions import GAP_ACTIONS, TTC_ACTIONS
 from saint_torchrl.environment.highway import SumoHighwayEnv
+from saint_torchrl.environment.malformed import EMPTY, TORCH_FILE, MalformedFileError, describe_file
 from saint_torchrl.environment.traffic import TrafficSummary
 from saint_torchrl.method.agents import (
     ACC_OBSERVATION_KEY,
@@ -33,19 +34,19 @@ from saint_torchrl.method.agents import (
     make_q_network,
     make_ttc_actor,
 )
+from saint_torchrl.method.algorithms import ALGORITHMS, agent_builder, algorithm_settings
 from saint_torchrl.method.rewards import ACCReward, TTCReward, ZhuReward
 from saint_torchrl.method.settings import (  # the configs, torch-free (AgentSettings, METHODS, TTC_PERIOD re-exported)
+    ABLATION_TTC_THRESHOLD,
     DEFAULT_EFFICIENCY,
     DEFAULT_TTC_READING,
     METHODS,
     PAPER_ALPHA,
     PAPER_BETA,
     TTC_PERIOD,
-    ABLATION_TTC_THRESHOLD,
     ZHU_COLLISION_PENALTY,
     ZHU_TTC_THRESHOLD,
     AgentSettings,
-    PPOSettings,
     held_threshold,
 )
 
@@ -116,7 +117,8 @@ def make_env(
         method: ``"saint"`` (TTCReward + ACCReward), ``"zhu"`` (ZhuReward) or
             ``"ablation_trained"`` (ACCReward alone: its TTC* comes from the policy's constant).
         seed: base seed of the env's episodes.
-        alpha, beta: the SAINT reward weights.
+        alpha: the SAINT R_TTC weights (``TTCReward``'s ``alpha``).
+        beta: the SAINT R_ACC weights (``ACCReward``'s ``beta``).
         zhu_threshold: Zhu's fixed TTC* (s).
         ttc_reading: what one FP / FN of R_TTC is (``TTCReward``'s ``reading``; SAINT only).
         efficiency: R_e's reading (``ACCReward``'s ``efficiency``; SAINT only).
@@ -385,28 +387,118 @@ def save_checkpoint(path: str | Path, state: dict, *, keep_previous: bool = True
 
 
 POLICY_KEYS = {"config", "frames", "actors"}
+CHECKPOINT_KEYS = {"config", "frames", "agents"}
+# what a user does with a policy file that is not one (the refusal and the damaged copy say their own)
+POLICY_REMEDY = (
+    "pass a policy.pt written by this package's training (recipes/saint_acc.py, zhu.py or saint_ppo.py; "
+    "docs/results/ holds trained ones)"
+)
+
+
+def _remedy(path: Path, kind: str, *, damaged: bool = False) -> str:
+    """What to do with a bad ``path``: a policy file is copied again or replaced, a checkpoint's predecessor named."""
+    if kind == "policy file":
+        return "copy it again or retrain" if damaged else POLICY_REMEDY
+    previous = previous_checkpoint(path)
+    if previous.is_file():
+        return f"the checkpoint before it is {previous}: move it over {path.name} and --resume again"
+    return "resume from an earlier copy or start anew (without --resume)"
+
+
+def _reason(error: BaseException) -> str:
+    """The telling line of ``torch.load``'s error (its weights-only refusals are a page long)."""
+    text = str(error)
+    if "WeightsUnpickler error:" in text:
+        text = text.split("WeightsUnpickler error:", 1)[1]
+    lines = [line.strip() for line in text.splitlines() if line.strip()]
+    # load_state_dict's first line only names the module; the mismatch is on the next
+    reason = " ".join(lines[:2]) if lines and lines[0].endswith(":") else (lines[0] if lines else "")
+    return (reason or type(error).__name__)[:300]
 
 
 def _load_weights_only(path: Path, kind: str) -> dict:
-    """``torch.load(weights_only=True)``: tensors, numbers, strings and plain containers, nothing run."""
+    """``torch.load(weights_only=True)``: tensors, numbers, strings and plain containers, nothing run.
+
+    What is not a torch file (text, JSON, random bytes, another zip, an empty or cut file)
+    is told apart before torch reads it, so the error says what the file looks like.
+    """
+    looks = describe_file(path)
+    if looks != TORCH_FILE:
+        damaged = looks == EMPTY or looks.startswith("is truncated")
+        also = "" if "torch file" in looks else ", not a torch file"
+        raise MalformedFileError(f"{path} {looks}{also}; {_remedy(path, kind, damaged=damaged)}")
     try:
         state = torch.load(path, weights_only=True)
     except pickle.UnpicklingError as error:
-        raise ValueError(
+        if "global" not in _reason(error).lower():  # not a refused object: a pickle that does not parse
+            raise MalformedFileError(
+                f"{path} is a damaged torch file ({_reason(error)}); {_remedy(path, kind, damaged=True)}"
+            ) from error
+        raise MalformedFileError(
             f"{path} holds objects other than weights, numbers, strings and containers: refused "
             f"unread (a {kind} never needs them); use a {kind} written by this package"
         ) from error
-    except (RuntimeError, EOFError, OSError) as error:
-        previous = previous_checkpoint(path)
-        if kind == "policy file":
-            remedy = "copy it again or retrain"
-        elif previous.is_file():
-            remedy = f"the checkpoint before it is {previous}: move it over {path.name} and --resume again"
-        else:
-            remedy = "resume from an earlier copy or start anew"
-        raise ValueError(f"{path} is truncated or not a torch file ({error}); {remedy}") from error
+    # a torch archive damaged inside trips torch.load's reader or unpickler in many ways (RuntimeError,
+    # UnicodeDecodeError, KeyError, IndexError, TypeError, ...): each means the same damaged file
+    except Exception as error:
+        raise MalformedFileError(
+            f"{path} is truncated or not a torch file (a damaged torch file: {_reason(error)}); "
+            f"{_remedy(path, kind, damaged=True)}"
+        ) from error
+    return _check_keys(path, state, kind, POLICY_KEYS if kind == "policy file" else CHECKPOINT_KEYS)
+
+
+def _keys_of(state: Mapping) -> str:
+    keys = [repr(key) for key in list(state)[:5]]
+    return ", ".join(keys) + (", ..." if len(state) > 5 else "") if keys else "nothing"
+
+
+def _check_keys(path: Path, state: object, kind: str, keys: set[str]) -> dict:
+    """``state`` if it is a dict of ``keys`` with a config and a frame count, else the error saying what it is."""
+    needs = ", ".join(sorted(keys))
+    remedy = _remedy(path, kind)
     if not isinstance(state, dict):
-        raise ValueError(f"{path} is not a {kind} of this package")
+        raise MalformedFileError(
+            f"{path} is a torch file holding a {type(state).__name__}, not a saint-torchrl {kind} "
+            f"(a dict of {needs}); {remedy}"
+        )
+    missing = sorted(keys - set(state))
+    if missing and kind == "policy file" and CHECKPOINT_KEYS <= set(state):
+        raise MalformedFileError(
+            f"{path} is a saint-torchrl checkpoint, not a policy file: pass its run folder, or name it "
+            "checkpoint.pt, and the agents are read from it"
+        )
+    if missing and kind == "checkpoint" and POLICY_KEYS <= set(state):
+        raise MalformedFileError(
+            f"{path} is a saint-torchrl policy file (actor weights only), not a checkpoint: a run resumes "
+            "only from the checkpoint.pt its training wrote; start anew (without --resume)"
+        )
+    if missing:
+        if state and all(isinstance(value, torch.Tensor) for value in state.values()):
+            holds = f"a plain state_dict of {len(state)} tensors ({_keys_of(state)})"
+        else:
+            holds = f"a dict of {_keys_of(state)}"
+        raise MalformedFileError(
+            f"{path} is a torch file without the keys a saint-torchrl {kind} has ({needs}; it holds {holds}); {remedy}"
+        )
+    config, frames = state["config"], state["frames"]
+    if not isinstance(config, dict) or not all(isinstance(key, str) for key in config):
+        raise MalformedFileError(
+            f"{path} is a torch file whose config is a {type(config).__name__}, not a dict of run settings; {remedy}"
+        )
+    if isinstance(frames, bool) or not isinstance(frames, int) or frames < 0:
+        raise MalformedFileError(f"{path} is a torch file whose frames is {frames!r}, not a frame count; {remedy}")
+    if not isinstance(config.get("algorithm", "dqn"), str):  # nest_agent_settings looks it up by name
+        raise MalformedFileError(
+            f"{path} is a torch file whose config names the algorithm {config['algorithm']!r}, not a name; {remedy}"
+        )
+    weights = state.get("actors", state.get("agents"))
+    if not isinstance(weights, dict) or not all(isinstance(value, dict) for value in weights.values()):
+        name = "actors" if "actors" in state else "agents"
+        raise MalformedFileError(
+            f"{path} is a torch file whose {name} is a {type(weights).__name__}, not a dict of the agents' "
+            f"states; {remedy}"
+        )
     return state
 
 
@@ -419,36 +511,41 @@ def load_policy_file(path: str | Path) -> dict:
 
     Raises:
         FileNotFoundError: no file at ``path``.
-        ValueError: a truncated, foreign or unsafe file, naming it and the remedy.
+        MalformedFileError: (a ``ValueError``) an empty, truncated, foreign or unsafe file, in one line naming
+            it, what it looks like (a text file, a zip archive, a torch file without a policy's keys, ...) and
+            the remedy.
     """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no policy file at {path}")
     state = _load_weights_only(path, "policy file")
-    if not POLICY_KEYS <= set(state):
-        raise ValueError(f"{path} is not a policy file of this package (needs {sorted(POLICY_KEYS)})")
     state["config"] = nest_agent_settings(state["config"])
     return state
 
 
 def load_checkpoint(path: str | Path) -> dict:
     """A run's ``checkpoint.pt``, loaded weights-only as policy files are (its replay buffers,
-    optimiser states and RNG state are plain tensors and containers)."""
+    optimiser states and RNG state are plain tensors and containers).
+
+    Raises:
+        FileNotFoundError: no file at ``path``.
+        MalformedFileError: as :func:`load_policy_file`; the remedy names the checkpoint kept before it.
+    """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no checkpoint at {path}: nothing to resume")
     state = _load_weights_only(path, "checkpoint")
-    if not {"config", "frames", "agents"} <= set(state):
-        raise ValueError(f"{path} is not a checkpoint of this package")
     state["config"] = nest_agent_settings(state["config"])
     return state
 
 
 def agent_settings_class(algorithm: str) -> type:
-    """The settings dataclass of an algorithm's agents: :class:`AgentSettings` (DQN) or ``PPOSettings``."""
-    if algorithm == "ppo":
-        return PPOSettings
-    return AgentSettings
+    """The settings dataclass of an algorithm's agents: :class:`AgentSettings` (DQN) or ``PPOSettings``.
+
+    An algorithm not in :data:`~saint_torchrl.method.algorithms.ALGORITHMS` reads as DQN (a
+    config saved before runs recorded their algorithm is a DQN run's).
+    """
+    return algorithm_settings(algorithm)
 
 
 def nest_agent_settings(config: dict) -> dict:
@@ -500,29 +597,89 @@ def load_agents(path: str | Path) -> tuple[Agents, dict]:
         ``agent`` holds their settings (nested however old the run: :func:`nest_agent_settings`).
     """
     path = run_file(path)
-    state = load_checkpoint(path) if path.name == "checkpoint.pt" else load_policy_file(path)
+    kind = "checkpoint" if path.name == "checkpoint.pt" else "policy file"
+    state = load_checkpoint(path) if kind == "checkpoint" else load_policy_file(path)
     cfg = {"algorithm": "dqn", **state["config"], "trained_frames": state["frames"]}
-    settings = agent_settings_class(cfg["algorithm"])(**cfg["agent"])
-    hierarchy = {
-        "ttc_period": cfg["ttc_period"],
-        "zhu_threshold": cfg["zhu_threshold"],
-        "ablation_threshold": cfg.get("ablation_threshold", ABLATION_TTC_THRESHOLD),  # older runs: none trained
-    }
-    if cfg["algorithm"] == "ppo":
-        from saint_torchrl.method.ppo import make_ppo_agents  # ppo builds on this module
-
-        agents = make_ppo_agents(cfg["method"], settings, **hierarchy)
-    else:
-        agents = make_agents(cfg["method"], settings, **hierarchy)
-    if "actors" in state:
-        for name, learner in agents.items():
-            learner.actor.load_state_dict(state["actors"][name])
-    else:
-        agents.load_state_dict(state["agents"])
+    _check_run_config(path, cfg, kind, state)
+    algorithm, method = cfg["algorithm"], cfg["method"]
+    remedy = _remedy(path, kind)
+    try:
+        settings = agent_settings_class(algorithm)(**cfg["agent"])
+        hierarchy = {
+            "ttc_period": cfg["ttc_period"],
+            "zhu_threshold": cfg["zhu_threshold"],
+            "ablation_threshold": cfg.get("ablation_threshold", ABLATION_TTC_THRESHOLD),  # older runs: none trained
+        }
+        # the algorithm's builder by name (make_agents, ppo's make_ppo_agents): ppo builds on this module
+        agents = agent_builder(algorithm)(method, settings, **hierarchy)
+    # the settings come from the file: a wrong name or value fails in the dataclass or in torch's layers
+    except (TypeError, ValueError, RuntimeError, OverflowError) as error:
+        raise MalformedFileError(
+            f"{path} is a saint-torchrl {kind} whose config does not build {algorithm} {method} agents "
+            f"({_reason(error)}); {remedy}"
+        ) from error
+    weights = state["actors"] if "actors" in state else state["agents"]
+    if missing := sorted(set(agents) - set(weights)):
+        raise MalformedFileError(
+            f"{path} is a saint-torchrl {kind} without the weights of the {', '.join(missing)} agent a "
+            f"{algorithm} {method} run has (it holds {_keys_of(weights)}); {remedy}"
+        )
+    try:
+        if "actors" in state:
+            for name, learner in agents.items():
+                learner.actor.load_state_dict(weights[name])
+        else:
+            agents.load_state_dict(weights)
+    # torch's load_state_dict: missing or unexpected keys, shapes that differ, a value that is no tensor
+    except (KeyError, RuntimeError, TypeError, ValueError, AttributeError) as error:
+        raise MalformedFileError(
+            f"{path} is a saint-torchrl {kind} whose weights do not fit the {algorithm} {method} agents its "
+            f"config describes ({_reason(error)}); {remedy}"
+        ) from error
     agents.greedy_policy.eval()
     for learner in agents.values():
         learner.actor.eval()
     return agents, cfg
+
+
+def _largest_dim(value: object) -> int:
+    """The longest side of any tensor in ``value`` (nested dicts, lists and tuples), 0 if none."""
+    if isinstance(value, torch.Tensor):
+        return max(value.shape, default=1)
+    if isinstance(value, dict):
+        value = list(value.values())
+    if isinstance(value, (list, tuple)):
+        return max(map(_largest_dim, value), default=0)
+    return 0
+
+
+def _check_run_config(path: Path, cfg: Mapping, kind: str, state: Mapping) -> None:
+    """The error for a run config that names an algorithm or method this package lacks, or lacks a setting."""
+    remedy = _remedy(path, kind)
+    if not isinstance(cfg["algorithm"], str) or cfg["algorithm"] not in ALGORITHMS:
+        raise MalformedFileError(
+            f"{path} is a torch file of algorithm {cfg['algorithm']!r}, which saint-torchrl does not train "
+            f"(it trains {', '.join(ALGORITHMS)}); {remedy}"
+        )
+    if cfg.get("method") not in METHODS:
+        raise MalformedFileError(
+            f"{path} is a torch file of method {cfg.get('method')!r}, which saint-torchrl does not train "
+            f"(it trains {', '.join(METHODS)}); {remedy}"
+        )
+    if missing := [key for key in ("ttc_period", "zhu_threshold") if key not in cfg]:
+        raise MalformedFileError(f"{path} is a saint-torchrl {kind} whose config lacks {', '.join(missing)}; {remedy}")
+    if not isinstance(cfg["agent"], dict) or not all(isinstance(key, str) for key in cfg["agent"]):
+        raise MalformedFileError(
+            f"{path} is a saint-torchrl {kind} whose agent settings are a {type(cfg['agent']).__name__}, "
+            f"not a dict; {remedy}"
+        )
+    # the file's weights have a layer this wide: a wider one, built before they are compared, could fill the memory
+    hidden, largest = cfg["agent"].get("hidden"), _largest_dim(state.get("actors", state.get("agents")))
+    if isinstance(hidden, int) and hidden > largest:
+        raise MalformedFileError(
+            f"{path} is a saint-torchrl {kind} whose agent settings say hidden={hidden}, wider than any of its "
+            f"weights ({largest}); {remedy}"
+        )
 
 
 def load_greedy_policy(path: str | Path) -> tuple[torch.nn.Module, dict]:

@@ -260,7 +260,9 @@ def warnings(
     """Per-event counts of one decision with a horizon of ``horizon`` sub-steps.
 
     Args:
-        ttc, near, valid: [..., K, S].
+        ttc: [..., K, S] the safety measure.
+        near: [..., K, S] near-collision flags.
+        valid: [..., K, S] occupied slots.
         vehicle: [..., S] serials (-1 empty); a serial keeps its column across decisions.
         threshold: [..., 1] TTC* in s.
         horizon: [..., 1] int64, h >= 0 sub-steps (:func:`horizon_steps`).
@@ -369,7 +371,9 @@ def score_thresholds(
     serves the whole grid (``recipes/ttc_readings.py``, ``recipes/step_length.py``).
 
     Args:
-        ttc, near, valid: [D, K, S] over the episode's D decisions.
+        ttc: [D, K, S] the safety measure over the episode's D decisions.
+        near: [D, K, S] near-collision flags.
+        valid: [D, K, S] occupied slots.
         vehicle: [D, S] serials.
         thresholds: [n] the thresholds to score.
 

@@ -34,6 +34,7 @@ if TYPE_CHECKING:  # the same names, for type checkers and import-linter; at run
     from saint_torchrl.reproduction.evaluation import (
         EVALUATION_METHODS,
         METRICS,
+        SEVERITY_METRICS,
         ConstantActions,
         RandomActions,
         base_policy,
@@ -50,6 +51,7 @@ if TYPE_CHECKING:  # the same names, for type checkers and import-linter; at run
 __all__ = [
     "EVALUATION_METHODS",
     "METRICS",
+    "SEVERITY_METRICS",
     "ConstantActions",
     "Experiment",
     "RandomActions",
@@ -72,6 +74,7 @@ _MODULES = {
     "saint_torchrl.reproduction.evaluation": (
         "EVALUATION_METHODS",
         "METRICS",
+        "SEVERITY_METRICS",
         "ConstantActions",
         "RandomActions",
         "base_policy",

@@ -120,7 +120,8 @@ def relative_gain_samples(
     """Relative gain in % (positive: candidate better), on the full sample and per resample.
 
     Args:
-        candidate, reference: paired samples ``[n]``.
+        candidate: paired samples ``[n]`` of the candidate.
+        reference: paired samples ``[n]`` of the reference.
         indices: ``[num_resamples, n]`` pair indices; both sides are resampled together.
         higher_is_better: the metric's direction.
 

@@ -48,6 +48,9 @@ __all__ = [
 ]
 
 SAFETY, SPEED, COMFORT = "near_collision_events", "mean_speed", "mean_abs_accel"
+# safety by severity: the near-collision events whose follower moves at measures.AT_SPEED or faster
+# (evaluation.SEVERITY_METRICS; not imported: that module loads the harness and its policies)
+AT_SPEED_SAFETY = "near_collision_events_at_speed"
 MIN_RUNS = 5  # fewer paired runs get no verdict: a bootstrap CI of 1-4 runs means little
 MARGINAL = 1.0  # m/s: a "marginal" speed difference (the update-interval claim)
 
@@ -426,18 +429,20 @@ def claims_plan(plan: SweepPlan, runs: int | None = None) -> SweepPlan:
 
     A claim whose runs are missing then shows as such. An optional experiment (e.g. the
     roundabout's) is looked up when the sweep named it. ``runs``: runs per point, if not the plan's.
+    The user's own agents (``agent``) are left out: no claim is about them, and they would limit
+    "all" to the experiments they join.
     """
     optional = tuple(name for name in plan.experiments if name in OPTIONAL_EXPERIMENTS)
     return dataclasses.replace(
-        plan, experiments=("all", *optional), methods=("all",), runs=plan.runs if runs is None else runs
+        plan, experiments=("all", *optional), methods=("all",), agent=(), runs=plan.runs if runs is None else runs
     )
 
 
-def claim_verdicts(plan: SweepPlan, results_dir: Path) -> list[tuple[Claim, dict, Verdict]]:
-    """Every claim of :data:`CLAIMS` with our result and its verdict, from a sweep's results (no simulation)."""
+def _claim_points(plan: SweepPlan, results_dir: Path) -> tuple[dict[str, Points], set[tuple[str, str]]]:
+    """experiment -> its finished points, and the (experiment, method) pairs whose agents are not trained."""
     rows = load_results(results_dir / "results.jsonl")
     points: dict[str, Points] = {}
-    untrained = set()  # (experiment, method) whose agents are not trained yet (e.g. a rerun under way): no runs
+    untrained = set()  # e.g. a rerun under way: no runs either
     for name, experiment in selected_experiments(plan).items():
         specs = []
         for method in experiment.methods:  # one method at a time: one missing agent hides no other's runs
@@ -448,33 +453,85 @@ def claim_verdicts(plan: SweepPlan, results_dir: Path) -> list[tuple[Claim, dict
                 continue
             specs.extend(built[name][1])
         points[name] = points_of(specs, rows)
+    return points, untrained
+
+
+def _judged(claim: Claim, points: dict[str, Points], untrained: set[tuple[str, str]]) -> tuple[dict, Verdict]:
+    # an optional experiment the plan does not run has no runs here
+    result = evaluate_claim(claim, points.get(claim.experiment, {}))
+    if {(claim.experiment, claim.method), (claim.experiment, claim.versus)} & untrained:
+        return result, Verdict(VerdictClass.NO_VERDICT, NOT_TRAINED)
+    return result, judge(claim, result)
+
+
+def at_speed(claim: Claim) -> Claim | None:
+    """The same safety claim counted in events at speed only (None for a claim on another metric)."""
+    return dataclasses.replace(claim, metric=AT_SPEED_SAFETY) if claim.metric == SAFETY else None
+
+
+def claim_verdicts(plan: SweepPlan, results_dir: Path, *, severity: bool = False) -> list[tuple[Claim, dict, Verdict]]:
+    """Every claim of :data:`CLAIMS` with our result and its verdict, from a sweep's results (no simulation).
+
+    Args:
+        severity: judge each safety claim on its events at speed instead (:func:`at_speed`;
+            its experiment's runs must all have the severity split, else it has no runs); the
+            other claims as they are.
+    """
+    return _verdicts(*_claim_points(plan, results_dir), severity=severity)
+
+
+def _verdicts(
+    points: dict[str, Points], untrained: set[tuple[str, str]], *, severity: bool
+) -> list[tuple[Claim, dict, Verdict]]:
     checked = []
     for claim in CLAIMS:
-        # an optional experiment the plan does not run has no runs here
-        result = evaluate_claim(claim, points.get(claim.experiment, {}))
-        missing = {(claim.experiment, claim.method), (claim.experiment, claim.versus)} & untrained
-        judged = Verdict(VerdictClass.NO_VERDICT, NOT_TRAINED) if missing else judge(claim, result)
+        judged_claim = (at_speed(claim) or claim) if severity else claim
+        experiment_points = points.get(claim.experiment, {})
+        rows = [row for point in experiment_points.values() for row in point]
+        if judged_claim.metric == AT_SPEED_SAFETY and not all(AT_SPEED_SAFETY in row for row in rows):
+            points_here = {**points, claim.experiment: {}}  # runs from before the split: no severity to judge
+        else:
+            points_here = points
+        result, judged = _judged(judged_claim, points_here, untrained)
         checked.append((claim, result, judged))
     return checked
 
 
+def _cell(result: dict) -> tuple[str, int, str]:
+    """A result as the table's "ours [95 % CI]", paired runs and where."""
+    if result.get("ours") is None:
+        return "—", 0, ""
+    ours = f"{result['ours']:+.1f}{result['unit']} [{result['low']:+.1f}, {result['high']:+.1f}]"
+    where = result["where"]
+    return ours, result["n"], f"{where:g}" if isinstance(where, float) else where
+
+
 def claims_table(plan: SweepPlan, results_dir: Path) -> str:
-    """The markdown claims table of a finished sweep (no simulation: rows are looked up by run id)."""
+    """The markdown claims table of a finished sweep (no simulation: rows are looked up by run id).
+
+    Safety claims get a second verdict, on near-collision events at speed only (the follower at
+    5 m/s or faster: queue creep left out), where the sweep's runs have the severity split.
+    """
     lines = [
-        "| # | claim (paper) | paper | ours [95 % CI] | paired runs | where | verdict | command |",
-        "|---|---|---|---|---|---|---|---|",
+        "| # | claim (paper) | paper | ours [95 % CI] | paired runs | where | verdict "
+        "| at speed: ours, verdict | command |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
-    for number, (claim, result, claim_verdict) in enumerate(claim_verdicts(plan, results_dir), 1):
+    found = _claim_points(plan, results_dir)
+    both = zip(_verdicts(*found, severity=False), _verdicts(*found, severity=True), strict=True)
+    for number, ((claim, result, claim_verdict), (_, fast, fast_verdict)) in enumerate(both, 1):
         paper = f"{claim.paper:+g} %" if claim.paper is not None else {1: "> 0", -1: "< 0", 0: "≈ 0"}[claim.sign]
-        if result.get("ours") is None:
-            ours, n, where = "—", 0, ""
+        ours, n, where = _cell(result)
+        if at_speed(claim) is None:
+            severity = ""
+        elif fast.get("ours") is None:
+            severity = "—"
         else:
-            unit = result["unit"]
-            ours = f"{result['ours']:+.1f}{unit} [{result['low']:+.1f}, {result['high']:+.1f}]"
-            n, where = result["n"], result["where"]
-        where = f"{where:g}" if isinstance(where, float) else where
+            severity = f"{_cell(fast)[0]} {fast_verdict}"
         command = f"`evaluate.py --experiments {claim.experiment} --runs {plan.runs}`"
-        lines.append(f"| {number} | {claim.text} | {paper} | {ours} | {n} | {where} | {claim_verdict} | {command} |")
+        lines.append(
+            f"| {number} | {claim.text} | {paper} | {ours} | {n} | {where} | {claim_verdict} | {severity} | {command} |"
+        )
     lines += ["", VERDICT_RULE]
     return "\n".join(lines)
 

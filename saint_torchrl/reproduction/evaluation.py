@@ -7,7 +7,10 @@ near-collision situation), collisions, mean speed (m/s), mean |acceleration| (m/
 mean |jerk| (m/s^3), throughput (vehicles that left the network per hour of episode,
 the fill-up of the initially empty road included), the mean decision latency
 (ms: wall-clock, the one metric a seed does not reproduce), and the episode return of
-every reward the env's transforms write (``ttc_reward``, ``acc_reward``).
+every reward the env's transforms write (``ttc_reward``, ``acc_reward``). Beside them,
+:data:`SEVERITY_METRICS` split the near-collision events by the follower's speed at the
+onset (``at_speed``: at least ``measures.AT_SPEED`` = 5 m/s; ``creep``: slower, queue
+creep) and by who and where (equipped or human follower, on the mainline or not).
 
 Methods (:func:`make_policy`): ``base`` (no intelligent ACC: evaluate it with
 ``penetration_rate=0``), ``zhu``, ``saint``, ``ablation`` (SAINT-ACC's ACC agent with a
@@ -41,11 +44,15 @@ from saint_torchrl.environment.actions import (
 from saint_torchrl.method.agents import GreedyDecision
 from saint_torchrl.method.settings import ABLATION_TTC_THRESHOLD, ZHU_TTC_THRESHOLD
 from saint_torchrl.method.training import load_agents
-from saint_torchrl.reproduction.settings import EVALUATION_METHODS  # torch-free, for SweepPlan; re-exported here
+from saint_torchrl.reproduction.settings import (  # torch-free, for SweepPlan; re-exported here
+    EVALUATION_METHODS,
+    check_agent_name,
+)
 
 __all__ = [
     "METRICS",
     "EVALUATION_METHODS",
+    "SEVERITY_METRICS",
     "ConstantActions",
     "RandomActions",
     "base_policy",
@@ -53,6 +60,7 @@ __all__ = [
     "evaluate",
     "make_policy",
     "play_episode",
+    "register_python_policy",
     "run_episode",
 ]
 
@@ -67,6 +75,9 @@ METRICS = (
     "throughput",
     "decision_ms",
 )
+# near-collision events by severity (measures.event_groups): every row written since they exist has
+# them, older rows do not, so they are summarised where present and never make a results file stale
+SEVERITY_METRICS = tuple(f"near_collision_events_{group}" for group in measures.EVENT_GROUPS)
 _SUMMED = {"near_collisions", "collisions"}  # per-decision scalars summed over the episode
 _AVERAGED = ("mean_speed", "mean_abs_accel", "mean_abs_jerk")  # averaged over decisions
 ABLATION_THRESHOLD = ABLATION_TTC_THRESHOLD  # s: the ablation's constant TTC* is Zhu's
@@ -140,13 +151,37 @@ def constant_threshold(method: str, ttc_threshold: float | None = None) -> float
 base_policy = ConstantActions(gap=1.0, ttc_threshold=ZHU_TTC_THRESHOLD)
 
 
+# Python policies of one's own, by name (register_python_policy): they exist in the process that gave them,
+# so a sweep of them runs there (reproduction.plan)
+_PYTHON_POLICIES: dict[str, Policy] = {}
+
+
+def register_python_policy(name: str, policy: Policy) -> None:
+    """Makes ``policy`` what :func:`make_policy` returns for method ``name`` (no checkpoint), in this process.
+
+    A later registration under the same name replaces it.
+
+    Examples:
+        >>> register_python_policy("gap10", ConstantActions(gap=10.0))
+        >>> make_policy("gap10").gap
+        10.0
+    """
+    check_agent_name(name)
+    if not callable(policy):
+        raise ValueError(f"the policy of agent {name!r} must be callable (tensordict -> tensordict), got {policy!r}")
+    _PYTHON_POLICIES[name] = policy
+
+
 def make_policy(
     method: str, checkpoint: str | Path | None = None, *, ttc_threshold: float | None = None, seed: int = 0
 ) -> Policy:
-    """The greedy policy of an evaluation method.
+    """The greedy policy of an evaluation method, or of an agent of one's own.
 
     Args:
-        method: one of :data:`EVALUATION_METHODS`.
+        method: one of :data:`EVALUATION_METHODS`, or the name of an agent of one's own
+            (:func:`~saint_torchrl.reproduction.settings.check_agent_name`): its ``checkpoint``,
+            evaluated as it was trained (any method, DQN or PPO), or without one the Python
+            policy registered under that name (:func:`register_python_policy`).
         checkpoint: the trained run (``policy.pt``, ``checkpoint.pt`` or a run folder):
             Zhu's for ``zhu``, SAINT-ACC's for ``saint``, ``ablation`` and ``fixed``, the
             PPO-trained SAINT-ACC's for ``ppo``, an ``ablation_trained`` run's for
@@ -155,7 +190,16 @@ def make_policy(
         seed: the action seed of ``random``.
     """
     if method not in EVALUATION_METHODS:
-        raise ValueError(f"method must be one of {EVALUATION_METHODS}, got {method!r}")
+        if checkpoint is None and method in _PYTHON_POLICIES:
+            return _PYTHON_POLICIES[method]
+        if checkpoint is None:
+            raise ValueError(
+                f"method must be one of {EVALUATION_METHODS}, or an agent's name with its checkpoint (or a Python "
+                f"policy registered in this process, register_python_policy), got {method!r}"
+            )
+        check_agent_name(method)
+        agents, _ = load_agents(checkpoint)  # one's own agent acts as it was trained, whatever its method
+        return agents.greedy_policy
     if method == "base":
         return base_policy
     if method == "random":
@@ -215,7 +259,7 @@ def run_episode(env: EnvBase, policy: Policy, *, keep_latencies: bool = False) -
         policy: called once per decision.
         keep_latencies: also return ``latencies_ms``, the wall time of every decision.
     """
-    totals = dict.fromkeys(_AVERAGED + tuple(_SUMMED) + ("near_collision_events", "arrivals"), 0.0)
+    totals = dict.fromkeys(_AVERAGED + tuple(_SUMMED) + ("near_collision_events", "arrivals", *SEVERITY_METRICS), 0.0)
     returns: dict[str, float] = {}
     latencies: list[float] = []
     interval = float(getattr(env, "base_env", env).decision_interval)
@@ -233,7 +277,11 @@ def run_episode(env: EnvBase, policy: Policy, *, keep_latencies: bool = False) -
                 "run_episode counts near-collision events from the per-vehicle traffic, which this env drops: "
                 "build it with make_env(..., keep_traffic=True) (or without TrafficSummary)"
             )
-        totals["near_collision_events"] += float(measures.onsets(flags, previous_flags).sum())
+        events = measures.onsets(flags, previous_flags)
+        totals["near_collision_events"] += float(events.sum())
+        groups = measures.event_groups(events, traffic["speed"], traffic["equipped"], traffic["mainline"])
+        for group, count in groups.items():
+            totals[f"near_collision_events_{group}"] += count
         previous_flags = flags[-1]
         for agent in REWARD_AGENTS:
             reward = td.get(("next", agent, "reward"), None)
@@ -245,6 +293,7 @@ def run_episode(env: EnvBase, policy: Policy, *, keep_latencies: bool = False) -
     metrics["throughput"] = totals["arrivals"] * 3600.0 / (decisions * interval)
     metrics["decision_ms"] = sum(latencies) / decisions
     metrics = {key: metrics[key] for key in METRICS}
+    metrics.update({key: totals[key] for key in SEVERITY_METRICS})
     if keep_latencies:
         metrics["latencies_ms"] = latencies
     return {**metrics, **returns}

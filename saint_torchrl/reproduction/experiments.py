@@ -25,6 +25,12 @@ section-5 experiments; :class:`~saint_torchrl.reproduction.sweeps.RunSpec` s com
 evaluation) and, unless ``trained_ablation=False``, ``ablation_trained`` (an ACC agent
 trained with TTC* held at 4 s, ``recipes/train_seeds.py --methods ablation_trained``).
 
+Agents of one's own (``SweepPlan.agent``, :func:`~saint_torchrl.reproduction.plan.build_specs`'s
+``policies``) are methods of their own, named by their owner: an :class:`Experiment` lists
+them in ``agents`` (and ``methods``) and evaluates each from its own checkpoint, or from a
+Python policy. They join the experiments that evaluate ``saint`` (:func:`joins`): SAINT-ACC's
+place, on the same seeds as Base, Zhu and SAINT-ACC.
+
 The roundabout experiment (the paper's section 4.1 and its roundabout figure, which
 shows the mean speed of SAINT-ACC over Base there) runs only when named, like
 ``algorithms``: it needs agents trained on the roundabout
@@ -55,6 +61,7 @@ from saint_torchrl.reproduction.sweeps import RunSpec
 
 __all__ = [
     "Experiment",
+    "joins",
     "paper_experiments",
     "EXPERIMENT_NAMES",
     "OPTIONAL_EXPERIMENTS",
@@ -105,6 +112,9 @@ class Experiment:
         settings: env settings held fixed (penetration_rate, merge_inflow, exit_inflow,
             entry_inflow, decision_interval, episode_length, mainline_inflow).
         keep_latencies: store every decision's latency (the latency CDF).
+        agents: the agents of one's own among ``methods`` (named by their owner, not
+            methods of the harness): each runs its own checkpoint (``checkpoints[name]``)
+            or Python policy.
 
     Examples:
         >>> exp = Experiment("pr", "onramp", "penetration_rate", (0.2, 0.8), ("base", "random"))
@@ -120,6 +130,7 @@ class Experiment:
     methods: tuple[str, ...]
     settings: dict = dataclasses.field(default_factory=dict)
     keep_latencies: bool = False
+    agents: tuple[str, ...] = ()
 
     def validate(self, runs: int) -> None:
         """Raises ``ValueError`` naming the bad field; called before any simulation."""
@@ -142,11 +153,14 @@ class Experiment:
                 )
         if len(set(self.values)) != len(self.values):
             raise ValueError(f"{self.name}: the grid of {self.x} repeats a value: {self.values}")
-        unknown = set(self.methods) - set(EVALUATION_METHODS)
+        unknown = set(self.methods) - set(EVALUATION_METHODS) - set(self.agents)
         if not self.methods or unknown:
             raise ValueError(
-                f"{self.name}: methods must be a non-empty subset of {EVALUATION_METHODS}, got {self.methods}"
+                f"{self.name}: methods must be a non-empty subset of {EVALUATION_METHODS} (and the agents "
+                f"{self.agents}), got {self.methods}"
             )
+        if set(self.agents) - set(self.methods) or set(self.agents) & set(EVALUATION_METHODS):
+            raise ValueError(f"{self.name}: agents {self.agents} must be among methods and no method of the harness")
         if (self.x == "ttc_threshold") != (self.methods == ("fixed",)):
             raise ValueError(
                 f"{self.name}: a sweep of ttc_threshold evaluates method 'fixed' only, and 'fixed' "
@@ -156,11 +170,16 @@ class Experiment:
             raise ValueError(f"runs must be an integer in [1, 100000], got {runs!r}")
 
     def checkpoints_needed(self) -> set[tuple[str, str]]:
-        """(agent, scenario) pairs whose trained checkpoints this experiment evaluates."""
-        return {(CHECKPOINT_METHOD[m], self.scenario) for m in self.methods if CHECKPOINT_METHOD[m]}
+        """(agent, scenario) pairs whose trained checkpoints (in the plan's folder) this experiment evaluates.
+
+        One's own agents bring their own (``run_specs``' ``checkpoints[name]``).
+        """
+        return {
+            (CHECKPOINT_METHOD[m], self.scenario) for m in self.methods if m not in self.agents and CHECKPOINT_METHOD[m]
+        }
 
     def run_specs(
-        self, runs: int, checkpoints: dict[str, str | Sequence[str]], *, first_seed: int = 10_000
+        self, runs: int, checkpoints: dict[str, str | Sequence[str] | None], *, first_seed: int = 10_000
     ) -> list[RunSpec]:
         """Every run of the experiment, run-major (run 0 of every point first).
 
@@ -169,6 +188,8 @@ class Experiment:
             checkpoints: agent (``"saint"``, ``"zhu"``) -> checkpoint path for this scenario,
                 or several (agents of several training seeds): run ``i`` of every point
                 evaluates the ``i mod n``-th, so every agent meets the same traffic seeds.
+                One's own agents are keyed by their names; ``None`` (a Python policy, no
+                file) leaves the spec's checkpoint for the caller to set.
             first_seed: traffic seed of run 0 (training uses seed 0's episodes; these differ).
         """
         specs = []
@@ -178,7 +199,8 @@ class Experiment:
                     settings = {**self.settings}
                     if self.x != "point":
                         settings[self.x] = value
-                    agent = CHECKPOINT_METHOD[method]
+                    agent = method if method in self.agents else CHECKPOINT_METHOD[method]
+                    paths = checkpoints[agent] if agent else None  # one's own Python policy: None
                     specs.append(
                         RunSpec.make(
                             experiment=self.name,
@@ -187,12 +209,33 @@ class Experiment:
                             x=value,
                             run=run,
                             seed=first_seed + run,
-                            checkpoint=_nth(checkpoints[agent], run) if agent else None,
+                            checkpoint=_nth(paths, run) if paths else None,
                             keep_latencies=self.keep_latencies,
                             **settings,
                         )
                     )
         return specs
+
+
+def joins(experiment: Experiment, scenario: str | None, *, named: bool = False) -> bool:
+    """Whether an agent of one's own, trained on ``scenario``, joins ``experiment``.
+
+    It joins the experiments that evaluate ``saint`` (it takes SAINT-ACC's place beside
+    Base and Zhu; ``motivation``, a constant-TTC* sweep of SAINT-ACC's ACC agent, is not
+    one): under "all" those on its training scenario (``None``, a Python policy with no
+    training scenario: every one), and an experiment named in the plan whatever its
+    scenario.
+
+    Examples:
+        >>> experiments = paper_experiments()
+        >>> [name for name, e in experiments.items() if joins(e, "offramp")]
+        ['penetration_off', 'exiting']
+        >>> joins(experiments["merging"], "offramp", named=True), joins(experiments["motivation"], None)
+        (True, False)
+    """
+    if "saint" not in experiment.methods:
+        return False
+    return named or scenario is None or scenario == experiment.scenario
 
 
 def _nth(paths: str | Sequence[str], run: int) -> str:
@@ -221,12 +264,14 @@ def paper_experiments(
 
     Args:
         penetration_rates: grid of the penetration sweeps (paper: 5-80 %).
-        merge_inflows, exit_inflows: grids of the density sweeps, veh/h (paper: up to 2000).
+        merge_inflows: grid of the merging-inflow sweep, veh/h (paper: up to 2000).
+        exit_inflows: grid of the exiting-inflow sweep, veh/h (paper: up to 2000).
         entry_inflows: grid of the roundabout's entry-flow sweep, veh/h per arm.
         decision_intervals: grid of the update-interval sweep, s (paper: 1-10).
         ttc_thresholds: grid of the motivation sweep, s (paper: 0-10).
-        penetration_rate, merge_inflow, exit_inflow: held values where not swept
-            (the agents are trained at these).
+        penetration_rate: held value where not swept (the agents are trained at it).
+        merge_inflow: held value where not swept, veh/h (the agents are trained at it).
+        exit_inflow: held value where not swept, veh/h (the agents are trained at it).
         episode_length: s per run (paper: 7 min).
         driver: the human drivers' calibration (a preset of ``DRIVER_PRESETS``).
         acc_vehicle: the equipped vehicle (a preset of ``ACC_PRESETS``).

@@ -20,10 +20,13 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import NullFormatter
 
+from saint_torchrl.reproduction.settings import METHOD_LABELS
+
 __all__ = [
     "PAPER_FIGURES",
     "METHOD_STYLE",
     "METRIC_LABELS",
+    "method_style",
     "plot_metric",
     "plot_latency_cdf",
     "plot_spacetime",
@@ -32,16 +35,35 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-METHOD_STYLE = {  # label, colour
-    "base": ("Base", "0.55"),
-    "zhu": ("Zhu", "tab:orange"),
-    "saint": ("SAINT-ACC", "tab:blue"),
-    "ablation": ("SAINT ACC agent, TTC* = 4 s", "tab:green"),
-    "ablation_trained": ("ACC agent trained at TTC* = 4 s", "tab:olive"),
-    "fixed": ("fixed TTC*", "tab:purple"),
-    "random": ("random", "tab:red"),
-    "ppo": ("SAINT-ACC (PPO)", "tab:brown"),
+METHOD_COLOURS = {
+    "base": "0.55",
+    "zhu": "tab:orange",
+    "saint": "tab:blue",
+    "ablation": "tab:green",
+    "ablation_trained": "tab:olive",
+    "fixed": "tab:purple",
+    "random": "tab:red",
+    "ppo": "tab:brown",
 }
+METHOD_STYLE = {method: (METHOD_LABELS[method], colour) for method, colour in METHOD_COLOURS.items()}  # label, colour
+# one's own agents (SweepPlan.agent): labelled by their names, coloured in turn
+OWN_AGENT_COLOURS = ("tab:pink", "tab:cyan", "black", "tab:gray", "gold", "navy")
+
+
+def method_style(method: str, methods: Sequence[str] = ()) -> tuple[str, str]:
+    """(label, colour) of a method; an agent of one's own: its name, and a colour by its place among ``methods``.
+
+    Examples:
+        >>> method_style("saint"), method_style("mine", ["base", "mine"])
+        (('SAINT-ACC', 'tab:blue'), ('mine', 'tab:pink'))
+    """
+    if method in METHOD_STYLE:
+        return METHOD_STYLE[method]
+    own = [m for m in dict.fromkeys(methods) if m not in METHOD_STYLE]
+    place = own.index(method) if method in own else 0
+    return method, OWN_AGENT_COLOURS[place % len(OWN_AGENT_COLOURS)]
+
+
 METRIC_LABELS = {
     "near_collisions": "near collisions (vehicle-sub-steps / run)",
     "near_collision_events": "near collisions (events / run)",
@@ -169,15 +191,22 @@ def plot_metric(
     title: str = "",
     methods: Sequence[str] | None = None,
 ) -> Path:
-    """One metric of one experiment: grouped bars (grids) or lines (continuous x), CI bars."""
+    """One metric of one experiment: grouped bars (grids) or lines (continuous x), CI bars.
+
+    ``methods`` picks among the harness's methods; agents of one's own (methods it does not
+    know, ``SweepPlan.agent``) are drawn beside them, after them.
+    """
     rows = [
         r
         for r in summary
-        if r["experiment"] == experiment and r["metric"] == metric and (methods is None or r["method"] in methods)
+        if r["experiment"] == experiment
+        and r["metric"] == metric
+        and (methods is None or r["method"] in methods or r["method"] not in METHOD_STYLE)
     ]
     if not rows:
         raise ValueError(f"no summary rows for experiment {experiment!r} and metric {metric!r}")
-    present = [m for m in (methods or METHOD_STYLE) if any(r["method"] == m for r in rows)]
+    own = [m for m in dict.fromkeys(r["method"] for r in rows) if m not in METHOD_STYLE]
+    present = [m for m in (methods or METHOD_STYLE) if any(r["method"] == m for r in rows)] + own
     xs = sorted({r["x"] for r in rows})
     figure = Figure(figsize=(5.0, 3.4), dpi=110)
     axis = figure.subplots()
@@ -192,7 +221,7 @@ def plot_metric(
                 [by_x[x]["ci_high"] - by_x[x]["estimate"] for x in points],
             ]
         )
-        label, colour = METHOD_STYLE[method]
+        label, colour = method_style(method, present)
         if experiment in CATEGORICAL:
             where = np.array([xs.index(x) for x in points]) + (i - (len(present) - 1) / 2) * width
             axis.bar(where, estimate, width, yerr=error, capsize=2, label=label, color=colour)
@@ -220,7 +249,7 @@ def plot_latency_cdf(latencies: dict[str, Sequence[float]], path: str | Path) ->
     axis = figure.subplots()
     for method, values in latencies.items():
         values = np.sort(np.asarray(values, dtype=float))
-        label, colour = METHOD_STYLE[method]
+        label, colour = method_style(method, list(latencies))
         axis.step(
             values,
             np.arange(1, len(values) + 1) / len(values),

@@ -14,18 +14,27 @@ import dataclasses
 import json
 import logging
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import torch
 
 from saint_torchrl.environment.highway import SumoHighwayEnv
+from saint_torchrl.manifest import read_manifest
 from saint_torchrl.method.runs import ProgressFactory
+from saint_torchrl.method.training import load_checkpoint, load_policy_file, run_file
 from saint_torchrl.reproduction.bootstrap import GAIN_COLUMNS, SUMMARY_COLUMNS, paired_gains, summarize
-from saint_torchrl.reproduction.evaluation import METRICS, make_policy
+from saint_torchrl.reproduction.evaluation import METRICS, SEVERITY_METRICS, make_policy
 from saint_torchrl.reproduction.figures import plot_latency_cdf, plot_spacetime, write_figures
-from saint_torchrl.reproduction.plan import SweepPlan, build_specs, find_checkpoint, points_of
-from saint_torchrl.reproduction.sweeps import HARNESS_VERSION, failures_path, load_results, run_sweep
+from saint_torchrl.reproduction.plan import Agent, Points, SweepPlan, build_specs, find_checkpoint, points_of, runs_here
+from saint_torchrl.reproduction.sweeps import (
+    HARNESS_VERSION,
+    RunSpec,
+    failures_path,
+    load_results,
+    manifest_path,
+    run_sweep,
+)
 from saint_torchrl.reproduction.trajectories import record_trajectories
 
 __all__ = ["run_plan", "write_csv"]
@@ -40,13 +49,29 @@ def write_csv(path: Path, rows: list[dict], columns: Sequence[str]) -> None:
         writer.writerows(rows)
 
 
-def run_plan(cfg: SweepPlan, progress: ProgressFactory | None = None) -> dict:
+def metrics_of(points: Points) -> tuple[str, ...]:
+    """:data:`METRICS`, and the severity split where every run of the experiment has it (older rows have not)."""
+    rows = [row for point in points.values() for row in point]
+    return METRICS + tuple(metric for metric in SEVERITY_METRICS if rows and all(metric in row for row in rows))
+
+
+def run_plan(
+    cfg: SweepPlan, progress: ProgressFactory | None = None, *, policies: Mapping[str, Agent] | None = None
+) -> dict:
     """Runs the plan's sweep (resuming), then writes its statistics, figures and run info.
+
+    Args:
+        cfg: the sweep.
+        progress: makes the progress bar (e.g. ``tqdm``).
+        policies: agents of one's own beside ``cfg.agent``, name -> a Python policy or a
+            trained run's path (:func:`~saint_torchrl.reproduction.plan.build_specs`): each is
+            a method of its own, with its paired gains over every other method. A Python
+            policy runs in this process (one worker).
 
     Returns ``summary`` and ``gains`` (the rows of ``summary.csv`` and ``gains.csv``),
     the written ``figures`` and the run ``info``.
     """
-    built = build_specs(cfg)  # everything that can be wrong is checked before the first simulation
+    built = build_specs(cfg, policies)  # everything that can be wrong is checked before the first simulation
     out_dir = Path(cfg.out_dir)
     figures_dir = out_dir / "figures"
     figures_dir.mkdir(parents=True, exist_ok=True)
@@ -72,19 +97,23 @@ def run_plan(cfg: SweepPlan, progress: ProgressFactory | None = None) -> dict:
         rows = run_sweep(
             all_specs,
             results_file,
-            workers=cfg.workers or None,
+            workers=1 if runs_here(all_specs) else cfg.workers or None,  # a Python policy exists here only
             progress=progress if cfg.progress else None,
             backend=cfg.backend,
             ray_address=cfg.ray_address or None,
+            manifest={"config": dataclasses.asdict(cfg), "agents": trained_agents(all_specs)},
         )
     sweep_wall = time.perf_counter() - start
 
     summary, gains = [], []
     for experiment, specs in built.values():
         points = points_of(specs, rows)
-        summary += summarize(points, METRICS, experiment=experiment.name)
+        metrics = metrics_of(points)
+        summary += summarize(points, metrics, experiment=experiment.name)
         if "saint" in experiment.methods and len(experiment.methods) > 1:
-            gains += paired_gains(points, METRICS, experiment=experiment.name)
+            gains += paired_gains(points, metrics, experiment=experiment.name)
+        for agent in experiment.agents if len(experiment.methods) > 1 else ():  # one's own: its gains too
+            gains += paired_gains(points, metrics, method=agent, experiment=experiment.name)
         if experiment.keep_latencies:
             latencies = {
                 m: [v for (x, method), rs in points.items() if method == m for r in rs for v in r["latencies_ms"]]
@@ -106,6 +135,9 @@ def run_plan(cfg: SweepPlan, progress: ProgressFactory | None = None) -> dict:
         "sweep_wall_s": sweep_wall,
         "mean_run_wall_s": sum(r["wall_s"] for r in unique.values()) / max(len(unique), 1),
         "torch": torch.__version__,
+        # what reproduces the results (versions, commit, seeds, settings): written by run_sweep before its runs
+        "manifest_file": manifest_path(results_file).name,
+        "manifest": read_manifest(manifest_path(results_file)),
     }
     failed = failures_path(results_file)
     if not cfg.summarize_only and failed.is_file():  # runs that failed twice: named, never rows
@@ -114,6 +146,22 @@ def run_plan(cfg: SweepPlan, progress: ProgressFactory | None = None) -> dict:
         (out_dir / "run_info.json").write_text(json.dumps(info, indent=1))
     logger.info("%d runs (%.0f s for the ones not already done); results in %s", len(unique), sweep_wall, out_dir)
     return {"summary": summary, "gains": gains, "figures": figures, "info": info}
+
+
+def trained_agents(specs: Sequence[RunSpec]) -> dict[str, dict]:
+    """checkpoint -> how its agents were trained: the run's config (readings, calibration, seeds) and setup.
+
+    The setup (package, commit, SUMO, libraries) is the one the training's manifest recorded
+    in the file; files written before runs had a manifest have the config alone.
+    """
+    agents = {}
+    for checkpoint in sorted({spec.checkpoint for spec in specs if spec.checkpoint}):
+        path = run_file(checkpoint)
+        state = load_checkpoint(path) if path.name == "checkpoint.pt" else load_policy_file(path)
+        trained = state.get("manifest") or {}
+        setup = {key: trained[key] for key in ("package", "git", "sumo", "libraries") if key in trained}
+        agents[checkpoint] = {"config": state["config"], **setup}
+    return agents
 
 
 def spacetime(cfg: SweepPlan, path: Path) -> Path:

@@ -6,45 +6,205 @@ turns it into the :class:`~saint_torchrl.reproduction.sweeps.RunSpec` s of every
 experiment, checking everything before any simulation; :func:`points_of` groups finished
 results by grid point. ``recipes/report.py`` rebuilds a finished sweep's plan from its
 ``run_info.json`` with :meth:`SweepPlan.from_dict`.
+
+Agents of one's own (:class:`OwnAgent`) come from the plan's ``agent`` (``NAME=PATH``: a
+trained run of this package, any method, DQN or PPO) and from ``build_specs``'
+``policies`` (name -> a Python policy, or a path). Each is a method of its own, labelled
+by its name, on the same traffic seeds as the harness's methods. It joins the
+experiments that evaluate ``saint`` (:func:`~saint_torchrl.reproduction.experiments.joins`):
+under "all" those on its training scenario (read from its saved config; a Python policy
+has none: every one), and every experiment named in the plan. Under "all", experiments
+that no agent joins are left out: the sweep is the agents' comparison.
+
+A trained run's runs are identified by its name and its file's content
+(``RunSpec.run_id``), so a retrained file is run again. A Python policy runs in this
+process (the sweep then has one worker; ``build_specs`` registers it,
+:func:`~saint_torchrl.reproduction.evaluation.register_python_policy`), identified by its
+name and its pickled content: the same policy again finds its runs done, a changed one
+runs anew, and one that does not pickle (a lambda, a local function) runs anew every time.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import dataclasses
+import hashlib
+import logging
+import os
+import pickle
+import uuid
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 from saint_torchrl.environment.highway import SumoHighwayEnv
-from saint_torchrl.reproduction.experiments import Experiment, paper_experiments
-from saint_torchrl.reproduction.settings import SweepPlan  # torch-free, for evaluate.py's --help; re-exported here
+from saint_torchrl.method.training import load_agents, run_file
+from saint_torchrl.reproduction.evaluation import register_python_policy
+from saint_torchrl.reproduction.experiments import Experiment, joins, paper_experiments
+from saint_torchrl.reproduction.settings import (  # torch-free, for evaluate.py's --help; re-exported here
+    EVALUATION_METHODS,
+    SweepPlan,
+    check_agent_name,
+    trained_label,
+)
 from saint_torchrl.reproduction.sweeps import SWEEP_BACKENDS, RunSpec
 
-__all__ = ["SweepPlan", "build_specs", "find_checkpoint", "points_of", "selected_experiments"]
+__all__ = [
+    "OwnAgent",
+    "SweepPlan",
+    "build_specs",
+    "find_checkpoint",
+    "own_agents",
+    "points_of",
+    "runs_here",
+    "selected_experiments",
+]
+
+logger = logging.getLogger(__name__)
 
 Points = dict[tuple[float, str], list[dict]]
+# an agent of one's own as given: a Python policy (tensordict -> tensordict), or a trained run's file or folder
+Agent = Callable | str | os.PathLike
+
+
+@dataclasses.dataclass(frozen=True)
+class OwnAgent:
+    """An agent of one's own in a sweep: a trained run, or a Python policy.
+
+    Build them with :func:`own_agents`.
+
+    Args:
+        name: its method name in the results and tables.
+        checkpoint: the trained run (``policy.pt``, ``checkpoint.pt`` or a run folder);
+            None: a Python policy, registered under ``name`` in this process.
+        scenario: the scenario it was trained on (None: a Python policy).
+        label: what it is (``"SAINT-ACC (PPO)"``, ``"Python policy"``).
+        digest: a Python policy's identity, its runs' ``checkpoint_sha``: its pickled
+            content, or a fresh one where it does not pickle (a file's digest is taken by
+            ``RunSpec``).
+
+    Examples:
+        >>> from saint_torchrl.reproduction.evaluation import ConstantActions
+        >>> agent = own_agents(SweepPlan(), {"gap10": ConstantActions(gap=10.0)})["gap10"]
+        >>> agent.label, agent.scenario, agent.python
+        ('Python policy', None, True)
+    """
+
+    name: str
+    checkpoint: str | None
+    scenario: str | None
+    label: str
+    digest: str | None = None
+
+    @property
+    def python(self) -> bool:
+        """A Python policy (it runs in this process)."""
+        return self.checkpoint is None
+
+
+def own_agents(plan: SweepPlan, policies: Mapping[str, Agent] | None = None) -> dict[str, OwnAgent]:
+    """The plan's agents (``agent``: ``NAME=PATH``) and ``policies`` (name -> Python policy or path), checked.
+
+    A trained run is loaded once here (a foreign or broken file fails now, naming it) to
+    read what it is and the scenario it was trained on.
+    """
+    given: dict[str, Agent] = dict(plan.own_agents())
+    for name, policy in (policies or {}).items():
+        check_agent_name(name)
+        if name in given:
+            raise ValueError(f"agent {name!r} is given twice (in the plan's agent and in policies)")
+        given[name] = policy
+    agents = {}
+    for name, agent in given.items():
+        if isinstance(agent, str | os.PathLike):
+            if not run_file(agent).is_file():
+                raise FileNotFoundError(
+                    f"agent {name!r}: no trained run at {agent} (a policy.pt, a checkpoint.pt, or a run folder "
+                    f"holding one: what recipes/saint_acc.py, zhu.py and saint_ppo.py write)"
+                )
+            _, cfg = load_agents(Path(agent))
+            label = trained_label(cfg["method"], cfg["algorithm"])
+            agents[name] = OwnAgent(name, str(agent), str(cfg["scenario"]), label)
+            logger.info(
+                "agent %s: %s trained on the %s (%d frames), %s",
+                name,
+                label,
+                cfg["scenario"],
+                cfg["trained_frames"],
+                agent,
+            )
+        else:
+            register_python_policy(name, agent)  # checks it is callable
+            digest = _pickled_digest(agent)
+            if digest is None:
+                logger.warning("agent %s does not pickle: its runs cannot be recognised again, so they all run", name)
+                digest = f"unpickled-{uuid.uuid4().hex[:8]}"  # never an earlier policy's runs
+            agents[name] = OwnAgent(name, None, None, "Python policy", digest)
+    return agents
+
+
+def _pickled_digest(policy: Callable) -> str | None:
+    """sha256 (16 hex digits) of a Python policy's pickle (its content, as a file's digest); None if it won't pickle."""
+    try:
+        data = pickle.dumps(policy)
+    except Exception:  # lambdas, local functions, open handles: pickle raises several kinds of error
+        return None
+    return hashlib.sha256(data).hexdigest()[:16]
+
+
+def runs_here(specs: Sequence[RunSpec]) -> bool:
+    """Whether some run evaluates a Python policy, which exists in this process only (the sweep runs here)."""
+    return any(spec.checkpoint is None and spec.method not in EVALUATION_METHODS for spec in specs)
 
 
 def find_checkpoint(plan: SweepPlan, agent: str, scenario: str, seed: int | None = None) -> Path:
-    """The policy file of ``agent`` (a training method: ``"saint"``, ``"zhu"``, ...) for ``scenario`` in the plan's folder.
+    """The policy file of ``agent`` (a training method: ``"saint"``, ``"zhu"``, ...) for ``scenario`` in the folder.
+
+    A missing one is a ``FileNotFoundError`` naming the folder, how to train the agent into
+    it, and the folders beside it that hold the same agent.
 
     Args:
         seed: the training seed (default: the plan's first).
     """
     seed = plan.training_seeds()[0] if seed is None else seed
     stem = f"{agent}-{scenario}-s{seed}"
-    candidates = [Path(plan.checkpoint_dir) / f"{stem}-policy.pt", Path(plan.checkpoint_dir) / stem / "policy.pt"]
+    folder = Path(plan.checkpoint_dir)
+    candidates = [folder / f"{stem}-policy.pt", folder / stem / "policy.pt"]
     for candidate in candidates:
         if candidate.is_file():
             return candidate
+    where = f"--scenario {scenario} --seed {seed} --out-dir {folder / stem}"
+    if agent == "ppo":
+        train = f"`python recipes/saint_ppo.py {where}`"
+    else:
+        train = f"`python recipes/saint_acc.py --method {agent} {where}` (every seed and method: "
+        train += f"`python recipes/train_seeds.py --scenarios {scenario} --policy-dir {folder}`)"
+    beside = _folders_holding(folder, f"{stem}-policy.pt")
+    elsewhere = f"; or evaluate other agents: --checkpoint-dir {' or '.join(beside)}" if beside else ""
     raise FileNotFoundError(
-        f"no {agent} checkpoint for the {scenario} in {plan.checkpoint_dir} (looked for "
-        f"{', '.join(str(c) for c in candidates)}); train one with "
-        f"`python recipes/saint_acc.py --method {agent} --scenario {scenario} --seed {seed}`"
+        f"no {agent} checkpoint for the {scenario} in {folder} (looked for "
+        f"{', '.join(str(c) for c in candidates)}); train one with {train}{elsewhere}; or leave out the "
+        f"experiments on the {scenario}"
         + (" (or sweep without it: --no-trained-ablation)" if agent == "ablation_trained" else "")
     )
 
 
-def selected_experiments(plan: SweepPlan) -> dict[str, Experiment]:
-    """The plan's experiments with its grids, settings and methods (checks names, simulates nothing)."""
+def _folders_holding(folder: Path, name: str) -> list[str]:
+    """The folders beside ``folder``, and its parent, that hold ``name`` (``docs/results/*/``, ``docs/results``)."""
+    here, parent = folder.resolve(), folder.resolve().parent
+    found = sorted({path.parent for path in (*parent.glob(f"*/{name}"), parent / name) if path.is_file()} - {here})
+    return [os.path.relpath(path) for path in found]
+
+
+def selected_experiments(plan: SweepPlan, agents: Mapping[str, OwnAgent] | None = None) -> dict[str, Experiment]:
+    """The plan's experiments with its grids, settings, methods and agents (checks names, simulates nothing).
+
+    Args:
+        agents: the agents of one's own (default: the plan's, :func:`own_agents`).
+
+    Raises:
+        ValueError: a requested method or agent that a named experiment lacks, or that no
+            selected experiment evaluates (naming the experiments that do).
+    """
+    agents = own_agents(plan) if agents is None else agents
     experiments = paper_experiments(
         penetration_rates=plan.penetration_rates,
         merge_inflows=plan.merge_inflows,
@@ -61,25 +221,82 @@ def selected_experiments(plan: SweepPlan) -> dict[str, Experiment]:
         step_length=plan.step_length,
         trained_ablation=plan.trained_ablation,
     )
-    selected = {name: plan.keep_methods(experiments[name]) for name in plan.selected()}
-    return {name: experiment for name, experiment in selected.items() if experiment is not None}
+    selected = {}
+    for name in plan.selected():
+        experiment, named = experiments[name], name in plan.experiments
+        joining = [a for a, agent in agents.items() if joins(experiment, agent.scenario, named=named)]
+        if named and agents and not joining:
+            raise ValueError(
+                f"experiment {name!r} evaluates {experiment.methods}: agents of one's own ({', '.join(agents)}) join "
+                f"experiments that evaluate saint; drop it from experiments"
+            )
+        if agents and not joining:
+            continue  # "all", with agents of one's own: the experiments they join
+        for a in joining:
+            if agents[a].scenario not in (None, experiment.scenario):
+                logger.warning(
+                    "agent %s, trained on the %s, is evaluated on the %s (%s)",
+                    a,
+                    agents[a].scenario,
+                    experiment.scenario,
+                    name,
+                )
+        kept = plan.keep_methods(experiment, joining)
+        if kept is not None:
+            selected[name] = kept
+    for method in [m for m in plan.methods if m != "all"]:
+        if not any(method in experiment.methods for experiment in selected.values()):
+            having = [n for n, e in experiments.items() if method in e.methods]
+            raise ValueError(
+                f"none of the experiments {plan.selected()} evaluates method {method!r}"
+                + (f"; these do: {having}, name them in experiments" if having else "")
+                + ("; the penetration sweeps do unless --no-trained-ablation" if method == "ablation_trained" else "")
+            )
+    for name, agent in agents.items():
+        if not any(name in experiment.agents for experiment in selected.values()):
+            having = [n for n, e in experiments.items() if joins(e, agent.scenario)]
+            raise ValueError(
+                f"agent {name!r} ({agent.label} trained on the {agent.scenario}) joins none of the experiments "
+                f"{plan.selected()}; it joins those that evaluate saint on its scenario, {having}: name them"
+            )
+    return selected
 
 
-def build_specs(plan: SweepPlan) -> dict[str, tuple[Experiment, list[RunSpec]]]:
-    """experiment name -> (Experiment, its RunSpecs); raises on any bad setting, simulating nothing."""
-    experiments = selected_experiments(plan)
+def build_specs(
+    plan: SweepPlan, policies: Mapping[str, Agent] | None = None
+) -> dict[str, tuple[Experiment, list[RunSpec]]]:
+    """experiment name -> (Experiment, its RunSpecs); raises on any bad setting, simulating nothing.
+
+    Args:
+        plan: the sweep.
+        policies: agents of one's own beside the plan's ``agent``: name -> a Python policy
+            (called on each decision's tensordict, writing ``("acc", "action")`` and
+            ``("ttc", "action")``, as :func:`~saint_torchrl.reproduction.evaluation.make_policy`'s
+            do) or a trained run's path. A Python policy runs in this process.
+    """
+    agents = own_agents(plan, policies)
+    experiments = selected_experiments(plan, agents)
     if plan.workers < 0:
         raise ValueError(f"workers must be >= 0 (0: all cores), got {plan.workers}")
     if plan.backend not in SWEEP_BACKENDS:
         raise ValueError(f"backend must be one of {SWEEP_BACKENDS}, got {plan.backend!r}")
+    python = [name for name, agent in agents.items() if agent.python]
+    if python and plan.backend != "process":
+        raise ValueError(f"Python policies ({', '.join(python)}) run in this process: backend must be 'process'")
     built = {}
     for name, experiment in experiments.items():
         experiment.validate(plan.runs)
-        checkpoints = {
+        checkpoints: dict[str, str | Sequence[str] | None] = {
             agent: [str(find_checkpoint(plan, agent, scenario, seed)) for seed in plan.training_seeds()]
             for agent, scenario in experiment.checkpoints_needed()
         }
+        checkpoints.update({a: agents[a].checkpoint for a in experiment.agents})  # a Python policy: None
         specs = experiment.run_specs(plan.runs, checkpoints, first_seed=plan.first_seed)
+        # a Python policy has no file to digest: its identity is its pickled content
+        specs = [
+            dataclasses.replace(spec, checkpoint_sha=agents[spec.method].digest) if spec.method in python else spec
+            for spec in specs
+        ]
         _check_env_settings(name, specs)
         built[name] = (experiment, specs)
     if not built:

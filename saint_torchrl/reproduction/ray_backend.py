@@ -1,10 +1,13 @@
 """The sweep's runs as Ray tasks: the same results file and resume, past one machine.
 
-:func:`run_on_ray` is what ``run_sweep(..., backend="ray")`` calls. Each task is one
-episode (:func:`~saint_torchrl.reproduction.sweeps.execute`) in a Ray worker process,
-one SUMO per process; at most ``workers`` tasks are in flight, finished rows are written
-by the caller as they arrive, and a failed run is retried once from its seed, then
-recorded as failed without stopping the sweep, exactly as with the local process pool.
+:func:`run_on_ray` is what ``run_sweep(..., backend="ray")`` calls, with the function
+that runs one episode (:func:`~saint_torchrl.reproduction.sweeps.execute`): each task
+calls it in a Ray worker process, one SUMO per process; at most ``workers`` tasks are in
+flight, finished rows are written by the caller as they arrive, and a failed run is
+retried once from its seed, then recorded as failed without stopping the sweep, exactly
+as with the local process pool. This module knows nothing of the sweep's runs beyond
+that function and the failure policy it is handed, so ``sweeps`` imports it and not
+the reverse (``sweeps`` chooses the backend, in one place).
 
 Ray is an optional extra (``pip install -e ".[ray]"``). Without ``address`` a local
 cluster of ``workers`` CPUs is started (and stopped afterwards) unless one is already
@@ -16,12 +19,17 @@ every node.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import Any, Protocol
 
 import torch
 
-from saint_torchrl.reproduction.sweeps import FailedRuns, RunSpec, execute
+__all__ = ["RetryPolicy", "run_on_ray"]
 
-__all__ = ["run_on_ray"]
+
+class RetryPolicy(Protocol):
+    """What :func:`run_on_ray` needs of the sweep's failure policy (``sweeps.FailedRuns`` is one)."""
+
+    def retry(self, spec: Any, attempt: int, error: BaseException) -> bool: ...
 
 
 def _import_ray():
@@ -32,20 +40,25 @@ def _import_ray():
     return ray
 
 
-def _execute(spec: RunSpec, torch_threads: int) -> dict:
+def _execute(execute: Callable[[Any], dict], spec: Any, torch_threads: int) -> dict:
     torch.set_num_threads(torch_threads)
     return execute(spec)
 
 
 def run_on_ray(
-    todo: Sequence[RunSpec],
+    todo: Sequence[Any],
+    execute: Callable[[Any], dict],
     keep: Callable[[dict], None],
     workers: int | None,
     torch_threads: int,
     address: str | None,
-    failures: FailedRuns,
+    failures: RetryPolicy,
 ) -> None:
-    """Runs ``todo`` as Ray tasks, ``keep``-ing each row as it arrives (see the module doc)."""
+    """Runs ``execute(spec)`` for each of ``todo`` as Ray tasks, ``keep``-ing each row as it arrives.
+
+    ``execute`` must be importable by name (a module-level function): Ray sends it to the
+    workers by reference. See the module doc for the rest.
+    """
     ray = _import_ray()
     started = not ray.is_initialized()
     if started:
@@ -64,7 +77,7 @@ def run_on_ray(
         while queue or pending:
             while queue and len(pending) < in_flight:
                 spec, attempt = queue.pop(0)
-                pending[task.remote(spec, torch_threads)] = (spec, attempt)
+                pending[task.remote(execute, spec, torch_threads)] = (spec, attempt)
             ready, _ = ray.wait(list(pending), num_returns=1)
             spec, attempt = pending.pop(ready[0])
             try:

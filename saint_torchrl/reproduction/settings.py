@@ -19,6 +19,8 @@ Examples:
 from __future__ import annotations
 
 import dataclasses
+import re
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 from saint_torchrl.environment.conditions import EPISODE_LENGTH, STEP_LENGTH
@@ -29,16 +31,20 @@ if TYPE_CHECKING:
     from saint_torchrl.reproduction.experiments import Experiment
 
 __all__ = [
+    "CURRENT_AGENTS",
     "DECISION_INTERVALS",
     "ENTRY_INFLOWS",
     "EVALUATION_METHODS",
     "EXIT_INFLOWS",
     "EXPERIMENT_NAMES",
     "MERGE_INFLOWS",
+    "METHOD_LABELS",
     "OPTIONAL_EXPERIMENTS",
     "PENETRATION_RATES",
     "TTC_THRESHOLDS",
     "SweepPlan",
+    "check_agent_name",
+    "trained_label",
 ]
 
 # the methods the harness evaluates greedily (reproduction.evaluation.make_policy builds each)
@@ -56,11 +62,64 @@ DECISION_INTERVALS = (1.0, 2.0, 3.0, 5.0, 7.0, 10.0)
 # s, every whole second of the paper's 0-10 s, the TTC* grid's range (environment.actions.MAX_TTC_THRESHOLD,
 # not imported: it loads torch; tests/reproduction/test_settings.py checks the two agree)
 TTC_THRESHOLDS = tuple(float(t) for t in range(11))
+# the agents of the current report (REPRODUCTION.md), trained under today's defaults (iso-time-gap ACC,
+# segment_delay R_e): on-ramp ones only so far, off-ramp and roundabout ones follow; the previous
+# report's (every scenario) are in docs/results/paper-regime-event, the first agents in docs/results
+CURRENT_AGENTS = "docs/results/iso-time-gap-segment-delay"
+# each method's name in tables and figures (reproduction.figures colours them)
+METHOD_LABELS = {
+    "base": "Base",
+    "zhu": "Zhu",
+    "saint": "SAINT-ACC",
+    "ablation": "SAINT ACC agent, TTC* = 4 s",
+    "ablation_trained": "ACC agent trained at TTC* = 4 s",
+    "fixed": "fixed TTC*",
+    "random": "random",
+    "ppo": "SAINT-ACC (PPO)",
+}
+_AGENT_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_.+-]*")
+
+
+def check_agent_name(name: str) -> None:
+    """Raises ``ValueError`` unless ``name`` can label an agent of one's own in results and tables.
+
+    A name starts with a letter, holds letters, digits and ``_.+-``, and is neither a method
+    of the harness (:data:`EVALUATION_METHODS`) nor ``"all"``.
+
+    Examples:
+        >>> check_agent_name("mine-v2")
+        >>> check_agent_name("zhu")
+        Traceback (most recent call last):
+        ...
+        ValueError: an agent's name must not be a method of the harness ('base', 'zhu', 'saint', 'ablation', \
+'ablation_trained', 'fixed', 'random', 'ppo') or 'all', got 'zhu'
+    """
+    if not isinstance(name, str) or not _AGENT_NAME.fullmatch(name):
+        raise ValueError(f"an agent's name starts with a letter and holds letters, digits and _.+- only, got {name!r}")
+    if name in (*EVALUATION_METHODS, "all"):
+        raise ValueError(
+            f"an agent's name must not be a method of the harness {EVALUATION_METHODS} or 'all', got {name!r}"
+        )
+
+
+def trained_label(method: str, algorithm: str = "dqn") -> str:
+    """What a trained run is, from its saved config's ``method`` and ``algorithm``.
+
+    Examples:
+        >>> trained_label("saint"), trained_label("saint", "ppo"), trained_label("zhu")
+        ('SAINT-ACC', 'SAINT-ACC (PPO)', 'Zhu')
+    """
+    label = METHOD_LABELS.get(method, method)
+    return label if algorithm == "dqn" else f"{label} ({algorithm.upper()})"
 
 
 @dataclasses.dataclass
 class SweepPlan:
     """Which experiments, methods, grids and agents a reproduction sweep evaluates.
+
+    The harness's agents come from ``checkpoint_dir`` (default: the current report's,
+    :data:`CURRENT_AGENTS`); ``agent`` adds agents of one's own, each a method named by its
+    owner (``reproduction.plan``, docs/evaluate_your_agent.md).
 
     Examples:
         >>> from saint_torchrl.reproduction.plan import build_specs
@@ -78,10 +137,11 @@ class SweepPlan:
     ray_address: str = ""  # the Ray cluster ("auto", "ray://head:10001"); empty: a local one
     first_seed: int = 10_000  # traffic seed of run 0 (training episodes come from seed 0)
     # the agents
-    checkpoint_dir: str = "docs/results"  # holds <agent>-<scenario>-s<seed>-policy.pt or <agent>-<scenario>-s<seed>/
+    checkpoint_dir: str = CURRENT_AGENTS  # holds <agent>-<scenario>-s<seed>-policy.pt or <agent>-<scenario>-s<seed>/
     checkpoint_seed: int = 0  # training seed in the checkpoint names
     checkpoint_seeds: tuple[int, ...] = ()  # several agents: run i evaluates seed i mod their number (empty: one)
     trained_ablation: bool = True  # penetration sweeps also run ablation_trained (TTC* held at 4 s in training)
+    agent: tuple[str, ...] = ()  # your agents, NAME=PATH (policy.pt, checkpoint.pt or run folder): a method each
     # grids (paper section 5)
     penetration_rates: tuple[float, ...] = PENETRATION_RATES  # shares of equipped vehicles
     merge_inflows: tuple[float, ...] = MERGE_INFLOWS  # veh/h
@@ -138,18 +198,56 @@ class SweepPlan:
             return [*EXPERIMENT_NAMES, *(name for name in self.experiments if name in OPTIONAL_EXPERIMENTS)]
         return list(self.experiments)
 
-    def keep_methods(self, experiment: Experiment) -> Experiment | None:
+    def own_agents(self) -> dict[str, str]:
+        """Your agents from ``agent`` (``NAME=PATH`` each): name -> path; checks the names, reads no file."""
+        agents: dict[str, str] = {}
+        for entry in self.agent:
+            name, equals, path = (part.strip() for part in str(entry).partition("="))
+            if not equals or not name or not path:
+                raise ValueError(f"agent must be NAME=PATH (e.g. mine=runs/x/policy.pt), got {entry!r}")
+            check_agent_name(name)
+            if name in agents:
+                raise ValueError(f"agent names must be distinct: {name!r} is given twice")
+            agents[name] = path
+        return agents
+
+    def keep_methods(self, experiment: Experiment, agents: Sequence[str] = ()) -> Experiment | None:
+        """``experiment`` with the requested ``methods`` and ``agents`` (your agents that join it); None: leave it out.
+
+        An experiment named in ``experiments`` must have every requested method: one it lacks is
+        a ``ValueError`` naming the methods it has (never a silent drop). Under "all", an
+        experiment that has none of them (and that no agent joins) is left out, and one that
+        has some runs those.
+
+        Examples:
+            >>> from saint_torchrl.reproduction.experiments import paper_experiments
+            >>> algorithms = paper_experiments()["algorithms"]
+            >>> SweepPlan(experiments=("algorithms",), methods=("ppo", "base")).keep_methods(algorithms)
+            Traceback (most recent call last):
+            ...
+            ValueError: experiment 'algorithms' evaluates ('zhu', 'saint', 'ppo'), not ('base',): drop it from \
+methods, or name experiments that evaluate it
+            >>> SweepPlan(methods=("ppo", "base")).keep_methods(algorithms).methods  # not named: what it has
+            ('ppo',)
+            >>> SweepPlan(methods=("base",)).keep_methods(algorithms) is None
+            True
+        """
         unknown = set(self.methods) - {"all", *EVALUATION_METHODS}
-        if unknown:
+        if unknown or not self.methods:
             raise ValueError(f"methods must be among {EVALUATION_METHODS} or 'all', got {sorted(unknown)}")
         if "all" in self.methods:
-            return experiment
-        methods = tuple(m for m in experiment.methods if m in self.methods)
-        if not methods and "all" in self.experiments:
+            methods = experiment.methods
+        else:
+            missing = tuple(m for m in self.methods if m not in experiment.methods)
+            if missing and experiment.name in self.experiments:
+                them = "it" if len(missing) == 1 else "them"
+                switched_off = "ablation_trained" in missing and not self.trained_ablation
+                raise ValueError(
+                    f"experiment {experiment.name!r} evaluates {experiment.methods}, not {missing}: drop {them} "
+                    f"from methods, or name experiments that evaluate {them}"
+                    + (" (ablation_trained: trained_ablation is off)" if switched_off else "")
+                )
+            methods = tuple(m for m in experiment.methods if m in self.methods)
+        if not methods and not agents:
             return None  # "all experiments" means those that evaluate one of these methods
-        if not methods:
-            raise ValueError(
-                f"methods={self.methods} leaves experiment {experiment.name!r} (methods "
-                f"{experiment.methods}) with none; drop it from experiments"
-            )
-        return dataclasses.replace(experiment, methods=methods)
+        return dataclasses.replace(experiment, methods=(*methods, *agents), agents=tuple(agents))

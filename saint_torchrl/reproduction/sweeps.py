@@ -27,8 +27,9 @@ import logging
 import multiprocessing
 import os
 import time
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import torch
 
@@ -48,9 +49,19 @@ from saint_torchrl.environment.demand import (
     TrafficDemand,
 )
 from saint_torchrl.environment.highway import SumoHighwayEnv
+from saint_torchrl.manifest import (
+    ROW_KEY,
+    UNKNOWN,
+    check_sumo_versions,
+    read_manifest,
+    run_manifest,
+    sumo_version,
+    write_manifest,
+)
 from saint_torchrl.method.runs import SETTINGS_BEFORE_THEY_EXISTED, ProgressFactory, retry_after
 from saint_torchrl.method.training import run_file
 from saint_torchrl.reproduction.evaluation import constant_threshold, make_policy, run_episode
+from saint_torchrl.reproduction.ray_backend import run_on_ray  # imports Ray only when a sweep runs on it
 
 __all__ = [
     "HARNESS_VERSION",
@@ -225,6 +236,10 @@ def validate_specs(specs: Sequence[RunSpec]) -> None:
 def load_results(path: str | Path, *, current_only: bool = True) -> dict[str, dict]:
     """run_id -> result row of a results file (empty if it does not exist).
 
+    A line that is not a result row (cut by an interrupted write, edited, or not JSON at
+    all) is left out with a warning naming the file and its line, so its run counts as
+    not done and the sweep runs it again.
+
     Args:
         current_only: keep only rows of this :data:`HARNESS_VERSION` (rows without a
             version are version 1).
@@ -233,14 +248,20 @@ def load_results(path: str | Path, *, current_only: bool = True) -> dict[str, di
     rows: dict[str, dict] = {}
     if not path.is_file():
         return rows
-    with path.open() as handle:
+    with path.open("rb") as handle:  # bytes: one undecodable line must not end the read
         for number, line in enumerate(handle, 1):
             if not line.strip():
                 continue
             try:
                 row = json.loads(line)
-            except json.JSONDecodeError:
-                logger.warning("%s:%d is not a complete result (an interrupted write?); ignored", path, number)
+            except ValueError:  # JSONDecodeError, UnicodeDecodeError
+                row = None
+            if not isinstance(row, dict) or not isinstance(row.get("run_id"), str):
+                logger.warning(
+                    "%s:%d is not a result row (an interrupted write, or an edit?); ignored, its run is redone",
+                    path,
+                    number,
+                )
                 continue
             if not current_only or row.get("harness_version", 1) == HARNESS_VERSION:
                 rows[row["run_id"]] = row
@@ -284,7 +305,8 @@ def execute(spec: RunSpec) -> dict:
         wall = time.perf_counter() - start
     finally:
         env.close()
-    return {**spec.record(), **metrics, "wall_s": wall, "pid": os.getpid()}
+    # the SUMO release that simulated it (a resumed sweep on another release is flagged: manifest)
+    return {**spec.record(), **metrics, "wall_s": wall, "pid": os.getpid(), ROW_KEY: sumo_version()}
 
 
 def run_sweep(
@@ -296,6 +318,7 @@ def run_sweep(
     torch_threads: int = 1,
     backend: str = "process",
     ray_address: str | None = None,
+    manifest: Mapping[str, Any] | None = None,
 ) -> dict[str, dict]:
     """Runs every spec not yet in ``results_path``; returns run_id -> row for all specs.
 
@@ -309,6 +332,9 @@ def run_sweep(
         backend: ``"process"`` (a local pool) or ``"ray"`` (Ray tasks, see
             :mod:`~saint_torchrl.reproduction.ray_backend`): the same rows either way.
         ray_address: the Ray cluster to use (default: start a local one).
+        manifest: more of the sweep's manifest (``reproduction.pipeline`` gives the plan's
+            ``config`` and its agents' training); written with this machine's versions, the
+            runs' traffic seeds and checkpoints to :func:`manifest_path` before the runs.
     """
     if backend not in SWEEP_BACKENDS:
         raise ValueError(f"backend must be one of {SWEEP_BACKENDS}, got {backend!r}")
@@ -321,12 +347,24 @@ def run_sweep(
     results_path.parent.mkdir(parents=True, exist_ok=True)
     with exclusive_results(results_path):  # a second sweep on this file fails here, before any run
         done = load_results(results_path)
+        versions = check_sumo_versions(done.values(), source=results_path, manifest=previous_manifest(results_path))
         # run 0 of every point first: an interrupted sweep leaves every point with some runs
         todo = sorted((spec for spec in specs if spec.run_id not in done), key=lambda spec: spec.run)
         if len(todo) < len(specs):
             logger.info("%d of %d runs already in %s: skipped", len(specs) - len(todo), len(specs), results_path)
         if todo:
             validate_specs(todo)
+            sweep = run_manifest(
+                "sweep",
+                (manifest or {}).get("config", {}),
+                seeds={"traffic_seeds": sorted({spec.seed for spec in specs})},
+                results=results_path.name,
+                runs=len(specs),
+                checkpoints={spec.checkpoint: spec.checkpoint_sha for spec in specs if spec.checkpoint},
+                rows_without_version=versions.get(UNKNOWN, 0),  # kept from the file's first manifest
+                **{key: value for key, value in (manifest or {}).items() if key != "config"},
+            )
+            write_manifest(manifest_path(results_path), sweep)
         bar = progress(total=len(todo), desc="runs", unit="run", smoothing=0.05) if progress is not None else None
         failures = FailedRuns(failures_path(results_path))
         with results_path.open("a") as out:
@@ -342,9 +380,7 @@ def run_sweep(
                     bar.update(1)
 
             if backend == "ray":
-                from saint_torchrl.reproduction.ray_backend import run_on_ray  # Ray is an optional extra
-
-                run_on_ray(todo, keep, workers, torch_threads, ray_address, failures)
+                run_on_ray(todo, execute, keep, workers, torch_threads, ray_address, failures)
             elif workers == 1 or len(todo) <= 1:
                 threads = torch.get_num_threads()
                 _init_worker(torch_threads)
@@ -388,6 +424,20 @@ def _run_in_pool(todo: list[RunSpec], keep, workers: int, torch_threads: int, fa
                     keep(future.result())
                 elif failures.retry(spec, attempt, error):
                     pending[pool.submit(execute, spec)] = (spec, attempt + 1)
+
+
+def manifest_path(results_path: Path) -> Path:
+    """Where a sweep records what reproduces its results (``results.manifest.json``: :mod:`saint_torchrl.manifest`)."""
+    return results_path.with_name(results_path.stem + ".manifest.json")
+
+
+def previous_manifest(results_path: Path) -> dict | None:
+    """The manifest of the last sweep into ``results_path``, or the one its folder's ``run_info.json`` holds."""
+    found = read_manifest(manifest_path(results_path))
+    if found is None:
+        info = read_manifest(results_path.with_name("run_info.json"))  # written by reproduction.pipeline
+        found = info.get("manifest") if info is not None and isinstance(info.get("manifest"), dict) else None
+    return found
 
 
 def failures_path(results_path: Path) -> Path:

@@ -6,6 +6,8 @@ import math
 
 import pytest
 import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from saint_torchrl.environment import measures
 
@@ -110,3 +112,27 @@ def test_numpy_arrays_measure_as_tensors_do():
     torch.testing.assert_close(
         torch.from_numpy(measures.travel_time(1500.0, speeds)), measures.travel_time(1500.0, torch.from_numpy(speeds))
     )
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    steps=st.integers(1, 6),
+    slots=st.integers(1, 8),
+    seed=st.integers(0, 2**16),
+    at_speed=st.floats(0.0, 30.0),
+)
+def test_event_groups_split_every_event_once(steps, slots, seed, at_speed):
+    generator = torch.Generator().manual_seed(seed)
+    events = torch.rand(steps, slots, generator=generator) < 0.4
+    speed = torch.rand(steps, slots, generator=generator) * 30.0
+    equipped = torch.rand(slots, generator=generator) < 0.5
+    mainline = torch.rand(steps, slots, generator=generator) < 0.7
+    groups = measures.event_groups(events, speed, equipped, mainline, at_speed)
+    total = int(events.sum())
+    assert tuple(groups) == measures.EVENT_GROUPS
+    assert groups["at_speed"] + groups["creep"] == total
+    assert sum(groups[g] for g in measures.EVENT_GROUPS[2:]) == total
+    assert groups["at_speed"] == int((events & (speed >= at_speed)).sum())
+    assert groups["equipped_mainline"] + groups["equipped_non_mainline"] == int((events & equipped).sum())
+    numpy_groups = measures.event_groups(events.numpy(), speed.numpy(), equipped.numpy(), mainline.numpy(), at_speed)
+    assert numpy_groups == groups  # the env measures with numpy, the harness with tensors

@@ -128,11 +128,15 @@ def training_fields(draw) -> dict:
     # junk: below 1, or (where it can be) not a whole number of ttc periods per worker
     uneven = [whole * k + 1 for k in range(1, 4)] if whole > 1 else []
     frames_per_batch = draw(valid_or_junk(st.integers(1, 3).map(lambda k: whole * k), junk(0, -5, *uneven)))
+    # the budget is whole batches (of a batch size that can be one); junk: below 1, or between two
+    batch = frames_per_batch[1]
+    budget = st.integers(1, 20).map(lambda k: batch * k) if batch >= 1 else st.integers(1, 50)
+    between = [batch * k + 1 for k in range(1, 4)] if batch > 1 else []
     return {
         "workers": workers,
         "ttc_period": ttc_period,
         "frames_per_batch": frames_per_batch,
-        "total_frames": draw(valid_or_junk(st.integers(1, 50), junk(0, -5))),
+        "total_frames": draw(valid_or_junk(budget, junk(0, -5, *between))),
         "logger": draw(valid_or_junk(st.sampled_from(["csv", "none"]), junk("tensorboard", ""))),
         "backend": draw(valid_or_junk(st.sampled_from(["process", "ray"]), junk("dask", ""))),
         "ttc_reading": draw(valid_or_junk(st.sampled_from(READINGS), junk("per_vehicle", "Event"))),
@@ -185,8 +189,11 @@ def check_grid(drawn: dict) -> None:
     from saint_torchrl.reproduction.experiments import X_FIELDS
 
     fields, bad = split(drawn)
-    plan = SweepPlan(
-        experiments=("penetration_on", "merging", "interval"), checkpoint_dir=str(ROOT / "docs" / "results"), **fields
+    plan = SweepPlan(  # the first agents in docs/results: no trained ablation among them
+        experiments=("penetration_on", "merging", "interval"),
+        checkpoint_dir=str(ROOT / "docs" / "results"),
+        trained_ablation=False,
+        **fields,
     )
     built, error = raised_value_error(lambda: build_specs(plan))
     assert libsumo_simulation() is None

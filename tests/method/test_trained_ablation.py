@@ -21,7 +21,9 @@ TINY = dict(total_frames=40, episode_length=20.0, warmup_frames=16, checkpoint_f
 def ablation_run(tmp_path_factory):
     """A tiny ablation_trained run that holds TTC* at 2 s (not the default 4 s, so that it shows)."""
     root = tmp_path_factory.mktemp("ablation")
-    cfg = TrainConfig(method="ablation_trained", ablation_threshold=2.0, out_dir=str(root / "ablation_trained-onramp-s0"))
+    cfg = TrainConfig(
+        method="ablation_trained", ablation_threshold=2.0, out_dir=str(root / "ablation_trained-onramp-s0")
+    )
     train(dataclasses.replace(cfg, **TINY))
     return root
 
@@ -86,8 +88,13 @@ def test_penetration_sweeps_evaluate_it_unless_switched_off(ablation_run, tmp_pa
     experiment, specs = build_specs(plan)["penetration_on"]
     assert experiment.methods == ("saint", "ablation", "ablation_trained")
     trained = [spec for spec in specs if spec.method == "ablation_trained"]
-    assert len(trained) == 2 and all(spec.checkpoint.endswith("ablation_trained-onramp-s0/policy.pt") for spec in trained)
-    experiment, specs = build_specs(dataclasses.replace(plan, trained_ablation=False))["penetration_on"]
+    assert len(trained) == 2 and all(
+        spec.checkpoint.endswith("ablation_trained-onramp-s0/policy.pt") for spec in trained
+    )
+    switched_off = dataclasses.replace(plan, trained_ablation=False)
+    with pytest.raises(ValueError, match=r"not \('ablation_trained',\).*trained_ablation is off"):
+        build_specs(switched_off)  # asked for by name but switched off: said, not dropped
+    experiment, specs = build_specs(dataclasses.replace(switched_off, methods=("saint", "ablation")))["penetration_on"]
     assert experiment.methods == ("saint", "ablation")
 
 

@@ -52,6 +52,7 @@ def _block(document: str, name: str) -> str:
 
 # REPRODUCTION.md's claims blocks and the committed sweeps they come from
 COMMITTED_SWEEPS = {
+    "claims-fidelity": "docs/reproduction-fidelity",
     "claims": "docs/reproduction-paper-regime",
     "claims-instantaneous": "docs/reproduction-paper-regime-instantaneous",
     "claims-v1": "docs/reproduction",
@@ -177,6 +178,7 @@ def test_claims_of_untrained_agents_have_no_runs(tmp_path):
 
 # REPRODUCTION.md's tally blocks: (claims block before, claims block after, column labels)
 COMMITTED_TALLIES = {
+    "tally-fidelity": ("claims", "claims-fidelity", ("before the fidelity work", "now")),
     "tally": ("claims-v1", "claims", ("first report", "now")),
     "tally-instantaneous": ("claims", "claims-instantaneous", ("event (chosen)", "instantaneous (literal)")),
 }
@@ -184,8 +186,10 @@ COMMITTED_TALLIES = {
 
 def _verdicts(claims_block: str) -> list[str]:
     """The verdict column of a claims table, claim by claim."""
-    rows = [line for line in claims_block.splitlines() if line.startswith("| ") and line[2].isdigit()]
-    return [row.split("|")[-3].strip() for row in rows]
+    lines = claims_block.splitlines()
+    column = [cell.strip() for cell in lines[0].split("|")].index("verdict")
+    rows = [line for line in lines if line.startswith("| ") and line[2].isdigit()]
+    return [row.split("|")[column].strip() for row in rows]
 
 
 @pytest.mark.parametrize("tally", sorted(COMMITTED_TALLIES))

@@ -11,12 +11,21 @@ import pytest
 import torch
 
 from saint_torchrl.method import TrainConfig, train
-from saint_torchrl.reproduction import METRICS, RunSpec, SweepPlan, build_specs, load_results, make_policy
+from saint_torchrl.reproduction import (
+    METRICS,
+    SEVERITY_METRICS,
+    RunSpec,
+    SweepPlan,
+    build_specs,
+    load_results,
+    make_policy,
+)
 from saint_torchrl.reproduction.pipeline import run_plan
 
 TINY = dict(
     experiments=("penetration_on", "latency"),
-    methods=("base", "saint"),
+    methods=("all",),  # a named experiment runs every method asked for: latency has no Base
+    trained_ablation=False,
     penetration_rates=(0.2, 0.8),
     runs=2,
     workers=2,
@@ -30,18 +39,19 @@ TINY = dict(
 def checkpoints(tmp_path_factory):
     """Tiny trained runs, named as training names them by default."""
     root = tmp_path_factory.mktemp("checkpoints")
-    train(
-        TrainConfig(
-            method="saint",
-            out_dir=str(root / "saint-onramp-s0"),
-            total_frames=40,
-            episode_length=20.0,
-            warmup_frames=16,
-            checkpoint_frames=40,
-            logger="none",
-            progress=False,
+    for method in ("saint", "zhu"):
+        train(
+            TrainConfig(
+                method=method,
+                out_dir=str(root / f"{method}-onramp-s0"),
+                total_frames=40,
+                episode_length=20.0,
+                warmup_frames=16,
+                checkpoint_frames=40,
+                logger="none",
+                progress=False,
+            )
         )
-    )
     return root
 
 
@@ -55,27 +65,39 @@ def test_tiny_grid_end_to_end_with_resume(checkpoints, tmp_path):
     out = Path(cfg.out_dir)
     results = out / "results.jsonl"
     # Base has no equipped vehicles: one run per seed serves both penetration rates
-    # (2 base + 4 saint + 2 latency runs of saint)
+    # (2 base + 4 each of zhu, saint and ablation + 2 latency runs each of zhu and saint)
     rows = [json.loads(line) for line in lines(results)]
-    assert len(rows) == 8 and len({r["run_id"] for r in rows}) == 8
-    assert {r["method"] for r in rows} == {"base", "saint"}
+    assert len(rows) == 18 and len({r["run_id"] for r in rows}) == 18
+    assert {r["method"] for r in rows} == {"base", "zhu", "saint", "ablation"}
     assert {r["seed"] for r in rows} == {10_000, 10_001}  # paired: the same seeds for every method
     assert os.getpid() not in {r["pid"] for r in rows}  # ran in worker processes
     for row in rows:
-        assert all(key in row for key in METRICS)
+        assert all(key in row for key in (*METRICS, *SEVERITY_METRICS))
         assert row["mean_speed"] > 0 and row["throughput"] >= 0
-    assert sum("latencies_ms" in r for r in rows) == 2
+        events = row["near_collision_events"]
+        speed_split = row["near_collision_events_at_speed"] + row["near_collision_events_creep"]
+        who_split = sum(row[f"near_collision_events_{g}"] for g in ("equipped_mainline", "equipped_non_mainline"))
+        who_split += sum(row[f"near_collision_events_{g}"] for g in ("human_mainline", "human_non_mainline"))
+        assert speed_split == who_split == events
+        if row["method"] == "base":  # no equipped vehicle on the road
+            assert (
+                row["near_collision_events_equipped_mainline"]
+                == row["near_collision_events_equipped_non_mainline"]
+                == 0
+            )
+    assert sum(r["near_collision_events"] for r in rows) > 0  # the split was tried on real events
+    assert sum("latencies_ms" in r for r in rows) == 4
 
     with (out / "summary.csv").open() as handle:
         summary = list(csv.DictReader(handle))
     assert {"estimate", "ci_low", "ci_high", "n"} <= set(summary[0])
     speed = [r for r in summary if r["metric"] == "mean_speed" and r["experiment"] == "penetration_on"]
-    assert len(speed) == 4  # 2 points x 2 methods
+    assert len(speed) == 8  # 2 points x 4 methods
     for r in speed:
         assert int(r["n"]) == 2 and float(r["ci_low"]) <= float(r["estimate"]) <= float(r["ci_high"])
     with (out / "gains.csv").open() as handle:
         gains = list(csv.DictReader(handle))
-    assert {g["versus"] for g in gains if g["experiment"] == "penetration_on"} == {"base"}
+    assert {g["versus"] for g in gains if g["experiment"] == "penetration_on"} == {"base", "zhu", "ablation"}
     assert {"gain_pct", "gain_pct_ci_low", "gain_pct_ci_high", "difference_ci_low"} <= set(gains[0])
     for name in ("fig_penetration_on_safety", "fig_penetration_on_efficiency", "fig_latency_cdf", "fig_spacetime"):
         assert (out / "figures" / f"{name}.png").read_bytes()[:4] == b"\x89PNG", name
@@ -89,8 +111,8 @@ def test_tiny_grid_end_to_end_with_resume(checkpoints, tmp_path):
     results.write_text("\n".join(kept) + '\n{"run_id": "trunc')
     run_plan(cfg)
     finished = load_results(results)
-    assert len(finished) == 8 and set(finished) == {r["run_id"] for r in rows}
-    assert len(lines(results)) == 6 + 1 + 2  # kept, the partial line, the two reruns
+    assert len(finished) == 18 and set(finished) == {r["run_id"] for r in rows}
+    assert len(lines(results)) == 16 + 1 + 2  # kept, the partial line, the two reruns
 
 
 @pytest.mark.parametrize(

@@ -235,6 +235,7 @@ class Simulation:
 
     backend: str = ""  # the name make_simulation knows this backend by (an instance may say which it drives)
     supports_gui: bool = False
+    display: str | None = None  # the X display sumo-gui opens (None: $DISPLAY), where a backend has a GUI
 
     def __init__(
         self,

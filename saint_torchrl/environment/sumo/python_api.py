@@ -34,6 +34,7 @@ from saint_torchrl.environment.sumo.common import (
     libsumo_simulation,
     release_process_simulation,
 )
+from saint_torchrl.environment.sumo.display import check_display, display_environment
 
 __all__ = ["PYTHON_BACKENDS", "SumoSimulation"]
 
@@ -68,6 +69,10 @@ class SumoSimulation(Simulation):
             ``"traci"`` (socket; several per process, and the GUI).
         gui: run ``sumo-gui`` (TraCI backend only).
         sumo_binary: explicit path of the ``sumo``/``sumo-gui`` executable.
+        display: the X display ``sumo-gui`` opens (``":N"``, e.g. a
+            :class:`~saint_torchrl.environment.sumo.display.VirtualDisplay`'s); None:
+            ``$DISPLAY``, and with none there :meth:`start` fails at once, before SUMO starts.
+            The attribute of the same name may be set before each start.
         step_length: sim step in s.
         max_vehicles: slots; exceeding them raises instead of dropping vehicles.
         leader_lookahead: m, how far ahead SUMO searches each vehicle's leader.
@@ -99,6 +104,7 @@ class SumoSimulation(Simulation):
         leader_lookahead: float = 250.0,
         time_to_teleport: float = 300.0,
         extra_args: Sequence[str] = (),
+        display: str | None = None,
     ):
         if backend not in PYTHON_BACKENDS:
             raise ValueError(f"backend must be one of {PYTHON_BACKENDS}, got {backend!r}")
@@ -122,6 +128,7 @@ class SumoSimulation(Simulation):
         self._leader_parameter = None
         self._equipped_gap = float("nan")
         self._screenshot: tuple[str, str] | None = None  # (path, view) requested for the next interval
+        self.display = display
         self._reset_vehicle_state()
 
     # ----------------------------------------------------------------- lifecycle
@@ -144,7 +151,13 @@ class SumoSimulation(Simulation):
         return self._api is not None
 
     def start(self, route_file: str | Path, seed: int) -> None:
-        """Starts SUMO on a route file, or reloads the running one (faster than restart)."""
+        """Starts SUMO on a route file, or reloads the running one (faster than restart).
+
+        Raises:
+            DisplayUnavailable: ``gui=True`` with no display (none given, none in
+                ``$DISPLAY``), before SUMO starts: sumo-gui would die at once, and TraCI
+                would relaunch it for a minute.
+        """
         command = self.command(route_file, seed)
         if self._api is not None:
             try:
@@ -152,6 +165,8 @@ class SumoSimulation(Simulation):
             except Exception as error:  # the previous simulation died: start a fresh one
                 logger.warning("reloading SUMO failed (%s); starting a new simulation", error)
                 self.close()
+        if self._api is None and self.gui and self.display is None:
+            check_display("gui=True", virtual=False)
         try:
             if self._api is None:
                 if self.backend == "libsumo":
@@ -165,7 +180,8 @@ class SumoSimulation(Simulation):
                     import traci
 
                     self._traci_label = f"saint-{os.getpid()}-{next(_label_counter)}"
-                    traci.start(command, label=self._traci_label)
+                    with display_environment(self.display if self.gui else None):  # sumo-gui inherits it
+                        traci.start(command, label=self._traci_label)
                     self._api = traci.getConnection(self._traci_label)
                     self._leader_parameter = ("d", self.leader_lookahead)
         except SumoError:

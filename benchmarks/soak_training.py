@@ -22,7 +22,8 @@ import tyro
 
 from saint_torchrl.environment import EPISODE_LENGTH
 from saint_torchrl.method import TrainConfig, train
-from saint_torchrl.method.training import load_checkpoint, make_replay_buffer
+from saint_torchrl.method.checkpoints import load_checkpoint
+from saint_torchrl.method.training import make_replay_buffer
 
 
 @dataclasses.dataclass

@@ -24,7 +24,7 @@ from hypothesis import strategies as st
 
 from saint_torchrl.environment.malformed import MalformedFileError, describe_file
 from saint_torchrl.environment.scenarios import Scenario
-from saint_torchrl.method.training import (
+from saint_torchrl.method.checkpoints import (
     load_agents,
     load_checkpoint,
     load_greedy_policy,

@@ -10,8 +10,8 @@ It imports the environment layer and nothing above it.
  ttc_readings   what one FP / FN of R_TTC is: the readings as pure tensor functions
  agents         Table 1 Q-networks, e-greedy schedule, the hierarchical policy,
                 constant TTC*, TTC hold, the fused greedy decision
- training       builders: env + rewards, ``Learner`` per agent, replay buffers,
-                checkpoints and policy files
+ training       builders: env + rewards, ``Learner`` per agent, replay buffers
+ checkpoints    trained runs on disk: checkpoints, policy files, the agents rebuilt
  trainer        ``TrainConfig`` and ``train``: the DQN training loop
  settings       the config dataclasses and the constants they default to, torch-free
 =============  ===================================================================
@@ -28,10 +28,11 @@ from saint_torchrl._lazy import lazy_exports
 
 if TYPE_CHECKING:  # the same names, for type checkers and import-linter; at run time see _MODULES
     from saint_torchrl.method.agents import ConstantThreshold, GreedyDecision, make_hierarchical_policy
+    from saint_torchrl.method.checkpoints import load_agents, load_greedy_policy
     from saint_torchrl.method.rewards import ACCReward, RewardTransform, TTCReward, ZhuReward
     from saint_torchrl.method.settings import AgentSettings, TrainConfig
     from saint_torchrl.method.trainer import train
-    from saint_torchrl.method.training import Agents, Learner, load_agents, load_greedy_policy, make_agents, make_env
+    from saint_torchrl.method.training import Agents, Learner, make_agents, make_env
 
 __all__ = [
     "ACCReward",
@@ -55,16 +56,10 @@ __all__ = [
 # module -> the names imported from it on first use (the TYPE_CHECKING imports above, as data)
 _MODULES = {
     "saint_torchrl.method.agents": ("ConstantThreshold", "GreedyDecision", "make_hierarchical_policy"),
+    "saint_torchrl.method.checkpoints": ("load_agents", "load_greedy_policy"),
     "saint_torchrl.method.rewards": ("ACCReward", "RewardTransform", "TTCReward", "ZhuReward"),
     "saint_torchrl.method.settings": ("AgentSettings", "TrainConfig"),
     "saint_torchrl.method.trainer": ("train",),
-    "saint_torchrl.method.training": (
-        "Agents",
-        "Learner",
-        "load_agents",
-        "load_greedy_policy",
-        "make_agents",
-        "make_env",
-    ),
+    "saint_torchrl.method.training": ("Agents", "Learner", "make_agents", "make_env"),
 }
 _EXPORTS, __getattr__, __dir__ = lazy_exports(__name__, globals(), _MODULES)

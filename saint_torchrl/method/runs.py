@@ -32,12 +32,13 @@ from torchrl.record.loggers import CSVLogger, WandbLogger
 from saint_torchrl.environment.conditions import unused_settings
 from saint_torchrl.environment.sumo import SumoError
 from saint_torchrl.manifest import run_manifest, write_manifest
+from saint_torchrl.method.checkpoints import load_checkpoint, policy_state, save_checkpoint
 from saint_torchrl.method.settings import (  # torch-free, for the recipes' --help; re-exported here
     COLLECTOR_BACKENDS,
     SETTINGS_BEFORE_THEY_EXISTED,
     RunConfig,
 )
-from saint_torchrl.method.training import load_checkpoint, make_env, policy_state, save_checkpoint
+from saint_torchrl.method.training import make_env
 
 __all__ = [
     "ATTEMPTS",

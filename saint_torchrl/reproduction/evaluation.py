@@ -42,8 +42,8 @@ from saint_torchrl.environment.actions import (
     action_of_ttc_threshold,
 )
 from saint_torchrl.method.agents import GreedyDecision
+from saint_torchrl.method.checkpoints import load_agents
 from saint_torchrl.method.settings import ABLATION_TTC_THRESHOLD, ZHU_TTC_THRESHOLD
-from saint_torchrl.method.training import load_agents
 from saint_torchrl.reproduction.settings import (  # torch-free, for SweepPlan; re-exported here
     EVALUATION_METHODS,
     check_agent_name,

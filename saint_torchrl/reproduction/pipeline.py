@@ -21,8 +21,8 @@ import torch
 
 from saint_torchrl.environment.highway import SumoHighwayEnv
 from saint_torchrl.manifest import read_manifest
+from saint_torchrl.method.checkpoints import load_checkpoint, load_policy_file, run_file
 from saint_torchrl.method.runs import ProgressFactory
-from saint_torchrl.method.training import load_checkpoint, load_policy_file, run_file
 from saint_torchrl.reproduction.bootstrap import GAIN_COLUMNS, SUMMARY_COLUMNS, paired_gains, summarize
 from saint_torchrl.reproduction.evaluation import METRICS, SEVERITY_METRICS, make_policy
 from saint_torchrl.reproduction.figures import plot_latency_cdf, plot_spacetime, write_figures

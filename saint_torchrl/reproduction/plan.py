@@ -36,7 +36,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 from saint_torchrl.environment.highway import SumoHighwayEnv
-from saint_torchrl.method.training import load_agents, run_file
+from saint_torchrl.method.checkpoints import load_agents, run_file
 from saint_torchrl.reproduction.evaluation import register_python_policy
 from saint_torchrl.reproduction.experiments import Experiment, joins, paper_experiments
 from saint_torchrl.reproduction.settings import (  # torch-free, for evaluate.py's --help; re-exported here

@@ -20,17 +20,19 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from collections.abc import Sequence
 from pathlib import Path
 
 from saint_torchrl.environment.demand import ACC_PRESETS
+from saint_torchrl.method.checkpoints import load_policy_file
 from saint_torchrl.method.settings import SETTINGS_BEFORE_THEY_EXISTED
-from saint_torchrl.method.training import load_policy_file
 from saint_torchrl.reproduction.claims import (
     AT_SPEED_SAFETY,
     CLAIMS,
     Claim,
     Verdict,
+    VerdictClass,
     claim_verdicts,
     claims_plan,
 )
@@ -109,7 +111,7 @@ def sweep_readings(results_dir: Path) -> SweepReadings:
 
 
 def _verdict_cell(result: dict, verdict: Verdict) -> str:
-    if result.get("ours") is None:
+    if verdict.kind is VerdictClass.NO_VERDICT or math.isnan(result["ours"]):  # no runs, or gains over a mean of 0
         return str(verdict)
     return f"{result['ours']:+.1f}{result['unit']} {verdict.kind.value}"
 

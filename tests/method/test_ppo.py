@@ -131,7 +131,7 @@ def test_a_dqn_acc_agent_under_a_ppo_ttc_agent():
 
 def test_a_ppo_policy_recorded_with_flat_settings_loads():
     """The committed PPO policy predates the nested ``agent``: its settings move there on load."""
-    from saint_torchrl.method.training import load_agents
+    from saint_torchrl.method.checkpoints import load_agents
 
     agents, cfg = load_agents("docs/results/ppo-onramp-s0-policy.pt")
     assert cfg["algorithm"] == "ppo" and cfg["agent"] == {**vars(PPOSettings()), "hidden": 64}

@@ -14,16 +14,8 @@ from saint_torchrl.environment import MAX_TTC_THRESHOLD, ttc_threshold_of_action
 from saint_torchrl.environment.traffic import TTC_FEATURE
 from saint_torchrl.method import TrainConfig as Config
 from saint_torchrl.method import train
-from saint_torchrl.method.training import (
-    AgentSettings,
-    load_agents,
-    load_checkpoint,
-    load_greedy_policy,
-    make_agents,
-    make_env,
-    make_replay_buffer,
-    ttc_transitions,
-)
+from saint_torchrl.method.checkpoints import load_agents, load_checkpoint, load_greedy_policy
+from saint_torchrl.method.training import AgentSettings, make_agents, make_env, make_replay_buffer, ttc_transitions
 
 SHORT = dict(total_frames=300, episode_length=60.0, warmup_frames=64, checkpoint_frames=100, progress=False)
 
@@ -279,7 +271,7 @@ def test_checkpoints_load_weights_only(tmp_path):
 
 
 def test_a_damaged_checkpoint_names_the_one_kept_before_it(tmp_path):
-    from saint_torchrl.method.training import previous_checkpoint, save_checkpoint
+    from saint_torchrl.method.checkpoints import previous_checkpoint, save_checkpoint
 
     path = tmp_path / "checkpoint.pt"
     save_checkpoint(path, {"config": {}, "frames": 1, "agents": {}})

@@ -33,7 +33,7 @@ from saint_torchrl.environment.scenarios import _cache_dir as network_cache_dir 
 from saint_torchrl.environment.sumo import SIMULATION_BACKENDS, SumoSimulation, find_sumo_binary, make_simulation
 from saint_torchrl.environment.sumo.display import XVFB_INSTALL, find_xvfb, needs_display
 from saint_torchrl.environment.sumo.native import BUILD_HINT, native_extension
-from saint_torchrl.manifest import binary_release, distribution_version, environment
+from saint_torchrl.manifest import binary_release, distribution_version, environment, version_line
 
 __all__ = ["Check", "check_versions", "format_report", "probe_backend", "run_checks"]
 
@@ -117,21 +117,13 @@ def _wheel_fix() -> str:
     return "pip install " + " ".join(f'"{_requirement(name)}"' for name in SUMO_WHEELS)
 
 
-def _version_line(binary: str) -> str:
-    try:
-        out = subprocess.run([binary, "--version"], capture_output=True, text=True, timeout=30, check=False)
-    except (OSError, subprocess.SubprocessError) as error:
-        return f"does not run ({error})"
-    return next(iter(out.stdout.splitlines()), "").strip() or f"prints no version (exit {out.returncode})"
-
-
 def check_binary(name: str, *, required: bool = True, use: str = "") -> tuple[Check, str | None]:
     """Whether SUMO's ``name`` binary is found (as the package looks for it) and runs; its ``--version`` line."""
     try:
         binary = find_sumo_binary(name)
     except ValueError as error:
         return Check(name, MISSING, str(error).split(";")[0], fix=_wheel_fix(), required=required), None
-    line = _version_line(binary)
+    line = version_line(binary)
     if binary_release(line) is None:
         fix = f"{binary} does not run: reinstall the SUMO wheels ({_wheel_fix()}) or unset SUMO_HOME"
         return Check(name, MISSING, f"{binary}: {line}", fix=fix, required=required), None

@@ -58,6 +58,7 @@ __all__ = [
     "recorded_sumo_version",
     "run_manifest",
     "seeds_of",
+    "version_line",
     "sumo_version",
     "write_manifest",
 ]
@@ -98,17 +99,25 @@ def sumo_version() -> str:
 
 
 @functools.cache
+def version_line(binary: str) -> str:
+    """The first line a SUMO binary prints for ``--version`` (asked once per process), or why there is none.
+
+    :func:`binary_release` reads the release from it; the doctor shows it as it is.
+    """
+    try:
+        out = subprocess.run([binary, "--version"], capture_output=True, text=True, timeout=30, check=False)
+    except (OSError, subprocess.SubprocessError) as error:
+        return f"does not run ({error})"
+    return next(iter(out.stdout.splitlines()), "").strip() or f"prints no version (exit {out.returncode})"
+
+
 def _sumo_binary_version() -> dict[str, str | None]:
-    """The ``sumo`` binary the package runs and the first line of its ``--version`` (asked once per process)."""
+    """The ``sumo`` binary the package runs and the first line of its ``--version``."""
     try:
         binary = find_sumo_binary("sumo")
     except ValueError as error:
         return {"sumo_binary": None, "sumo --version": f"{UNKNOWN}: {error}"}
-    try:
-        out = subprocess.run([binary, "--version"], capture_output=True, text=True, timeout=30, check=False).stdout
-    except (OSError, subprocess.SubprocessError) as error:
-        return {"sumo_binary": binary, "sumo --version": f"{UNKNOWN}: {error}"}
-    return {"sumo_binary": binary, "sumo --version": next(iter(out.splitlines()), UNKNOWN).strip()}
+    return {"sumo_binary": binary, "sumo --version": version_line(binary)}
 
 
 def binary_release(version_line: str | None) -> str | None:

@@ -182,21 +182,26 @@ def test_describe_file_tells_torch_files_from_others(tmp_path):
 # --- property tests: only a load or the package's own error ---------------------------------------------------
 
 
-def mutated_bytes() -> st.SearchStrategy[bytes]:
-    """Random bytes, and the committed policy truncated, with bytes overwritten, or cut and spliced."""
-    truncated = st.integers(0, len(POLICY_BYTES) - 1).map(lambda n: POLICY_BYTES[:n])
-    flips = st.lists(st.tuples(st.integers(0, len(POLICY_BYTES) - 1), st.integers(0, 255)), min_size=1, max_size=4)
+def damaged(original: bytes) -> st.SearchStrategy[bytes]:
+    """Random bytes, and ``original`` truncated or with a few bytes overwritten."""
+    truncated = st.integers(0, len(original) - 1).map(lambda n: original[:n])
+    flips = st.lists(st.tuples(st.integers(0, len(original) - 1), st.integers(0, 255)), min_size=1, max_size=4)
 
     def flip(changes: list[tuple[int, int]]) -> bytes:
-        data = bytearray(POLICY_BYTES)
+        data = bytearray(original)
         for where, value in changes:
             data[where] = value
         return bytes(data)
 
+    return st.one_of(st.binary(max_size=512), truncated, flips.map(flip))
+
+
+def mutated_bytes() -> st.SearchStrategy[bytes]:
+    """Random bytes, and the committed policy truncated, with bytes overwritten, or cut and spliced."""
     spliced = st.tuples(st.integers(0, len(POLICY_BYTES)), st.binary(max_size=64)).map(
         lambda cut: POLICY_BYTES[: cut[0]] + cut[1] + POLICY_BYTES[cut[0] :]
     )
-    return st.one_of(st.binary(max_size=512), truncated, flips.map(flip), spliced)
+    return st.one_of(damaged(POLICY_BYTES), spliced)
 
 
 VALUES = st.one_of(
@@ -264,20 +269,6 @@ def test_random_and_damaged_bytes_load_or_name_the_file(tmp_path, content):
 @given(content=mutated_policies())
 def test_a_policy_with_keys_changed_loads_or_names_the_file(tmp_path, content):
     loads_or_names_the_file(tmp_path, content)
-
-
-def damaged(original: bytes) -> st.SearchStrategy[bytes]:
-    """Random bytes, and ``original`` truncated or with a few bytes overwritten."""
-    truncated = st.integers(0, len(original) - 1).map(lambda n: original[:n])
-    flips = st.lists(st.tuples(st.integers(0, len(original) - 1), st.integers(0, 255)), min_size=1, max_size=4)
-
-    def flip(changes: list[tuple[int, int]]) -> bytes:
-        data = bytearray(original)
-        for where, value in changes:
-            data[where] = value
-        return bytes(data)
-
-    return st.one_of(st.binary(max_size=512), truncated, flips.map(flip))
 
 
 @FAST

@@ -31,7 +31,6 @@ if TYPE_CHECKING:
 __all__ = [
     "CHECKPOINT_KEYS",
     "POLICY_KEYS",
-    "agent_settings_class",
     "load_agents",
     "load_checkpoint",
     "load_greedy_policy",
@@ -236,15 +235,6 @@ def _load_run_state(path: Path, kind: str, missing: str) -> dict:
     return state
 
 
-def agent_settings_class(algorithm: str) -> type:
-    """The settings dataclass of an algorithm's agents: :class:`AgentSettings` (DQN) or ``PPOSettings``.
-
-    An algorithm not in :data:`~saint_torchrl.method.algorithms.ALGORITHMS` reads as DQN (a
-    config saved before runs recorded their algorithm is a DQN run's).
-    """
-    return algorithm_settings(algorithm)
-
-
 def nest_agent_settings(config: dict) -> dict:
     """A saved run config with its agents' settings under ``"agent"``, as runs record them now.
 
@@ -259,7 +249,7 @@ def nest_agent_settings(config: dict) -> dict:
     """
     if "agent" in config:
         return config
-    names = [field.name for field in dataclasses.fields(agent_settings_class(config.get("algorithm", "dqn")))]
+    names = [field.name for field in dataclasses.fields(algorithm_settings(config.get("algorithm", "dqn")))]
     flat = {key: value for key, value in config.items() if key not in names}
     return {**flat, "agent": {name: config[name] for name in names if name in config}}
 
@@ -301,7 +291,7 @@ def load_agents(path: str | Path) -> tuple[Agents, dict]:
     algorithm, method = cfg["algorithm"], cfg["method"]
     remedy = _remedy(path, kind)
     try:
-        settings = agent_settings_class(algorithm)(**cfg["agent"])
+        settings = algorithm_settings(algorithm)(**cfg["agent"])
         hierarchy = {
             "ttc_period": cfg["ttc_period"],
             "zhu_threshold": cfg["zhu_threshold"],

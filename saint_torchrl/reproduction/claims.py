@@ -38,9 +38,11 @@ __all__ = [
     "VERDICT_RULE",
     "Verdict",
     "VerdictClass",
+    "claim_points",
     "claim_verdicts",
     "claims_plan",
     "claims_table",
+    "judge_claims",
     "evaluate_claim",
     "judge",
     "verdict",
@@ -438,7 +440,7 @@ def claims_plan(plan: SweepPlan, runs: int | None = None) -> SweepPlan:
     )
 
 
-def _claim_points(plan: SweepPlan, results_dir: Path) -> tuple[dict[str, Points], set[tuple[str, str]]]:
+def claim_points(plan: SweepPlan, results_dir: Path) -> tuple[dict[str, Points], set[tuple[str, str]]]:
     """experiment -> its finished points, and the (experiment, method) pairs whose agents are not trained."""
     rows = load_results(results_dir / "results.jsonl")
     points: dict[str, Points] = {}
@@ -477,12 +479,13 @@ def claim_verdicts(plan: SweepPlan, results_dir: Path, *, severity: bool = False
             its experiment's runs must all have the severity split, else it has no runs); the
             other claims as they are.
     """
-    return _verdicts(*_claim_points(plan, results_dir), severity=severity)
+    return judge_claims(*claim_points(plan, results_dir), severity=severity)
 
 
-def _verdicts(
-    points: dict[str, Points], untrained: set[tuple[str, str]], *, severity: bool
+def judge_claims(
+    points: dict[str, Points], untrained: set[tuple[str, str]], *, severity: bool = False
 ) -> list[tuple[Claim, dict, Verdict]]:
+    """:func:`claim_verdicts` from a sweep's :func:`claim_points` (found once, judged both ways if need be)."""
     checked = []
     for claim in CLAIMS:
         judged_claim = (at_speed(claim) or claim) if severity else claim
@@ -517,8 +520,8 @@ def claims_table(plan: SweepPlan, results_dir: Path) -> str:
         "| at speed: ours, verdict | command |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
-    found = _claim_points(plan, results_dir)
-    both = zip(_verdicts(*found, severity=False), _verdicts(*found, severity=True), strict=True)
+    found = claim_points(plan, results_dir)
+    both = zip(judge_claims(*found), judge_claims(*found, severity=True), strict=True)
     for number, ((claim, result, claim_verdict), (_, fast, fast_verdict)) in enumerate(both, 1):
         paper = f"{claim.paper:+g} %" if claim.paper is not None else {1: "> 0", -1: "< 0", 0: "≈ 0"}[claim.sign]
         ours, n, where = _cell(result)

@@ -80,7 +80,6 @@ METRICS = (
 SEVERITY_METRICS = tuple(f"near_collision_events_{group}" for group in measures.EVENT_GROUPS)
 _SUMMED = {"near_collisions", "collisions"}  # per-decision scalars summed over the episode
 _AVERAGED = ("mean_speed", "mean_abs_accel", "mean_abs_jerk")  # averaged over decisions
-ABLATION_THRESHOLD = ABLATION_TTC_THRESHOLD  # s: the ablation's constant TTC* is Zhu's
 # the training method of the checkpoint each evaluation method loads (the others need none)
 TRAINED_AS = {"zhu": "zhu", "ablation_trained": "ablation_trained", "ppo": "saint"}
 REWARD_AGENTS = ("ttc", "acc")
@@ -134,14 +133,14 @@ def constant_threshold(method: str, ttc_threshold: float | None = None) -> float
     Args:
         method: one of :data:`EVALUATION_METHODS`.
         ttc_threshold: the constant TTC* asked for: kept for ``fixed`` only (``ablation``'s is
-            :data:`ABLATION_THRESHOLD`, whatever is asked).
+            :data:`~saint_torchrl.method.settings.ABLATION_TTC_THRESHOLD`, whatever is asked).
 
     Examples:
         >>> constant_threshold("ablation"), constant_threshold("fixed", 2.0), constant_threshold("saint", 2.0)
         (4.0, 2.0, None)
     """
     if method == "ablation":
-        return ABLATION_THRESHOLD
+        return ABLATION_TTC_THRESHOLD
     return ttc_threshold if method == "fixed" else None
 
 

@@ -33,8 +33,9 @@ from saint_torchrl.reproduction.claims import (
     Claim,
     Verdict,
     VerdictClass,
-    claim_verdicts,
+    claim_points,
     claims_plan,
+    judge_claims,
 )
 from saint_torchrl.reproduction.plan import SweepPlan, find_checkpoint
 from saint_torchrl.reproduction.sweeps import load_results
@@ -93,9 +94,13 @@ def _trained_config(plan: SweepPlan, agent: str) -> dict:
     return {**SETTINGS_BEFORE_THEY_EXISTED, **config}
 
 
-def sweep_readings(results_dir: Path) -> SweepReadings:
-    """What ``results_dir``'s sweep simulated and what its agents were trained under."""
-    plan = _plan(results_dir)
+def sweep_readings(results_dir: Path, plan: SweepPlan | None = None) -> SweepReadings:
+    """What ``results_dir``'s sweep simulated and what its agents were trained under.
+
+    Args:
+        plan: the sweep's plan widened to every claim (read from its ``run_info.json`` if not given).
+    """
+    plan = _plan(results_dir) if plan is None else plan
     saint, zhu = _trained_config(plan, "saint"), _trained_config(plan, "zhu")
     rows = load_results(results_dir / "results.jsonl").values()
     return SweepReadings(
@@ -131,11 +136,12 @@ def readings_matrix(results_dirs: Sequence[str | Path]) -> str:
         "|" + "---|" * (8 + len(numbers)),
     ]
     for results_dir in map(Path, results_dirs):
-        readings = sweep_readings(results_dir)
         plan = _plan(results_dir)
+        readings = sweep_readings(results_dir, plan)
+        found = claim_points(plan, results_dir)  # the sweep's runs, looked up once for both counts
         counts = [("all events", False)] + ([("events at ≥ 5 m/s", True)] if readings.severity else [])
         for label, severity in counts:
-            judged = claim_verdicts(plan, results_dir, severity=severity)
+            judged = judge_claims(*found, severity=severity)
             cells = [_verdict_cell(judged[n - 1][1], judged[n - 1][2]) for n in numbers]
             lines.append(
                 f"| `{results_dir.as_posix()}` | {readings.agents} | {readings.driver} | {readings.acc_text()} "

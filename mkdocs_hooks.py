@@ -57,3 +57,19 @@ def on_page_markdown(markdown, page, config, files):
         return f"{match.group(1)}{link}{hash_}{anchor}{match.group(3)}"
 
     return LINK.sub(mapped, markdown)
+
+
+# A Sphinx role in a docstring (":class:`~torchrl.envs.EnvBase`") reaches the page as the
+# role's name before a code span, because mkdocstrings reads the docstrings as Markdown.
+# The docstrings keep their roles (TorchRL writes its docstrings so, and IDEs read them);
+# on the site the role's name goes and a "~" target shows its last component, as Sphinx does.
+SPHINX_ROLE = re.compile(r":(?:py:)?(?:class|func|meth|attr|data|mod|exc|obj|const|ref):(<code>)(~?)([^<]*)(</code>)")
+
+
+def _role_as_code(match: re.Match) -> str:
+    target = match.group(3).rsplit(".", 1)[-1] if match.group(2) else match.group(3)
+    return f"{match.group(1)}{target}{match.group(4)}"
+
+
+def on_page_content(html, page, config, files):
+    return SPHINX_ROLE.sub(_role_as_code, html)

@@ -170,14 +170,40 @@ def criteria(cfg: Config, summary: dict[float, dict[str, float]]) -> list[tuple[
     return checks
 
 
-def main(cfg: Config) -> None:
-    HumanDriver.preset(cfg.driver)  # an unknown name fails here, before any SUMO starts
+def check(cfg: Config) -> tuple[float, ...]:
+    """The swept inflows, once every value is known good: nothing is simulated before this passes."""
+    HumanDriver.preset(cfg.driver)  # an unknown name fails here
     if cfg.scenario not in ("onramp", "offramp"):
         raise ValueError(
             f"scenario must be 'onramp' or 'offramp', got {cfg.scenario!r} "
             f"(the roundabout's Base study is recipes/roundabout_base.py)"
         )
-    inflows = cfg.merge_inflows if cfg.scenario == "onramp" else cfg.exit_inflows
+    for name in ("seeds", "workers"):
+        if getattr(cfg, name) < 1:
+            raise ValueError(f"{name} must be >= 1, got {getattr(cfg, name)}")
+    if not cfg.episode_length > 0:
+        raise ValueError(f"episode_length must be > 0 s, got {cfg.episode_length}")
+    from saint_torchrl.environment.scenarios import Scenario
+
+    scenario = Scenario.load(cfg.scenario)
+    onramp = cfg.scenario == "onramp"
+    flow, inflows = ("merge_inflow", cfg.merge_inflows) if onramp else ("exit_inflow", cfg.exit_inflows)
+    if sum(inflow > 0 for inflow in inflows) < 2:  # the growth criterion ranks the inflows above 0
+        raise ValueError(f"{flow}s must hold at least two inflows above 0 veh/h, got {list(inflows)}")
+    for inflow in inflows:  # each swept demand as the env will build it
+        TrafficDemand(mainline_inflow=cfg.mainline_inflow, **{flow: inflow}).validate(scenario)
+    if onramp:  # the criteria read these points of the sweep
+        for name in ("free_inflow", "heavy_inflow"):
+            if getattr(cfg, name) not in inflows:
+                raise ValueError(
+                    f"{name}={getattr(cfg, name):g} veh/h must be one of merge_inflows {list(inflows)}: "
+                    "the criteria compare the sweep's mean speeds there"
+                )
+    return inflows
+
+
+def main(cfg: Config) -> None:
+    inflows = check(cfg)
     jobs = [(cfg, m, cfg.first_seed + s) for m in inflows for s in range(cfg.seeds)]
     with mp.get_context("spawn").Pool(cfg.workers) as pool:
         rows = list(tqdm(pool.imap(base_episode, jobs), total=len(jobs), desc=f"Base episodes ({cfg.driver})"))

@@ -87,6 +87,22 @@ def test_a_recipes_own_checks_are_one_line_too(tmp_path):
     assert not list(tmp_path.iterdir())
 
 
+@pytest.mark.parametrize(
+    "args, names",
+    [
+        (("--merge-inflows", "0", "200", "-5", "1800"), ("merge_inflow", "-5")),
+        (("--scenario", "offramp", "--exit-inflows", "400", "9000"), ("exit_inflow", "9000")),
+        (("--heavy-inflow", "2000"), ("heavy_inflow=2000", "merge_inflows")),
+        (("--seeds", "0"), ("seeds", ">= 1")),
+    ],
+)
+def test_the_calibration_checks_every_inflow_before_the_first_episode(tmp_path, args, names):
+    """Before the worker pool starts: a bad inflow fails in the parent, not one episode into the sweep."""
+    done = run_recipe("calibrate_base", *args, "--out-dir", str(tmp_path / "out"))
+    assert_one_line_error(done, *names)
+    assert not (tmp_path / "out").exists()
+
+
 def test_a_good_run_still_trains_into_its_folder(tmp_path):
     """The folder is made after the checks and before the run's first file (its manifest, its checkpoint)."""
     out = tmp_path / "run"

@@ -3,20 +3,18 @@
 Nothing here knows about rewards, agents or experiments (the layers above import this
 one, never the reverse; ``pyproject.toml`` holds the contract that CI checks).
 
-=============  ===================================================================
- module         job
-=============  ===================================================================
- safety         the safety measure thresholded (TTC): name, warning side, unit, grid
- actions        the action contract: gap and TTC* grids, both directions, the spec
- conditions     the traffic condition's settings, defaults and timing, once
- sumo           the only package that talks to SUMO (libsumo, TraCI, native)
- scenarios      the catalogue in ``envs/``, bring-your-own networks, netconvert
- roundabout     a roundabout's arms, turning shares and the exit each vehicle takes
- demand         vehicle types, named driver presets, the per-episode route file
- measures       pure tensor measures: TTC, near collision, headway, jerk, ...
- traffic        one interval of SUMO arrays -> ``traffic`` and the 13 features
- highway        ``SumoHighwayEnv``, the TorchRL env
-=============  ===================================================================
+| module | job |
+|---|---|
+| ``safety`` | the safety measure thresholded (TTC): name, warning side, unit, grid |
+| ``actions`` | the action contract: gap and TTC* grids, both directions, the spec |
+| ``conditions`` | the traffic condition's settings, defaults and timing, once |
+| ``sumo`` | the only package that talks to SUMO (libsumo, TraCI, native) |
+| ``scenarios`` | the catalogue in ``envs/``, bring-your-own networks, netconvert |
+| ``roundabout`` | a roundabout's arms, turning shares and the exit each vehicle takes |
+| ``demand`` | vehicle types, named driver presets, the per-episode route file |
+| ``measures`` | pure tensor measures: TTC, near collision, headway, jerk, ... |
+| ``traffic`` | one interval of SUMO arrays -> ``traffic`` and the 13 features |
+| ``highway`` | ``SumoHighwayEnv``, the TorchRL env |
 
 The names below are imported from their modules when first used (PEP 562), so that
 ``import saint_torchrl.environment.demand`` (a config's defaults) does not load torch.

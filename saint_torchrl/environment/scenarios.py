@@ -35,6 +35,7 @@ __all__ = [
     "available_scenarios",
     "build_network",
     "catalogue_dir",
+    "network_cache_dir",
 ]
 
 logger = logging.getLogger(__name__)
@@ -72,7 +73,14 @@ def available_scenarios() -> list[str]:
     return sorted(p.name for p in root.iterdir() if (p / "scenario.toml").is_file())
 
 
-def _cache_dir() -> Path:
+def network_cache_dir() -> Path:
+    """Where :func:`build_network` caches built networks: ``$SAINT_TORCHRL_CACHE/networks``, else
+    ``~/.cache/saint_torchrl/networks``.
+
+    Examples:
+        >>> network_cache_dir().name
+        'networks'
+    """
     override = os.environ.get("SAINT_TORCHRL_CACHE")
     root = Path(override) if override else Path.home() / ".cache" / "saint_torchrl"
     return root / "networks"
@@ -126,7 +134,7 @@ def build_network(
         digest.update(part.encode())
     for path in sources:
         digest.update(path.read_bytes())
-    target_dir = Path(cache_dir) if cache_dir is not None else _cache_dir()
+    target_dir = Path(cache_dir) if cache_dir is not None else network_cache_dir()
     target = target_dir / f"{name}-{digest.hexdigest()[:16]}.net.xml"
     if target.is_file():
         return target

@@ -2,19 +2,19 @@
 
 It imports the environment layer and nothing above it.
 
-=============  ===================================================================
- module         job
-=============  ===================================================================
- rewards        reward transforms ``TTCReward``, ``ACCReward``, ``ZhuReward`` and
-                their shared terms
- ttc_readings   what one FP / FN of R_TTC is: the readings as pure tensor functions
- agents         Table 1 Q-networks, e-greedy schedule, the hierarchical policy,
-                constant TTC*, TTC hold, the fused greedy decision
- training       builders: env + rewards, ``Learner`` per agent, replay buffers
- checkpoints    trained runs on disk: checkpoints, policy files, the agents rebuilt
- trainer        ``TrainConfig`` and ``train``: the DQN training loop
- settings       the config dataclasses and the constants they default to, torch-free
-=============  ===================================================================
+| module | job |
+|---|---|
+| ``rewards`` | reward transforms ``TTCReward``, ``ACCReward``, ``ZhuReward`` and their shared terms |
+| ``ttc_readings`` | what one FP / FN of R_TTC is: the readings as pure tensor functions |
+| ``agents`` | Table 1 Q-networks, e-greedy schedule, the hierarchical policy, constant TTC*, TTC hold |
+| ``training`` | builders: env + rewards, ``Learner`` per agent, replay buffers |
+| ``checkpoints`` | trained runs on disk: checkpoints, policy files, the agents rebuilt |
+| ``algorithms`` | the algorithm dispatch: ``"dqn"`` / ``"ppo"`` to their agent builders and settings |
+| ``runs`` | ``TrainingRun``: collector, worker seeding, logs, checkpoints, resume, policy file |
+| ``trainer`` | ``TrainConfig`` and ``train``: the DQN training loop |
+| ``ppo`` | PPO learners (``ClipPPOLoss`` + ``GAE`` per agent) and ``train_ppo`` |
+| ``gymnasium_view`` | ``SaintGymEnv``: the env with a reward transform as a ``gymnasium.Env`` |
+| ``settings`` | the config dataclasses and the constants they default to, torch-free |
 
 The names below are imported from their modules when first used (PEP 562), so that a
 recipe's ``--help`` (``method.settings``) does not load torch.

@@ -2,22 +2,22 @@
 
 It imports the environment and method layers; the recipes import it.
 
-==============  ==================================================================
- module          job
-==============  ==================================================================
- evaluation      the one episode loop, greedy paired-seed episodes and their
-                 metrics, each method's greedy policy
- experiments     the paper's experiments as data: grids, methods, held settings
- sweeps          ``RunSpec`` (one episode, identified by a hash), the streamed
-                 results file, parallel resumable runs
- plan            the specs a ``SweepPlan`` builds
- settings        ``SweepPlan`` (the sweep's configuration), the grids, torch-free
- bootstrap       bootstrap CIs per point and paired gains
- ranks           Spearman's rank correlation (the calibration recipes' checks)
- claims          the paper's claims as data, their verdicts, the claims table
- figures         one PNG per paper figure, latency CDF, space-time diagram
- trajectories    per-vehicle mainline positions over an episode
-==============  ==================================================================
+| module | job |
+|---|---|
+| ``evaluation`` | the one episode loop, greedy paired-seed episodes and their metrics, each method's greedy policy |
+| ``experiments`` | the paper's experiments as data: grids, methods, held settings |
+| ``sweeps`` | ``RunSpec`` (one episode, identified by a hash), the streamed results file, parallel resumable runs |
+| ``ray_backend`` | the sweep's runs as Ray tasks (the ``ray`` extra): same rows, same resume |
+| ``plan`` | the specs a ``SweepPlan`` builds |
+| ``pipeline`` | ``run_plan``: sweep, summary, gains, figures, run info |
+| ``settings`` | ``SweepPlan`` (the sweep's configuration), the grids, torch-free |
+| ``bootstrap`` | bootstrap CIs per point and paired gains |
+| ``ranks`` | Spearman's rank correlation (the calibration recipes' checks) |
+| ``claims`` | the paper's claims as data, their verdicts, the claims table |
+| ``readings_matrix`` | the central claims' verdicts under each committed sweep's readings |
+| ``figures`` | one PNG per paper figure, latency CDF, space-time diagram |
+| ``trajectories`` | per-vehicle mainline positions over an episode |
+| ``studies`` | what the no-learning studies share: worker episodes, rows in a CSV |
 
 ``figures`` needs matplotlib (the ``harness`` extra); it is not imported here. The names
 below are imported from their modules when first used (PEP 562), so that

@@ -227,6 +227,12 @@ class TrainingRun:
             return None
         state = load_checkpoint(self.checkpoint_path)
         check_resumable(state["config"], self.cfg)
+        left, batch = self.cfg.total_frames - state["frames"], self.cfg.frames_per_batch
+        if left > 0 and left % batch:  # the collector would round the budget up past total_frames
+            raise ValueError(
+                f"frames_per_batch must divide the frames left on --resume: the checkpoint holds "
+                f"{state['frames']} of total_frames={self.cfg.total_frames}, {left} left, got frames_per_batch={batch}"
+            )
         self.frames, self.episodes = state["frames"], state["episodes"]
         self.history, self.earlier_wall = state["history"], state["wall_time_s"]
         self.failed_episodes = state.get("failed_episodes", [])

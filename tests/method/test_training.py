@@ -77,6 +77,9 @@ def test_resume_with_another_configuration_is_refused(tmp_path):
     train(Config(out_dir=out, logger="none", **SHORT))
     with pytest.raises(ValueError, match="different configuration.*gamma"):
         train(Config(out_dir=out, logger="none", resume=True, agent=AgentSettings(gamma=0.5), **SHORT))
+    # the batch may change on resume, but the frames left must be whole batches of it
+    with pytest.raises(ValueError, match=r"holds 300 of total_frames=440, 140 left, got frames_per_batch=40"):
+        train(Config(out_dir=out, logger="none", resume=True, **{**SHORT, "total_frames": 440, "frames_per_batch": 40}))
 
 
 def test_a_run_recorded_with_flat_settings_resumes_and_loads(tmp_path):

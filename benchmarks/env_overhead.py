@@ -13,7 +13,17 @@ random sequence drawn up front, so no loop pays for drawing it):
 * **native interval loop**: ``NativeSimulation.start``, ``set_equipped_gap`` and
   ``run_interval`` into an ``IntervalRecord``, without the env's measures or TorchRL;
 * **env**: ``env.rollout`` of ``SumoHighwayEnv`` replaying the same actions, on the
-  native backend and on libsumo (and over TraCI: ``--traci-repeats``).
+  native backend and on libsumo (and over TraCI: ``--traci-repeats``);
+* the env's two costs on top of the simulation, each alone: **TorchRL rollout (canned)**,
+  ``env.rollout`` of the same actions whose ``_step`` hands back one ready next tensordict
+  (a real decision's, copied) without simulating or measuring: what TorchRL's ``step``,
+  ``step_mdp``, done checks and the final stack cost for this env's specs; and
+  **measures**, ``TrafficMeter.measure`` called once per decision on one real interval's
+  record.
+
+``native interval loop + TorchRL rollout (canned)`` is a floor of the native env: what it
+would cost if its measures were free. The benchmark prints that floor over bare (Python)
+beside the ratio.
 
 Repeats alternate the loops; medians are reported. The last line is
 ``ratio=<env on the native backend / bare (Python)>`` (target <= 2); where the native
@@ -66,9 +76,9 @@ class Replay:
         return tensordict
 
 
-def make_env(args: Config, backend: str) -> SumoHighwayEnv:
-    return SumoHighwayEnv(
-        args.scenario,
+def make_env_kwargs(args: Config, backend: str) -> dict:
+    return dict(
+        scenario=args.scenario,
         penetration_rate=args.penetration_rate,
         seed=args.seed,
         episode_length=args.episode_length,
@@ -76,6 +86,10 @@ def make_env(args: Config, backend: str) -> SumoHighwayEnv:
         max_vehicles=args.max_vehicles,
         driver=args.driver,
     )
+
+
+def make_env(args: Config, backend: str) -> SumoHighwayEnv:
+    return SumoHighwayEnv(**make_env_kwargs(args, backend))
 
 
 def env_episode(args: Config, actions: tuple[torch.Tensor, torch.Tensor], backend: str) -> float:
@@ -119,6 +133,48 @@ def native_loop(args: Config, actions: tuple[torch.Tensor, torch.Tensor]) -> flo
         env.close()
 
 
+class CannedSteps(SumoHighwayEnv):
+    """The env with ``_step`` handing back a copy of one real decision's output: TorchRL's cost alone."""
+
+    def _reset(self, tensordict=None, **kwargs):
+        self.decisions = 0
+        return super()._reset(tensordict, **kwargs)
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        self.decisions += 1
+        out = self.canned.clone(recurse=False)  # a fresh tensordict, as the env's own step builds one
+        if self.decisions >= self.episode_decisions:
+            out["done"] = out["truncated"] = torch.ones(1, dtype=torch.bool)
+        return out
+
+
+def torchrl_rollout(args: Config, actions: tuple[torch.Tensor, torch.Tensor]) -> float:
+    env = CannedSteps(**make_env_kwargs(args, "native" if DEFAULT_BACKEND == "native" else "libsumo"))
+    try:
+        env.decisions = 0
+        env.canned = SumoHighwayEnv._step(env, Replay(*actions)(env.reset()))  # one real decision
+        env.episode_decisions = len(actions[0])
+        start = time.perf_counter()
+        env.rollout(len(actions[0]), policy=Replay(*actions))
+        return time.perf_counter() - start
+    finally:
+        env.close()
+
+
+def measures_alone(args: Config, actions: tuple[torch.Tensor, torch.Tensor]) -> float:
+    """``TrafficMeter.measure`` once per decision on the record of the episode's 60th decision."""
+    env = make_env(args, "native" if DEFAULT_BACKEND == "native" else "libsumo")
+    try:
+        env.rollout(min(60, len(actions[0])), policy=Replay(*actions))
+        meter, record = env._meter, env._record  # the env's own meter, on a record with traffic in it
+        start = time.perf_counter()
+        for gap in actions[0]:
+            meter.measure(record, 4.0, gap_of_action(int(gap)))
+        return time.perf_counter() - start
+    finally:
+        env.close()
+
+
 def traffic_bytes(args: Config) -> int:
     """Bytes of one decision's ``("next", "traffic")``."""
     env = make_env(args, "libsumo")
@@ -152,6 +208,10 @@ def main(args: Config) -> None:
             "native interval loop": lambda: native_loop(args, actions),
             "env native": lambda: env_episode(args, actions, "native"),
         }
+    loops |= {
+        "TorchRL rollout (canned)": lambda: torchrl_rollout(args, actions),
+        "measures": lambda: measures_alone(args, actions),
+    }
     times: dict[str, list[float]] = {name: [] for name in loops}
     for repeat in range(args.repeats):
         for name, loop in loops.items():
@@ -164,12 +224,17 @@ def main(args: Config) -> None:
         f"episode={args.episode_length:g} s, {decisions} decisions, medians of {args.repeats}"
     )
     for name, value in median.items():
-        print(f"{name + ' median:':28s} {value:7.3f} s  ({value / bare:5.2f} x bare Python)")
+        print(f"{name + ' median:':34s} {value:7.3f} s  ({value / bare:5.2f} x bare Python)")
     if native:
         print(
             f"env native / bare (C++) = {median['env native'] / median['bare (C++)']:.2f}; "
             f"env libsumo / env native = {median['env libsumo'] / median['env native']:.2f}; "
             f"env native / native interval loop = {median['env native'] / median['native interval loop']:.2f}"
+        )
+        floor = median["native interval loop"] + median["TorchRL rollout (canned)"]
+        print(
+            f"floor of the native env with free measures (native interval loop + TorchRL rollout): "
+            f"{floor:.3f} s = {floor / bare:.2f} x bare Python"
         )
     if args.traci_repeats:
         traci = statistics.median(env_episode(args, actions, "traci") for _ in range(args.traci_repeats))

@@ -69,7 +69,7 @@ def sweep_plan(results_dir: Path, runs: int | None) -> SweepPlan:
         )
     else:
         plan = SweepPlan()
-    from saint_torchrl.reproduction.claims import claims_plan  # imports torch: not for --help
+    from saint_torchrl.reproduction.claims_report import claims_plan  # imports torch: not for --help
 
     return claims_plan(plan, runs)
 
@@ -84,7 +84,11 @@ def replace_block(document: str, markers: tuple[str, str], text: str, path: Path
 
 
 def main(cfg: Config) -> None:
-    from saint_torchrl.reproduction.claims import claim_verdicts, claims_table, verdict_changes  # torch: not for --help
+    from saint_torchrl.reproduction.claims_report import (
+        claim_verdicts,
+        claims_table,
+        verdict_changes,
+    )  # torch: not for --help
 
     path = Path(cfg.markdown)
     if cfg.matrix:

@@ -13,7 +13,9 @@ It imports the environment and method layers; the recipes import it.
 | ``settings`` | ``SweepPlan`` (the sweep's configuration), the grids, torch-free |
 | ``bootstrap`` | bootstrap CIs per point and paired gains |
 | ``ranks`` | Spearman's rank correlation (the calibration recipes' checks) |
-| ``claims`` | the paper's claims as data, their verdicts, the claims table |
+| ``verdicts`` | a claim's verdict: its classes, its sentence and the mechanical rule |
+| ``claims`` | the paper's claims as data, our number and verdict for each |
+| ``claims_report`` | every claim judged over a sweep's results, the claims table, the tally |
 | ``readings_matrix`` | the central claims' verdicts under each committed sweep's readings |
 | ``figures`` | one PNG per paper figure, latency CDF, space-time diagram |
 | ``trajectories`` | per-vehicle mainline positions over an episode |

@@ -66,7 +66,7 @@ def test_the_committed_sweeps_regenerate_their_claims_tables(block):
     from pathlib import Path
 
     from saint_torchrl.reproduction import SweepPlan
-    from saint_torchrl.reproduction.claims import claims_plan, claims_table
+    from saint_torchrl.reproduction.claims_report import claims_plan, claims_table
 
     root = Path(__file__).resolve().parents[2]
     results = root / COMMITTED_SWEEPS[block]
@@ -75,7 +75,9 @@ def test_the_committed_sweeps_regenerate_their_claims_tables(block):
 
 
 def test_verdict_classes_and_their_tally():
-    from saint_torchrl.reproduction.claims import CLAIMS, Verdict, VerdictClass, verdict_changes
+    from saint_torchrl.reproduction.claims import CLAIMS
+    from saint_torchrl.reproduction.claims_report import verdict_changes
+    from saint_torchrl.reproduction.verdicts import Verdict, VerdictClass
 
     assert Verdict.parse("partly (direction; ours smaller)") == Verdict(VerdictClass.PARTLY, "ours smaller")
     assert (
@@ -97,7 +99,7 @@ def test_verdict_classes_and_their_tally():
 
 def _judged_by_class():
     """One crafted (claim, result) per verdict class, and the verdict each must get."""
-    from saint_torchrl.reproduction.claims import MIN_RUNS, VerdictClass
+    from saint_torchrl.reproduction.verdicts import MIN_RUNS, VerdictClass
 
     claim = Claim("x", "penetration_on", "near_collision_events", "at", 40.0, x=0.8)
     result = {"ours": 50.0, "n": MIN_RUNS}
@@ -113,7 +115,8 @@ def _judged_by_class():
 
 def test_every_verdict_class_is_reachable_and_in_the_rule():
     """Each class is what ``judge`` returns for some result, reads back from its text, and the rule names it."""
-    from saint_torchrl.reproduction.claims import VERDICT_RULE, Verdict, VerdictClass, judge
+    from saint_torchrl.reproduction.claims import judge
+    from saint_torchrl.reproduction.verdicts import VERDICT_RULE, Verdict, VerdictClass
 
     cases = _judged_by_class()
     assert set(cases) == set(VerdictClass)
@@ -125,18 +128,20 @@ def test_every_verdict_class_is_reachable_and_in_the_rule():
 
 
 def test_the_rule_is_written_from_its_constants():
-    from saint_torchrl.reproduction import claims
+    from saint_torchrl.reproduction import verdicts
 
-    assert claims.VERDICT_RULE == claims._verdict_rule(claims.MIN_RUNS, claims.MARGINAL)
-    assert f"Fewer than {claims.MIN_RUNS} paired runs get no verdict." in claims.VERDICT_RULE
-    assert f"within ±{claims.MARGINAL:g} m/s" in claims.VERDICT_RULE
-    other = claims._verdict_rule(7, 2.5)
+    assert verdicts.VERDICT_RULE == verdicts._verdict_rule(verdicts.MIN_RUNS, verdicts.MARGINAL)
+    assert f"Fewer than {verdicts.MIN_RUNS} paired runs get no verdict." in verdicts.VERDICT_RULE
+    assert f"within ±{verdicts.MARGINAL:g} m/s" in verdicts.VERDICT_RULE
+    other = verdicts._verdict_rule(7, 2.5)
     assert "Fewer than 7 paired runs" in other and "within ±2.5 m/s" in other
 
 
 def test_the_class_survives_rewording():
     """The tally counts a verdict's class, not its sentence: a reworded detail stays in its class."""
-    from saint_torchrl.reproduction.claims import CLAIMS, Verdict, VerdictClass, verdict_changes
+    from saint_torchrl.reproduction.claims import CLAIMS
+    from saint_torchrl.reproduction.claims_report import verdict_changes
+    from saint_torchrl.reproduction.verdicts import Verdict, VerdictClass
 
     reworded = [Verdict(VerdictClass.INCONCLUSIVE, "a detail no code writes today")] * len(CLAIMS)
     plain = [Verdict(VerdictClass.INCONCLUSIVE)] * len(CLAIMS)
@@ -158,7 +163,9 @@ def test_claims_of_untrained_agents_have_no_runs(tmp_path):
     from pathlib import Path
 
     from saint_torchrl.reproduction import SweepPlan
-    from saint_torchrl.reproduction.claims import CLAIMS, VerdictClass, claim_verdicts, claims_plan
+    from saint_torchrl.reproduction.claims import CLAIMS
+    from saint_torchrl.reproduction.claims_report import claim_verdicts, claims_plan
+    from saint_torchrl.reproduction.verdicts import VerdictClass
 
     policies = Path(__file__).resolve().parents[2] / "docs" / "results" / "paper-regime-event"
     for agent in ("saint", "zhu"):  # the on-ramp's agents only
@@ -197,7 +204,8 @@ def test_the_committed_tallies_are_their_claims_tables_verdicts(tally):
     """Each tally block is verdict_changes of the two claims blocks it compares (themselves checked above)."""
     from pathlib import Path
 
-    from saint_torchrl.reproduction.claims import CLAIMS, verdict_changes
+    from saint_torchrl.reproduction.claims import CLAIMS
+    from saint_torchrl.reproduction.claims_report import verdict_changes
 
     document = (Path(__file__).resolve().parents[2] / "REPRODUCTION.md").read_text()
     before, after, labels = COMMITTED_TALLIES[tally]

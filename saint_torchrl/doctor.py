@@ -28,7 +28,8 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from saint_torchrl.environment.scenarios import Scenario, available_scenarios, catalogue_dir, network_cache_dir
+from saint_torchrl.environment.networks import network_cache_dir
+from saint_torchrl.environment.scenarios import Scenario, available_scenarios, catalogue_dir
 from saint_torchrl.environment.sumo import SIMULATION_BACKENDS, SumoSimulation, find_sumo_binary, make_simulation
 from saint_torchrl.environment.sumo.display import XVFB_INSTALL, find_xvfb, needs_display
 from saint_torchrl.environment.sumo.native import BUILD_HINT, native_extension

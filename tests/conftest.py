@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from saint_torchrl.environment.scenarios import build_network
+from saint_torchrl.environment.networks import build_network
 
 
 def write_plain_xml(folder: Path, length: float = 3000.0, lanes: int = 1) -> tuple[Path, Path]:

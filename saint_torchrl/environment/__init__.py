@@ -9,7 +9,8 @@ one, never the reverse; ``pyproject.toml`` holds the contract that CI checks).
 | ``actions`` | the action contract: gap and TTC* grids, both directions, the spec |
 | ``conditions`` | the traffic condition's settings, defaults and timing, once |
 | ``sumo`` | the only package that talks to SUMO (libsumo, TraCI, native) |
-| ``scenarios`` | the catalogue in ``envs/``, bring-your-own networks, netconvert |
+| ``networks`` | netconvert builds cached by content, the lanes of a ``.net.xml`` |
+| ``scenarios`` | the catalogue in ``envs/``, bring-your-own networks |
 | ``roundabout`` | a roundabout's arms, turning shares and the exit each vehicle takes |
 | ``demand`` | vehicle types, named driver presets, the per-episode route file |
 | ``measures`` | pure tensor measures: TTC, near collision, headway, jerk, ... |

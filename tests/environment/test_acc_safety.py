@@ -13,7 +13,8 @@ from conftest import MAPPING, write_plain_xml
 
 from saint_torchrl.environment.actions import MIN_GAP
 from saint_torchrl.environment.demand import ACC_PRESETS, DEFAULT_ACC, LEGACY_ACC, AccVehicle, HumanDriver
-from saint_torchrl.environment.scenarios import Scenario, build_network
+from saint_torchrl.environment.networks import build_network
+from saint_torchrl.environment.scenarios import Scenario
 from saint_torchrl.environment.sumo import IntervalRecord, SumoSimulation, VehicleClass
 
 STEP = 0.1

@@ -7,7 +7,8 @@ import os
 import pytest
 from conftest import MAPPING, write_plain_xml
 
-from saint_torchrl.environment.scenarios import MAINLINE, NON_MAINLINE, Scenario, available_scenarios, build_network
+from saint_torchrl.environment.networks import build_network
+from saint_torchrl.environment.scenarios import MAINLINE, NON_MAINLINE, Scenario, available_scenarios
 
 
 def test_catalogue_lists_the_ramps_and_the_roundabout():

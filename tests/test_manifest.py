@@ -130,7 +130,7 @@ def short_specs(runs):
 
 def test_a_sweep_records_its_manifest_and_flags_a_resume_on_another_sumo(tmp_path, caplog):
     from saint_torchrl.reproduction import run_sweep
-    from saint_torchrl.reproduction.sweeps import manifest_path
+    from saint_torchrl.reproduction.results_file import manifest_path
 
     results = tmp_path / "results.jsonl"
     rows = run_sweep(short_specs([0]), results, workers=1, manifest={"config": {"first_seed": 20_000}})

@@ -6,7 +6,8 @@ It imports the environment and method layers; the recipes import it.
 |---|---|
 | ``evaluation`` | the one episode loop, greedy paired-seed episodes and their metrics, each method's greedy policy |
 | ``experiments`` | the paper's experiments as data: grids, methods, held settings |
-| ``sweeps`` | ``RunSpec`` (one episode, identified by a hash), the streamed results file, parallel resumable runs |
+| ``sweeps`` | ``RunSpec`` (one episode, identified by a hash), parallel resumable runs |
+| ``results_file`` | the streamed results file, its lock, the failed runs |
 | ``ray_backend`` | the sweep's runs as Ray tasks (the ``ray`` extra): same rows, same resume |
 | ``plan`` | the specs a ``SweepPlan`` builds |
 | ``pipeline`` | ``run_plan``: sweep, summary, gains, figures, run info |
@@ -47,8 +48,9 @@ if TYPE_CHECKING:  # the same names, for type checkers and import-linter; at run
     )
     from saint_torchrl.reproduction.experiments import Experiment, paper_experiments
     from saint_torchrl.reproduction.plan import build_specs, points_of
+    from saint_torchrl.reproduction.results_file import load_results
     from saint_torchrl.reproduction.settings import SweepPlan
-    from saint_torchrl.reproduction.sweeps import RunSpec, load_results, run_sweep
+    from saint_torchrl.reproduction.sweeps import RunSpec, run_sweep
 
 __all__ = [
     "EVALUATION_METHODS",
@@ -88,6 +90,7 @@ _MODULES = {
     "saint_torchrl.reproduction.experiments": ("Experiment", "paper_experiments"),
     "saint_torchrl.reproduction.plan": ("build_specs", "points_of"),
     "saint_torchrl.reproduction.settings": ("SweepPlan",),
-    "saint_torchrl.reproduction.sweeps": ("RunSpec", "load_results", "run_sweep"),
+    "saint_torchrl.reproduction.results_file": ("load_results",),
+    "saint_torchrl.reproduction.sweeps": ("RunSpec", "run_sweep"),
 }
 _EXPORTS, __getattr__, __dir__ = lazy_exports(__name__, globals(), _MODULES)

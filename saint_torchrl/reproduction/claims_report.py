@@ -15,7 +15,7 @@ from pathlib import Path
 from saint_torchrl.reproduction.claims import AT_SPEED_SAFETY, CLAIMS, Claim, at_speed, evaluate_claim, judge
 from saint_torchrl.reproduction.experiments import OPTIONAL_EXPERIMENTS
 from saint_torchrl.reproduction.plan import Points, SweepPlan, build_specs, points_of, selected_experiments
-from saint_torchrl.reproduction.sweeps import load_results
+from saint_torchrl.reproduction.results_file import load_results
 from saint_torchrl.reproduction.verdicts import NOT_TRAINED, VERDICT_RULE, Verdict, VerdictClass
 
 __all__ = [

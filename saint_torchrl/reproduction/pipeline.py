@@ -27,14 +27,8 @@ from saint_torchrl.reproduction.bootstrap import GAIN_COLUMNS, SUMMARY_COLUMNS, 
 from saint_torchrl.reproduction.evaluation import METRICS, SEVERITY_METRICS, make_policy
 from saint_torchrl.reproduction.figures import plot_latency_cdf, plot_spacetime, write_figures
 from saint_torchrl.reproduction.plan import Agent, Points, SweepPlan, build_specs, find_checkpoint, points_of, runs_here
-from saint_torchrl.reproduction.sweeps import (
-    HARNESS_VERSION,
-    RunSpec,
-    failures_path,
-    load_results,
-    manifest_path,
-    run_sweep,
-)
+from saint_torchrl.reproduction.results_file import HARNESS_VERSION, failures_path, load_results, manifest_path
+from saint_torchrl.reproduction.sweeps import RunSpec, run_sweep
 from saint_torchrl.reproduction.trajectories import record_trajectories
 
 __all__ = ["run_plan", "write_csv"]

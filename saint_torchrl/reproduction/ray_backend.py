@@ -27,7 +27,7 @@ __all__ = ["RetryPolicy", "run_on_ray"]
 
 
 class RetryPolicy(Protocol):
-    """What :func:`run_on_ray` needs of the sweep's failure policy (``sweeps.FailedRuns`` is one)."""
+    """What :func:`run_on_ray` needs of the sweep's failure policy (``results_file.FailedRuns`` is one)."""
 
     def retry(self, spec: Any, attempt: int, error: BaseException) -> bool: ...
 

@@ -30,7 +30,7 @@ from saint_torchrl.method.settings import SETTINGS_BEFORE_THEY_EXISTED
 from saint_torchrl.reproduction.claims import AT_SPEED_SAFETY, CLAIMS, Claim
 from saint_torchrl.reproduction.claims_report import claim_points, claims_plan, judge_claims
 from saint_torchrl.reproduction.plan import SweepPlan, find_checkpoint
-from saint_torchrl.reproduction.sweeps import load_results
+from saint_torchrl.reproduction.results_file import load_results
 from saint_torchrl.reproduction.verdicts import Verdict, VerdictClass
 
 __all__ = ["MATRIX_CLAIMS", "SweepReadings", "readings_matrix", "sweep_readings"]

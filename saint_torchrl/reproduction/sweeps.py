@@ -10,15 +10,14 @@ interrupted sweep, rerun with the same command, loses only the runs that were in
 The results file is JSON lines, one finished run a line, appended and flushed as each
 run ends (a partial last line from a killed writer is ignored on reading). A run that
 fails is retried once from its seed; if it fails again it is listed in
-``results.failed.jsonl`` (never as a row) and the sweep goes on.
+``results.failed.jsonl`` (never as a row) and the sweep goes on. The file, its lock and
+that list are :mod:`saint_torchrl.reproduction.results_file`'s.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
-import contextlib
 import dataclasses
-import fcntl
 import functools
 import hashlib
 import itertools
@@ -27,7 +26,7 @@ import logging
 import multiprocessing
 import os
 import time
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -53,34 +52,37 @@ from saint_torchrl.manifest import (
     ROW_KEY,
     UNKNOWN,
     check_sumo_versions,
-    read_manifest,
     run_manifest,
     sumo_version,
     write_manifest,
 )
 from saint_torchrl.method.checkpoints import run_file
-from saint_torchrl.method.runs import SETTINGS_BEFORE_THEY_EXISTED, ProgressFactory, retry_after
+from saint_torchrl.method.runs import SETTINGS_BEFORE_THEY_EXISTED, ProgressFactory
 from saint_torchrl.reproduction.evaluation import constant_threshold, make_policy, run_episode
 from saint_torchrl.reproduction.ray_backend import run_on_ray  # imports Ray only when a sweep runs on it
+from saint_torchrl.reproduction.results_file import (
+    HARNESS_VERSION,
+    FailedRuns,
+    ends_with_newline,
+    exclusive_results,
+    failures_path,
+    load_results,
+    manifest_path,
+    previous_manifest,
+)
 
 __all__ = [
-    "HARNESS_VERSION",
     "NOT_USED",
     "SWEEP_BACKENDS",
     "RunSpec",
     "available_cores",
     "checkpoint_digest",
-    "load_results",
     "run_sweep",
     "validate_specs",
 ]
 
 logger = logging.getLogger(__name__)
 
-# Bump when what a run measures changes (a metric added or redefined): rows of another
-# version are not "done", so the same command reruns them (later lines win on reading).
-# (A new setting needs no bump: see SETTINGS_BEFORE_THEY_EXISTED.)
-HARNESS_VERSION = 1
 SWEEP_BACKENDS = ("process", "ray")  # where a sweep's runs execute: a local process pool, or Ray tasks
 # What a run records for a setting its scenario does not use (environment.conditions.unused_settings):
 # the same run whatever the value given. 0.0 is also what runs recorded for a flow that did
@@ -233,47 +235,6 @@ def validate_specs(specs: Sequence[RunSpec]) -> None:
         make_policy(method, checkpoint, ttc_threshold=threshold)
 
 
-def load_results(path: str | Path, *, current_only: bool = True) -> dict[str, dict]:
-    """run_id -> result row of a results file (empty if it does not exist).
-
-    A line that is not a result row (cut by an interrupted write, edited, or not JSON at
-    all) is left out with a warning naming the file and its line, so its run counts as
-    not done and the sweep runs it again.
-
-    Args:
-        current_only: keep only rows of this :data:`HARNESS_VERSION` (rows without a
-            version are version 1).
-    """
-    path = Path(path)
-    rows: dict[str, dict] = {}
-    if not path.is_file():
-        return rows
-    with path.open("rb") as handle:  # bytes: one undecodable line must not end the read
-        for number, line in enumerate(handle, 1):
-            if not line.strip():
-                continue
-            try:
-                row = json.loads(line)
-            except ValueError:  # JSONDecodeError, UnicodeDecodeError
-                row = None
-            if not isinstance(row, dict) or not isinstance(row.get("run_id"), str):
-                logger.warning(
-                    "%s:%d is not a result row (an interrupted write, or an edit?); ignored, its run is redone",
-                    path,
-                    number,
-                )
-                continue
-            if not current_only or row.get("harness_version", 1) == HARNESS_VERSION:
-                rows[row["run_id"]] = row
-    return rows
-
-
-def _ends_with_newline(path: Path) -> bool:
-    with path.open("rb") as handle:
-        handle.seek(-1, os.SEEK_END)
-        return handle.read(1) == b"\n"
-
-
 _POLICY_CACHE: dict = {}
 
 
@@ -368,7 +329,7 @@ def run_sweep(
         bar = progress(total=len(todo), desc="runs", unit="run", smoothing=0.05) if progress is not None else None
         failures = FailedRuns(failures_path(results_path))
         with results_path.open("a") as out:
-            if results_path.stat().st_size and not _ends_with_newline(results_path):
+            if results_path.stat().st_size and not ends_with_newline(results_path):
                 out.write("\n")  # a killed writer's partial line must not swallow the next result
 
             def keep(row: dict) -> None:
@@ -424,100 +385,3 @@ def _run_in_pool(todo: list[RunSpec], keep, workers: int, torch_threads: int, fa
                     keep(future.result())
                 elif failures.retry(spec, attempt, error):
                     pending[pool.submit(execute, spec)] = (spec, attempt + 1)
-
-
-def manifest_path(results_path: Path) -> Path:
-    """Where a sweep records what reproduces its results (``results.manifest.json``: :mod:`saint_torchrl.manifest`)."""
-    return results_path.with_name(results_path.stem + ".manifest.json")
-
-
-def previous_manifest(results_path: Path) -> dict | None:
-    """The manifest of the last sweep into ``results_path``, or the one its folder's ``run_info.json`` holds."""
-    found = read_manifest(manifest_path(results_path))
-    if found is None:
-        info = read_manifest(results_path.with_name("run_info.json"))  # written by reproduction.pipeline
-        found = info.get("manifest") if info is not None and isinstance(info.get("manifest"), dict) else None
-    return found
-
-
-def failures_path(results_path: Path) -> Path:
-    """Where a sweep lists the runs that failed twice (``results.failed.jsonl``)."""
-    return results_path.with_name(results_path.stem + ".failed" + results_path.suffix)
-
-
-class FailedRuns:
-    """The runs of this sweep that failed twice: never a row in the results, listed beside them.
-
-    The list is rewritten by every sweep, so it names what the last sweep could not do;
-    rerunning the same command tries those runs again. :meth:`retry` is the failure policy
-    of every backend (:func:`~saint_torchrl.method.runs.retry_after`).
-    """
-
-    def __init__(self, path: Path):
-        self.path = path
-        self.runs: list[dict] = []
-        path.unlink(missing_ok=True)
-
-    def retry(self, spec: RunSpec, attempt: int, error: BaseException) -> bool:
-        """After ``spec``'s ``attempt``-th try failed: True to run it once more from its seed, else recorded."""
-        if retry_after(attempt):
-            logger.warning("run %s failed (%s): retrying it once", spec.run_id, error)
-            return True
-        self.record(spec, error)
-        return False
-
-    def record(self, spec: RunSpec, error: BaseException) -> None:
-        entry = {
-            "run_id": spec.run_id,
-            "method": spec.method,
-            "experiment": spec.experiment,
-            "x": spec.x,
-            "run": spec.run,
-            "seed": spec.seed,
-            "scenario": spec.scenario,
-            "error": f"{type(error).__name__}: {error}",
-        }
-        self.runs.append(entry)
-        with self.path.open("a") as out:
-            out.write(json.dumps(entry) + "\n")
-        logger.error(
-            "run %s (%s, %s x=%g, run %d, seed %d) failed twice and is recorded as failed: %s",
-            spec.run_id,
-            spec.method,
-            spec.experiment,
-            spec.x,
-            spec.run,
-            spec.seed,
-            entry["error"],
-        )
-
-    def report(self) -> None:
-        if self.runs:
-            logger.error(
-                "%d run(s) failed twice; listed in %s; rerun the same command to try them again",
-                len(self.runs),
-                self.path,
-            )
-
-
-@contextlib.contextmanager
-def exclusive_results(results_path: Path) -> Iterator[None]:
-    """Holds ``<results>.lock`` while a sweep reads and appends ``results_path``.
-
-    Two sweeps on one results file would run the same specs twice and interleave their
-    rows: the second one gets a clear error instead. The lock is the kernel's
-    (``flock``), so a killed sweep leaves no stale lock behind.
-    """
-    lock_path = results_path.with_name(results_path.name + ".lock")
-    with lock_path.open("a") as handle:
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise RuntimeError(
-                f"another sweep is writing {results_path} (it holds {lock_path}): wait for it to "
-                f"finish or give this one another --out-dir"
-            ) from None
-        try:
-            yield
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)

@@ -189,7 +189,7 @@ def test_two_sweeps_cannot_share_a_results_file(tmp_path):
             sys.executable,
             "-c",
             "import sys, time; from pathlib import Path; "
-            "from saint_torchrl.reproduction.sweeps import exclusive_results\n"
+            "from saint_torchrl.reproduction.results_file import exclusive_results\n"
             f"with exclusive_results(Path({str(results)!r})):\n    print('locked', flush=True); time.sleep(60)",
         ],
         stdout=subprocess.PIPE,
@@ -213,7 +213,7 @@ def test_a_run_that_fails_twice_is_named_and_the_sweep_goes_on(checkpoints, tmp_
     import shutil
 
     from saint_torchrl.reproduction import run_sweep
-    from saint_torchrl.reproduction.sweeps import failures_path
+    from saint_torchrl.reproduction.results_file import failures_path
 
     vanishing = tmp_path / "policy.pt"
     shutil.copy(checkpoints / "saint-onramp-s0" / "policy.pt", vanishing)

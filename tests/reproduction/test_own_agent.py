@@ -22,8 +22,9 @@ from saint_torchrl.reproduction import SweepPlan, build_specs, make_policy
 from saint_torchrl.reproduction.evaluation import ConstantActions
 from saint_torchrl.reproduction.pipeline import run_plan
 from saint_torchrl.reproduction.plan import find_checkpoint, selected_experiments
+from saint_torchrl.reproduction.results_file import load_results
 from saint_torchrl.reproduction.settings import CURRENT_AGENTS
-from saint_torchrl.reproduction.sweeps import checkpoint_digest, load_results
+from saint_torchrl.reproduction.sweeps import checkpoint_digest
 
 ROOT = Path(__file__).resolve().parents[2]
 PPO = ROOT / "docs" / "results" / "ppo-onramp-s0-policy.pt"  # SAINT-ACC trained with PPO, on the on-ramp

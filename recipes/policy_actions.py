@@ -21,8 +21,8 @@ import tyro
 from tqdm import tqdm
 
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
-from saint_torchrl.environment import DEFAULT_DRIVER, TrafficDemand
-from saint_torchrl.method.settings import DEFAULT_TTC_READING
+from saint_torchrl.environment import TrafficDemand
+from saint_torchrl.reproduction.settings import CURRENT_AGENTS
 
 SETTINGS = ("merge_inflow", "exit_inflow", "entry_inflow", "penetration_rate")
 
@@ -32,7 +32,7 @@ class Config:
     method: str = "saint"  # "saint" or "zhu": whose agents
     scenario: str = "onramp"  # the scenario the agents were trained on
     seeds: tuple[int, ...] = (0, 1, 2, 3, 4)  # training seeds of the agents (<method>-<scenario>-s<seed>-policy.pt)
-    checkpoint_dir: str = f"docs/results/{DEFAULT_DRIVER}-{DEFAULT_TTC_READING}"  # where the policy files are
+    checkpoint_dir: str = CURRENT_AGENTS  # the policy files (previous report: docs/results/paper-regime-event)
     setting: str = "merge_inflow"  # the setting varied: merge_inflow, exit_inflow, entry_inflow, penetration_rate
     values: tuple[float, ...] = (400.0, 1200.0, 2000.0)  # its values (veh/h, or a share for penetration_rate)
     penetration_rate: float = TrafficDemand.penetration_rate  # share of equipped vehicles where it is not varied

@@ -63,7 +63,7 @@ DECISION_INTERVALS = (1.0, 2.0, 3.0, 5.0, 7.0, 10.0)
 # not imported: it loads torch; tests/reproduction/test_settings.py checks the two agree)
 TTC_THRESHOLDS = tuple(float(t) for t in range(11))
 # the agents of the current report (REPRODUCTION.md), trained under today's defaults (iso-time-gap ACC,
-# segment_delay R_e): on-ramp ones only so far, off-ramp and roundabout ones follow; the previous
+# segment_delay R_e): on-ramp and off-ramp ones, the roundabout's as they finish; the previous
 # report's (every scenario) are in docs/results/paper-regime-event, the first agents in docs/results
 CURRENT_AGENTS = "docs/results/iso-time-gap-segment-delay"
 # each method's name in tables and figures (reproduction.figures colours them)

@@ -149,9 +149,8 @@ class CannedSteps(SumoHighwayEnv):
 
 
 def torchrl_rollout(args: Config, actions: tuple[torch.Tensor, torch.Tensor]) -> float:
-    env = CannedSteps(**make_env_kwargs(args, "native" if DEFAULT_BACKEND == "native" else "libsumo"))
+    env = CannedSteps(**make_env_kwargs(args, DEFAULT_BACKEND))
     try:
-        env.decisions = 0
         env.canned = SumoHighwayEnv._step(env, Replay(*actions)(env.reset()))  # one real decision
         env.episode_decisions = len(actions[0])
         start = time.perf_counter()
@@ -163,7 +162,7 @@ def torchrl_rollout(args: Config, actions: tuple[torch.Tensor, torch.Tensor]) ->
 
 def measures_alone(args: Config, actions: tuple[torch.Tensor, torch.Tensor]) -> float:
     """``TrafficMeter.measure`` once per decision on the record of the episode's 60th decision."""
-    env = make_env(args, "native" if DEFAULT_BACKEND == "native" else "libsumo")
+    env = make_env(args, DEFAULT_BACKEND)
     try:
         env.rollout(min(60, len(actions[0])), policy=Replay(*actions))
         meter, record = env._meter, env._record  # the env's own meter, on a record with traffic in it

@@ -5,7 +5,7 @@ one, never the reverse; ``pyproject.toml`` holds the contract that CI checks).
 
 | module | job |
 |---|---|
-| ``safety`` | the safety measure thresholded (TTC): name, warning side, unit, grid |
+| ``safety`` | the surrogate safety measures (TTC, DRAC, MDRAC, headway, PET, hard braking), their thresholds |
 | ``actions`` | the action contract: gap and TTC* grids, both directions, the spec |
 | ``conditions`` | the traffic condition's settings, defaults and timing, once |
 | ``sumo`` | the only package that talks to SUMO (libsumo, TraCI, native) |
@@ -53,6 +53,7 @@ if TYPE_CHECKING:  # the same names, for type checkers and import-linter; at run
         TrafficDemand,
     )
     from saint_torchrl.environment.highway import SumoHighwayEnv
+    from saint_torchrl.environment.safety import SAFETY_MEASURES, SafetyMeasure, SafetyThresholds
     from saint_torchrl.environment.scenarios import Scenario, available_scenarios
     from saint_torchrl.environment.sumo import SumoError
     from saint_torchrl.environment.traffic import TrafficSummary
@@ -71,11 +72,14 @@ __all__ = [
     "MAX_GAP",
     "MAX_TTC_THRESHOLD",
     "MIN_GAP",
+    "SAFETY_MEASURES",
     "STEP_LENGTH",
     "TRAFFIC_SETTINGS",
     "TTC_ACTIONS",
     "AccVehicle",
     "HumanDriver",
+    "SafetyMeasure",
+    "SafetyThresholds",
     "Scenario",
     "SumoError",
     "SumoHighwayEnv",
@@ -115,6 +119,7 @@ _MODULES = {
         "TrafficDemand",
     ),
     "saint_torchrl.environment.highway": ("SumoHighwayEnv",),
+    "saint_torchrl.environment.safety": ("SAFETY_MEASURES", "SafetyMeasure", "SafetyThresholds"),
     "saint_torchrl.environment.scenarios": ("Scenario", "available_scenarios"),
     "saint_torchrl.environment.sumo": ("SumoError",),
     "saint_torchrl.environment.traffic": ("TrafficSummary",),

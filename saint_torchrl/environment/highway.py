@@ -42,6 +42,7 @@ from saint_torchrl.environment.demand import (
     write_routes,
 )
 from saint_torchrl.environment.measures import NEAR_COLLISION_GAP
+from saint_torchrl.environment.safety import SafetyThresholds
 from saint_torchrl.environment.scenarios import Scenario
 from saint_torchrl.environment.sumo import (
     DEFAULT_BACKEND,
@@ -162,6 +163,9 @@ class SumoHighwayEnv(EnvBase):
             network raise an error naming this parameter, nothing is dropped.
         leader_lookahead: m within which leaders are found (TTC is +inf beyond).
         near_collision_gap: m (paper: 2.5).
+        safety_thresholds: what the surrogate safety measures in ``traffic`` count against
+            (:class:`~saint_torchrl.environment.safety.SafetyThresholds`: TET/TIT's TTC 1.5 s,
+            DRAC 3 and MDRAC 3.4 m/s^2 with a 1 s reaction time, PET 2 s, hard braking 3 m/s^2).
         initial_gap: m, the gap in force before the first decision.
         initial_ttc_threshold: s, the TTC* in force before the first decision.
         driver: non-equipped driver model, or the name of a calibration in
@@ -204,6 +208,7 @@ class SumoHighwayEnv(EnvBase):
         max_vehicles: int = MAX_VEHICLES,
         leader_lookahead: float = 250.0,
         near_collision_gap: float = NEAR_COLLISION_GAP,
+        safety_thresholds: SafetyThresholds = SafetyThresholds(),
         initial_gap: float = 10.0,
         initial_ttc_threshold: float = 4.0,
         driver: HumanDriver | str = HumanDriver(),
@@ -277,6 +282,12 @@ class SumoHighwayEnv(EnvBase):
             )
         if not near_collision_gap > 0:
             raise ValueError(f"near_collision_gap must be > 0 m, got {near_collision_gap}")
+        if not isinstance(safety_thresholds, SafetyThresholds):
+            raise ValueError(
+                f"safety_thresholds must be a SafetyThresholds (its fields: TET's TTC, DRAC, MDRAC, PET, "
+                f"hard braking), got {type(safety_thresholds).__name__}"
+            )
+        self.safety_thresholds = safety_thresholds
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
         if isinstance(first_episode, bool) or not isinstance(first_episode, (int, np.integer)) or first_episode < 0:
@@ -320,6 +331,7 @@ class SumoHighwayEnv(EnvBase):
             max_accel=driver.accel,
             max_decel=driver.decel,
             near_collision_gap=near_collision_gap,
+            thresholds=safety_thresholds,
         )
         self._record = IntervalRecord(self.steps_per_decision, self.max_vehicles)
         self._own_work_dir = work_dir is None

@@ -20,6 +20,12 @@ Array = TypeVar("Array", torch.Tensor, np.ndarray)
 __all__ = [
     "AT_SPEED",
     "Array",
+    "deceleration_rate_to_avoid_crash",
+    "grouped_sums",
+    "hard_braking",
+    "modified_drac",
+    "post_encroachment_times",
+    "ttc_exposure",
     "DELAY_SPEED_FLOOR",
     "EVENT_GROUPS",
     "NEAR_COLLISION_GAP",
@@ -104,6 +110,38 @@ def onsets(flags: torch.Tensor, previous: torch.Tensor | None = None) -> torch.T
     return flags & ~torch.cat([before, flags[:-1]])
 
 
+def grouped_sums(
+    values: Array, speed: Array, equipped: Array, mainline: Array, at_speed: float = AT_SPEED
+) -> dict[str, float]:
+    """``values`` ([K, S]: counts, flags or seconds per vehicle-sub-step) summed per group of :data:`EVENT_GROUPS`.
+
+    What :func:`event_groups` does for events, for any per-vehicle-sub-step quantity (the time
+    exposed to a low TTC, its integral, ...): split by the vehicle's speed at that sub-step and
+    by who and where it is. Each split sums to ``values.sum()``.
+
+    Examples:
+        >>> import numpy as np
+        >>> tet = np.array([[0.1, 0.0], [0.1, 0.1]])
+        >>> speed = np.array([[12.0, 0.0], [3.0, 2.0]])
+        >>> sums = grouped_sums(tet, speed, np.array([True, False]), np.array([[True, False]] * 2))
+        >>> round(sums["at_speed"], 3), round(sums["creep"], 3), round(sums["human_non_mainline"], 3)
+        (0.1, 0.2, 0.1)
+    """
+    xp = _namespace(values)
+    fast = speed >= at_speed
+    slots = equipped.reshape(1, -1)  # the slots' flags, broadcast over the sub-steps
+    zero = xp.zeros_like(values)
+    masks = {
+        "at_speed": fast,
+        "creep": ~fast,
+        "equipped_mainline": slots & mainline,
+        "equipped_non_mainline": slots & ~mainline,
+        "human_mainline": ~slots & mainline,
+        "human_non_mainline": ~slots & ~mainline,
+    }
+    return {group: float(xp.where(masks[group], values, zero).sum()) for group in EVENT_GROUPS}
+
+
 def event_groups(
     events: Array, speed: Array, equipped: Array, mainline: Array, at_speed: float = AT_SPEED
 ) -> dict[str, int]:
@@ -140,6 +178,150 @@ def event_groups(
         "human_non_mainline": human_events & ~mainline,
     }
     return {group: int(masks[group].sum()) for group in EVENT_GROUPS}
+
+
+def deceleration_rate_to_avoid_crash(gap: Array, follower_speed: Array, leader_speed: Array) -> Array:
+    """DRAC = 0.5 (v_F - v_L)^2 / gap in m/s^2 while closing in: SUMO's SSM device's definition.
+
+    The constant deceleration the follower needs to match its leader's speed before the gap
+    closes, the leader keeping its speed. 0 where it is not closing in or has no leader (it
+    never warns); +inf where the bumpers overlap while closing in.
+
+    Examples:
+        >>> import numpy as np
+        >>> gap, follower, leader = np.array([10.0, 10.0, 0.0]), np.array([20.0, 5.0, 3.0]), np.array([12.0, 8.0, 1.0])
+        >>> deceleration_rate_to_avoid_crash(gap, follower, leader)
+        array([3.2, 0. , inf])
+    """
+    xp = _namespace(gap)
+    closing = follower_speed - leader_speed
+    defined = (closing > 0) & xp.isfinite(gap)
+    overlap = defined & (gap <= 0)
+    drac = 0.5 * closing * closing / xp.where(defined & ~overlap, gap, xp.ones_like(gap))
+    return xp.where(overlap, xp.full_like(drac, float("inf")), xp.where(defined, drac, xp.zeros_like(drac)))
+
+
+def modified_drac(ttc: Array, follower_speed: Array, leader_speed: Array, reaction_time: float) -> Array:
+    """MDRAC = 0.5 (v_F - v_L) / (TTC - reaction_time) in m/s^2: DRAC for a follower that reacts late.
+
+    The deceleration needed when braking starts only after ``reaction_time`` (SUMO's SSM
+    ``--device.ssm.mdrac.prt``, default 1 s). 0 where it is not closing in (TTC +inf). Where
+    TTC <= reaction_time no braking after the reaction avoids the crash: +inf here, where SUMO
+    applies the formula as it stands and reports a *negative* value (tests/environment/test_ssm_oracle.py
+    asserts exactly that difference).
+
+    Examples:
+        >>> import numpy as np
+        >>> modified_drac(np.array([3.0, 0.5, np.inf]), np.array([20.0, 20.0, 5.0]), np.array([12.0, 12.0, 8.0]), 1.0)
+        array([ 2., inf,  0.])
+    """
+    if not reaction_time >= 0:
+        raise ValueError(f"reaction_time must be >= 0 s, got {reaction_time}")
+    xp = _namespace(ttc)
+    closing = follower_speed - leader_speed
+    defined = xp.isfinite(ttc) & (closing > 0)
+    late = defined & (ttc <= reaction_time)
+    mdrac = 0.5 * closing / xp.where(defined & ~late, ttc - reaction_time, xp.ones_like(ttc))
+    return xp.where(late, xp.full_like(mdrac, float("inf")), xp.where(defined, mdrac, xp.zeros_like(mdrac)))
+
+
+def ttc_exposure(ttc: Array, threshold: float) -> tuple[Array, Array]:
+    """Where TTC is at or below ``threshold``, and by how much: TET's and TIT's integrands.
+
+    Minderhoud & Bovy (2001): the time exposed TTC (TET) is the time with 0 <= TTC <= tau,
+    the time integrated TTC (TIT) the integral of tau - TTC over it; multiply the sums over
+    sub-steps by the step length (s) to get them in s and s^2.
+
+    Returns:
+        (exposed, shortfall): booleans, and ``threshold - TTC`` where exposed (0 elsewhere), in s.
+
+    Examples:
+        >>> import numpy as np
+        >>> exposed, shortfall = ttc_exposure(np.array([0.5, 1.5, 3.0, np.inf]), 1.5)
+        >>> exposed.tolist(), shortfall.tolist()
+        ([True, True, False, False], [1.0, 0.0, 0.0, 0.0])
+    """
+    if not threshold > 0:
+        raise ValueError(f"threshold must be > 0 s, got {threshold}")
+    xp = _namespace(ttc)
+    exposed = (ttc >= 0) & (ttc <= threshold)
+    return exposed, xp.where(exposed, threshold - ttc, xp.zeros_like(ttc))
+
+
+def hard_braking(accel: Array, threshold: float) -> Array:
+    """Where a vehicle decelerates harder than ``threshold`` (m/s^2, a positive magnitude).
+
+    Examples:
+        >>> import numpy as np
+        >>> hard_braking(np.array([-4.0, -3.0, 1.0]), 3.0).tolist()
+        [True, False, False]
+    """
+    if not threshold > 0:
+        raise ValueError(f"threshold must be a deceleration > 0 m/s^2, got {threshold}")
+    return accel < -threshold
+
+
+def post_encroachment_times(
+    mainline: np.ndarray,
+    valid: np.ndarray,
+    leader_slot: np.ndarray,
+    gap: np.ndarray,
+    speed: np.ndarray,
+    leader_speed: np.ndarray,
+) -> np.ndarray:
+    """PET of every merge and diverge: a vehicle's change between a non-mainline and a mainline lane.
+
+    Our merges and diverges are lane changes (the on-ramp's acceleration lane, the off-ramp's
+    and the roundabout's turns), which SUMO's SSM device does not see as conflicts with a
+    conflict area (it reports no PET on these networks), so the conflict area here is the
+    point where the changing vehicle crosses into its new stream, and the times either side of
+    it are extrapolated at constant speed from the sub-step of the change:
+
+    - a merge (non-mainline to mainline at sub-step k): the new leader's rear left that point
+      ``gap / v_leader`` ago, and the new follower (the vehicle whose leader the merger now
+      is) reaches the merger's rear in ``gap_follower / v_follower``;
+    - a diverge (mainline to non-mainline at k): the follower it had on the mainline at
+      k - 1 reaches the point the diverging vehicle's rear was at in ``gap_follower / v_follower``.
+
+    The PET of the event is the smallest of these (+inf where no partner moves towards it).
+
+    Args:
+        mainline, valid: [K + 1, S] booleans; row 0 is the sub-step before the interval (the
+            previous interval's last, invalid where the slot's vehicle changed).
+        leader_slot: [K + 1, S] the slot of each vehicle's leader (-1: none).
+        gap, speed, leader_speed: [K + 1, S] float32, as in the ``traffic``.
+
+    Returns:
+        [K, S] float32: the PET in s at the sub-step and slot of the vehicle that changed, +inf elsewhere.
+
+    Examples:
+        >>> import numpy as np
+        >>> mainline = np.array([[False, True, True], [True, True, True]])  # slot 0 merges at k = 1
+        >>> valid = np.ones((2, 3), bool)
+        >>> leader = np.array([[-1, -1, 1], [1, -1, 0]])  # after it: 0 follows 1, 2 follows 0
+        >>> gap = np.array([[np.inf, np.inf, 40.0], [20.0, np.inf, 15.0]], np.float32)
+        >>> speed = np.full((2, 3), 20.0, np.float32)
+        >>> post_encroachment_times(mainline, valid, leader, gap, speed, speed).tolist()  # min(20/20, 15/20)
+        [[0.75, inf, inf]]
+    """
+    steps = mainline.shape[0] - 1
+    pet = np.full((steps, mainline.shape[1]), np.inf, np.float32)
+    changed = valid[1:] & valid[:-1] & (mainline[1:] != mainline[:-1])
+    for k, slot in zip(*np.nonzero(changed)):
+        row = k + 1  # the sub-step of the change in the [K + 1] arrays
+        times = []
+        if mainline[row, slot]:  # a merge: its new leader, then its new follower
+            if np.isfinite(gap[row, slot]) and leader_speed[row, slot] > 0:
+                times.append(gap[row, slot] / leader_speed[row, slot])
+            partner_row = row
+        else:  # a diverge: the follower it leaves behind on the mainline
+            partner_row = row - 1
+        followers = np.flatnonzero((leader_slot[partner_row] == slot) & valid[partner_row])
+        moving = followers[speed[partner_row, followers] > 0]
+        times.extend(gap[partner_row, moving] / speed[partner_row, moving])
+        if times:
+            pet[k, slot] = np.float32(min(times))
+    return pet
 
 
 def time_headway(gap: Array, speed: Array, min_speed: float = 0.1) -> Array:

@@ -24,7 +24,18 @@ import dataclasses
 import numpy as np
 import torch
 
-__all__ = ["SAFETY_MEASURES", "TIME_TO_COLLISION", "SafetyMeasure", "safety_measure"]
+__all__ = [
+    "DECELERATION_RATE",
+    "HARD_BRAKING",
+    "MODIFIED_DECELERATION_RATE",
+    "POST_ENCROACHMENT_TIME",
+    "SAFETY_MEASURES",
+    "TIME_HEADWAY",
+    "TIME_TO_COLLISION",
+    "SafetyMeasure",
+    "SafetyThresholds",
+    "safety_measure",
+]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -109,7 +120,120 @@ TIME_TO_COLLISION = SafetyMeasure(
     grid_size=21,
     is_time=True,
 )
-SAFETY_MEASURES = {TIME_TO_COLLISION.key: TIME_TO_COLLISION}
+# The surrogate safety measures beside it (docs/guide/safety.md), each a ``traffic`` entry per
+# vehicle and sub-step. DRAC and MDRAC are SUMO's SSM device's (0.5 dv^2 / gap, 0.5 dv / (TTC - 1 s)).
+DECELERATION_RATE = SafetyMeasure(
+    name="deceleration rate to avoid a crash",
+    key="drac",
+    symbol="DRAC",
+    unit="m/s^2",
+    warns_below=False,
+    undefined=0.0,
+    grid_low=0.0,
+    grid_step=0.5,
+    grid_size=21,
+    is_time=False,
+)
+MODIFIED_DECELERATION_RATE = dataclasses.replace(
+    DECELERATION_RATE, name="modified deceleration rate to avoid a crash", key="mdrac", symbol="MDRAC"
+)
+TIME_HEADWAY = SafetyMeasure(
+    name="time headway",
+    key="time_headway",
+    symbol="TH",
+    unit="s",
+    warns_below=True,
+    undefined=float("inf"),
+    grid_low=0.0,
+    grid_step=0.25,
+    grid_size=21,
+    is_time=True,
+)
+# at the sub-step and slot of a merge or diverge only (measures.post_encroachment_times), +inf elsewhere
+POST_ENCROACHMENT_TIME = dataclasses.replace(
+    TIME_HEADWAY, name="post-encroachment time", key="post_encroachment_time", symbol="PET", grid_step=0.5
+)
+# the acceleration itself, warning below a negative threshold: hard braking
+HARD_BRAKING = SafetyMeasure(
+    name="hard braking (acceleration)",
+    key="accel",
+    symbol="a",
+    unit="m/s^2",
+    warns_below=True,
+    undefined=0.0,
+    grid_low=-10.0,
+    grid_step=0.5,
+    grid_size=21,
+    is_time=False,
+)
+SAFETY_MEASURES = {
+    measure.key: measure
+    for measure in (
+        TIME_TO_COLLISION,
+        DECELERATION_RATE,
+        MODIFIED_DECELERATION_RATE,
+        TIME_HEADWAY,
+        POST_ENCROACHMENT_TIME,
+        HARD_BRAKING,
+    )
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class SafetyThresholds:
+    """The thresholds the env's surrogate safety measures are counted against (docs/guide/safety.md).
+
+    Defaults are SUMO's SSM device's where it has the measure (``--device.ssm.thresholds``),
+    except TET's TTC, for which the issue of time exposed TTC takes Van der Horst's 1.5 s;
+    the literature's values are beside each field.
+
+    Args:
+        ttc_exposure: s, the TTC at or below which time counts in TET and TIT (Van der Horst's
+            1.5 s; SSM's TTC conflict threshold is 3 s; Minderhoud & Bovy leave it to the user).
+        drac: m/s^2, DRAC above which a vehicle-sub-step is an exceedance (SSM: 3.0; AASHTO's
+            3.4 is the common literature value).
+        mdrac: m/s^2, the same for MDRAC (SSM: 3.4).
+        reaction_time: s, MDRAC's perception-reaction time (SSM's ``mdrac.prt``: 1 s).
+        pet: s, PET below which a merge or diverge is a conflict (SSM and the literature: 2 s).
+        hard_braking: m/s^2, a deceleration beyond which braking is hard (3 m/s^2, about 0.3 g:
+            beyond the ACC's comfortable 2.6 m/s^2 bound and the human drivers' usual braking).
+
+    Examples:
+        >>> SafetyThresholds().drac, SafetyThresholds(ttc_exposure=3.0).ttc_exposure
+        (3.0, 3.0)
+        >>> SafetyThresholds(pet=-1.0)
+        Traceback (most recent call last):
+        ...
+        ValueError: safety_thresholds.pet must be a number of s in (0, 60], got -1.0
+    """
+
+    ttc_exposure: float = 1.5
+    drac: float = 3.0
+    mdrac: float = 3.4
+    reaction_time: float = 1.0
+    pet: float = 2.0
+    hard_braking: float = 3.0
+
+    def __post_init__(self):
+        ranges = dict(
+            ttc_exposure=("s", 0.0, 60.0),
+            drac=("m/s^2", 0.0, 100.0),
+            mdrac=("m/s^2", 0.0, 100.0),
+            reaction_time=("s", 0.0, 10.0),
+            pet=("s", 0.0, 60.0),
+            hard_braking=("m/s^2", 0.0, 100.0),
+        )
+        for field, (unit, low, high) in ranges.items():
+            value = getattr(self, field)
+            inside = isinstance(value, (int, float)) and not isinstance(value, bool) and low < value <= high
+            if field == "reaction_time":
+                inside = isinstance(value, (int, float)) and not isinstance(value, bool) and low <= value <= high
+            if not inside:
+                bracket = "[" if field == "reaction_time" else "("
+                raise ValueError(
+                    f"safety_thresholds.{field} must be a number of {unit} in {bracket}{low:g}, {high:g}], "
+                    f"got {value!r}"
+                )
 
 
 def safety_measure(measure: str | SafetyMeasure, *, name: str = "measure") -> SafetyMeasure:

@@ -49,6 +49,7 @@ from torchrl.envs import Transform
 
 from saint_torchrl.environment import measures
 from saint_torchrl.environment.actions import MAX_GAP, MAX_TTC_THRESHOLD
+from saint_torchrl.environment.safety import SafetyThresholds
 from saint_torchrl.environment.sumo import IntervalRecord
 
 __all__ = [
@@ -92,6 +93,11 @@ INF = float("inf")
 # per scenario. ``travel_time`` is the segment length over the mainline's space-mean speed;
 # ``segment_delay`` the mean delay to pass the segment of every vehicle on it (mainline and
 # non-mainline, measures.mean_delay): R_e's two readings (method.rewards.EFFICIENCY_READINGS).
+# The surrogate safety measures (docs/guide/safety.md, thresholds in ``SafetyThresholds``): DRAC and
+# MDRAC (m/s^2, 0 where not closing in), time headway (s), the PET of a merge or diverge (s, at
+# the changing vehicle's slot and sub-step, +inf elsewhere), TET (s) and TIT (s^2) per vehicle over
+# the interval and summed, and the interval's counts of vehicle-sub-steps beyond the DRAC, MDRAC
+# and hard-braking thresholds and of merges/diverges with a PET below its threshold.
 TRAFFIC_SCHEMA: dict[str, tuple[str, torch.dtype, float | bool]] = {
     "time_to_collision": ("step", torch.float32, INF),
     "near_collision": ("step", torch.bool, False),
@@ -101,13 +107,29 @@ TRAFFIC_SCHEMA: dict[str, tuple[str, torch.dtype, float | bool]] = {
     "accel": ("step", torch.float32, 0.0),
     "gap": ("step", torch.float32, INF),
     "leader_speed": ("step", torch.float32, 0.0),
+    "drac": ("step", torch.float32, 0.0),
+    "mdrac": ("step", torch.float32, 0.0),
+    "time_headway": ("step", torch.float32, INF),
+    "post_encroachment_time": ("step", torch.float32, INF),
     "equipped": ("slot", torch.bool, False),
     "vehicle": ("slot", torch.int64, -1),
     "jerk": ("slot", torch.float32, 0.0),
     "jerk_valid": ("slot", torch.bool, False),
+    "tet": ("slot", torch.float32, 0.0),
+    "tit": ("slot", torch.float32, 0.0),
     **{
         key: ("decision", torch.int64, 0)
-        for key in ("near_collisions", "collisions", "equipped_collisions", "vehicles", "arrivals")
+        for key in (
+            "near_collisions",
+            "collisions",
+            "equipped_collisions",
+            "vehicles",
+            "arrivals",
+            "drac_exceedances",
+            "mdrac_exceedances",
+            "hard_brakings",
+            "pet_conflicts",
+        )
     },
     **{
         key: ("decision", torch.float32, 0.0)
@@ -119,6 +141,8 @@ TRAFFIC_SCHEMA: dict[str, tuple[str, torch.dtype, float | bool]] = {
             "congested_travel_time",
             "segment_delay",
             "congested_delay",
+            "tet_total",
+            "tit_total",
         )
     },
 }
@@ -153,6 +177,17 @@ STEP_FLOAT_KEYS = _schema_keys("step", torch.float32)
 STEP_FLAG_KEYS = _schema_keys("step", torch.bool)
 DECISION_FLOAT_KEYS = _schema_keys("decision", torch.float32)
 DECISION_COUNT_KEYS = _schema_keys("decision", torch.int64)
+
+
+# what a slot holds in the previous sub-step's row when it held no vehicle
+_FILL = dict(mainline=False, valid=False, leader_slot=-1, gap=np.inf, speed=0.0, leader_speed=0.0)
+
+
+def _padded(values: np.ndarray, slots: int, fill=0) -> np.ndarray:
+    """``values`` of the slots in use ([n]) padded with ``fill`` to all ``slots``."""
+    out = np.full(slots, fill, values.dtype)
+    out[: values.shape[0]] = values
+    return out
 
 
 def _in_order(values: dict, keys: tuple[str, ...], what: str) -> list:
@@ -230,6 +265,7 @@ class TrafficMeter:
         max_accel: m/s^2, normalises feature 0.
         max_decel: m/s^2, normalises feature 1.
         near_collision_gap: m.
+        thresholds: what the surrogate safety measures count against (TET's TTC, DRAC, PET, ...).
     """
 
     decision_interval: float
@@ -241,13 +277,15 @@ class TrafficMeter:
     max_accel: float = 2.6
     max_decel: float = 4.5
     near_collision_gap: float = measures.NEAR_COLLISION_GAP
+    thresholds: SafetyThresholds = dataclasses.field(default_factory=SafetyThresholds)
 
     def __post_init__(self):
         self._last_accel: np.ndarray | None = None  # [S] the previous interval's end accelerations
         self._last_serial: np.ndarray | None = None  # [S] and whose they were
+        self._last_row: dict[str, np.ndarray] | None = None  # [S] each: the previous interval's last sub-step
 
     def reset(self) -> None:
-        self._last_accel = self._last_serial = None
+        self._last_accel = self._last_serial = self._last_row = None
 
     def empty(self, steps: int, slots: int) -> TensorDict:
         """The ``traffic`` of a reset: no vehicle measured yet."""
@@ -283,6 +321,7 @@ class TrafficMeter:
         ttc = measures.time_to_collision(gap_m, speed, leader_speed)
         near = measures.near_collision(gap_m, speed, leader_speed, self.near_collision_gap) & valid
         leader_speed = np.where(np.isfinite(gap_m), leader_speed, np.float32(0))
+        safety = self._surrogates(record, n, valid, mainline, speed, accel, gap_m, leader_speed, ttc)
 
         serial = record.serial.copy()
         end_accel = np.full(slots, np.nan, np.float32)
@@ -296,7 +335,14 @@ class TrafficMeter:
             jerk = np.where(jerk_valid, measures.jerk(last_accel, end_accel, self.decision_interval), np.float32(0))
         self._last_accel, self._last_serial = end_accel, serial
 
-        step_floats = dict(time_to_collision=ttc, speed=speed, accel=accel, gap=gap_m, leader_speed=leader_speed)
+        step_floats = dict(
+            time_to_collision=ttc,
+            speed=speed,
+            accel=accel,
+            gap=gap_m,
+            leader_speed=leader_speed,
+            **{key: safety[key] for key in ("drac", "mdrac", "time_headway", "post_encroachment_time")},
+        )
         step_flags = dict(near_collision=near, valid=valid, mainline=mainline)
         floats = np.empty((len(STEP_FLOAT_KEYS), steps, slots), np.float32)
         flags = np.zeros((len(STEP_FLAG_KEYS), steps, slots), bool)
@@ -319,6 +365,8 @@ class TrafficMeter:
             # every vehicle on the segment, mainline and ramp, stopped ones included
             segment_delay=measures.mean_delay(self.segment_length, speed, valid, self.speed_limit),
             congested_delay=self.segment_length / self.congested_speed - self.segment_length / self.speed_limit,
+            tet_total=safety["tet"].sum(),
+            tit_total=safety["tit"].sum(),
         )
         decision_counts = dict(
             near_collisions=np.count_nonzero(near),
@@ -326,6 +374,7 @@ class TrafficMeter:
             equipped_collisions=record.equipped_collisions,
             vehicles=np.count_nonzero(valid[-1]),
             arrivals=record.arrivals.sum(),
+            **{key: safety[key] for key in ("drac_exceedances", "mdrac_exceedances", "hard_brakings", "pet_conflicts")},
         )
         # one array per dtype, rows in schema order, each row a [1] view
         floats_1 = torch.from_numpy(
@@ -339,6 +388,7 @@ class TrafficMeter:
             "vehicle": torch.from_numpy(serial),
             "jerk": torch.from_numpy(jerk),
             "jerk_valid": torch.from_numpy(jerk_valid),
+            **{key: torch.from_numpy(_padded(safety[key], slots)) for key in ("tet", "tit")},
         }
         per_decision = {
             **dict(zip(DECISION_FLOAT_KEYS, floats_1.unbind(0))),
@@ -348,6 +398,51 @@ class TrafficMeter:
         traffic = TensorDict({key: by_key[key] for key in TRAFFIC_SCHEMA}, batch_size=[])
         observation = self._features(record, valid, mainline, speed, accel, gap_m, ttc_threshold, gap)
         return traffic, observation
+
+    def _surrogates(self, record, n, valid, mainline, speed, accel, gap_m, leader_speed, ttc) -> dict:
+        """The surrogate safety measures of the interval on the ``n`` slots in use (measures.*)."""
+        thresholds = self.thresholds
+        steps = speed.shape[0]
+        dt = np.float32(self.decision_interval / steps)
+        drac = measures.deceleration_rate_to_avoid_crash(gap_m, speed, leader_speed)
+        mdrac = measures.modified_drac(ttc, speed, leader_speed, thresholds.reaction_time)
+        exposed, shortfall = measures.ttc_exposure(ttc, thresholds.ttc_exposure)
+        exposed &= valid
+        headway = measures.time_headway(gap_m, speed)
+        # the previous interval's last sub-step, for a change of stream at this interval's first
+        slots = record.speed.shape[1]
+        row = self._last_row
+        if row is None:
+            row = dict(mainline=np.zeros(slots, bool), valid=np.zeros(slots, bool))
+            row.update(leader_slot=np.full(slots, -1, np.int32), gap=np.full(slots, np.inf, np.float32))
+            row.update(speed=np.zeros(slots, np.float32), leader_speed=np.zeros(slots, np.float32))
+            row.update(serial=np.full(slots, -1, np.int64))
+        same = (row["serial"][:n] == record.serial[:n]) & (record.serial[:n] >= 0)
+        leader_slot = np.where(valid, record.leader_slot[:, :n], np.int32(-1))
+        current = dict(
+            mainline=mainline, valid=valid, leader_slot=leader_slot, gap=gap_m, speed=speed, leader_speed=leader_speed
+        )
+        previous = {key: row[key][:n] for key in current}
+        previous["valid"] = previous["valid"] & same
+        pet = measures.post_encroachment_times(
+            *(np.concatenate([previous[key][None], current[key]]) for key in current)
+        )
+        self._last_row = {
+            key: _padded(values[-1], slots, row[key].dtype.type(_FILL[key])) for key, values in current.items()
+        }
+        self._last_row["serial"] = record.serial.copy()
+        return dict(
+            drac=drac,
+            mdrac=mdrac,
+            time_headway=headway,
+            post_encroachment_time=pet,
+            tet=exposed.sum(0).astype(np.float32) * dt,
+            tit=(shortfall * exposed).sum(0, dtype=np.float32) * dt,
+            drac_exceedances=np.count_nonzero(valid & (drac > thresholds.drac)),
+            mdrac_exceedances=np.count_nonzero(valid & (mdrac > thresholds.mdrac)),
+            hard_brakings=np.count_nonzero(valid & measures.hard_braking(accel, thresholds.hard_braking)),
+            pet_conflicts=np.count_nonzero(pet < thresholds.pet),
+        )
 
     def _features(self, record, valid, mainline, speed, accel, gap_m, ttc_threshold, gap) -> torch.Tensor:
         end_valid, end_mainline = valid[-1], mainline[-1]

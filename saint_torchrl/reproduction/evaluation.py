@@ -11,6 +11,14 @@ every reward the env's transforms write (``ttc_reward``, ``acc_reward``). Beside
 :data:`SEVERITY_METRICS` split the near-collision events by the follower's speed at the
 onset (``at_speed``: at least ``measures.AT_SPEED`` = 5 m/s; ``creep``: slower, queue
 creep) and by who and where (equipped or human follower, on the mainline or not).
+:data:`SURROGATE_METRICS` are the surrogate safety measures that see risk at speed
+(docs/guide/safety.md), counted against the env's ``safety_thresholds``: ``tet`` (s) and
+``tit`` (s^2), the time exposed to a TTC at or below 1.5 s and its integral, summed over
+vehicles; ``drac_events`` and ``mdrac_events``, a vehicle's DRAC (MDRAC) rising above 3 (3.4)
+m/s^2; ``hard_braking_events``, a vehicle's deceleration rising beyond 3 m/s^2;
+``pet_conflicts``, merges and diverges with a PET under 2 s, of ``pet_events`` with a PET.
+Each is also split into the same groups (``tet_at_speed``, ``tit_human_non_mainline``, ...:
+:data:`SURROGATE_GROUP_METRICS`).
 
 Methods (:func:`make_policy`): ``base`` (no intelligent ACC: evaluate it with
 ``penetration_rate=0``), ``zhu``, ``saint``, ``ablation`` (SAINT-ACC's ACC agent with a
@@ -41,6 +49,7 @@ from saint_torchrl.environment.actions import (
     action_of_gap,
     action_of_ttc_threshold,
 )
+from saint_torchrl.environment.safety import SafetyThresholds
 from saint_torchrl.method.agents import GreedyDecision
 from saint_torchrl.method.checkpoints import load_agents
 from saint_torchrl.method.settings import ABLATION_TTC_THRESHOLD, ZHU_TTC_THRESHOLD
@@ -53,6 +62,8 @@ __all__ = [
     "METRICS",
     "EVALUATION_METHODS",
     "SEVERITY_METRICS",
+    "SURROGATE_GROUP_METRICS",
+    "SURROGATE_METRICS",
     "ConstantActions",
     "RandomActions",
     "base_policy",
@@ -78,6 +89,18 @@ METRICS = (
 # near-collision events by severity (measures.event_groups): every row written since they exist has
 # them, older rows do not, so they are summarised where present and never make a results file stale
 SEVERITY_METRICS = tuple(f"near_collision_events_{group}" for group in measures.EVENT_GROUPS)
+# the surrogate safety measures (measures.*, thresholds: the env's SafetyThresholds) per run, and by group;
+# like SEVERITY_METRICS, rows written before them lack them and stay readable
+SURROGATE_METRICS = (
+    "tet",
+    "tit",
+    "drac_events",
+    "mdrac_events",
+    "hard_braking_events",
+    "pet_conflicts",
+    "pet_events",
+)
+SURROGATE_GROUP_METRICS = tuple(f"{metric}_{group}" for metric in SURROGATE_METRICS for group in measures.EVENT_GROUPS)
 _SUMMED = {"near_collisions", "collisions"}  # per-decision scalars summed over the episode
 _AVERAGED = ("mean_speed", "mean_abs_accel", "mean_abs_jerk")  # averaged over decisions
 # the training method of the checkpoint each evaluation method loads (the others need none)
@@ -261,7 +284,9 @@ def run_episode(env: EnvBase, policy: Policy, *, keep_latencies: bool = False) -
     totals = dict.fromkeys(_AVERAGED + tuple(_SUMMED) + ("near_collision_events", "arrivals", *SEVERITY_METRICS), 0.0)
     returns: dict[str, float] = {}
     latencies: list[float] = []
-    interval = float(getattr(env, "base_env", env).decision_interval)
+    base = getattr(env, "base_env", env)
+    interval = float(base.decision_interval)
+    surrogates = _SurrogateTally(getattr(base, "safety_thresholds", SafetyThresholds()), interval)
     previous_flags = None
     for td, latency in play_episode(env, policy):
         latencies.append(latency)
@@ -282,6 +307,7 @@ def run_episode(env: EnvBase, policy: Policy, *, keep_latencies: bool = False) -
         for group, count in groups.items():
             totals[f"near_collision_events_{group}"] += count
         previous_flags = flags[-1]
+        surrogates.add(traffic)
         for agent in REWARD_AGENTS:
             reward = td.get(("next", agent, "reward"), None)
             if reward is not None:
@@ -293,9 +319,45 @@ def run_episode(env: EnvBase, policy: Policy, *, keep_latencies: bool = False) -
     metrics["decision_ms"] = sum(latencies) / decisions
     metrics = {key: metrics[key] for key in METRICS}
     metrics.update({key: totals[key] for key in SEVERITY_METRICS})
+    metrics.update(surrogates.totals)
     if keep_latencies:
         metrics["latencies_ms"] = latencies
     return {**metrics, **returns}
+
+
+class _SurrogateTally:
+    """The surrogate safety metrics of one episode, decision by decision (run_episode's part)."""
+
+    def __init__(self, thresholds, interval: float):
+        self.thresholds, self.interval = thresholds, interval
+        self.totals = dict.fromkeys((*SURROGATE_METRICS, *SURROGATE_GROUP_METRICS), 0.0)
+        self.previous: dict[str, torch.Tensor] = {}  # the last sub-step's flags, for onsets across decisions
+
+    def _add(self, metric: str, values: torch.Tensor, traffic) -> None:
+        self.totals[metric] += float(values.sum())
+        groups = measures.grouped_sums(values, traffic["speed"], traffic["equipped"], traffic["mainline"])
+        for group, value in groups.items():
+            self.totals[f"{metric}_{group}"] += value
+
+    def add(self, traffic) -> None:
+        t = self.thresholds
+        valid = traffic["valid"]
+        dt = self.interval / valid.shape[0]
+        exposed, shortfall = measures.ttc_exposure(traffic["time_to_collision"], t.ttc_exposure)
+        exposed = exposed & valid
+        self._add("tet", exposed.to(torch.float64) * dt, traffic)
+        self._add("tit", torch.where(exposed, shortfall.to(torch.float64), 0.0) * dt, traffic)
+        flags = {
+            "drac_events": valid & (traffic["drac"] > t.drac),
+            "mdrac_events": valid & (traffic["mdrac"] > t.mdrac),
+            "hard_braking_events": valid & measures.hard_braking(traffic["accel"], t.hard_braking),
+        }
+        for metric, flag in flags.items():
+            self._add(metric, measures.onsets(flag, self.previous.get(metric)), traffic)
+            self.previous[metric] = flag[-1]
+        pet = traffic["post_encroachment_time"]
+        self._add("pet_events", torch.isfinite(pet), traffic)
+        self._add("pet_conflicts", pet < t.pet, traffic)
 
 
 def evaluate(make_env: Callable[[int], EnvBase], policy: Policy, seeds: Sequence[int]) -> list[dict[str, float]]:

@@ -24,7 +24,13 @@ from saint_torchrl.manifest import read_manifest
 from saint_torchrl.method.checkpoints import load_checkpoint, load_policy_file, run_file
 from saint_torchrl.method.runs import ProgressFactory
 from saint_torchrl.reproduction.bootstrap import GAIN_COLUMNS, SUMMARY_COLUMNS, paired_gains, summarize
-from saint_torchrl.reproduction.evaluation import METRICS, SEVERITY_METRICS, make_policy
+from saint_torchrl.reproduction.evaluation import (
+    METRICS,
+    SEVERITY_METRICS,
+    SURROGATE_GROUP_METRICS,
+    SURROGATE_METRICS,
+    make_policy,
+)
 from saint_torchrl.reproduction.figures import plot_latency_cdf, plot_spacetime, write_figures
 from saint_torchrl.reproduction.plan import Agent, Points, SweepPlan, build_specs, find_checkpoint, points_of, runs_here
 from saint_torchrl.reproduction.results_file import HARNESS_VERSION, failures_path, load_results, manifest_path
@@ -46,7 +52,8 @@ def write_csv(path: Path, rows: list[dict], columns: Sequence[str]) -> None:
 def metrics_of(points: Points) -> tuple[str, ...]:
     """:data:`METRICS`, and the severity split where every run of the experiment has it (older rows have not)."""
     rows = [row for point in points.values() for row in point]
-    return METRICS + tuple(metric for metric in SEVERITY_METRICS if rows and all(metric in row for row in rows))
+    optional = (*SEVERITY_METRICS, *SURROGATE_METRICS, *SURROGATE_GROUP_METRICS)
+    return METRICS + tuple(metric for metric in optional if rows and all(metric in row for row in rows))
 
 
 def run_plan(

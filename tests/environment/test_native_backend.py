@@ -21,7 +21,7 @@ needs_native = pytest.mark.skipif(
     not native_module.native_built(),
     reason=f"the native SUMO backend is not built ({native_module.BUILD_HINT})",
 )
-RECORD_FIELDS = ("speed", "accel", "gap", "leader_speed", "role", "collisions", "arrivals")
+RECORD_FIELDS = ("speed", "accel", "gap", "leader_speed", "leader_slot", "role", "collisions", "arrivals")
 STATICS = ("equipped", "length", "sigma", "serial")
 
 

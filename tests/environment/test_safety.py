@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 
 from saint_torchrl.environment import actions
-from saint_torchrl.environment.safety import TIME_TO_COLLISION, SafetyMeasure, safety_measure
+from saint_torchrl.environment.safety import (
+    SAFETY_MEASURES,
+    TIME_TO_COLLISION,
+    SafetyMeasure,
+    SafetyThresholds,
+    safety_measure,
+)
 from saint_torchrl.method import ttc_readings
 
 
@@ -50,5 +57,43 @@ def test_bad_measures_are_refused():
         SafetyMeasure("bad", "x", "X", "s", True, float("-inf"), 0.0, 1.0, 3, True)
     with pytest.raises(ValueError, match="grid_step"):
         SafetyMeasure("bad", "x", "X", "s", True, float("inf"), 0.0, 0.0, 3, True)
-    with pytest.raises(ValueError, match="measure must be one of time_to_collision"):
-        safety_measure("drac")
+    with pytest.raises(ValueError, match="measure must be one of time_to_collision, drac, mdrac.*got 'dracula'"):
+        safety_measure("dracula")
+
+
+def test_every_registered_measure_is_a_traffic_key_that_never_warns_where_undefined():
+    from saint_torchrl.environment.traffic import TRAFFIC_SCHEMA
+
+    assert set(SAFETY_MEASURES) == {
+        "time_to_collision",
+        "drac",
+        "mdrac",
+        "time_headway",
+        "post_encroachment_time",
+        "accel",
+    }
+    for key, measure in SAFETY_MEASURES.items():
+        kind, _, fill = TRAFFIC_SCHEMA[key]
+        assert kind == "step", key  # per vehicle and sub-step
+        for threshold in (measure.grid_low, measure.max_threshold):
+            assert not measure.warns(np.float32(fill), np.float32(threshold)), key  # an empty slot never warns
+    assert safety_measure("drac").warns(np.float32(3.5), np.float32(3.0))
+    assert safety_measure("accel").warns(np.float32(-3.5), np.float32(-3.0))  # hard braking
+    assert not safety_measure("post_encroachment_time").warns(np.float32(np.inf), np.float32(2.0))
+
+
+@pytest.mark.parametrize(
+    "field, value, message",
+    [
+        ("ttc_exposure", 0.0, r"safety_thresholds.ttc_exposure must be a number of s in \(0, 60\], got 0.0"),
+        ("drac", -3.0, r"safety_thresholds.drac must be a number of m/s\^2 in \(0, 100\], got -3.0"),
+        ("pet", float("nan"), "safety_thresholds.pet"),
+        ("reaction_time", -0.5, r"safety_thresholds.reaction_time must be a number of s in \[0, 10\]"),
+        ("hard_braking", "3", "safety_thresholds.hard_braking"),
+        ("mdrac", True, "safety_thresholds.mdrac"),
+    ],
+)
+def test_bad_thresholds_name_the_field_and_its_range(field, value, message):
+    with pytest.raises(ValueError, match=message):
+        SafetyThresholds(**{field: value})
+    assert SafetyThresholds(reaction_time=0.0).reaction_time == 0.0  # no reaction time is a valid reading

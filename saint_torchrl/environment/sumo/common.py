@@ -161,6 +161,8 @@ class IntervalRecord:
         speed, accel: [K, S] float32, m/s and m/s^2.
         gap: [K, S] float32, bumper-to-bumper gap to the leader in m (+inf: none in range).
         leader_speed: [K, S] float32 (NaN where there is no leader).
+        leader_slot: [K, S] int32, the slot of the leader ``gap`` and ``leader_speed`` are of
+            (-1: none): who follows whom, for the post-encroachment time at merges and diverges.
         role: [K, S] int8, 0 mainline, 1 non-mainline, -1 absent or outside the segment.
         collisions: [K] int64, collisions first seen at each sub-step.
         equipped_collisions: int, how many of the interval's new collisions had an equipped
@@ -179,6 +181,7 @@ class IntervalRecord:
         self.accel = np.full((steps, slots), np.nan, np.float32)
         self.gap = np.full((steps, slots), np.inf, np.float32)
         self.leader_speed = np.full((steps, slots), np.nan, np.float32)
+        self.leader_slot = np.full((steps, slots), -1, np.int32)
         self.role = np.full((steps, slots), -1, np.int8)
         self.collisions = np.zeros(steps, np.int64)
         self.arrivals = np.zeros(steps, np.int64)
@@ -196,6 +199,7 @@ class IntervalRecord:
         self.accel[:, used] = np.nan
         self.gap[:, used] = np.inf
         self.leader_speed[:, used] = np.nan
+        self.leader_slot[:, used] = -1
         self.role[:, used] = -1
         self.collisions.fill(0)
         self.arrivals.fill(0)

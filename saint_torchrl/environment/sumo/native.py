@@ -267,6 +267,7 @@ class NativeSimulation(Simulation):
                 record.accel,
                 record.gap,
                 record.leader_speed,
+                record.leader_slot,
                 record.role,
                 record.collisions,
                 record.arrivals,

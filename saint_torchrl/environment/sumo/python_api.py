@@ -378,6 +378,7 @@ class SumoSimulation(Simulation):
             # SUMO's leader distance excludes the follower's own minGap
             record.gap[k, followers] = distance[has_leader] + min_gap[followers]
             record.leader_speed[k, followers] = record.speed[k, leader_slot[has_leader]]
+            record.leader_slot[k, followers] = leader_slot[has_leader]
             clamped = has_leader & (distance == 0.0)
             if clamped.any():  # rare: a leader inside a junction (see _junction_gaps)
                 self._junction_gaps(record.gap, k, results, leaders, idx, leader_slot, np.flatnonzero(clamped))

@@ -29,6 +29,7 @@ class Interval:
         accel: npt.NDArray[np.float32],
         gap: npt.NDArray[np.float32],
         leader_speed: npt.NDArray[np.float32],
+        leader_slot: npt.NDArray[np.int32],
         role: npt.NDArray[np.int8],
         collisions: npt.NDArray[np.int64],
         arrivals: npt.NDArray[np.int64],

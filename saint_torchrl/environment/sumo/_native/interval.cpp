@@ -146,6 +146,7 @@ template <typename T, typename Dims>
 using Array = nb::ndarray<T, Dims, nb::c_contig, nb::device::cpu>;
 using Steps = Array<float, nb::ndim<2>>;  // [K, S]
 using Roles = Array<int8_t, nb::ndim<2>>;
+using Leaders = Array<int32_t, nb::ndim<2>>;  // [K, S] the leader's slot, -1 none
 using Counts = Array<int64_t, nb::ndim<1>>;  // [K] or [S]
 using Flags = Array<bool, nb::ndim<1>>;
 using Statics = Array<float, nb::ndim<1>>;
@@ -241,14 +242,15 @@ public:
     int slots() const { return slots_; }
 
     // SumoSimulation._run_interval: K sub-steps into the record's arrays; returns record.used.
-    int run(Steps speed, Steps accel, Steps gap, Steps leader_speed, Roles role, Counts collisions, Counts arrivals,
-            Flags equipped, Statics length, Statics sigma, Counts serial, int previous_used) {
+    int run(Steps speed, Steps accel, Steps gap, Steps leader_speed, Leaders leader_slot, Roles role, Counts collisions,
+            Counts arrivals, Flags equipped, Statics length, Statics sigma, Counts serial, int previous_used) {
         const size_t steps = speed.shape(0);
         const size_t slots = static_cast<size_t>(slots_);
         for (const auto* a : {&speed, &accel, &gap, &leader_speed}) {
             check_shape(a->shape(0), steps, a->shape(1), slots);
         }
         check_shape(role.shape(0), steps, role.shape(1), slots);
+        check_shape(leader_slot.shape(0), steps, leader_slot.shape(1), slots);
         check_shape(collisions.shape(0), steps, arrivals.shape(0), steps);
         check_shape(equipped.shape(0), slots, length.shape(0), slots);
         check_shape(sigma.shape(0), slots, serial.shape(0), slots);
@@ -260,11 +262,12 @@ public:
         float* gp = gap.data();
         float* ls = leader_speed.data();
         int8_t* ro = role.data();
+        int32_t* ld = leader_slot.data();
         int64_t* col = collisions.data();
         int64_t* arr = arrivals.data();
         {
             nb::gil_scoped_release release;
-            clear(sp, ac, gp, ls, ro, col, arr, steps, slots, static_cast<size_t>(previous_used));
+            clear(sp, ac, gp, ls, ld, ro, col, arr, steps, slots, static_cast<size_t>(previous_used));
             std::vector<Follower> followers;
             followers.reserve(slot_of_.size());
             for (size_t k = 0; k < steps; ++k) {
@@ -310,6 +313,7 @@ public:
                     // distance and the float32 minGap in float64, then stores float32: so here.
                     gp[row + f.slot] = static_cast<float>(f.distance + static_cast<double>(min_gap_[f.slot]));
                     ls[row + f.slot] = sp[row + f.leader];
+                    ld[row + f.slot] = static_cast<int32_t>(f.leader);
                     if (f.distance == 0.0 && internal_[f.leader]) {  // SumoSimulation._junction_gaps
                         gp[row + f.slot] = junction_gap(f);
                     }
@@ -335,7 +339,7 @@ private:
     }
 
     // IntervalRecord.clear(record.used): only the columns the last interval could have written.
-    static void clear(float* sp, float* ac, float* gp, float* ls, int8_t* ro, int64_t* col, int64_t* arr,
+    static void clear(float* sp, float* ac, float* gp, float* ls, int32_t* ld, int8_t* ro, int64_t* col, int64_t* arr,
                       size_t steps, size_t slots, size_t used) {
         const float nan = std::numeric_limits<float>::quiet_NaN();
         const float inf = std::numeric_limits<float>::infinity();
@@ -345,6 +349,7 @@ private:
             std::fill_n(ac + row, used, nan);
             std::fill_n(gp + row, used, inf);
             std::fill_n(ls + row, used, nan);
+            std::fill_n(ld + row, used, int32_t(-1));
             std::fill_n(ro + row, used, int8_t(-1));
             col[k] = 0;
             arr[k] = 0;
@@ -508,7 +513,8 @@ NB_MODULE(_sumocpp, m) {
         .def_prop_ro("used", &Interval::used)
         .def_prop_ro("slots", &Interval::slots)
         .def("run", &Interval::run, nb::arg("speed").noconvert(), nb::arg("accel").noconvert(),
-             nb::arg("gap").noconvert(), nb::arg("leader_speed").noconvert(), nb::arg("role").noconvert(),
+             nb::arg("gap").noconvert(), nb::arg("leader_speed").noconvert(), nb::arg("leader_slot").noconvert(),
+             nb::arg("role").noconvert(),
              nb::arg("collisions").noconvert(), nb::arg("arrivals").noconvert(), nb::arg("equipped").noconvert(),
              nb::arg("length").noconvert(), nb::arg("sigma").noconvert(), nb::arg("serial").noconvert(),
              nb::arg("previous_used"));

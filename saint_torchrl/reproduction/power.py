@@ -19,8 +19,9 @@ whatever ``σ_b²``: the t-test on the ``A`` pair means (``A - 1`` degrees of fr
 estimate's variance is ``σ_b²/A + σ_w²/(A R)``), the noncentral t's tail integrated over the
 chi-square numerically (no SciPy). :func:`required_design` is the cheapest design reaching a
 power. ``tests/reproduction/test_power.py`` runs designs on synthetic two-level data and finds
-the formula's power. The harness's two-level percentile bootstrap is somewhat more liberal
-than this t-test with few agents.
+the formula's power. The harness's verdicts use the two-level percentile bootstrap, close to
+this test but not it: with five agents its size came out near 3 % where the agents do not
+differ and near 6 % at ``σ_b² = σ_w² / 9`` (400 simulated draws each).
 """
 
 from __future__ import annotations
@@ -53,17 +54,12 @@ class Components:
     """Variance components of a paired gain, in the gain's squared unit ((% of the reference mean)²).
 
     Examples:
-        >>> Components(between=4.0, within=12.0).icc
-        0.25
+        >>> Components(between=4.0, within=12.0).within
+        12.0
     """
 
     between: float  # σ_b²: between agent pairs
     within: float  # σ_w²: between paired runs (traffic seeds) of one agent pair
-
-    @property
-    def icc(self) -> float:
-        """The share of one run's variance that is between agents."""
-        return self.between / (self.between + self.within) if self.between + self.within > 0 else 0.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -85,7 +81,7 @@ class Design:
         return self.agents * self.runs_per_agent
 
 
-def anova_components(values: Sequence[float], groups: Sequence[Hashable]) -> Components:
+def anova_components(values: Sequence[float] | np.ndarray, groups: Sequence[Hashable]) -> Components:
     """One-way random-effects ANOVA (method of moments) of ``values`` grouped by ``groups``.
 
     Args:
@@ -116,7 +112,11 @@ def anova_components(values: Sequence[float], groups: Sequence[Hashable]) -> Com
 
 
 def gain_components(
-    candidate: Sequence[float], reference: Sequence[float], agents: Sequence[Hashable], *, higher_is_better: bool
+    candidate: Sequence[float] | np.ndarray,
+    reference: Sequence[float] | np.ndarray,
+    agents: Sequence[Hashable],
+    *,
+    higher_is_better: bool,
 ) -> tuple[float, Components]:
     """The paired relative gain in % (positive: candidate better) and its components (delta method).
 
@@ -138,7 +138,7 @@ def gain_components(
         raise ValueError("reference must have a nonzero mean (a relative gain is undefined), got mean 0")
     sign = 1.0 if higher_is_better else -1.0
     ratio = c.mean() / r.mean()
-    influence = 100.0 * sign * (c - r) / r.mean()
+    influence = 100.0 * sign * (c - ratio * r) / r.mean()
     return float(100.0 * sign * (ratio - 1.0)), anova_components(influence.tolist(), list(agents))
 
 
@@ -154,8 +154,8 @@ def _two_sided_tail(c: float, df: int, ncp: float) -> float:
     """P(|T| > c) for T noncentral t with ``df`` degrees of freedom and noncentrality ``ncp``."""
     s, w = _chi_grid(df)
     rt2 = math.sqrt(2.0)
-    upper = 0.5 * _erfc((c * s - ncp) / rt2).astype(float)
-    lower = 0.5 * _erfc((c * s + ncp) / rt2).astype(float)
+    upper = 0.5 * np.asarray(_erfc((c * s - ncp) / rt2), dtype=float)
+    lower = 0.5 * np.asarray(_erfc((c * s + ncp) / rt2), dtype=float)
     return float(np.sum(w * (upper + lower)))
 
 

@@ -58,10 +58,13 @@ nav:
   - Gymnasium and SB3: guide/gymnasium.md
   - Evaluate your own agent: evaluate_your_agent.md
   - The environment: guide/environment.md
+  - "Safety at speed: surrogate measures": guide/safety.md
   - Reproducing the paper:
       - Reproducing the paper: guide/reproduce.md
       - Results: guide/results.md
       - The reproduction report: REPRODUCTION.md
+      - What settling claims 1-3 would take: power.md
+      - How much the agents adapt: agent_adaptation.md
       - "Past one machine: Ray": ray.md
   - Readings and calibrations:
       - Overview: guide/readings.md

@@ -30,18 +30,12 @@ the text between ``<!-- matrix:begin -->`` and ``<!-- matrix:end -->`` instead:
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 
 import tyro
 
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
-from saint_torchrl.reproduction.settings import SweepPlan
-
-
-def block(name: str) -> tuple[str, str]:
-    """The markers around a generated block of the markdown file."""
-    return f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
+from saint_torchrl.reproduction.markdown_blocks import block_markers, replace_block, write_block  # torch-free
 
 
 @dataclasses.dataclass
@@ -57,36 +51,11 @@ class Config:
     matrix_block: str = "matrix"  # with --matrix, it goes between <!-- MATRIX_BLOCK:begin --> and ...:end -->
 
 
-def sweep_plan(results_dir: Path, runs: int | None) -> SweepPlan:
-    """The plan that produced a sweep, widened to every claim's experiment (missing runs show as such)."""
-    info = results_dir / "run_info.json"
-    if info.is_file():
-        plan = SweepPlan.from_dict(json.loads(info.read_text())["config"])
-    elif runs is None:
-        raise FileNotFoundError(
-            f"{info} not found (the sweep has not finished once): give the sweep's --runs "
-            f"(and run from the checkout that holds its checkpoints)"
-        )
-    else:
-        plan = SweepPlan()
-    from saint_torchrl.reproduction.claims_report import claims_plan  # imports torch: not for --help
-
-    return claims_plan(plan, runs)
-
-
-def replace_block(document: str, markers: tuple[str, str], text: str, path: Path) -> str:
-    begin, end = markers
-    if begin not in document or end not in document:
-        raise ValueError(f"{path} has no {begin} ... {end} block to fill")
-    head, rest = document.split(begin, 1)
-    _, tail = rest.split(end, 1)
-    return f"{head}{begin}\n{text}\n{end}{tail}"
-
-
 def main(cfg: Config) -> None:
     from saint_torchrl.reproduction.claims_report import (
         claim_verdicts,
         claims_table,
+        sweep_plan,
         verdict_changes,
     )  # torch: not for --help
 
@@ -95,23 +64,22 @@ def main(cfg: Config) -> None:
         from saint_torchrl.reproduction.readings_matrix import readings_matrix  # torch: not for --help
 
         text = readings_matrix(cfg.matrix)
-        document = path.read_text() if path.is_file() else "\n".join(block(cfg.matrix_block)) + "\n"
-        path.write_text(replace_block(document, block(cfg.matrix_block), text, path))
+        write_block(path, cfg.matrix_block, text)
         print(text)
         return
     results_dir = Path(cfg.results)
     plan = sweep_plan(results_dir, cfg.runs)
-    begin, end = block(cfg.block)
+    begin, end = block_markers(cfg.block)
     document = path.read_text() if path.is_file() else f"{begin}\n{end}\n"
     text = claims_table(plan, results_dir)
-    document = replace_block(document, (begin, end), text, path)
+    document = replace_block(document, cfg.block, text, path)
     print(text)
     if cfg.before:
         before_dir = Path(cfg.before)
         before = [v for _, _, v in claim_verdicts(sweep_plan(before_dir, None), before_dir)]
         now = [v for _, _, v in claim_verdicts(plan, results_dir)]
         tally = verdict_changes(before, now, cfg.labels)
-        document = replace_block(document, block(cfg.tally_block), tally, path)
+        document = replace_block(document, cfg.tally_block, tally, path)
         print(f"\n{tally}")
     path.write_text(document)
 

@@ -26,6 +26,9 @@ from saint_torchrl.reproduction.bootstrap import (
 )
 from saint_torchrl.reproduction.plan import Points
 from saint_torchrl.reproduction.verdicts import (
+    ABSOLUTE_DETAIL,
+    ABSOLUTE_DIRECTION,
+    ABSOLUTE_NONE,
     MARGINAL,
     MIN_RUNS,
     NO_RUNS,
@@ -36,12 +39,17 @@ from saint_torchrl.reproduction.verdicts import (
 )
 
 __all__ = [
+    "ABSOLUTE",
     "AT_SPEED_SAFETY",
     "CLAIMS",
+    "SAFETY_READINGS",
+    "TIT_AT_SPEED",
+    "TIT_SAFETY",
     "Claim",
     "at_speed",
     "evaluate_claim",
     "judge",
+    "on_metric",
     "verdict",
 ]
 
@@ -49,6 +57,17 @@ SAFETY, SPEED, COMFORT = "near_collision_events", "mean_speed", "mean_abs_accel"
 # safety by severity: the near-collision events whose follower moves at measures.AT_SPEED or faster
 # (evaluation.SEVERITY_METRICS; not imported: that module loads the harness and its policies)
 AT_SPEED_SAFETY = "near_collision_events_at_speed"
+# the time integrated TTC below 1.5 s (evaluation.SURROGATE_METRICS), in all and with the vehicle at speed
+TIT_SAFETY, TIT_AT_SPEED = "tit", "tit_at_speed"
+# the readings every safety claim is judged under beside the paper's count (claims_report.claims_table)
+SAFETY_READINGS = {
+    AT_SPEED_SAFETY: "events at speed",
+    TIT_SAFETY: "TIT",
+    TIT_AT_SPEED: "TIT at speed",
+}
+# the unit of a result that is an absolute per-run difference: where the reference's mean is 0 (in too
+# many resamples) a relative gain is undefined, and the difference in the metric's own unit is reported
+ABSOLUTE = " per run"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -219,8 +238,21 @@ def gain_samples(
     return relative_gain_samples(candidate, reference, indices, higher_is_better=metric in HIGHER_IS_BETTER)
 
 
+def _absolute(candidate: torch.Tensor, reference: torch.Tensor, metric: str, indices: torch.Tensor) -> dict:
+    """The paired per-run difference in the metric's unit (positive: the candidate better) and its CI."""
+    sign = 1.0 if metric in HIGHER_IS_BETTER else -1.0
+    difference = sign * (candidate - reference)
+    low, high = percentile_interval(difference[indices].mean(-1))
+    return {"ours": float(difference.mean()), "low": low, "high": high, "unit": ABSOLUTE}
+
+
 def evaluate_claim(claim: Claim, points: Points) -> dict:
-    """Our number for ``claim`` with its 95 % paired-bootstrap CI, from the experiment's points."""
+    """Our number for ``claim`` with its 95 % paired-bootstrap CI, from the experiment's points.
+
+    A gain is relative (``unit`` "%"); where the reference method's mean is 0 (in the sample or
+    in too many resamples: a relative gain is undefined) it is the paired per-run difference in
+    the metric's own unit instead (``unit`` :data:`ABSOLUTE`, positive = the candidate better).
+    """
     generator = torch.Generator().manual_seed(0)
     xs = sorted({x for x, m in points if m == claim.method})
     if claim.kind == "direction":
@@ -239,19 +271,23 @@ def evaluate_claim(claim: Claim, points: Points) -> dict:
             "where": f"{claim.x:g} vs {claim.x_other:g}",
         }
     if claim.kind in ("at", "max"):
-        best = None
+        best, best_absolute = None, None
         for x in [claim.x] if claim.kind == "at" else xs:
             c, r, agents = paired(points, x, claim.method, claim.versus, claim.metric)
             if not len(c):
                 continue
             idx = resample_indices(agents, RESAMPLES, generator)
             estimate, samples = gain_samples(c, r, claim.metric, idx)
-            if not torch.isfinite(estimate):  # no relative gain where the reference mean is 0
-                continue
             low, high = percentile_interval(samples)
+            if not (torch.isfinite(estimate) and math.isfinite(low) and math.isfinite(high)):
+                # no relative gain where the reference mean is 0: the absolute difference instead
+                found = {**_absolute(c, r, claim.metric, idx), "n": len(c), "where": x}
+                if best_absolute is None or found["ours"] > best_absolute["ours"]:
+                    best_absolute = found
+                continue
             if best is None or float(estimate) > best["ours"]:
                 best = {"ours": float(estimate), "low": low, "high": high, "n": len(c), "unit": "%", "where": x}
-        return best or {"ours": None}
+        return best or best_absolute or {"ours": None}
     if claim.kind == "mean":  # the average of the per-point gains, resampling seeds jointly
         if not xs:
             return {"ours": None}
@@ -265,15 +301,15 @@ def evaluate_claim(claim: Claim, points: Points) -> dict:
             return {"ours": None}
         idx = resample_indices(pairs[0][2], RESAMPLES, generator)  # a seed's agents are the same at every x
         estimates, resamples = zip(*(gain_samples(c, r, claim.metric, idx) for c, r, _ in pairs))
+        estimate = torch.stack(estimates).mean()
         low, high = percentile_interval(torch.stack(resamples).mean(0))
-        return {
-            "ours": float(torch.stack(estimates).mean()),
-            "low": low,
-            "high": high,
-            "n": n,
-            "unit": "%",
-            "where": "mean of " + ", ".join(f"{x:g}" for x in xs),
-        }
+        where = "mean of " + ", ".join(f"{x:g}" for x in xs)
+        if not (torch.isfinite(estimate) and math.isfinite(low) and math.isfinite(high)):
+            # a point with a reference mean of 0: the mean of the points' absolute differences
+            candidate = torch.stack([c for c, _, _ in pairs]).mean(0)
+            reference = torch.stack([r for _, r, _ in pairs]).mean(0)
+            return {**_absolute(candidate, reference, claim.metric, idx), "n": n, "where": where}
+        return {"ours": float(estimate), "low": low, "high": high, "n": n, "unit": "%", "where": where}
     raise ValueError(f"unknown claim kind {claim.kind!r}")
 
 
@@ -287,6 +323,8 @@ def judge(claim: Claim, result: dict) -> Verdict:
     low, high = result["low"], result["high"]
     if not (math.isfinite(low) and math.isfinite(high)):
         return Verdict(V.NO_VERDICT, UNDEFINED)
+    if result.get("unit") == ABSOLUTE and claim.kind != "direction":
+        return _judge_absolute(claim, result)
     if claim.kind == "direction" or claim.paper is None:
         sign = claim.sign
         if sign == 0:  # "marginal": within MARGINAL of 0 (m/s)
@@ -310,11 +348,33 @@ def judge(claim: Claim, result: dict) -> Verdict:
     return Verdict(V.CONTRADICTED)
 
 
+def _judge_absolute(claim: Claim, result: dict) -> Verdict:
+    """A gain claim judged on an absolute difference: its direction only (a % of 0 is no number to hold)."""
+    V = VerdictClass
+    low, high = result["low"], result["high"]
+    claimed = claim.sign if claim.paper is None else (1 if claim.paper > 0 else -1 if claim.paper < 0 else 0)
+    if low == high == 0.0:
+        return Verdict(V.NOT_REPRODUCED, ABSOLUTE_NONE)
+    if (low > 0 and claimed > 0) or (high < 0 and claimed < 0):
+        return Verdict(V.PARTLY, ABSOLUTE_DIRECTION)
+    if (high < 0 and claimed > 0) or (low > 0 and claimed < 0):
+        return Verdict(V.CONTRADICTED, ABSOLUTE_DETAIL)
+    return Verdict(V.INCONCLUSIVE, ABSOLUTE_DETAIL)
+
+
 def verdict(claim: Claim, result: dict) -> str:
     """The text of :func:`judge`'s verdict (kept for callers that compare sentences)."""
     return judge(claim, result).text
 
 
+def on_metric(claim: Claim, metric: str) -> Claim | None:
+    """The same safety claim judged on another safety metric (e.g. a key of :data:`SAFETY_READINGS`).
+
+    None for a claim on another metric than the paper's near-collision count.
+    """
+    return dataclasses.replace(claim, metric=metric) if claim.metric == SAFETY else None
+
+
 def at_speed(claim: Claim) -> Claim | None:
     """The same safety claim counted in events at speed only (None for a claim on another metric)."""
-    return dataclasses.replace(claim, metric=AT_SPEED_SAFETY) if claim.metric == SAFETY else None
+    return on_metric(claim, AT_SPEED_SAFETY)

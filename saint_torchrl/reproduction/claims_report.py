@@ -9,10 +9,20 @@ reports' verdicts side by side.
 from __future__ import annotations
 
 import dataclasses
+import json
 from collections.abc import Sequence
 from pathlib import Path
 
-from saint_torchrl.reproduction.claims import AT_SPEED_SAFETY, CLAIMS, Claim, at_speed, evaluate_claim, judge
+from saint_torchrl.reproduction.claims import (
+    ABSOLUTE,
+    AT_SPEED_SAFETY,
+    CLAIMS,
+    SAFETY_READINGS,
+    Claim,
+    evaluate_claim,
+    judge,
+    on_metric,
+)
 from saint_torchrl.reproduction.experiments import OPTIONAL_EXPERIMENTS
 from saint_torchrl.reproduction.plan import Points, SweepPlan, build_specs, points_of, selected_experiments
 from saint_torchrl.reproduction.results_file import load_results
@@ -24,6 +34,8 @@ __all__ = [
     "claims_plan",
     "claims_table",
     "judge_claims",
+    "sweep_plan",
+    "table_readings",
     "verdict_changes",
 ]
 
@@ -40,6 +52,25 @@ def claims_plan(plan: SweepPlan, runs: int | None = None) -> SweepPlan:
     return dataclasses.replace(
         plan, experiments=("all", *optional), methods=("all",), agent=(), runs=plan.runs if runs is None else runs
     )
+
+
+def sweep_plan(results_dir: Path, runs: int | None = None) -> SweepPlan:
+    """The plan that produced a finished sweep (its ``run_info.json``), widened to every claim's experiment.
+
+    Raises:
+        FileNotFoundError: no ``run_info.json`` and no ``runs`` to rebuild the plan with.
+    """
+    info = Path(results_dir) / "run_info.json"
+    if info.is_file():
+        plan = SweepPlan.from_dict(json.loads(info.read_text())["config"])
+    elif runs is None:
+        raise FileNotFoundError(
+            f"{info} not found (the sweep has not finished once): give the sweep's --runs "
+            f"(and run from the checkout that holds its checkpoints)"
+        )
+    else:
+        plan = SweepPlan()
+    return claims_plan(plan, runs)
 
 
 def claim_points(plan: SweepPlan, results_dir: Path) -> tuple[dict[str, Points], set[tuple[str, str]]]:
@@ -80,16 +111,28 @@ def claim_verdicts(plan: SweepPlan, results_dir: Path, *, severity: bool = False
 
 
 def judge_claims(
-    points: dict[str, Points], untrained: set[tuple[str, str]], *, severity: bool = False
+    points: dict[str, Points],
+    untrained: set[tuple[str, str]],
+    *,
+    severity: bool = False,
+    reading: str | None = None,
 ) -> list[tuple[Claim, dict, Verdict]]:
-    """:func:`claim_verdicts` from a sweep's :func:`claim_points` (found once, judged both ways if need be)."""
+    """:func:`claim_verdicts` from a sweep's :func:`claim_points` (found once, judged several ways if need be).
+
+    Args:
+        severity: the safety claims on their events at speed (``reading=AT_SPEED_SAFETY``).
+        reading: the safety claims on this metric instead of the paper's count (a key of
+            :data:`~saint_torchrl.reproduction.claims.SAFETY_READINGS`); the other claims as they are.
+            An experiment whose runs do not all have it has no runs under it.
+    """
+    reading = AT_SPEED_SAFETY if severity else reading
     checked = []
     for claim in CLAIMS:
-        judged_claim = (at_speed(claim) or claim) if severity else claim
+        judged_claim = (on_metric(claim, reading) or claim) if reading else claim
         experiment_points = points.get(claim.experiment, {})
         rows = [row for point in experiment_points.values() for row in point]
-        if judged_claim.metric == AT_SPEED_SAFETY and not all(AT_SPEED_SAFETY in row for row in rows):
-            points_here = {**points, claim.experiment: {}}  # runs from before the split: no severity to judge
+        if judged_claim is not claim and not all(judged_claim.metric in row for row in rows):
+            points_here = {**points, claim.experiment: {}}  # runs from before the reading existed: none to judge
         else:
             points_here = points
         result, judged = _judged(judged_claim, points_here, untrained)
@@ -102,35 +145,54 @@ def _cell(result: dict) -> tuple[str, int, str]:
     if result.get("ours") is None:
         return "—", 0, ""
     ours = f"{result['ours']:+.1f}{result['unit']} [{result['low']:+.1f}, {result['high']:+.1f}]"
+    if result["unit"] == ABSOLUTE:  # "+3.0 [+1.0, +5.0] per run": the unit after the interval
+        ours = f"{result['ours']:+.2f} [{result['low']:+.2f}, {result['high']:+.2f}]{ABSOLUTE}"
     where = result["where"]
     return ours, result["n"], f"{where:g}" if isinstance(where, float) else where
 
 
-def claims_table(plan: SweepPlan, results_dir: Path) -> str:
+def table_readings(points: dict[str, Points]) -> tuple[str, ...]:
+    """The safety readings a claims table shows: events at speed always (older tables had the column), the
+    others of :data:`SAFETY_READINGS` where some run of the sweep has them (rows from before them have not)."""
+    rows = [row for experiment in points.values() for point in experiment.values() for row in point]
+    return tuple(m for m in SAFETY_READINGS if m == AT_SPEED_SAFETY or any(m in row for row in rows))
+
+
+def claims_table(plan: SweepPlan, results_dir: Path, readings: tuple[str, ...] | None = None) -> str:
     """The markdown claims table of a finished sweep (no simulation: rows are looked up by run id).
 
-    Safety claims get a second verdict, on near-collision events at speed only (the follower at
-    5 m/s or faster: queue creep left out), where the sweep's runs have the severity split.
+    Safety claims get a verdict under each further reading (a column each): on near-collision events
+    at speed only (the follower at 5 m/s or faster: queue creep left out), and on the time integrated
+    TTC (TIT, in all and at speed) where the sweep's runs have them.
+
+    Args:
+        readings: the metrics of those columns (default: :func:`table_readings`).
     """
-    lines = [
-        "| # | claim (paper) | paper | ours [95 % CI] | paired runs | where | verdict "
-        "| at speed: ours, verdict | command |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
     found = claim_points(plan, results_dir)
-    both = zip(judge_claims(*found), judge_claims(*found, severity=True), strict=True)
-    for number, ((claim, result, claim_verdict), (_, fast, fast_verdict)) in enumerate(both, 1):
+    readings = table_readings(found[0]) if readings is None else readings
+    lines = [
+        "| # | claim (paper) | paper | ours [95 % CI] | paired runs | where | verdict | "
+        + "".join(f"{SAFETY_READINGS[m]}: ours, verdict | " for m in readings)
+        + "command |",
+        "|---|---|---|---|---|---|---|" + "---|" * len(readings) + "---|",
+    ]
+    columns = zip(judge_claims(*found), *(judge_claims(*found, reading=m) for m in readings), strict=True)
+    for number, ((claim, result, claim_verdict), *others) in enumerate(columns, 1):
         paper = f"{claim.paper:+g} %" if claim.paper is not None else {1: "> 0", -1: "< 0", 0: "≈ 0"}[claim.sign]
         ours, n, where = _cell(result)
-        if at_speed(claim) is None:
-            severity = ""
-        elif fast.get("ours") is None:
-            severity = "—"
-        else:
-            severity = f"{_cell(fast)[0]} {fast_verdict}"
+        cells = []
+        for _, other, other_verdict in others:
+            if on_metric(claim, AT_SPEED_SAFETY) is None:
+                cells.append("")
+            elif other.get("ours") is None:
+                cells.append("—")
+            else:
+                cells.append(f"{_cell(other)[0]} {other_verdict}")
         command = f"`evaluate.py --experiments {claim.experiment} --runs {plan.runs}`"
         lines.append(
-            f"| {number} | {claim.text} | {paper} | {ours} | {n} | {where} | {claim_verdict} | {severity} | {command} |"
+            f"| {number} | {claim.text} | {paper} | {ours} | {n} | {where} | {claim_verdict} | "
+            + "".join(f"{cell} | " for cell in cells)
+            + f"{command} |"
         )
     lines += ["", VERDICT_RULE]
     return "\n".join(lines)

@@ -14,6 +14,9 @@ import enum
 from saint_torchrl.reproduction.bootstrap import CONFIDENCE
 
 __all__ = [
+    "ABSOLUTE_DETAIL",
+    "ABSOLUTE_DIRECTION",
+    "ABSOLUTE_NONE",
     "MARGINAL",
     "MIN_RUNS",
     "NO_VERDICT_REASONS",
@@ -50,6 +53,10 @@ NOT_TRAINED = "no runs (agents not trained)"
 TOO_FEW_RUNS = f"too few runs (< {MIN_RUNS})"
 UNDEFINED = "undefined (reference mean 0 in too many resamples)"
 NO_VERDICT_REASONS = (NO_RUNS, NOT_TRAINED, TOO_FEW_RUNS, UNDEFINED)
+# the details of a gain claim judged on an absolute per-run difference (the reference's mean is 0)
+ABSOLUTE_DETAIL = "absolute difference"
+ABSOLUTE_DIRECTION = "absolute difference, direction only"
+ABSOLUTE_NONE = "absolute difference: none on either side"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -124,7 +131,12 @@ def _verdict_rule(min_runs: int, marginal: float) -> str:
         "mean |acceleration|; direction claims are differences in the metric's unit (m/s, events), and *≈ 0* "
         f"counts as {reproduced} when the CI lies within ±{marginal:g} m/s, *{not_reproduced}* when it lies "
         f"beyond, *{inconclusive}* otherwise. Fewer than {min_runs} paired runs get {c.NO_VERDICT.value}. "
-        '"Up to" claims give our best grid point (a maximum over points, so biased upwards like the paper\'s).'
+        '"Up to" claims give our best grid point (a maximum over points, so biased upwards like the paper\'s). '
+        "Where the reference's mean is 0 (in the sample or in too many resamples) a gain in % is undefined: "
+        'the cell gives the paired difference "per run" in the metric\'s unit (positive = SAINT-ACC better) and '
+        f"the verdict holds its direction only: *{c.PARTLY.value}* when its CI excludes 0 on the paper's side, "
+        f"*{c.CONTRADICTED.value}* on the other, *{inconclusive}* when it contains 0, *{not_reproduced}* when "
+        "neither side has any."
     )
 
 

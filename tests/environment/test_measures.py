@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 import torch
 from hypothesis import given, settings
@@ -136,3 +137,119 @@ def test_event_groups_split_every_event_once(steps, slots, seed, at_speed):
     assert groups["equipped_mainline"] + groups["equipped_non_mainline"] == int((events & equipped).sum())
     numpy_groups = measures.event_groups(events.numpy(), speed.numpy(), equipped.numpy(), mainline.numpy(), at_speed)
     assert numpy_groups == groups  # the env measures with numpy, the harness with tensors
+
+
+# --- the surrogate safety measures (docs/guide/safety.md) -----------------------------------
+
+
+def test_drac_is_half_the_closing_speed_squared_over_the_gap():
+    # 0.5 * (20 - 12)^2 / 10 = 3.2 m/s^2; not closing -> 0; overlap while closing -> inf; no leader -> 0
+    drac = measures.deceleration_rate_to_avoid_crash(
+        torch.tensor([10.0, 10.0, 0.0, INF]), torch.tensor([20.0, 5.0, 3.0, 30.0]), torch.tensor([12.0, 8.0, 1.0, NAN])
+    )
+    assert drac.tolist() == pytest.approx([3.2, 0.0, INF, 0.0])
+
+
+def test_mdrac_brakes_after_the_reaction_time():
+    # 0.5 * 8 / (3 - 1) = 2; TTC 0.5 <= 1 s: unavoidable, inf; not closing -> 0
+    ttc = torch.tensor([3.0, 0.5, 1.0, INF])
+    mdrac = measures.modified_drac(ttc, torch.tensor([20.0, 20.0, 20.0, 5.0]), torch.tensor([12.0] * 3 + [8.0]), 1.0)
+    assert mdrac.tolist() == pytest.approx([2.0, INF, INF, 0.0])
+    # with no reaction time MDRAC is 0.5 dv / TTC, which is DRAC (TTC = gap / dv)
+    gap, follower, leader = torch.tensor([10.0, 30.0]), torch.tensor([20.0, 25.0]), torch.tensor([12.0, 24.0])
+    ttc = measures.time_to_collision(gap, follower, leader)
+    assert torch.allclose(
+        measures.modified_drac(ttc, follower, leader, 0.0),
+        measures.deceleration_rate_to_avoid_crash(gap, follower, leader),
+    )
+    with pytest.raises(ValueError, match="reaction_time must be >= 0 s"):
+        measures.modified_drac(ttc, follower, leader, -1.0)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.floats(0.0, 50.0), min_size=1, max_size=30),
+    st.floats(0.1, 10.0),
+)
+def test_tet_and_tit_integrate_the_ttc_below_the_threshold(ttcs, threshold):
+    ttc = torch.tensor(ttcs, dtype=torch.float64)
+    exposed, shortfall = measures.ttc_exposure(ttc, threshold)
+    assert torch.equal(exposed, ttc <= threshold)
+    assert (shortfall >= 0).all() and (shortfall <= threshold).all()
+    assert torch.allclose(shortfall, torch.clamp(threshold - ttc, min=0.0))
+    # a higher threshold never exposes less
+    more, _ = measures.ttc_exposure(ttc, threshold * 2)
+    assert (more | ~exposed).all()
+
+
+def test_tet_never_counts_an_undefined_ttc():
+    exposed, shortfall = measures.ttc_exposure(torch.tensor([INF, 1.0]), 1.5)
+    assert exposed.tolist() == [False, True] and shortfall.tolist() == [0.0, 0.5]
+    with pytest.raises(ValueError, match="threshold must be > 0 s"):
+        measures.ttc_exposure(torch.tensor([1.0]), 0.0)
+
+
+def test_hard_braking_is_beyond_the_threshold_magnitude():
+    assert measures.hard_braking(torch.tensor([-4.5, -3.0, -2.9, 2.0]), 3.0).tolist() == [True, False, False, False]
+    with pytest.raises(ValueError, match="a deceleration > 0 m/s"):
+        measures.hard_braking(torch.tensor([-4.0]), -3.0)
+
+
+def pet_arrays(rows: int, slots: int):
+    import numpy as np
+
+    return dict(
+        mainline=np.zeros((rows, slots), bool),
+        valid=np.ones((rows, slots), bool),
+        leader_slot=np.full((rows, slots), -1, np.int32),
+        gap=np.full((rows, slots), np.inf, np.float32),
+        speed=np.full((rows, slots), 20.0, np.float32),
+        leader_speed=np.full((rows, slots), 20.0, np.float32),
+    )
+
+
+def test_pet_of_a_merge_is_the_tighter_side():
+    a = pet_arrays(3, 3)
+    a["mainline"][:, 1:] = True
+    a["mainline"][2, 0] = True  # slot 0 merges at the second sub-step (row 2)
+    a["leader_slot"][2] = [1, -1, 0]  # between slot 1 (ahead) and slot 2 (behind)
+    a["gap"][2] = [30.0, np.inf, 10.0]
+    a["leader_speed"][2, 0] = 15.0
+    pet = measures.post_encroachment_times(**a)
+    assert pet.shape == (2, 3)
+    assert pet[1, 0] == pytest.approx(min(30.0 / 15.0, 10.0 / 20.0))
+    assert np.isinf(np.delete(pet.ravel(), 3)).all()  # only the merging vehicle's sub-step holds a PET
+
+
+def test_pet_of_a_diverge_is_the_follower_it_leaves():
+    a = pet_arrays(2, 2)
+    a["mainline"][0] = True
+    a["mainline"][1, 1] = True  # slot 0 leaves the mainline at row 1
+    a["leader_slot"][0, 1] = 0  # slot 1 followed it at 16 m
+    a["gap"][0, 1] = 16.0
+    pet = measures.post_encroachment_times(**a)
+    assert pet[0, 0] == pytest.approx(16.0 / 20.0) and np.isinf(pet[0, 1])
+
+
+def test_no_pet_without_a_change_of_stream_or_a_partner():
+    a = pet_arrays(2, 2)
+    a["mainline"][1, 0] = True  # slot 0 merges with no leader and no follower
+    assert np.isinf(measures.post_encroachment_times(**a)).all()
+    a["valid"][0, 0] = False  # a vehicle that just appeared did not change streams
+    a["leader_slot"][1, 1] = 0
+    a["gap"][1, 1] = 5.0
+    assert np.isinf(measures.post_encroachment_times(**a)).all()
+
+
+def test_grouped_sums_split_any_quantity_like_events():
+    values = torch.tensor([[0.1, 0.2], [0.3, 0.4]], dtype=torch.float64)
+    speed = torch.tensor([[10.0, 1.0], [6.0, 0.0]])
+    equipped, mainline = torch.tensor([True, False]), torch.tensor([[True, False], [False, False]])
+    sums = measures.grouped_sums(values, speed, equipped, mainline)
+    assert sums["at_speed"] == pytest.approx(0.4) and sums["creep"] == pytest.approx(0.6)
+    assert sums["equipped_mainline"] == pytest.approx(0.1) and sums["equipped_non_mainline"] == pytest.approx(0.3)
+    assert sums["human_non_mainline"] == pytest.approx(0.6) and sums["human_mainline"] == 0.0
+    events = values > 0.15
+    assert measures.event_groups(events, speed, equipped, mainline) == {
+        group: int(value) for group, value in measures.grouped_sums(events, speed, equipped, mainline).items()
+    }

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -93,3 +95,57 @@ def test_the_groups_cover_the_schema_once():
 def test_a_value_computed_for_a_key_the_schema_lacks_is_refused():
     with pytest.raises(KeyError, match="schema has"):
         _in_order({"speed": np.zeros(1), "sped": np.zeros(1)}, ("speed", "accel"), "step floats")
+
+
+def test_the_surrogate_measures_of_a_crafted_interval():
+    traffic, _ = meter().measure(record(), ttc_threshold=3.0, gap=5.0)
+    # slot 1 closes on slot 0: dv = 5 then 4 m/s at 2.0 and 1.5 m from it
+    assert traffic["drac"][:, 1].tolist() == pytest.approx([0.5 * 25 / 2.0, 0.5 * 16 / 1.5])
+    ttc = traffic["time_to_collision"][:, 1]
+    assert (ttc <= 1.0).all() and torch.isinf(traffic["mdrac"][:, 1]).all()  # no time to react: inf
+    assert (traffic["drac"][:, [0, 2]] == 0).all() and (traffic["mdrac"][:, [0, 2]] == 0).all()
+    assert traffic["time_headway"][:, 1].tolist() == pytest.approx([2.0 / 25, 1.5 / 24])
+    assert torch.isinf(traffic["time_headway"][:, [0, 2]]).all()
+    # TET: both sub-steps of slot 1 have TTC <= 1.5 s, 0.5 s each (1 s interval, 2 sub-steps)
+    assert traffic["tet"].tolist() == pytest.approx([0.0, 1.0, 0.0, 0.0])
+    assert float(traffic["tit"][1]) == pytest.approx(0.5 * float((1.5 - ttc).sum()))
+    assert float(traffic["tet_total"]) == pytest.approx(1.0) and float(traffic["tit_total"]) == float(traffic["tit"][1])
+    # exceedances: DRAC 6.25 and 5.33 > 3 m/s^2 twice, MDRAC inf twice, no deceleration beyond 3 m/s^2
+    assert int(traffic["drac_exceedances"]) == 2 and int(traffic["mdrac_exceedances"]) == 2
+    assert int(traffic["hard_brakings"]) == 0
+    assert torch.isinf(traffic["post_encroachment_time"]).all() and int(traffic["pet_conflicts"]) == 0
+
+
+def test_a_merge_at_an_interval_boundary_has_its_pet():
+    """The ramp car of the first interval enters the mainline at the next one's first sub-step."""
+    m = meter()
+    first = record()
+    m.measure(first, ttc_threshold=3.0, gap=5.0)
+    second = record()
+    second.role[:, :3] = [0, 0, 0]  # slot 2 (serial 9, the same vehicle) is now on the mainline
+    second.leader_slot[:, 2] = 1  # behind slot 1, 12 m back at 12 m/s
+    second.gap[:, 2] = 12.0
+    second.leader_speed[:, 2] = second.speed[:, 1]
+    second.leader_slot[:, 0] = 2  # and slot 0 follows it 8 m back at 20 m/s
+    second.gap[:, 0] = 8.0
+    second.leader_speed[:, 0] = second.speed[:, 2]
+    traffic, _ = m.measure(second, ttc_threshold=3.0, gap=5.0)
+    pet = traffic["post_encroachment_time"]
+    assert float(pet[0, 2]) == pytest.approx(min(12.0 / 25.0, 8.0 / 20.0))
+    assert int(torch.isfinite(pet).sum()) == 1 and int(traffic["pet_conflicts"]) == 1
+    # the same change by another vehicle in the slot (a new serial) is no merge
+    m.reset()
+    m.measure(record(), ttc_threshold=3.0, gap=5.0)
+    second.serial[2] = 10
+    traffic, _ = m.measure(second, ttc_threshold=3.0, gap=5.0)
+    assert torch.isinf(traffic["post_encroachment_time"]).all()
+
+
+def test_stricter_thresholds_count_more():
+    from saint_torchrl.environment.safety import SafetyThresholds
+
+    loose = meter()
+    strict = dataclasses.replace(meter(), thresholds=SafetyThresholds(ttc_exposure=0.1, drac=6.0))
+    a, _ = loose.measure(record(), ttc_threshold=3.0, gap=5.0)
+    b, _ = strict.measure(record(), ttc_threshold=3.0, gap=5.0)
+    assert float(b["tet_total"]) < float(a["tet_total"]) and int(b["drac_exceedances"]) == 1

@@ -6,7 +6,21 @@ import math
 
 import pytest
 
-from saint_torchrl.reproduction.claims import Claim, evaluate_claim, verdict
+from saint_torchrl.reproduction.claims import (
+    ABSOLUTE,
+    AT_SPEED_SAFETY,
+    CLAIMS,
+    SAFETY_READINGS,
+    TIT_AT_SPEED,
+    TIT_SAFETY,
+    Claim,
+    evaluate_claim,
+    judge,
+    on_metric,
+    verdict,
+)
+from saint_torchrl.reproduction.claims_report import _cell
+from saint_torchrl.reproduction.verdicts import Verdict, VerdictClass
 
 
 def test_verdicts():
@@ -42,8 +56,49 @@ def test_claims_on_paired_rows():
     up_to = evaluate_claim(Claim("u", "e", "near_collision_events", "max", 50.0), points)
     assert up_to["ours"] == pytest.approx(50.0) and up_to["where"] == 0.4  # 0.8 has no relative gain
     mean = evaluate_claim(Claim("m", "e", "near_collision_events", "mean", 50.0), points)
-    assert math.isnan(mean["ours"])  # one point undefined: so is the average
+    # one point has no relative gain: the average is of the per-run differences, (5 + 0) / 2 fewer events
+    assert mean["unit"] == ABSOLUTE and mean["ours"] == pytest.approx(2.5) and mean["low"] == mean["high"] == 2.5
     assert evaluate_claim(Claim("n", "e", "mean_speed", "mean", 1.0), {})["ours"] is None
+
+
+def absolute_points(saint, zhu, x=0.2):
+    def rows(method, values):
+        return [{"seed": i, "near_collision_events_at_speed": v, "method": method} for i, v in enumerate(values)]
+
+    return {(x, "saint"): rows("saint", saint), (x, "zhu"): rows("zhu", zhu)}
+
+
+@pytest.mark.parametrize(
+    "saint, zhu, paper, difference, kind",
+    [
+        ([0] * 8, [0] * 8, 7.1, 0.0, VerdictClass.NOT_REPRODUCED),  # none on either side
+        ([0] * 8, [0, 0, 0, 0, 0, 0, 0, 1], 7.1, 0.125, VerdictClass.INCONCLUSIVE),  # Zhu's mean 0 in many resamples
+        ([1, 2, 1, 1, 2, 1, 3, 1], [0] * 8, 7.1, -1.5, VerdictClass.CONTRADICTED),  # SAINT-ACC worse, claimed better
+        ([1, 2, 1, 1, 2, 1, 3, 1], [0] * 8, -7.1, -1.5, VerdictClass.PARTLY),  # claimed worse: the direction holds
+    ],
+)
+def test_an_undefined_gain_is_an_absolute_difference_with_a_verdict_on_it(saint, zhu, paper, difference, kind):
+    claim = Claim("c", "penetration_on", "near_collision_events_at_speed", "at", paper, x=0.2)
+    result = evaluate_claim(claim, absolute_points(saint, zhu))
+    assert result["unit"] == ABSOLUTE and result["ours"] == pytest.approx(difference)  # positive: fewer with SAINT
+    assert math.isfinite(result["low"]) and math.isfinite(result["high"]) and result["low"] <= result["high"]
+    judged = judge(claim, result)
+    assert judged.kind is kind and Verdict.parse(judged.text) == judged
+    cell = _cell(result)[0]
+    assert "nan" not in cell and cell.endswith(ABSOLUTE)
+
+
+def test_a_relative_gain_stays_relative_where_the_reference_has_events():
+    claim = Claim("c", "penetration_on", "near_collision_events_at_speed", "at", 7.1, x=0.2)
+    result = evaluate_claim(claim, absolute_points([4, 5, 6, 5, 4, 5, 6, 5], [10] * 8))
+    assert result["unit"] == "%" and result["ours"] == pytest.approx(50.0)
+
+
+def test_every_safety_claim_has_each_reading_and_only_they():
+    safety = [number for number, claim in enumerate(CLAIMS, 1) if on_metric(claim, TIT_SAFETY) is not None]
+    # the safety claims, and the motivation sweep's direction claim on the same count
+    assert safety == [1, 2, 3, 4, 5, 6, 7, 13, 14, 18, 19, 21, 22, 30, 34]
+    assert set(SAFETY_READINGS) == {AT_SPEED_SAFETY, TIT_SAFETY, TIT_AT_SPEED}
 
 
 def _block(document: str, name: str) -> str:

@@ -14,6 +14,7 @@ from saint_torchrl.method import TrainConfig, train
 from saint_torchrl.reproduction import (
     METRICS,
     SEVERITY_METRICS,
+    SURROGATE_METRICS,
     RunSpec,
     SweepPlan,
     build_specs,
@@ -72,7 +73,13 @@ def test_tiny_grid_end_to_end_with_resume(checkpoints, tmp_path):
     assert {r["seed"] for r in rows} == {10_000, 10_001}  # paired: the same seeds for every method
     assert os.getpid() not in {r["pid"] for r in rows}  # ran in worker processes
     for row in rows:
-        assert all(key in row for key in (*METRICS, *SEVERITY_METRICS))
+        assert all(key in row for key in (*METRICS, *SEVERITY_METRICS, *SURROGATE_METRICS))
+        for metric in SURROGATE_METRICS:  # each at-speed measure splits like the events, both ways
+            by_speed = row[f"{metric}_at_speed"] + row[f"{metric}_creep"]
+            by_who = sum(row[f"{metric}_{g}"] for g in ("equipped_mainline", "equipped_non_mainline"))
+            by_who += sum(row[f"{metric}_{g}"] for g in ("human_mainline", "human_non_mainline"))
+            assert by_speed == pytest.approx(row[metric]) and by_who == pytest.approx(row[metric]), metric
+        assert 0 <= row["pet_conflicts"] <= row["pet_events"] and row["tit"] <= 1.5 * row["tet"]
         assert row["mean_speed"] > 0 and row["throughput"] >= 0
         events = row["near_collision_events"]
         speed_split = row["near_collision_events_at_speed"] + row["near_collision_events_creep"]
@@ -86,6 +93,8 @@ def test_tiny_grid_end_to_end_with_resume(checkpoints, tmp_path):
                 == 0
             )
     assert sum(r["near_collision_events"] for r in rows) > 0  # the split was tried on real events
+    for metric in ("tet", "drac_events", "hard_braking_events", "pet_events"):  # and the measures on real traffic
+        assert sum(r[metric] for r in rows) > 0, metric
     assert sum("latencies_ms" in r for r in rows) == 4
 
     with (out / "summary.csv").open() as handle:

@@ -14,6 +14,7 @@ one, never the reverse; ``pyproject.toml`` holds the contract that CI checks).
 | ``roundabout`` | a roundabout's arms, turning shares and the exit each vehicle takes |
 | ``demand`` | vehicle types, named driver presets, the per-episode route file |
 | ``measures`` | pure tensor measures: TTC, near collision, headway, jerk, ... |
+| ``surrogates`` | one interval's surrogate safety measures (DRAC, MDRAC, headway, PET, TET/TIT) |
 | ``traffic`` | one interval of SUMO arrays -> ``traffic`` and the 13 features |
 | ``highway`` | ``SumoHighwayEnv``, the TorchRL env |
 

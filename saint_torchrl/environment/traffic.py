@@ -51,6 +51,7 @@ from saint_torchrl.environment import measures
 from saint_torchrl.environment.actions import MAX_GAP, MAX_TTC_THRESHOLD
 from saint_torchrl.environment.safety import SafetyThresholds
 from saint_torchrl.environment.sumo import IntervalRecord
+from saint_torchrl.environment.surrogates import SURROGATE_STEP_KEYS, SurrogateMeter, padded
 
 __all__ = [
     "DECISION_KEYS",
@@ -179,17 +180,6 @@ DECISION_FLOAT_KEYS = _schema_keys("decision", torch.float32)
 DECISION_COUNT_KEYS = _schema_keys("decision", torch.int64)
 
 
-# what a slot holds in the previous sub-step's row when it held no vehicle
-_FILL = dict(mainline=False, valid=False, leader_slot=-1, gap=np.inf, speed=0.0, leader_speed=0.0)
-
-
-def _padded(values: np.ndarray, slots: int, fill=0) -> np.ndarray:
-    """``values`` of the slots in use ([n]) padded with ``fill`` to all ``slots``."""
-    out = np.full(slots, fill, values.dtype)
-    out[: values.shape[0]] = values
-    return out
-
-
 def _in_order(values: dict, keys: tuple[str, ...], what: str) -> list:
     """``values`` listed in ``keys``' order; a key missing or extra is a bug, named here."""
     if len(values) != len(keys) or not all(key in values for key in keys):
@@ -282,10 +272,11 @@ class TrafficMeter:
     def __post_init__(self):
         self._last_accel: np.ndarray | None = None  # [S] the previous interval's end accelerations
         self._last_serial: np.ndarray | None = None  # [S] and whose they were
-        self._last_row: dict[str, np.ndarray] | None = None  # [S] each: the previous interval's last sub-step
+        self._surrogates = SurrogateMeter(self.decision_interval, self.thresholds)
 
     def reset(self) -> None:
-        self._last_accel = self._last_serial = self._last_row = None
+        self._last_accel = self._last_serial = None
+        self._surrogates.reset()
 
     def empty(self, steps: int, slots: int) -> TensorDict:
         """The ``traffic`` of a reset: no vehicle measured yet."""
@@ -321,7 +312,7 @@ class TrafficMeter:
         ttc = measures.time_to_collision(gap_m, speed, leader_speed)
         near = measures.near_collision(gap_m, speed, leader_speed, self.near_collision_gap) & valid
         leader_speed = np.where(np.isfinite(gap_m), leader_speed, np.float32(0))
-        safety = self._surrogates(record, n, valid, mainline, speed, accel, gap_m, leader_speed, ttc)
+        safety = self._surrogates.measure(record, valid, mainline, speed, accel, gap_m, leader_speed, ttc)
 
         serial = record.serial.copy()
         end_accel = np.full(slots, np.nan, np.float32)
@@ -341,7 +332,7 @@ class TrafficMeter:
             accel=accel,
             gap=gap_m,
             leader_speed=leader_speed,
-            **{key: safety[key] for key in ("drac", "mdrac", "time_headway", "post_encroachment_time")},
+            **{key: safety[key] for key in SURROGATE_STEP_KEYS},
         )
         step_flags = dict(near_collision=near, valid=valid, mainline=mainline)
         floats = np.empty((len(STEP_FLOAT_KEYS), steps, slots), np.float32)
@@ -388,7 +379,7 @@ class TrafficMeter:
             "vehicle": torch.from_numpy(serial),
             "jerk": torch.from_numpy(jerk),
             "jerk_valid": torch.from_numpy(jerk_valid),
-            **{key: torch.from_numpy(_padded(safety[key], slots)) for key in ("tet", "tit")},
+            **{key: torch.from_numpy(padded(safety[key], slots)) for key in ("tet", "tit")},
         }
         per_decision = {
             **dict(zip(DECISION_FLOAT_KEYS, floats_1.unbind(0))),
@@ -396,58 +387,14 @@ class TrafficMeter:
         }
         by_key = {**per_step, **per_slot, **per_decision}
         traffic = TensorDict({key: by_key[key] for key in TRAFFIC_SCHEMA}, batch_size=[])
-        observation = self._features(record, valid, mainline, speed, accel, gap_m, ttc_threshold, gap)
+        observation = self._features(
+            record, valid, mainline, speed, accel, gap_m, safety["time_headway"], ttc_threshold, gap
+        )
         return traffic, observation
 
-    def _surrogates(self, record, n, valid, mainline, speed, accel, gap_m, leader_speed, ttc) -> dict:
-        """The surrogate safety measures of the interval on the ``n`` slots in use (measures.*)."""
-        thresholds = self.thresholds
-        steps = speed.shape[0]
-        dt = np.float32(self.decision_interval / steps)
-        drac = measures.deceleration_rate_to_avoid_crash(gap_m, speed, leader_speed)
-        mdrac = measures.modified_drac(ttc, speed, leader_speed, thresholds.reaction_time)
-        exposed, shortfall = measures.ttc_exposure(ttc, thresholds.ttc_exposure)
-        exposed &= valid
-        headway = measures.time_headway(gap_m, speed)
-        # the previous interval's last sub-step, for a change of stream at this interval's first
-        slots = record.speed.shape[1]
-        row = self._last_row
-        if row is None:
-            row = dict(mainline=np.zeros(slots, bool), valid=np.zeros(slots, bool))
-            row.update(leader_slot=np.full(slots, -1, np.int32), gap=np.full(slots, np.inf, np.float32))
-            row.update(speed=np.zeros(slots, np.float32), leader_speed=np.zeros(slots, np.float32))
-            row.update(serial=np.full(slots, -1, np.int64))
-        same = (row["serial"][:n] == record.serial[:n]) & (record.serial[:n] >= 0)
-        leader_slot = np.where(valid, record.leader_slot[:, :n], np.int32(-1))
-        current = dict(
-            mainline=mainline, valid=valid, leader_slot=leader_slot, gap=gap_m, speed=speed, leader_speed=leader_speed
-        )
-        previous = {key: row[key][:n] for key in current}
-        previous["valid"] = previous["valid"] & same
-        pet = measures.post_encroachment_times(
-            *(np.concatenate([previous[key][None], current[key]]) for key in current)
-        )
-        self._last_row = {
-            key: _padded(values[-1], slots, row[key].dtype.type(_FILL[key])) for key, values in current.items()
-        }
-        self._last_row["serial"] = record.serial.copy()
-        return dict(
-            drac=drac,
-            mdrac=mdrac,
-            time_headway=headway,
-            post_encroachment_time=pet,
-            tet=exposed.sum(0).astype(np.float32) * dt,
-            tit=(shortfall * exposed).sum(0, dtype=np.float32) * dt,
-            drac_exceedances=np.count_nonzero(valid & (drac > thresholds.drac)),
-            mdrac_exceedances=np.count_nonzero(valid & (mdrac > thresholds.mdrac)),
-            hard_brakings=np.count_nonzero(valid & measures.hard_braking(accel, thresholds.hard_braking)),
-            pet_conflicts=np.count_nonzero(pet < thresholds.pet),
-        )
-
-    def _features(self, record, valid, mainline, speed, accel, gap_m, ttc_threshold, gap) -> torch.Tensor:
+    def _features(self, record, valid, mainline, speed, accel, gap_m, headway, ttc_threshold, gap) -> torch.Tensor:
         end_valid, end_mainline = valid[-1], mainline[-1]
         end_non_mainline = end_valid & ~end_mainline
-        headway = measures.time_headway(gap_m, speed)
         has_headway = valid & np.isfinite(headway)
         headway = np.minimum(headway, np.float32(HEADWAY_CAP))
         end_gaps = gap_m[-1][end_valid]

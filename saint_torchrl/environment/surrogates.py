@@ -52,7 +52,7 @@ class SurrogateMeter:
         >>> leader_speed = np.array([[0.0, 16.0]] * 2, np.float32)
         >>> ttc = measures.time_to_collision(gap, speed, leader_speed)  # 1 s for slot 1
         >>> out = SurrogateMeter(1.0).measure(record, valid, valid, speed, speed * 0, gap, leader_speed, ttc)
-        >>> out["drac"][0].tolist(), out["tet"].tolist(), out["mdrac_exceedances"]
+        >>> out["drac"][0].tolist(), out["tet"].tolist(), int(out["mdrac_exceedances"])
         ([0.0, 2.0], [0.0, 1.0], 2)
     """
 

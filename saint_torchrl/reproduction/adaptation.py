@@ -110,6 +110,15 @@ def entropy(labels: Sequence | np.ndarray, *, corrected: bool = True) -> float:
     return h + (occupied - 1) / (2 * len(codes) * _LN2) if corrected else h
 
 
+def _prepared(x: Sequence | np.ndarray, actions: Sequence | np.ndarray) -> tuple:
+    """The codes of ``x`` and ``actions``, their numbers of labels and marginal entropies: :func:`_mi`'s arguments."""
+    (xc, kx), (yc, ky) = _codes(x, "x"), _codes(actions, "actions")
+    if len(xc) != len(yc):
+        raise ValueError(f"x and actions must have the same length, got {len(xc)} and {len(yc)}")
+    hx, hy = _entropy_of_counts(np.bincount(xc, minlength=kx)), _entropy_of_counts(np.bincount(yc, minlength=ky))
+    return xc, kx, yc, ky, hx, hy
+
+
 def _mi(x: np.ndarray, kx: int, y: np.ndarray, ky: int, hx: tuple[float, int], hy: tuple[float, int]) -> tuple:
     """(Miller-Madow MI, plug-in MI) in bits of codes ``x``, ``y`` whose marginal entropies are ``hx``, ``hy``."""
     hxy, kxy = _entropy_of_counts(np.bincount(x * ky + y, minlength=kx * ky))
@@ -126,11 +135,7 @@ def mutual_information(x: Sequence | np.ndarray, actions: Sequence | np.ndarray,
         >>> mutual_information([0, 1, 0, 1], [5, 5, 5, 5])
         0.0
     """
-    (xc, kx), (yc, ky) = _codes(x, "x"), _codes(actions, "actions")
-    if len(xc) != len(yc):
-        raise ValueError(f"x and actions must have the same length, got {len(xc)} and {len(yc)}")
-    hx, hy = _entropy_of_counts(np.bincount(xc, minlength=kx)), _entropy_of_counts(np.bincount(yc, minlength=ky))
-    corrected_mi, plugin = _mi(xc, kx, yc, ky, hx, hy)
+    corrected_mi, plugin = _mi(*_prepared(x, actions))
     return float(corrected_mi if corrected else plugin) + 0.0
 
 
@@ -212,11 +217,8 @@ def mutual_information_test(
     """
     if isinstance(permutations, bool) or not isinstance(permutations, (int, np.integer)) or permutations < 1:
         raise ValueError(f"permutations must be an integer >= 1, got {permutations!r}")
-    (xc, kx), (yc, ky) = _codes(x, "x"), _codes(actions, "actions")
-    if len(xc) != len(yc):
-        raise ValueError(f"x and actions must have the same length, got {len(xc)} and {len(yc)}")
+    xc, kx, yc, ky, hx, hy = _prepared(x, actions)
     rows = None if groups is None else _group_rows(groups, len(xc))
-    hx, hy = _entropy_of_counts(np.bincount(xc, minlength=kx)), _entropy_of_counts(np.bincount(yc, minlength=ky))
     observed, plugin = _mi(xc, kx, yc, ky, hx, hy)
     rng = np.random.default_rng(seed)
     null = np.empty(permutations)

@@ -27,6 +27,7 @@ from saint_torchrl.reproduction.markdown_blocks import write_block  # torch-free
 class Config:
     results: str = "docs/reproduction-at-speed"  # a finished sweep's out_dir (results.jsonl, run_info.json)
     markdown: str = "docs/guide/safety.md"  # the page whose blocks are filled
+    runs: int | None = None  # runs per point (default: the sweep's, from run_info.json)
     experiments: tuple[str, ...] = ("penetration_on",)  # the sweep's experiments to report, one pair of blocks each
     block_prefix: tuple[str, ...] = ("onramp",)  # per experiment, its blocks' prefix (PREFIX-measures, PREFIX-versus)
     methods: tuple[str, ...] = ("base", "zhu", "saint", "ablation_trained")  # the methods of the measures table
@@ -45,7 +46,7 @@ def main(cfg: Config) -> None:
     from saint_torchrl.reproduction.claims_report import claim_points, sweep_plan
 
     results = Path(cfg.results)
-    points, _ = claim_points(sweep_plan(results), results)
+    points, _ = claim_points(sweep_plan(results, cfg.runs), results)
     for i, (experiment, prefix) in enumerate(zip(cfg.experiments, cfg.block_prefix)):
         if experiment not in points or not points[experiment]:
             raise ValueError(f"experiments: {experiment!r} has no runs in {results} (it has {sorted(points)})")

@@ -18,6 +18,10 @@ It imports the environment and method layers; the recipes import it.
 | ``claims`` | the paper's claims as data, our number and verdict for each |
 | ``claims_report`` | every claim judged over a sweep's results, the claims table, the tally |
 | ``readings_matrix`` | the central claims' verdicts under each committed sweep's readings |
+| ``safety_report`` | safety at speed: the surrogate measures per method, one method against another, a figure |
+| ``power`` | what settling a gain would take: variance components, power, the cheapest design |
+| ``adaptation`` | how much trained agents adapt: the modal action's share, I(traffic; action) with a null |
+| ``markdown_blocks`` | the generated blocks of a Markdown page, replaced in place (torch-free) |
 | ``figures`` | one PNG per paper figure, latency CDF, space-time diagram |
 | ``trajectories`` | per-vehicle mainline positions over an episode |
 | ``studies`` | what the no-learning studies share: worker episodes, rows in a CSV |

@@ -5,9 +5,10 @@
 
 Reads the sweep's runs (no simulation; the sweep must have the surrogate measures, i.e. be
 run since they exist: ``recipes/evaluate.py`` writes them in every row). For each experiment
-it fills two blocks of the Markdown page: ``<!-- PREFIX-measures:begin -->`` (each measure's
-mean per run and 95 % CI per method and point) and ``<!-- PREFIX-versus:begin -->`` (the
-paired gain of ``--method`` over ``--versus`` on every measure and point: positive = safer),
+it fills three blocks of the Markdown page: ``<!-- PREFIX-shares:begin -->`` (what each
+measure sees: its share at speed), ``<!-- PREFIX-measures:begin -->`` (each measure's mean
+per run and 95 % CI per method and point) and ``<!-- PREFIX-versus:begin -->`` (the paired
+gain of ``--method`` over ``--versus`` on every measure and point: positive = safer),
 writes the figure of the measures' distributions and prints where, if anywhere, the method
 is safer.
 """
@@ -57,6 +58,10 @@ def main(cfg: Config) -> None:
         versus = safety_report.comparison_table(comparisons)
         write_block(cfg.markdown, f"{prefix}-measures", measures)
         write_block(cfg.markdown, f"{prefix}-versus", versus)
+        xs_found = sorted({x for x, _ in found})
+        cells = [(xs_found[0], "base")] + [(x, m) for x in cfg.figure_points for m in (cfg.versus, cfg.method)]
+        shares = safety_report.speed_shares(found, [c for c in cells if c in found])
+        write_block(cfg.markdown, f"{prefix}-shares", shares)
         figure = Path(cfg.figure) if i == 0 else Path(cfg.figure).with_name(f"{Path(cfg.figure).stem}_{prefix}.png")
         xs = [x for x in cfg.figure_points if any(px == x for px, _ in found)]
         safety_report.plot_distributions(found, methods, xs, figure)

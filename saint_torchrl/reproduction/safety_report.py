@@ -32,7 +32,19 @@ __all__ = [
     "measures_table",
     "plot_distributions",
     "safer_somewhere",
+    "speed_shares",
 ]
+
+# the measures split by the vehicle's speed (evaluation.SURROGATE_METRICS and the near-collision events)
+SPLIT_MEASURES = {
+    "near_collision_events": "near collisions (the paper's count)",
+    "tet": "TET (TTC <= 1.5 s)",
+    "tit": "TIT",
+    "drac_events": "DRAC > 3 m/s²",
+    "mdrac_events": "MDRAC > 3.4 m/s²",
+    "hard_braking_events": "hard braking > 3 m/s²",
+    "pet_conflicts": "PET < 2 s",
+}
 
 # metric -> (label, unit): the surrogate measures at speed first, then the paper's count and TIT in all
 SAFETY_MEASURES_AT_SPEED = {
@@ -46,6 +58,27 @@ SAFETY_MEASURES_AT_SPEED = {
     "tit": ("TIT, all speeds", "s²"),
     "near_collision_events": ("near collisions (the paper's count)", "events"),
 }
+
+
+def speed_shares(
+    points: Points, cells: Sequence[tuple[float, str]], measures: Sequence[str] = tuple(SPLIT_MEASURES)
+) -> str:
+    """Markdown: what each measure sees: the share of its total (over all runs of a point) at speed (>= 5 m/s).
+
+    Args:
+        cells: the (x, method) points of the columns.
+    """
+    head = "| measure | " + " | ".join(f"{method_style(m)[0]} at {x:g}" for x, m in cells) + " |"
+    lines = [head, "|---|" + "---|" * len(cells)]
+    for metric in _measures_in(points, [m for m in measures if m in SPLIT_MEASURES]):
+        shares = []
+        for cell in cells:
+            rows = points.get(cell, [])
+            total = sum(row[metric] for row in rows)
+            fast = sum(row[f"{metric}_at_speed"] for row in rows)
+            shares.append(f"{100 * fast / total:.1f} % of {total / len(rows):.4g}" if total else "— (none)")
+        lines.append(f"| {SPLIT_MEASURES[metric]} | " + " | ".join(shares) + " |")
+    return "\n".join(lines)
 
 
 def _measures_in(points: Points, measures: Sequence[str]) -> list[str]:
@@ -150,7 +183,7 @@ def plot_distributions(
 ) -> Path:
     """Box plots of each measure's per-run values, a panel per measure, a box per method and point."""
     measures = _measures_in(points, measures)
-    figure = Figure(figsize=(4.2 * len(measures), 3.6), layout="constrained")
+    figure = Figure(figsize=(4.2 * len(measures), 4.0), layout="constrained")
     axes = figure.subplots(1, len(measures), squeeze=False)[0]
     width = 0.8 / len(methods)
     for ax, metric in zip(axes, measures):
@@ -178,7 +211,8 @@ def plot_distributions(
         ax.set_xlabel(xlabel)
         ax.set_title(label, fontsize=10)
         ax.set_ylabel(f"per 7-min run ({unit})")
-    axes[0].legend(fontsize=8)
+    handles, labels = axes[0].get_legend_handles_labels()
+    figure.legend(handles, labels, loc="outside lower center", ncol=len(labels), fontsize=8)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(path, dpi=110)

@@ -64,3 +64,19 @@ def test_blocks_are_replaced_in_place_and_a_missing_one_is_named(tmp_path):
     assert read_block(page.read_text(), "t") == "| a |\n| b |"
     with pytest.raises(ValueError, match=r"page.md has no <!-- other:begin --> \.\.\. <!-- other:end --> block"):
         replace_block(page.read_text(), "other", "x", page)
+
+
+def test_the_speed_shares_say_what_each_measure_sees():
+    def row(seed, total, fast):
+        return {
+            "seed": seed,
+            "checkpoint": "a",
+            "tit": total,
+            "tit_at_speed": fast,
+            "pet_conflicts": 0.0,
+            "pet_conflicts_at_speed": 0.0,
+        }
+
+    points = {(0.0, "base"): [row(0, 100.0, 1.0), row(1, 300.0, 3.0)]}
+    table = safety_report.speed_shares(points, [(0.0, "base")])
+    assert "| TIT | 1.0 % of 200 |" in table and "| PET < 2 s | — (none) |" in table

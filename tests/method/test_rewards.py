@@ -214,8 +214,9 @@ def test_the_reward_thresholds_the_measure_it_is_given():
     flipped = reward(TTCReward(alpha=(1, 2, 0), reading="instantaneous", measure=above), td, next_td)
     assert flipped == 0.0
     assert reward(TTCReward(alpha=(1, 2, 0), reading="instantaneous"), td, next_td) == pytest.approx(-6.0)
-    with pytest.raises(ValueError, match="measure must be one of"):
-        TTCReward(measure="drac")
+    with pytest.raises(ValueError, match="measure must be one of time_to_collision, drac.*got 'ttc'"):
+        TTCReward(measure="ttc")
+    assert TTCReward(measure="drac").measure.symbol == "DRAC"  # the registered measures, by name
 
 
 def test_the_segment_delay_reading_of_r_e_sees_the_ramp_queue():

@@ -121,9 +121,15 @@ class SurrogateMeter:
         )
         previous = {key: row[key][:n] for key in current}
         previous["valid"] = previous["valid"] & same
-        pet = measures.post_encroachment_times(
-            *(np.concatenate([previous[key][None], current[key]]) for key in current)
-        )
+        # most intervals see no change of stream: then there is no PET to look for
+        first = previous["valid"] & valid[0] & (previous["mainline"] != mainline[0])
+        later = valid[1:] & valid[:-1] & (mainline[1:] != mainline[:-1])
+        if first.any() or later.any():
+            pet = measures.post_encroachment_times(
+                *(np.concatenate([previous[key][None], current[key]]) for key in current)
+            )
+        else:
+            pet = np.full(speed.shape, np.inf, np.float32)
         self._last_row = {
             key: padded(values[-1], slots, row[key].dtype.type(_FILL[key])) for key, values in current.items()
         }

@@ -197,11 +197,11 @@ def deceleration_rate_to_avoid_crash(gap: Array, follower_speed: Array, leader_s
     closing = follower_speed - leader_speed
     defined = (closing > 0) & xp.isfinite(gap)
     overlap = defined & (gap <= 0)
-    if xp is np:  # the env's path: divide only where defined (a third of the time of the masked form)
+    if xp is np:  # the env's path: divide only where defined (fewer passes than the masked form)
         drac = np.zeros_like(gap)
         np.divide(0.5 * closing * closing, gap, out=drac, where=defined & ~overlap)
         drac[overlap] = np.inf
-        return drac
+        return drac  # pyright: ignore[reportReturnType]  (numpy in, numpy out)
     drac = 0.5 * closing * closing / xp.where(defined & ~overlap, gap, xp.ones_like(gap))
     return xp.where(overlap, xp.full_like(drac, float("inf")), xp.where(defined, drac, xp.zeros_like(drac)))
 
@@ -230,7 +230,7 @@ def modified_drac(ttc: Array, follower_speed: Array, leader_speed: Array, reacti
         mdrac = np.zeros_like(ttc)
         np.divide(0.5 * closing, ttc - reaction_time, out=mdrac, where=defined & ~late)
         mdrac[late] = np.inf
-        return mdrac
+        return mdrac  # pyright: ignore[reportReturnType]  (numpy in, numpy out)
     mdrac = 0.5 * closing / xp.where(defined & ~late, ttc - reaction_time, xp.ones_like(ttc))
     return xp.where(late, xp.full_like(mdrac, float("inf")), xp.where(defined, mdrac, xp.zeros_like(mdrac)))
 

@@ -296,10 +296,14 @@ def post_encroachment_times(
     The PET of the event is the smallest of these (+inf where no partner moves towards it).
 
     Args:
-        mainline, valid: [K + 1, S] booleans; row 0 is the sub-step before the interval (the
-            previous interval's last, invalid where the slot's vehicle changed).
+        mainline: [K + 1, S] booleans, the vehicle on a mainline lane; row 0 is the sub-step
+            before the interval (the previous interval's last).
+        valid: [K + 1, S] booleans, the slot holds a vehicle (row 0: invalid where the slot's
+            vehicle changed since).
         leader_slot: [K + 1, S] the slot of each vehicle's leader (-1: none).
-        gap, speed, leader_speed: [K + 1, S] float32, as in the ``traffic``.
+        gap: [K + 1, S] float32, m, the bumper gap to the leader (+inf: none).
+        speed: [K + 1, S] float32, m/s.
+        leader_speed: [K + 1, S] float32, m/s.
 
     Returns:
         [K, S] float32: the PET in s at the sub-step and slot of the vehicle that changed, +inf elsewhere.

@@ -107,6 +107,7 @@ def _block(document: str, name: str) -> str:
 
 # REPRODUCTION.md's claims blocks and the committed sweeps they come from
 COMMITTED_SWEEPS = {
+    "claims-at-speed": "docs/reproduction-at-speed",
     "claims-fidelity": "docs/reproduction-fidelity",
     "claims": "docs/reproduction-paper-regime",
     "claims-instantaneous": "docs/reproduction-paper-regime-instantaneous",

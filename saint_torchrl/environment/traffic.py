@@ -190,7 +190,7 @@ def _in_order(values: dict, keys: tuple[str, ...], what: str) -> list:
 class TrafficSummary(Transform):
     """Keeps only the per-decision scalars of ``traffic`` (counts, mean speed, ...): what learners may see.
 
-    The per-vehicle, per-sub-step tensors (``[K, S]`` and ``[S]``, 122 KiB a decision at
+    The per-vehicle, per-sub-step tensors (``[K, S]`` and ``[S]``, 206 KiB a decision at
     the default 512 slots) are what reward transforms read; a replay buffer or a
     pipe has no use for them. Place this transform after the rewards:
     :func:`~saint_torchrl.method.training.make_env` does unless ``keep_traffic=True``.

@@ -113,7 +113,7 @@ def make_env(
         keep_traffic: keep the per-vehicle ``traffic`` tensors after the rewards (for
             metrics that need them, e.g. near-collision events). By default only the
             per-decision scalars remain (:class:`~saint_torchrl.environment.traffic.TrafficSummary`),
-            so collectors, pipes and replay buffers never carry the 122 KiB a decision.
+            so collectors, pipes and replay buffers never carry the 206 KiB a decision.
         **env_kwargs: passed to :class:`SumoHighwayEnv` (scenario, penetration_rate, ...).
 
     Examples:

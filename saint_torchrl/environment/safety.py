@@ -215,24 +215,22 @@ class SafetyThresholds:
     hard_braking: float = 3.0
 
     def __post_init__(self):
+        # field -> (unit, low, high, whether low itself is allowed): a reaction time of 0 is a reading
         ranges = dict(
-            ttc_exposure=("s", 0.0, 60.0),
-            drac=("m/s^2", 0.0, 100.0),
-            mdrac=("m/s^2", 0.0, 100.0),
-            reaction_time=("s", 0.0, 10.0),
-            pet=("s", 0.0, 60.0),
-            hard_braking=("m/s^2", 0.0, 100.0),
+            ttc_exposure=("s", 0.0, 60.0, False),
+            drac=("m/s^2", 0.0, 100.0, False),
+            mdrac=("m/s^2", 0.0, 100.0, False),
+            reaction_time=("s", 0.0, 10.0, True),
+            pet=("s", 0.0, 60.0, False),
+            hard_braking=("m/s^2", 0.0, 100.0, False),
         )
-        for field, (unit, low, high) in ranges.items():
+        for field, (unit, low, high, closed) in ranges.items():
             value = getattr(self, field)
-            inside = isinstance(value, (int, float)) and not isinstance(value, bool) and low < value <= high
-            if field == "reaction_time":
-                inside = isinstance(value, (int, float)) and not isinstance(value, bool) and low <= value <= high
-            if not inside:
-                bracket = "[" if field == "reaction_time" else "("
+            number = isinstance(value, (int, float)) and not isinstance(value, bool)
+            if not (number and (low <= value if closed else low < value) and value <= high):
                 raise ValueError(
-                    f"safety_thresholds.{field} must be a number of {unit} in {bracket}{low:g}, {high:g}], "
-                    f"got {value!r}"
+                    f"safety_thresholds.{field} must be a number of {unit} in {'[' if closed else '('}{low:g}, "
+                    f"{high:g}], got {value!r}"
                 )
 
 

@@ -343,6 +343,7 @@ class _SurrogateTally:
         t = self.thresholds
         valid = traffic["valid"]
         dt = self.interval / valid.shape[0]
+        # per sub-step, not the env's per-vehicle tet/tit: the split by speed needs each sub-step's speed
         exposed, shortfall = measures.ttc_exposure(traffic["time_to_collision"], t.ttc_exposure)
         exposed = exposed & valid
         self._add("tet", exposed.to(torch.float64) * dt, traffic)

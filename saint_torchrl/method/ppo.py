@@ -38,7 +38,7 @@ from saint_torchrl.method.settings import (  # PPOConfig, PPOSettings: torch-fre
     PPOSettings,
     held_threshold,
 )
-from saint_torchrl.method.training import Agents, ttc_periods
+from saint_torchrl.method.training import Agents, load_optimizer_state, make_adam, ttc_periods
 
 __all__ = ["PPOConfig", "PPOLearner", "PPOSettings", "make_ppo_agents", "ppo_update", "train_ppo"]
 
@@ -61,7 +61,7 @@ class PPOLearner:
 
     def load_state_dict(self, state: dict) -> None:
         self.loss.load_state_dict(state["loss"])
-        self.optimizer.load_state_dict(state["optimizer"])
+        load_optimizer_state(self.optimizer, state["optimizer"])
 
 
 def _mlp(outputs: int, hidden: int) -> nn.Sequential:
@@ -70,7 +70,9 @@ def _mlp(outputs: int, hidden: int) -> nn.Sequential:
     )
 
 
-def _learner(agent: str, n_actions: int, observation_key, settings: PPOSettings, *, gamma: float) -> PPOLearner:
+def _learner(
+    agent: str, n_actions: int, observation_key, settings: PPOSettings, *, gamma: float, fused: bool = False
+) -> PPOLearner:
     """One agent's PPO learner; ``gamma`` is the agent's own (the TTC agent's spans its period)."""
     network = _mlp(n_actions, settings.hidden)
     logits = TensorDictModule(network, in_keys=[observation_key], out_keys=[(agent, "logits")])
@@ -102,7 +104,7 @@ def _learner(agent: str, n_actions: int, observation_key, settings: PPOSettings,
         terminated="terminated",
     )
     loss.make_value_estimator(gamma=gamma, lmbda=settings.lmbda)
-    optimizer = torch.optim.Adam(loss.parameters(), lr=settings.lr)
+    optimizer = make_adam(loss.parameters(), settings.lr, fused=fused)
     return PPOLearner(network, actor, critic, loss, optimizer)
 
 
@@ -113,6 +115,7 @@ def make_ppo_agents(
     ttc_period: int = TTC_PERIOD,
     zhu_threshold: float = ZHU_TTC_THRESHOLD,
     ablation_threshold: float = ABLATION_TTC_THRESHOLD,
+    fused_adam: bool = False,
 ) -> Agents:
     """SAINT-ACC's TTC and ACC agents (or one ACC agent under a constant TTC*) as PPO learners.
 
@@ -123,6 +126,8 @@ def make_ppo_agents(
         ttc_period: the TTC agent decides every this many ACC decisions.
         zhu_threshold: s, Zhu's fixed TTC*.
         ablation_threshold: s, the fixed TTC* of ``ablation_trained``.
+        fused_adam: the optimisers' fused Adam kernel (:func:`~saint_torchrl.method.training.make_adam`;
+            not the same bits).
 
     Examples:
         >>> from tensordict import TensorDict
@@ -132,12 +137,12 @@ def make_ppo_agents(
         (['acc', 'ttc'], torch.Size([]))
     """
     threshold = held_threshold(method, zhu_threshold=zhu_threshold, ablation_threshold=ablation_threshold)
-    acc = _learner("acc", GAP_ACTIONS, ACC_OBSERVATION_KEY, settings, gamma=settings.gamma)
+    acc = _learner("acc", GAP_ACTIONS, ACC_OBSERVATION_KEY, settings, gamma=settings.gamma, fused=fused_adam)
     if threshold is not None:
         policy = make_hierarchical_policy(acc.actor, constant_threshold=threshold)
         return Agents({"acc": acc}, policy, GreedyDecision(acc.network, constant_threshold=threshold))
     # one TTC step spans ttc_period ACC steps: it discounts by gamma^K
-    ttc = _learner("ttc", TTC_ACTIONS, "observation", settings, gamma=settings.gamma**ttc_period)
+    ttc = _learner("ttc", TTC_ACTIONS, "observation", settings, gamma=settings.gamma**ttc_period, fused=fused_adam)
     policy = make_hierarchical_policy(acc.actor, ttc.actor, ttc_period=ttc_period)
     # the mode of a categorical is the argmax of its logits: the fused greedy decision applies
     greedy = GreedyDecision(acc.network, ttc.network) if ttc_period == 1 else policy
@@ -172,19 +177,22 @@ def ppo_update(learner: PPOLearner, steps: TensorDictBase, settings: PPOSettings
             steps, params=learner.loss.critic_network_params, target_params=learner.loss.target_critic_network_params
         )
     flat = steps.reshape(-1)
-    sums = dict.fromkeys(LOSS_TERMS, 0.0)
-    updates = 0
+    parameters = list(learner.loss.parameters())
+    logged: list[torch.Tensor] = []  # each step's terms, read once after the epochs (no sync per step)
     for _ in range(settings.epochs):
         for indices in torch.randperm(flat.numel()).split(settings.minibatch_size):
             terms = learner.loss(flat[indices])
             loss = terms["loss_objective"] + terms["loss_critic"] + terms["loss_entropy"]
             learner.optimizer.zero_grad()
             loss.backward()
-            torch.nn.utils.clip_grad_norm_(learner.loss.parameters(), settings.max_grad_norm)
+            torch.nn.utils.clip_grad_norm_(parameters, settings.max_grad_norm)
             learner.optimizer.step()
-            for key in LOSS_TERMS:
-                sums[key] += terms[key].item()
-            updates += 1
+            logged.append(torch.stack([terms[key].detach() for key in LOSS_TERMS]))
+    updates = len(logged)
+    sums = dict.fromkeys(LOSS_TERMS, 0.0)
+    for values in torch.stack(logged).tolist():  # summed in the order, and as Python floats, as before
+        for key, value in zip(LOSS_TERMS, values):
+            sums[key] += value
     entropy = -sums["loss_entropy"] / updates / settings.entropy_coef if settings.entropy_coef else float("nan")
     return {"loss": sum(sums.values()) / updates, "loss_critic": sums["loss_critic"] / updates, "entropy": entropy}
 
@@ -200,7 +208,7 @@ def train_ppo(cfg: PPOConfig, progress: ProgressFactory | None = None) -> dict:
         progress: makes the progress bar (e.g. ``tqdm``), shown when ``cfg.progress``.
     """
     run = TrainingRun(cfg, progress)  # seeds torch, checks the env's arguments, makes the run folder
-    agents = make_ppo_agents(cfg.method, cfg.agent, **cfg.hierarchy())
+    agents = make_ppo_agents(cfg.method, cfg.agent, **cfg.hierarchy(), fused_adam=cfg.fused_adam)
     state = run.resume()
     if state is not None:
         agents.load_state_dict(state["agents"])

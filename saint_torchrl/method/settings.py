@@ -113,6 +113,7 @@ SETTINGS_BEFORE_THEY_EXISTED = {
     "efficiency": "mainline_speed",
     "zhu_collision_penalty": 0.0,
     "trained_ablation": False,  # SweepPlan: sweeps before the trained ablation evaluated none
+    "fused_adam": False,  # every run before it was a setting used Adam's unfused implementation
 }
 
 
@@ -210,6 +211,7 @@ class RunConfig:
     resume: bool = False  # go on from out_dir's checkpoint.pt
     progress: bool = True  # show a progress bar (drawn by the recipe, through train's progress)
     torch_threads: int = 1  # tiny MLPs: more threads only contend with SUMO for cores
+    fused_adam: bool = False  # Adam's fused kernel: faster updates, not the default's bits (docs/guide/speed.md)
 
     algorithm: ClassVar[str] = "dqn"  # what trains the run: its saved config's "algorithm" (load_agents rebuilds it)
     run_prefix: ClassVar[str] = ""  # the run folder's prefix (runs/<prefix>-<method>-...): none for DQN runs

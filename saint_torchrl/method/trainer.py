@@ -16,7 +16,13 @@ from __future__ import annotations
 from saint_torchrl.method.agents import acc_next_observation
 from saint_torchrl.method.runs import ProgressBar, ProgressFactory, TrainingRun
 from saint_torchrl.method.settings import TrainConfig  # torch-free, for the recipes' --help; re-exported here
-from saint_torchrl.method.training import TRANSITION_KEYS, make_agents, make_replay_buffer, ttc_transitions
+from saint_torchrl.method.training import (
+    TRANSITION_KEYS,
+    DQNUpdate,
+    make_agents,
+    make_replay_buffer,
+    ttc_transitions,
+)
 
 __all__ = ["ProgressBar", "ProgressFactory", "TrainConfig", "train"]
 
@@ -29,7 +35,7 @@ def train(cfg: TrainConfig, progress: ProgressFactory | None = None) -> dict:
         progress: makes the progress bar (e.g. ``tqdm``), shown when ``cfg.progress``.
     """
     run = TrainingRun(cfg, progress)  # seeds torch, checks the env's arguments, makes the run folder
-    agents = make_agents(cfg.method, cfg.agent, **cfg.hierarchy())
+    agents = make_agents(cfg.method, cfg.agent, **cfg.hierarchy(), fused_adam=cfg.fused_adam)
     buffers = {name: make_replay_buffer(cfg.agent.buffer_size, cfg.agent.batch_size) for name in agents}
     updates_owed = 0.0
     state = run.resume()
@@ -48,6 +54,8 @@ def train(cfg: TrainConfig, progress: ProgressFactory | None = None) -> dict:
 
     if run.remaining <= 0:
         return run.done_summary()
+    # each agent's loop of sample, DQNLoss, backward, Adam step, with the same arithmetic and less around it
+    update = DQNUpdate(agents, buffers)
     for data in run.batches(agents.policy):
         metrics = run.traffic_metrics(data)
         data = data.exclude("traffic", ("next", "traffic"))
@@ -58,15 +66,11 @@ def train(cfg: TrainConfig, progress: ProgressFactory | None = None) -> dict:
 
         if len(buffers["acc"]) >= cfg.warmup_frames:  # no backlog of updates from the warm-up
             updates_owed += cfg.updates_per_frame * data.numel()
-        losses: dict[str, list[float]] = {name: [] for name in buffers}
-        while updates_owed >= 1:
+        steps = 0
+        while updates_owed >= 1:  # counted down as ever: a resumed run's fraction of an update owed is the same
             updates_owed -= 1
-            for name, learner in agents.items():
-                loss = learner.loss(buffers[name].sample())["loss"]
-                learner.optimizer.zero_grad()
-                loss.backward()
-                learner.optimizer.step()
-                losses[name].append(loss.item())
+            steps += 1
+        losses = update(steps)  # per agent (in the order they update and draw their samples), per step
         for name, learner in agents.items():
             # epsilon decays per decision of that agent: the TTC agent decides every ttc_period
             learner.explore.step(data.numel() // (cfg.ttc_period if name == "ttc" else 1))

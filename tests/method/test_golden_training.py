@@ -68,9 +68,10 @@ def flatten(state, prefix: str = "") -> dict:
 def losses(run_dir: Path) -> dict[str, list[str]]:
     """The logged loss values, as the csv has them."""
     out = {}
-    for path in sorted((run_dir / "csv").rglob("*loss*.csv")):
+    scalars = run_dir / "csv" / run_dir.name / "scalars"
+    for path in sorted(scalars.rglob("*loss*.csv")):
         with path.open() as file:
-            out[str(path.relative_to(run_dir / "csv" / run_dir.name / "scalars"))] = [row[1] for row in csv.reader(file)]
+            out[str(path.relative_to(scalars))] = [row[1] for row in csv.reader(file)]
     return out
 
 

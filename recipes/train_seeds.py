@@ -5,6 +5,7 @@
     python recipes/train_seeds.py --scenarios onramp --seeds 0 1   # a part of it
     python recipes/train_seeds.py --scenarios roundabout           # the roundabout's agents (section 4.1)
     python recipes/train_seeds.py --total-frames 2000 --runs-dir runs/try --policy-dir runs/try/policies
+    python recipes/train_seeds.py --fused-adam --runs-dir runs/fused --policy-dir runs/fused/policies
 
 Each training is ``saint_torchrl.method.train`` with the paper's defaults (and this
 config's driver and R_TTC reading) in ``<runs-dir>/<method>-<scenario>-s<seed>``. Run the
@@ -47,6 +48,7 @@ class Config:
     ttc_reading: str = DEFAULT_TTC_READING  # what one FP / FN of R_TTC is (docs/ttc_readings.md)
     runs_dir: str = "runs/seeds"  # holds <driver>-<reading>/<method>-<scenario>-s<seed>/ (logs, checkpoints)
     policy_dir: str = ""  # where finished policies and summaries go; empty: docs/results/<driver>-<reading>
+    fused_adam: bool = False  # Adam's fused kernel (TrainConfig.fused_adam: faster, not the default's bits)
 
 
 def configs(cfg: Config) -> list[TrainConfig]:
@@ -66,6 +68,7 @@ def configs(cfg: Config) -> list[TrainConfig]:
                     out_dir=str(Path(cfg.runs_dir) / f"{cfg.driver}-{cfg.ttc_reading}" / name),
                     logger="csv",
                     progress=False,
+                    fused_adam=cfg.fused_adam,
                 )
                 run.validate()  # every training's settings are checked before any starts
                 runs.append(run)

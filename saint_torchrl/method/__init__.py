@@ -7,7 +7,7 @@ It imports the environment layer and nothing above it.
 | ``rewards`` | reward transforms ``TTCReward``, ``ACCReward``, ``ZhuReward`` and their shared terms |
 | ``ttc_readings`` | what one FP / FN of R_TTC is: the readings as pure tensor functions |
 | ``agents`` | Table 1 Q-networks, e-greedy schedule, the hierarchical policy, constant TTC*, TTC hold |
-| ``training`` | builders: env + rewards, ``Learner`` per agent, replay buffers, Adam; ``DQNUpdate``, a batch's DQN steps |
+| ``training`` | builders: env + rewards, ``Learner`` per agent, replay buffers, Adam, ``DQNUpdate`` |
 | ``checkpoints`` | trained runs on disk: checkpoints, policy files, the agents rebuilt |
 | ``algorithms`` | the algorithm dispatch: ``"dqn"`` / ``"ppo"`` to their agent builders and settings |
 | ``runs`` | ``TrainingRun``: collector, worker seeding, logs, checkpoints, resume, policy file |

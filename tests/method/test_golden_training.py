@@ -11,7 +11,7 @@ them, key by key.
 They were taken with the default settings at the commit before the update was made cheaper
 (issue 28), on x86-64 with torch's CPU build: floating-point results may differ on another
 instruction set, so a mismatch on a new platform is first a question of the platform
-(``test_the_cheap_update_is_the_reference_update`` in ``test_training.py`` compares two code
+(``test_the_cheap_update_is_the_reference_update`` in ``test_update.py`` compares the two code
 paths in one process and holds everywhere). Regenerate on purpose with
 ``SAINT_TORCHRL_UPDATE_GOLDEN=1 python -m pytest tests/method/test_golden_training.py`` and say
 in ``CHANGELOG.md`` why the training moved.

@@ -294,9 +294,13 @@ class DQNUpdate:
     def __init__(self, agents: Mapping[str, Learner], buffers: Mapping[str, TensorDictReplayBuffer]):
         self.agents = dict(agents)
         self.buffers = {name: buffers[name] for name in self.agents}
+        self.batch_sizes: dict[str, int] = {}
         for name, buffer in self.buffers.items():
-            if type(buffer.sampler) is not RandomSampler or buffer.storage.ndim != 1:
-                raise ValueError(f"buffers[{name!r}] must sample uniformly from a flat storage (make_replay_buffer)")
+            if type(buffer.sampler) is not RandomSampler or buffer.storage.ndim != 1 or buffer.batch_size is None:
+                raise ValueError(
+                    f"buffers[{name!r}] must sample batches uniformly from a flat storage (make_replay_buffer)"
+                )
+            self.batch_sizes[name] = buffer.batch_size
         self.keys = {}
         for name, learner in self.agents.items():
             estimator = learner.loss.value_estimator
@@ -323,7 +327,7 @@ class DQNUpdate:
         drawn: dict[str, list[torch.Tensor]] = {name: [] for name in self.agents}
         for _ in range(steps):
             for name, buffer in self.buffers.items():
-                drawn[name].append(buffer.sampler.sample(buffer.storage, buffer.batch_size)[0])
+                drawn[name].append(buffer.sampler.sample(buffer.storage, self.batch_sizes[name])[0])
         batches = {}
         for name, buffer in self.buffers.items():
             data = buffer.storage[torch.cat(drawn[name])]

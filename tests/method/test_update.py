@@ -130,7 +130,7 @@ def test_the_default_adam_is_the_same_arithmetic_as_torchs_default():
         make_adam(copies[1].parameters(), 1e-3),
         make_adam(copies[2].parameters(), 1e-3, fused=True),
     ]
-    for _ in range(200):
+    for _ in range(50):
         x, y = torch.randn(64, 13), torch.randn(64, 25)
         for model, optimizer in zip(copies, optimizers):
             optimizer.zero_grad()

@@ -317,6 +317,12 @@ class DQNUpdate:
                 ("next", *_nested(tensor_keys.terminated)),
             )
         self.targets = {name: _TiedTarget(learner) for name, learner in self.agents.items()}
+        self.parameters = [
+            parameter
+            for learner in self.agents.values()
+            for group in learner.optimizer.param_groups
+            for parameter in group["params"]
+        ]
 
     def __call__(self, steps: int) -> dict[str, list[float]]:
         """Takes ``steps`` gradient steps per agent; returns each agent's loss per step."""
@@ -335,8 +341,8 @@ class DQNUpdate:
         losses: dict[str, list[torch.Tensor]] = {name: [] for name in self.agents}
         for step in range(steps):
             terms = {name: self._loss(name, *(x[step] for x in batches[name])) for name in self.agents}
-            for learner in self.agents.values():
-                learner.optimizer.zero_grad()
+            for parameter in self.parameters:  # what optimizer.zero_grad() does (set_to_none), in one loop
+                parameter.grad = None
             torch.autograd.backward(list(terms.values()))
             for name, learner in self.agents.items():
                 learner.optimizer.step()

@@ -9,8 +9,9 @@ reorders a floating-point sum, draws its random numbers otherwise or changes a d
 them, key by key.
 
 They were taken with the default settings at the commit before the update was made cheaper
-(issue 28), on x86-64 with torch's CPU build: floating-point results may differ on another
-instruction set, so a mismatch on a new platform is first a question of the platform
+(issue 28), on x86-64 with torch's CPU build. Floating-point results may differ with another
+instruction set or torch release, so the file records the platform that took them (``_platform``:
+machine, torch's CPU capability, torch's version) and the test skips, saying why, on another one
 (``test_the_cheap_update_is_the_reference_update`` in ``test_update.py`` compares the two code
 paths in one process and holds everywhere). Regenerate on purpose with
 ``SAINT_TORCHRL_UPDATE_GOLDEN=1 python -m pytest tests/method/test_golden_training.py`` and say
@@ -23,6 +24,7 @@ import csv
 import hashlib
 import json
 import os
+import platform
 from pathlib import Path
 
 import pytest
@@ -40,6 +42,15 @@ RUNS = {
     "ppo-saint": (train_ppo, PPOConfig, dict(method="saint", total_frames=240, frames_per_batch=120)),
 }
 COMMON = dict(episode_length=60.0, seed=5, checkpoint_frames=10**9, progress=False)
+
+
+def this_platform() -> dict[str, str]:
+    """What a floating-point digest depends on besides the code."""
+    return {
+        "machine": platform.machine(),
+        "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+        "torch": torch.__version__,
+    }
 
 
 def digest(value) -> str:
@@ -88,13 +99,16 @@ def run_digests(name: str, out: Path) -> dict[str, str]:
 
 @pytest.mark.parametrize("name", sorted(RUNS))
 def test_a_fixed_seed_training_is_pinned(name, tmp_path):
+    golden = json.loads(GOLDEN.read_text()) if GOLDEN.exists() else {}
+    if not UPDATE and golden["_platform"] != this_platform():
+        pytest.skip(f"digests taken on {golden['_platform']}, this is {this_platform()}")
     actual = run_digests(name, tmp_path)
     if UPDATE:
-        golden = json.loads(GOLDEN.read_text()) if GOLDEN.exists() else {}
         golden[name] = actual
+        golden["_platform"] = this_platform()
         GOLDEN.write_text(json.dumps(golden, indent=1, sort_keys=True) + "\n")
         return
-    expected = json.loads(GOLDEN.read_text())[name]
+    expected = golden[name]
     assert actual.keys() == expected.keys()
     moved = sorted(key for key in expected if actual[key] != expected[key])
     assert not moved, (

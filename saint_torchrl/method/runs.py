@@ -28,6 +28,7 @@ from tensordict import TensorDictBase
 from torchrl.collectors import Collector
 from torchrl.envs import EnvBase
 from torchrl.record.loggers import CSVLogger, WandbLogger
+from torchrl.weight_update import MultiProcessWeightSyncScheme
 
 from saint_torchrl.environment.conditions import unused_settings
 from saint_torchrl.environment.sumo import SumoError
@@ -146,6 +147,22 @@ def make_loggers(cfg: RunConfig, run_dir: Path, manifest: dict | None = None) ->
             )
         )
     return loggers
+
+
+def asynchronous_weights() -> dict:
+    """The collector arguments that keep an asynchronous run reproducible.
+
+    TorchRL's asynchronous collector tells its worker to collect the next batch as soon as
+    it hands one over, so the worker collects while the learner updates. With shared-memory
+    weights (TorchRL's default) every optimiser step would reach the worker mid-batch, at a
+    moment set by timing. Here the worker keeps its own copy, which TorchRL replaces only at
+    the hand-over, before the worker goes on: the batch after batch k is collected with the
+    weights the learner had once it finished updating on batch k - 1, whatever the timing.
+    """
+    return {
+        "update_at_each_batch": True,
+        "weight_sync_schemes": {"policy": MultiProcessWeightSyncScheme()},
+    }
 
 
 def _exploration_seed(seed: int, worker: int, first_episode: int) -> int:
@@ -291,10 +308,11 @@ class TrainingRun:
                 policy,
                 backend=cfg.backend,
                 num_collectors=cfg.workers,
-                sync=True,
+                sync=not cfg.async_collection,
                 frames_per_batch=cfg.frames_per_batch,
                 total_frames=self.remaining,
                 backend_options=options or None,
+                **(asynchronous_weights() if cfg.async_collection else {}),
             )
             if cfg.backend == "ray":
                 collector.update_policy_weights_()  # the remote copies start from the learner's weights

@@ -212,6 +212,9 @@ class RunConfig:
     progress: bool = True  # show a progress bar (drawn by the recipe, through train's progress)
     torch_threads: int = 1  # tiny MLPs: more threads only contend with SUMO for cores
     fused_adam: bool = False  # Adam's fused kernel: faster updates, not the default's bits (docs/guide/speed.md)
+    # collect the next batch in a worker process while the learner updates on this one: the policy
+    # acts one batch behind the learner (docs/guide/speed.md); DQN only, one worker
+    async_collection: bool = False
 
     algorithm: ClassVar[str] = "dqn"  # what trains the run: its saved config's "algorithm" (load_agents rebuilds it)
     run_prefix: ClassVar[str] = ""  # the run folder's prefix (runs/<prefix>-<method>-...): none for DQN runs
@@ -219,7 +222,7 @@ class RunConfig:
     @property
     def remote_workers(self) -> bool:
         """Whether the envs (and the policy's copies) live in other processes than the learner."""
-        return self.workers > 1 or self.backend == "ray"
+        return self.workers > 1 or self.backend == "ray" or self.async_collection
 
     def run_dir(self) -> Path:
         prefix = f"{self.run_prefix}-" if self.run_prefix else ""
@@ -267,6 +270,12 @@ class RunConfig:
         for name in ("total_frames", "frames_per_batch", "checkpoint_frames", "workers", "ttc_period"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.async_collection and (self.workers != 1 or self.backend != "process"):
+            # with more workers the order their batches arrive in depends on timing: not reproducible
+            raise ValueError(
+                f"async_collection needs workers=1 and backend='process', got workers={self.workers}, "
+                f"backend={self.backend!r}"
+            )
         if self.frames_per_batch % self.workers:
             raise ValueError(
                 f"frames_per_batch ({self.frames_per_batch}) must be a multiple of workers ({self.workers})"
@@ -372,3 +381,5 @@ class PPOConfig(RunConfig):
         """Raises ``ValueError`` naming the field and its allowed values."""
         super().validate()
         self.agent.validate()
+        if self.async_collection:  # on-policy: its batch must come from the policy it updates
+            raise ValueError("async_collection is for DQN runs: PPO learns on-policy, from the policy's own batch")

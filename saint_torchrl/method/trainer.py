@@ -74,7 +74,7 @@ def train(cfg: TrainConfig, progress: ProgressFactory | None = None) -> dict:
         for name, learner in agents.items():
             # epsilon decays per decision of that agent: the TTC agent decides every ttc_period
             learner.explore.step(data.numel() // (cfg.ttc_period if name == "ttc" else 1))
-        if cfg.remote_workers:
+        if cfg.remote_workers and not cfg.async_collection:  # asynchronous: sent at the next hand-over
             run.current_collector.update_policy_weights_()  # new weights and epsilon to the worker processes
 
         for _ in range(run.episodes_ended(data)):

@@ -8,8 +8,11 @@ results file. Every point carries the same weight in the grid, so the sample's w
 time per run, times the grid's runs, projects the grid. Beside it, the projection for a
 Ray cluster of ``--cluster-workers`` single-CPU workers from the measured cost of one run
 inside a worker (perfect scaling: an optimistic bound, since this machine cannot measure
-the cluster's scheduling overhead). The last line is ``projected_hours=<h>`` (target < 4
-on 2 workers).
+the cluster's scheduling overhead). Hours differ between machines for the same code, so
+the projection is also printed in bare SUMO episodes measured in the same run (one default
+on-ramp episode straight on the backend's simulation loop, no env around it): the grid costs
+``projected_bare_episodes`` of them on this machine's workers. The last line is
+``projected_hours=<h>`` (target < 4 on 2 workers).
 
     python benchmarks/grid_projection.py                     # the whole sample (~110 runs)
     python benchmarks/grid_projection.py --experiments latency interval
@@ -27,6 +30,7 @@ import tyro
 
 from saint_torchrl.reproduction import run_sweep
 from saint_torchrl.reproduction.plan import SweepPlan, build_specs
+from saint_torchrl.reproduction.settings import CURRENT_AGENTS
 
 
 @dataclasses.dataclass
@@ -34,9 +38,29 @@ class Config:
     runs_per_point: int = 200  # the grid projected (paper: 200)
     workers: int = 2  # processes, one SUMO each
     experiments: tuple[str, ...] = ("all",)  # the paper's experiments, or some of them
-    checkpoint_dir: str = "docs/results"  # the agents evaluated
+    checkpoint_dir: str = CURRENT_AGENTS  # the agents evaluated (the current report's, as evaluate.py's)
     driver: str = ""  # the human drivers' calibration ("paper-regime", "v1"); empty: the plan's default
     cluster_workers: int = 16  # single-CPU workers of the Ray cluster projected beside this machine
+
+
+def bare_episode_seconds(seed: int = 0) -> float:
+    """One default on-ramp episode of bare SUMO (random gaps), no env around it: the unit of the projection."""
+    import random
+
+    from saint_torchrl.environment import SumoHighwayEnv
+    from saint_torchrl.environment.actions import GAP_ACTIONS, gap_of_action
+
+    env = SumoHighwayEnv("onramp", seed=seed)
+    try:
+        route_file, sumo_seed = env.episode_inputs()
+        generator = random.Random(seed)
+        decisions = round(env.episode_length / env.decision_interval)
+        gaps = [gap_of_action(generator.randrange(GAP_ACTIONS)) for _ in range(decisions)]
+        return env.simulation.raw_episode(
+            route_file, sumo_seed, gaps, env.steps_per_decision, env.initial_gap, reads=False
+        )
+    finally:
+        env.close()
 
 
 def main(args: Config) -> None:
@@ -63,6 +87,12 @@ def main(args: Config) -> None:
         f"Ray cluster of {args.cluster_workers} single-CPU workers: {cluster_hours:.2f} h "
         f"({len(grid)} runs x {inside:.2f} s per run inside a worker / {args.cluster_workers}, perfect scaling)"
     )
+    bare = bare_episode_seconds()
+    print(
+        f"bare SUMO episode (default on-ramp, this run): {bare:.2f} s; a sweep run costs {per_run / bare:.2f} of "
+        f"them on {args.workers} worker(s), {inside / bare:.2f} inside one"
+    )
+    print(f"projected_bare_episodes={len(grid) * per_run / bare:.0f}")
     print(f"projected_hours={len(grid) * per_run / 3600:.2f}")
 
 

@@ -114,6 +114,7 @@ SETTINGS_BEFORE_THEY_EXISTED = {
     "zhu_collision_penalty": 0.0,
     "trained_ablation": False,  # SweepPlan: sweeps before the trained ablation evaluated none
     "fused_adam": False,  # every run before it was a setting used Adam's unfused implementation
+    "async_collection": False,  # every run before it was a setting collected synchronously
 }
 
 

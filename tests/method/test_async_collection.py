@@ -31,8 +31,8 @@ RUN = dict(
 
 
 def trained_actors(out, **settings) -> dict:
-    summary = train(TrainConfig(out_dir=str(out), **{**RUN, **settings}))
-    assert summary["frames"] == RUN["total_frames"]
+    cfg = TrainConfig(out_dir=str(out), **{**RUN, **settings})
+    assert train(cfg)["frames"] == cfg.total_frames
     return torch.load(out / "policy.pt", weights_only=False)["actors"]
 
 
@@ -63,3 +63,13 @@ def test_asynchronous_collection_is_refused_where_it_cannot_be_reproducible():
         TrainConfig(async_collection=True, workers=2).validate()
     with pytest.raises(ValueError, match="async_collection is for DQN runs"):
         PPOConfig(async_collection=True).validate()
+
+
+@pytest.mark.slow
+def test_an_asynchronous_run_resumes_reproducibly(tmp_path):
+    import shutil
+
+    trained_actors(tmp_path / "first", async_collection=True, total_frames=120)
+    shutil.copytree(tmp_path / "first", tmp_path / "second")
+    resumed = [trained_actors(tmp_path / name, async_collection=True, resume=True) for name in ("first", "second")]
+    assert same_weights(*resumed)

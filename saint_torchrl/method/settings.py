@@ -213,10 +213,9 @@ class RunConfig:
     progress: bool = True  # show a progress bar (drawn by the recipe, through train's progress)
     torch_threads: int = 1  # tiny MLPs: more threads only contend with SUMO for cores
     fused_adam: bool = False  # Adam's fused kernel: faster updates, not the default's bits (docs/guide/speed.md)
-    # collect the next batch in a worker process while the learner updates on this one: the policy
-    # acts one batch behind the learner (docs/guide/speed.md); DQN only, one worker
-    async_collection: bool = False
 
+    # off-policy runs (TrainConfig) may collect asynchronously; an on-policy run never does
+    async_collection: ClassVar[bool] = False
     algorithm: ClassVar[str] = "dqn"  # what trains the run: its saved config's "algorithm" (load_agents rebuilds it)
     run_prefix: ClassVar[str] = ""  # the run folder's prefix (runs/<prefix>-<method>-...): none for DQN runs
 
@@ -313,6 +312,9 @@ class TrainConfig(RunConfig):
 
     # DQN collection
     updates_per_frame: float = 1.0  # gradient steps per collected decision
+    # collect the next batch in a worker process while the learner updates on this one: the policy
+    # acts one batch behind the learner (docs/guide/speed.md); one worker, the process backend
+    async_collection: bool = False  # a field here; RunConfig.async_collection is the class default (False)
     warmup_frames: int = 256  # transitions in the buffer before learning starts
     agent: AgentSettings = AgentSettings()  # the DQN agents' hyperparameters (the paper's Table 1)
 
@@ -382,5 +384,3 @@ class PPOConfig(RunConfig):
         """Raises ``ValueError`` naming the field and its allowed values."""
         super().validate()
         self.agent.validate()
-        if self.async_collection:  # on-policy: its batch must come from the policy it updates
-            raise ValueError("async_collection is for DQN runs: PPO learns on-policy, from the policy's own batch")

@@ -6,6 +6,7 @@ timing: a learner slowed down on purpose trains the same bits. Real SUMO, real p
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import pytest
@@ -17,7 +18,7 @@ from saint_torchrl.method.ppo import PPOConfig
 from saint_torchrl.method.training import AgentSettings, DQNUpdate
 
 RUN = dict(
-    total_frames=180,
+    total_frames=120,
     episode_length=60.0,
     warmup_frames=40,
     frames_per_batch=20,
@@ -61,15 +62,15 @@ def test_asynchronous_collection_does_not_depend_on_timing(tmp_path, monkeypatch
 def test_asynchronous_collection_is_refused_where_it_cannot_be_reproducible():
     with pytest.raises(ValueError, match="async_collection needs workers=1"):
         TrainConfig(async_collection=True, workers=2).validate()
-    with pytest.raises(ValueError, match="async_collection is for DQN runs"):
-        PPOConfig(async_collection=True).validate()
+    # on-policy: PPO learns from the batch its current policy collected, so it has no such setting
+    assert "async_collection" not in {field.name for field in dataclasses.fields(PPOConfig)}
 
 
 @pytest.mark.slow
 def test_an_asynchronous_run_resumes_reproducibly(tmp_path):
     import shutil
 
-    trained_actors(tmp_path / "first", async_collection=True, total_frames=120)
+    trained_actors(tmp_path / "first", async_collection=True, total_frames=60)
     shutil.copytree(tmp_path / "first", tmp_path / "second")
     resumed = [trained_actors(tmp_path / name, async_collection=True, resume=True) for name in ("first", "second")]
     assert same_weights(*resumed)

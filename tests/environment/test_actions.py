@@ -56,9 +56,14 @@ def test_off_grid_thresholds_name_the_parameter():
         action_of_ttc_threshold(10.5, name="ttc_threshold")
 
 
-def test_the_spec_holds_every_action():
+def test_the_spec_holds_every_action_and_nothing_else():
     spec = action_spec()
-    assert spec["acc", "action"].space.n == actions.GAP_ACTIONS
-    assert spec["ttc", "action"].space.n == actions.TTC_ACTIONS
-    sample = spec.rand()
-    assert 0 <= int(sample["acc", "action"]) < actions.GAP_ACTIONS
+    for key, n, meaning, largest in (
+        (("acc", "action"), actions.GAP_ACTIONS, gap_of_action, 25.0),
+        (("ttc", "action"), actions.TTC_ACTIONS, ttc_threshold_of_action, 10.0),
+    ):
+        leaf = spec[key]
+        assert leaf.shape == () and leaf.dtype == torch.int64
+        assert all(leaf.is_in(torch.tensor(a)) for a in range(n))  # every index of the grid is an action
+        assert not leaf.is_in(torch.tensor(n)) and not leaf.is_in(torch.tensor(-1))
+        assert meaning(n - 1) == largest  # the spec's last action is the grid's end, no more, no less

@@ -10,15 +10,21 @@ import pytest
 import torch
 
 from saint_torchrl import SumoHighwayEnv
+from saint_torchrl.environment.highway import WORK_DIR_PREFIX
 from saint_torchrl.environment.sumo import SumoError
 
 
 def resources() -> dict[str, int]:
+    """What this test process holds: its SUMO children, its descriptors, its own route folders.
+
+    Route folders are named ``saint-<pid>-...``: counting this pid's alone, a sweep or test run
+    beside this one on the same machine changes nothing here.
+    """
     me = psutil.Process()
     return {
         "sumo processes": sum(p.name().startswith("sumo") for p in me.children(recursive=True)),
         "file descriptors": me.num_fds(),
-        "temporary folders": sum(1 for p in Path(tempfile.gettempdir()).glob("saint-*")),
+        "temporary folders": sum(1 for _ in Path(tempfile.gettempdir()).glob(f"{WORK_DIR_PREFIX}{me.pid}-*")),
     }
 
 

@@ -37,9 +37,16 @@ def test_input_norm_uses_batch_statistics_only_when_training():
     out = norm(x)  # training batch with grad: batch statistics
     assert out.mean(0).abs().max() < 1e-4
     assert norm.running_mean.abs().sum() > 0
+    running = norm.running_mean.clone(), norm.running_var.clone()
+    sample = torch.randn(3)
     with torch.no_grad():
-        single = norm(torch.randn(3))  # acting: one unbatched sample, running statistics
-    assert single.shape == (3,)
+        single = norm(sample)  # acting: one unbatched sample, running statistics
+    expected = (sample - running[0]) / torch.sqrt(running[1] + norm.eps) * norm.weight + norm.bias
+    assert single.shape == (3,) and torch.allclose(single, expected)
+    assert torch.equal(norm.running_mean, running[0]) and torch.equal(norm.running_var, running[1])  # not updated
+    with torch.no_grad():
+        batch = norm(x)  # a batch without gradients (the collector's) uses them too
+    assert torch.allclose(batch, (x - running[0]) / torch.sqrt(running[1] + norm.eps) * norm.weight + norm.bias)
 
 
 def test_exponential_epsilon_schedule():

@@ -167,19 +167,39 @@ def test_rewards_in_a_transformed_env():
         assert td[key].shape == (10, 1) and torch.isfinite(td[key]).all()
 
 
-def test_rewards_over_a_parallel_env():
+def test_rewards_over_a_parallel_env_are_the_serial_envs_rewards():
+    """The transforms read their env's interval and bounds through a ParallelEnv too: on or
+    under it, each worker's rewards are those of the same env run alone on its seed."""
     make = functools.partial(SumoHighwayEnv, "onramp", episode_length=10.0, max_vehicles=300)
+
+    def actions(td):  # a fixed 13 m gap and TTC* of 3 s, whatever the batch
+        td.set(("acc", "action"), torch.full(td.shape, 6, dtype=torch.int64))
+        td.set(("ttc", "action"), torch.full(td.shape, 6, dtype=torch.int64))
+        return td
+
+    alone, seed = [], 3
+    for _ in range(2):  # the seeds a ParallelEnv seeded with 3 gives its two workers
+        env = TransformedEnv(make(), Compose(TTCReward(), ACCReward()))
+        try:
+            next_seed = env.set_seed(seed)
+            alone.append(env.rollout(5, policy=actions))
+        finally:
+            env.close()
+        seed = next_seed
     for env in (
         TransformedEnv(ParallelEnv(2, make), Compose(TTCReward(), ACCReward())),
         ParallelEnv(2, lambda: TransformedEnv(make(), Compose(TTCReward(), ACCReward()))),
     ):
         try:
             env.set_seed(3)
-            td = env.rollout(5)
+            td = env.rollout(5, policy=actions)
         finally:
             env.close()
-        assert td["next", "ttc", "reward"].shape == (2, 5, 1)
-        assert td["next", "acc", "reward"].shape == (2, 5, 1)
+        for agent in ("ttc", "acc"):
+            rewards = td["next", agent, "reward"]
+            assert rewards.shape == (2, 5, 1)
+            expected = torch.stack([run["next", agent, "reward"] for run in alone])
+            assert torch.equal(rewards, expected), agent
 
 
 def test_each_reward_declares_the_traffic_it_reads():

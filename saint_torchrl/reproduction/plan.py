@@ -52,6 +52,7 @@ __all__ = [
     "SweepPlan",
     "build_specs",
     "find_checkpoint",
+    "keep_methods",
     "own_agents",
     "points_of",
     "runs_here",
@@ -194,6 +195,48 @@ def _folders_holding(folder: Path, name: str) -> list[str]:
     return [os.path.relpath(path) for path in found]
 
 
+def keep_methods(plan: SweepPlan, experiment: Experiment, agents: Sequence[str] = ()) -> Experiment | None:
+    """``experiment`` with ``plan``'s ``methods`` and ``agents`` (your agents that join it); None: leave it out.
+
+    An experiment named in ``experiments`` must have every requested method: one it lacks is
+    a ``ValueError`` naming the methods it has (never a silent drop). Under "all", an
+    experiment that has none of them (and that no agent joins) is left out, and one that
+    has some runs those.
+
+    Examples:
+        >>> from saint_torchrl.reproduction.experiments import paper_experiments
+        >>> algorithms = paper_experiments()["algorithms"]
+        >>> keep_methods(SweepPlan(experiments=("algorithms",), methods=("ppo", "base")), algorithms)
+        Traceback (most recent call last):
+        ...
+        ValueError: experiment 'algorithms' evaluates ('zhu', 'saint', 'ppo'), not ('base',): drop it from \
+methods, or name experiments that evaluate it
+        >>> keep_methods(SweepPlan(methods=("ppo", "base")), algorithms).methods  # not named: what it has
+        ('ppo',)
+        >>> keep_methods(SweepPlan(methods=("base",)), algorithms) is None
+        True
+    """
+    unknown = set(plan.methods) - {"all", *EVALUATION_METHODS}
+    if unknown or not plan.methods:
+        raise ValueError(f"methods must be among {EVALUATION_METHODS} or 'all', got {sorted(unknown)}")
+    if "all" in plan.methods:
+        methods = experiment.methods
+    else:
+        missing = tuple(m for m in plan.methods if m not in experiment.methods)
+        if missing and experiment.name in plan.experiments:
+            them = "it" if len(missing) == 1 else "them"
+            switched_off = "ablation_trained" in missing and not plan.trained_ablation
+            raise ValueError(
+                f"experiment {experiment.name!r} evaluates {experiment.methods}, not {missing}: drop {them} "
+                f"from methods, or name experiments that evaluate {them}"
+                + (" (ablation_trained: trained_ablation is off)" if switched_off else "")
+            )
+        methods = tuple(m for m in experiment.methods if m in plan.methods)
+    if not methods and not agents:
+        return None  # "all experiments" means those that evaluate one of these methods
+    return dataclasses.replace(experiment, methods=(*methods, *agents), agents=tuple(agents))
+
+
 def selected_experiments(plan: SweepPlan, agents: Mapping[str, OwnAgent] | None = None) -> dict[str, Experiment]:
     """The plan's experiments with its grids, settings, methods and agents (checks names, simulates nothing).
 
@@ -241,7 +284,7 @@ def selected_experiments(plan: SweepPlan, agents: Mapping[str, OwnAgent] | None 
                     experiment.scenario,
                     name,
                 )
-        kept = plan.keep_methods(experiment, joining)
+        kept = keep_methods(plan, experiment, joining)
         if kept is not None:
             selected[name] = kept
     for method in [m for m in plan.methods if m != "all"]:

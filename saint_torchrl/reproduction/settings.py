@@ -20,15 +20,11 @@ from __future__ import annotations
 
 import dataclasses
 import re
-from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from saint_torchrl.environment.conditions import EPISODE_LENGTH, STEP_LENGTH
 from saint_torchrl.environment.demand import DEFAULT_ACC, DEFAULT_DRIVER, TrafficDemand
 from saint_torchrl.method.settings import SETTINGS_BEFORE_THEY_EXISTED
-
-if TYPE_CHECKING:
-    from saint_torchrl.reproduction.experiments import Experiment
 
 __all__ = [
     "CURRENT_AGENTS",
@@ -210,44 +206,3 @@ class SweepPlan:
                 raise ValueError(f"agent names must be distinct: {name!r} is given twice")
             agents[name] = path
         return agents
-
-    def keep_methods(self, experiment: Experiment, agents: Sequence[str] = ()) -> Experiment | None:
-        """``experiment`` with the requested ``methods`` and ``agents`` (your agents that join it); None: leave it out.
-
-        An experiment named in ``experiments`` must have every requested method: one it lacks is
-        a ``ValueError`` naming the methods it has (never a silent drop). Under "all", an
-        experiment that has none of them (and that no agent joins) is left out, and one that
-        has some runs those.
-
-        Examples:
-            >>> from saint_torchrl.reproduction.experiments import paper_experiments
-            >>> algorithms = paper_experiments()["algorithms"]
-            >>> SweepPlan(experiments=("algorithms",), methods=("ppo", "base")).keep_methods(algorithms)
-            Traceback (most recent call last):
-            ...
-            ValueError: experiment 'algorithms' evaluates ('zhu', 'saint', 'ppo'), not ('base',): drop it from \
-methods, or name experiments that evaluate it
-            >>> SweepPlan(methods=("ppo", "base")).keep_methods(algorithms).methods  # not named: what it has
-            ('ppo',)
-            >>> SweepPlan(methods=("base",)).keep_methods(algorithms) is None
-            True
-        """
-        unknown = set(self.methods) - {"all", *EVALUATION_METHODS}
-        if unknown or not self.methods:
-            raise ValueError(f"methods must be among {EVALUATION_METHODS} or 'all', got {sorted(unknown)}")
-        if "all" in self.methods:
-            methods = experiment.methods
-        else:
-            missing = tuple(m for m in self.methods if m not in experiment.methods)
-            if missing and experiment.name in self.experiments:
-                them = "it" if len(missing) == 1 else "them"
-                switched_off = "ablation_trained" in missing and not self.trained_ablation
-                raise ValueError(
-                    f"experiment {experiment.name!r} evaluates {experiment.methods}, not {missing}: drop {them} "
-                    f"from methods, or name experiments that evaluate {them}"
-                    + (" (ablation_trained: trained_ablation is off)" if switched_off else "")
-                )
-            methods = tuple(m for m in experiment.methods if m in self.methods)
-        if not methods and not agents:
-            return None  # "all experiments" means those that evaluate one of these methods
-        return dataclasses.replace(experiment, methods=(*methods, *agents), agents=tuple(agents))

@@ -244,7 +244,7 @@ def check_catalogue() -> Check:
 
 
 def check_display() -> Check:
-    """A display for ``sumo-gui``, or Xvfb to make one (optional: only the GUI and ``rgb_array`` renders need it)."""
+    """A display for ``sumo-gui``, or Xvfb to make one (optional: ``render_mode="rgb_array"`` needs neither)."""
     name = "display (sumo-gui)"
     if not needs_display():
         return Check(name, OK, "this system's GUI needs no X display", required=False)
@@ -252,10 +252,14 @@ def check_display() -> Check:
         return Check(name, OK, f"DISPLAY={os.environ['DISPLAY']}", required=False)
     xvfb = find_xvfb()
     if xvfb:
-        detail = f"no DISPLAY, but {xvfb}: render_mode='rgb_array' starts it; sumo-gui under `xvfb-run -a python ...`"
+        detail = (
+            f"no DISPLAY, but {xvfb}: render_mode='sumo_gui_rgb_array' starts it; "
+            "sumo-gui under `xvfb-run -a python ...`"
+        )
         return Check(name, OK, detail, required=False)
     fix = f"install Xvfb ({XVFB_INSTALL}), or set DISPLAY to a running X server"
-    return Check(name, MISSING, "no DISPLAY and no Xvfb (only sumo-gui needs one)", fix=fix, required=False)
+    detail = "no DISPLAY and no Xvfb (only sumo-gui needs one; render_mode='rgb_array' draws without)"
+    return Check(name, MISSING, detail, fix=fix, required=False)
 
 
 def _torch_check(answer: dict | None, error: str) -> Check:

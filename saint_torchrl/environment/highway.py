@@ -42,6 +42,8 @@ from saint_torchrl.environment.demand import (
     write_routes,
 )
 from saint_torchrl.environment.measures import NEAR_COLLISION_GAP
+from saint_torchrl.environment.render_modes import SUMO_GUI_MODES, make_render_view
+from saint_torchrl.environment.rendering import DEFAULT_RENDER_SIZE
 from saint_torchrl.environment.safety import SafetyThresholds
 from saint_torchrl.environment.scenarios import Scenario
 from saint_torchrl.environment.sumo import (
@@ -156,8 +158,19 @@ class SumoHighwayEnv(EnvBase):
             default where it is built), ``"libsumo"`` (the default elsewhere) or ``"traci"``
             (see :data:`~saint_torchrl.environment.sumo.SIMULATION_BACKENDS`), or a
             :class:`~saint_torchrl.environment.sumo.Simulation` subclass to run instead
-            (built with the env's network, lane roles and vehicle classes).
+            (built with the env's network, lane roles and vehicle classes). None: ``"traci"``
+            where sumo-gui runs (``gui=True``, ``render_mode="human"`` or
+            ``"sumo_gui_rgb_array"``), else the default backend.
         gui: show ``sumo-gui`` (TraCI backend).
+        render_mode: what :meth:`render` returns (:mod:`~saint_torchrl.environment.render_modes`):
+            None (nothing), ``"rgb_array"`` (an ``[H, W, 3]`` uint8 top-down frame drawn in
+            numpy: no display, any backend), ``"human"`` (sumo-gui's window on ``$DISPLAY``)
+            or ``"sumo_gui_rgb_array"`` (sumo-gui's own view at each decision's end, on an
+            Xvfb of the env's own where there is one).
+        render_size: ``"rgb_array"``'s largest frame, ``(width, height)`` in pixels; the
+            frame keeps the drawn region's aspect ratio.
+        render_region: ``(x_min, y_min, x_max, y_max)`` in network metres that
+            ``"rgb_array"`` draws (None: the whole network).
         sumo_binary: explicit path to ``sumo``/``sumo-gui``.
         max_vehicles: slots S of the per-vehicle tensors (default 512); more vehicles in the
             network raise an error naming this parameter, nothing is dropped.
@@ -202,8 +215,11 @@ class SumoHighwayEnv(EnvBase):
         exit_inflow: float = TrafficDemand.exit_inflow,
         entry_inflow: float = TrafficDemand.entry_inflow,
         turning_shares: tuple[float, ...] = TrafficDemand.turning_shares,
-        backend: str | type[Simulation] = DEFAULT_BACKEND,
+        backend: str | type[Simulation] | None = None,
         gui: bool = False,
+        render_mode: str | None = None,
+        render_size: tuple[int, int] = DEFAULT_RENDER_SIZE,
+        render_region: tuple[float, float, float, float] | None = None,
         sumo_binary: str | Path | None = None,
         max_vehicles: int = MAX_VEHICLES,
         leader_lookahead: float = 250.0,
@@ -293,6 +309,18 @@ class SumoHighwayEnv(EnvBase):
         if isinstance(first_episode, bool) or not isinstance(first_episode, (int, np.integer)) or first_episode < 0:
             raise ValueError(f"first_episode must be a non-negative integer, got {first_episode!r}")
         self.first_episode = int(first_episode)
+        if render_mode in SUMO_GUI_MODES:
+            if isinstance(backend, str) and backend != "traci":
+                raise ValueError(
+                    f"render_mode={render_mode!r} runs sumo-gui, which needs backend='traci' (or none given), "
+                    f"got backend={backend!r}; render_mode='rgb_array' draws on any backend"
+                )
+            gui = True
+        if backend is None:
+            backend = "traci" if gui else DEFAULT_BACKEND
+        # checked before any SUMO: a sumo-gui mode without a display fails here, naming the fix
+        self._view = make_render_view(render_mode, scenario.network, size=render_size, region=render_region)
+        self.render_mode = render_mode
         super().__init__(device="cpu", batch_size=torch.Size([]))
         self.scenario = scenario
         self.decision_interval = float(decision_interval)
@@ -398,6 +426,8 @@ class SumoHighwayEnv(EnvBase):
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         route_file, sumo_seed = self.episode_inputs()
         self._episode += 1
+        if self._view is not None:
+            self._view.before_start(self._sim)
         self._sim.start(route_file, sumo_seed)
         self._gap, self._ttc_threshold = self.initial_gap, self.initial_ttc_threshold
         self._sim.set_equipped_gap(self._gap)
@@ -421,6 +451,8 @@ class SumoHighwayEnv(EnvBase):
         self._ttc_threshold = ttc_threshold_of_action(self._action(tensordict, "ttc"))
         try:
             self._sim.set_equipped_gap(self._gap)
+            if self._view is not None:
+                self._view.before_interval(self._sim)
             self._sim.run_interval(self._record)
         except SumoError as error:  # the simulation is closed: the next reset() starts a fresh one
             raise SumoError(
@@ -472,6 +504,20 @@ class SumoHighwayEnv(EnvBase):
         """
         return self._sim
 
+    def render(self) -> np.ndarray | None:
+        """The frame of ``render_mode``: an ``[H, W, 3]`` uint8 array (None without a mode, or for ``"human"``).
+
+        ``"rgb_array"`` draws the vehicles where they are now (the last decision's end, the
+        road alone before the first reset), ~1-3 ms a frame; ``"sumo_gui_rgb_array"`` gives
+        sumo-gui's view at the last decision's end (a white frame before the first).
+        """
+        return None if self._view is None else self._view.frame(self._sim)
+
+    @property
+    def frame_shape(self) -> tuple[int, int, int] | None:
+        """``render()``'s frame shape ``(H, W, 3)`` where it is known before SUMO starts ("rgb_array"), else None."""
+        return getattr(self._view, "shape", None)
+
     @property
     def accel_bound(self) -> float:
         """The vehicles' acceleration bound in m/s^2 (the driver's), for comfort scales."""
@@ -485,6 +531,8 @@ class SumoHighwayEnv(EnvBase):
     def close(self, *, raise_if_closed: bool = True) -> None:
         """Closes SUMO and removes the private route folder. Idempotent."""
         self._sim.close()
+        if getattr(self, "_view", None) is not None:
+            self._view.close()  # after SUMO: sumo-gui leaves the display first
         if self._own_work_dir and self._work_dir.exists():
             shutil.rmtree(self._work_dir, ignore_errors=True)
         super().close(raise_if_closed=raise_if_closed)

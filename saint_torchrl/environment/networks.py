@@ -29,6 +29,7 @@ logger = logging.getLogger(__name__)
 # Options are part of the cache key: changing them rebuilds every cached network.
 NETCONVERT_OPTIONS = ("--no-turnarounds", "true", "--offset.disable-normalization", "true")
 PLAIN_XML_ROOTS = ("nodes", "edges", "connections")  # the root element of each plain-XML source, in order
+DEFAULT_LANE_WIDTH = 3.2  # m, SUMO's lane width where a network gives none
 NETWORK_REMEDY = "pass a .net.xml written by netconvert (or plain-XML sources to Scenario.from_plain_xml)"
 
 
@@ -150,20 +151,32 @@ class RoadNetwork:
         lane_edge: normal lane id -> its edge id.
         lane_length: normal lane id -> length in metres.
         internal_from: internal (junction) lane id -> the normal lane it continues.
+        internal_length: internal lane id -> length in metres.
+        lane_shape: every lane id (normal and internal) -> its centre line, ``((x, y), ...)`` in
+            network metres, as netconvert wrote it (what a drawing of the network needs).
+        lane_width: every lane id -> its width in metres (SUMO's 3.2 where the file gives none).
     """
 
     lane_edge: dict[str, str]
     lane_length: dict[str, float]
     internal_from: dict[str, str]
     internal_length: dict[str, float] = dataclasses.field(default_factory=dict)
+    lane_shape: dict[str, tuple[tuple[float, float], ...]] = dataclasses.field(default_factory=dict)
+    lane_width: dict[str, float] = dataclasses.field(default_factory=dict)
 
     @classmethod
     def read(cls, net_file: str | Path) -> RoadNetwork:
         """The lanes of a ``.net.xml``; :class:`MalformedFileError` naming the file when it is not a network."""
         lane_edge, lane_length, internal_from, internal_length = {}, {}, {}, {}
+        lane_shape, lane_width = {}, {}
         element = None
         try:
             for _, element in ET.iterparse(str(net_file)):
+                if element.tag == "edge":
+                    for lane in element.iter("lane"):
+                        lane_id = _lane_id(lane, net_file)
+                        lane_shape[lane_id] = _lane_shape(lane)
+                        lane_width[lane_id] = _lane_width(lane)
                 if element.tag == "edge" and element.get("function") == "internal":
                     for lane in element.iter("lane"):
                         internal_length[_lane_id(lane, net_file)] = _lane_length(lane, net_file)
@@ -186,7 +199,7 @@ class RoadNetwork:
             raise MalformedFileError(f"{net_file} {what}, not a SUMO network (<net>); {NETWORK_REMEDY}")
         if not lane_edge:
             raise MalformedFileError(f"{net_file} is a SUMO network without a single lane; {NETWORK_REMEDY}")
-        return cls(lane_edge, lane_length, internal_from, internal_length)
+        return cls(lane_edge, lane_length, internal_from, internal_length, lane_shape, lane_width)
 
     @property
     def edges(self) -> set[str]:
@@ -204,6 +217,27 @@ def _lane_id(lane: ET.Element, net_file: str | Path) -> str:
     if not lane_id or not lane_id.rpartition("_")[2].isdigit():
         raise MalformedFileError(f"{net_file} is a SUMO network with a lane id {lane_id!r}; {NETWORK_REMEDY}")
     return lane_id
+
+
+def _lane_shape(lane: ET.Element) -> tuple[tuple[float, float], ...]:
+    """A lane's ``shape`` attribute as points; a point that does not parse is left out (the drawing only)."""
+    points = []
+    for pair in lane.get("shape", "").split():
+        try:
+            x, y = pair.split(",")[:2]
+            points.append((float(x), float(y)))
+        except ValueError:
+            continue
+    return tuple(points)
+
+
+def _lane_width(lane: ET.Element) -> float:
+    """A lane's width in m; SUMO's default where the file gives none (or none that parses: the drawing only)."""
+    try:
+        width = float(lane.get("width", DEFAULT_LANE_WIDTH))
+    except ValueError:
+        return DEFAULT_LANE_WIDTH
+    return width if math.isfinite(width) and width > 0 else DEFAULT_LANE_WIDTH
 
 
 def _lane_length(lane: ET.Element, net_file: str | Path) -> float:

@@ -9,8 +9,6 @@ its keyword arguments to :class:`SaintGymEnv` (and from there to ``SumoHighwayEn
 
 from __future__ import annotations
 
-import tempfile
-from pathlib import Path
 from typing import Any
 
 import gymnasium
@@ -22,7 +20,7 @@ from torchrl.envs import Compose, TransformedEnv
 
 from saint_torchrl.environment.actions import GAP_ACTIONS, TTC_ACTIONS
 from saint_torchrl.environment.highway import SumoHighwayEnv
-from saint_torchrl.environment.sumo.display import VirtualDisplay, check_display, find_xvfb
+from saint_torchrl.environment.render_modes import RENDER_MODES, available_render_modes
 from saint_torchrl.environment.traffic import DECISION_KEYS, OBSERVATION_SIZE, TrafficSummary
 from saint_torchrl.method.gymnasium_registry import GYM_IDS, register_gymnasium_envs  # re-exported (torch-free)
 from saint_torchrl.method.rewards import ACCReward, TTCReward, ZhuReward
@@ -48,20 +46,23 @@ class SaintGymEnv(gymnasium.Env):
         flat_actions: present the two actions as ``MultiDiscrete([25, 21])`` (gap, TTC*)
             instead of ``Dict(acc=Discrete(25), ttc=Discrete(21))``, for libraries that need
             a flat space (Stable-Baselines3).
-        render_mode: ``None`` or ``"rgb_array"``: sumo-gui (over TraCI) and :meth:`render`
-            returns its view at the last decision's end as an ``[H, W, 3]`` uint8 array
-            (equipped vehicles red). Headless: where Xvfb is installed, the env draws on a
-            virtual display of its own (:attr:`display`, started at the first reset, stopped
-            by :meth:`close`), else on ``$DISPLAY``; with neither, construction fails at once
-            with :class:`~saint_torchrl.environment.sumo.display.DisplayUnavailable`, naming
-            the fix (``apt-get install xvfb``).
+        render_mode: ``None``, ``"rgb_array"`` (:meth:`render` returns a top-down
+            ``[H, W, 3]`` uint8 frame drawn in numpy, equipped vehicles red: no display, no
+            X server), ``"human"`` (sumo-gui's window on ``$DISPLAY``; without one,
+            construction fails at once with
+            :class:`~saint_torchrl.environment.sumo.display.DisplayUnavailable`, naming the
+            fix) or ``"sumo_gui_rgb_array"`` (sumo-gui's own view as frames, on an Xvfb of
+            the env's own): ``SumoHighwayEnv``'s modes
+            (:mod:`~saint_torchrl.environment.render_modes`).
         **env_kwargs: passed to :class:`~saint_torchrl.environment.highway.SumoHighwayEnv`
             (``penetration_rate``, ``merge_inflow``, ``seed``, ...; ``seed`` is the base
             seed until ``reset(seed=...)`` sets another).
 
     Observations are the 13 features; ``info`` holds the decision's traffic scalars
     (``near_collisions``, ``collisions``, ``mean_speed``, ...). Episodes end truncated
-    (a 7-minute horizon), never terminated.
+    (a 7-minute horizon), never terminated. ``metadata["render_modes"]`` lists the modes
+    this machine can render (``"rgb_array"`` always; the sumo-gui ones where it has a
+    display, or Xvfb), so Gymnasium's ``check_env`` tries those.
 
     Examples:
         >>> import gymnasium
@@ -76,7 +77,8 @@ class SaintGymEnv(gymnasium.Env):
         >>> env.close()
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 1}
+    # every mode; an instance lists those this machine can render (available_render_modes)
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 10}  # a frame per decision (1 s): 10x real time
 
     def __init__(
         self,
@@ -89,15 +91,10 @@ class SaintGymEnv(gymnasium.Env):
     ):
         if reward not in REWARDS:
             raise ValueError(f"reward must be one of {sorted(REWARDS)}, got {reward!r}")
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        if render_mode == "rgb_array":
-            if env_kwargs.get("backend", "traci") != "traci":
-                raise ValueError("render_mode='rgb_array' runs sumo-gui, which needs backend='traci'")
-            check_display("render_mode='rgb_array'", virtual=True)  # before any SUMO: sumo-gui would die
-            env_kwargs = {**env_kwargs, "backend": "traci", "gui": True}
         make_reward, self._reward_key = REWARDS[reward]
-        self._base = SumoHighwayEnv(scenario, **env_kwargs)  # checks every argument; starts no SUMO
+        # checks every argument (a sumo-gui mode without a display included); starts no SUMO
+        self._base = SumoHighwayEnv(scenario, render_mode=render_mode, **env_kwargs)
+        self.metadata = {**type(self).metadata, "render_modes": available_render_modes()}
         self._env = TransformedEnv(self._base, Compose(make_reward(), TrafficSummary()))
         self.render_mode = render_mode
         self.flat_actions = bool(flat_actions)
@@ -109,20 +106,13 @@ class SaintGymEnv(gymnasium.Env):
         # but the minimum gap, which an overlap makes negative (at most a car length, -0.2)
         self.observation_space = spaces.Box(-1.0, 2.0, (OBSERVATION_SIZE,), np.float32)
         self._td: TensorDict | None = None
-        self._frame_dir = tempfile.TemporaryDirectory(prefix="saint-frames-") if render_mode else None
-        # an Xvfb of its own where there is one: no window on a desktop, the same frames on every machine
-        self.display = VirtualDisplay() if render_mode and find_xvfb() else None
-        self._frame: np.ndarray | None = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         if seed is not None:
             self._base.set_seed(int(seed))  # the seed's first episode, as a new env would draw
-        if self.display is not None:
-            self._base.simulation.display = self.display.start()  # started once (again if it died)
         td = self._env.reset()
         self._td = td.select("observation")
-        self._frame = None
         return td["observation"].numpy(), {}
 
     def step(self, action):
@@ -132,10 +122,7 @@ class SaintGymEnv(gymnasium.Env):
         td = self._td.clone(False)  # the last observation, with this decision's actions
         td.set(("acc", "action"), torch.as_tensor(int(acc)))
         td.set(("ttc", "action"), torch.as_tensor(int(ttc)))
-        if self._frame_dir is not None:
-            self._base.simulation.request_screenshot(Path(self._frame_dir.name) / "frame.png")
         out = self._env.step(td)
-        self._frame = None  # read from the file on demand
         nxt = out.get("next")
         self._td = nxt.select("observation")  # what the next decision starts from
         info = {key: float(nxt["traffic", key]) for key in DECISION_KEYS}
@@ -143,21 +130,8 @@ class SaintGymEnv(gymnasium.Env):
         return nxt["observation"].numpy(), reward, bool(nxt["terminated"]), bool(nxt["truncated"]), info
 
     def render(self) -> np.ndarray | None:
-        """sumo-gui's view at the end of the last decision (a blank frame before the first)."""
-        if self._frame_dir is None:
-            return None
-        path = Path(self._frame_dir.name) / "frame.png"
-        if self._frame is None:
-            if self._td is None or not path.is_file():
-                return np.full((480, 1200, 3), 255, np.uint8)
-            from matplotlib.image import imread  # matplotlib comes with the recipes extra
-
-            self._frame = (imread(path)[..., :3] * 255).round().astype(np.uint8)
-        return self._frame
+        """The frame of ``render_mode`` at the last decision's end (``SumoHighwayEnv.render``; None for ``"human"``)."""
+        return self._base.render()
 
     def close(self) -> None:
         self._env.close(raise_if_closed=False)
-        if self._frame_dir is not None:
-            self._frame_dir.cleanup()
-        if self.display is not None:
-            self.display.stop()  # after sumo-gui has closed

@@ -65,15 +65,18 @@ def test_sumo_gui_steps_and_its_screenshot_is_not_blank(display, tmp_path):
     assert dark > 0.02 and red.sum() > 20
 
 
-def test_the_gymnasium_view_renders_rgb_arrays(display):
+def test_the_gymnasium_view_renders_every_mode_on_a_display(display):
     import gymnasium
     from gymnasium.utils.env_checker import check_env
 
     import saint_torchrl  # noqa: F401  (registers the ids)
 
-    env = gymnasium.make("saint_torchrl/OnRamp-v0", render_mode="rgb_array", penetration_rate=0.5, episode_length=60.0)
+    env = gymnasium.make(
+        "saint_torchrl/OnRamp-v0", render_mode="sumo_gui_rgb_array", penetration_rate=0.5, episode_length=60.0
+    )
     try:
-        check_env(env.unwrapped, skip_render_check=False)
+        assert env.metadata["render_modes"] == ["rgb_array", "human", "sumo_gui_rgb_array"]
+        check_env(env)  # gymnasium's defaults: every mode, "human" (sumo-gui's window on the display) included
         env.reset(seed=2)
         for _ in range(30):
             env.step({"acc": 4, "ttc": 8})

@@ -1,7 +1,7 @@
-"""render_mode="rgb_array" without a screen: an Xvfb of the env's own where there is one, else a clear error at once.
+"""Rendering without a screen: "rgb_array" needs no X at all; sumo-gui's frames an Xvfb of the env's own.
 
-Real SUMO (sumo-gui over TraCI), no display in the environment: ``DISPLAY`` is unset in
-every test, as on a server or in CI.
+Real SUMO, no display in the environment: ``DISPLAY`` is unset in every test, as on a
+server or in CI, and where a test says so Xvfb is hidden from ``PATH`` too.
 """
 
 from __future__ import annotations
@@ -27,20 +27,42 @@ def no_display(monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
 
 
-@needs_xvfb
-def test_rgb_array_renders_on_a_virtual_display_of_its_own_and_passes_gymnasiums_checks(no_display):
+@pytest.fixture
+def no_xvfb(monkeypatch, tmp_path):
+    monkeypatch.setenv("PATH", str(tmp_path))  # no Xvfb to be found (SUMO's binaries come from its wheel)
+
+
+def test_rgb_array_passes_gymnasiums_checks_with_no_display_and_no_xvfb(no_display, no_xvfb):
     import gymnasium
     from gymnasium.utils.env_checker import check_env
 
     import saint_torchrl  # noqa: F401  (registers the ids)
 
     env = gymnasium.make("saint_torchrl/OnRamp-v0", render_mode="rgb_array", penetration_rate=0.5, episode_length=30.0)
-    display = env.unwrapped.display
     try:
+        assert env.metadata["render_modes"] == ["rgb_array"]  # what this machine can render
         check_env(env)  # gymnasium's defaults: the render checks, and a second env made from the spec
         env.reset(seed=2)
+        for _ in range(15):
+            env.step({"acc": 4, "ttc": 8})
+        frame = env.render()
+        assert frame.dtype == np.uint8 and frame.shape == (90, 1280, 3)
+        assert (np.abs(frame.astype(int) - (220, 30, 30)).max(-1) == 0).sum() > 4  # equipped cars drawn
+        assert "DISPLAY" not in os.environ
+    finally:
+        env.close()
+    env.close()  # twice is fine
+
+
+@needs_xvfb
+def test_sumo_gui_frames_come_from_a_virtual_display_of_its_own(no_display):
+    env = SaintGymEnv("onramp", render_mode="sumo_gui_rgb_array", penetration_rate=0.5, episode_length=30.0)
+    display = env._base._view.display
+    try:
+        assert env.render().shape == (480, 1200, 3)  # white before the first decision
+        env.reset(seed=2)
         assert display.running and "DISPLAY" not in os.environ  # sumo-gui got the display, this process did not
-        for _ in range(20):
+        for _ in range(3):
             env.step({"acc": 4, "ttc": 8})
         frame = env.render()
         assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
@@ -51,7 +73,6 @@ def test_rgb_array_renders_on_a_virtual_display_of_its_own_and_passes_gymnasiums
         env.close()
     assert not display.running and display.name is None
     assert not Path(f"/tmp/.X{number}-lock").exists()  # that Xvfb is gone, its lock with it
-    env.close()  # twice is fine
 
 
 @needs_xvfb
@@ -62,17 +83,19 @@ def test_virtual_displays_run_side_by_side_and_stop_once():
     first.stop()  # again: nothing to do
 
 
-def test_without_a_display_or_xvfb_it_fails_at_once_naming_the_fix(no_display, monkeypatch, tmp_path):
-    monkeypatch.setenv("PATH", str(tmp_path))  # no Xvfb to be found (SUMO's binaries come from its wheel)
+def test_without_a_display_or_xvfb_the_sumo_gui_modes_fail_at_once_naming_the_fix(no_display, no_xvfb):
     with pytest.raises(
         DisplayUnavailable,
-        match=r"render_mode='rgb_array' needs a display: none in \$DISPLAY and no Xvfb found; install Xvfb "
-        r"\(`apt-get install xvfb` on Debian/Ubuntu",
+        match=r"render_mode='sumo_gui_rgb_array' needs a display: none in \$DISPLAY and no Xvfb found; install Xvfb "
+        r"\(`apt-get install xvfb` on Debian/Ubuntu.*render_mode='rgb_array' draws frames with no display",
     ):
-        SaintGymEnv("onramp", render_mode="rgb_array")  # at construction: before any SUMO
+        SaintGymEnv("onramp", render_mode="sumo_gui_rgb_array")  # at construction: before any SUMO
+    with pytest.raises(DisplayUnavailable, match=r"render_mode='human' needs a display: none in \$DISPLAY"):
+        SaintGymEnv("onramp", render_mode="human")
     # sumo-gui asked for directly: the first reset fails before SUMO starts, instead of a minute of relaunches
-    env = SumoHighwayEnv("onramp", backend="traci", gui=True, episode_length=5.0)
+    env = SumoHighwayEnv("onramp", gui=True, episode_length=5.0)  # no backend given: TraCI, sumo-gui's
     try:
+        assert env.simulation.backend == "traci"
         with pytest.raises(DisplayUnavailable, match=r"gui=True needs a display: none in \$DISPLAY"):
             env.reset()
         assert not env.simulation.running

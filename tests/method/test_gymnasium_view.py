@@ -16,10 +16,12 @@ SHORT = dict(episode_length=6.0)
 @pytest.mark.parametrize(
     "gym_id", ["saint_torchrl/OnRamp-v0", "saint_torchrl/OffRamp-v0", "saint_torchrl/Roundabout-v0"]
 )
-def test_gymnasium_checker_passes(gym_id):
+def test_gymnasium_checker_passes(gym_id, monkeypatch, tmp_path):
+    monkeypatch.delenv("DISPLAY", raising=False)  # as on a server: the checks render "rgb_array" without one
+    monkeypatch.setenv("PATH", str(tmp_path))  # and without Xvfb (SUMO's binaries come from its wheel)
     env = gymnasium.make(gym_id, **SHORT)
     try:
-        check_env(env.unwrapped, skip_render_check=True)  # rendering needs a display: tests/environment/test_gui.py
+        check_env(env)  # gymnasium's defaults: the render checks too, on an env made from the spec per mode
     finally:
         env.close()
 

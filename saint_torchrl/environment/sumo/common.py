@@ -24,6 +24,7 @@ __all__ = [
     "Simulation",
     "SumoError",
     "VehicleClass",
+    "VehiclePlacements",
     "close_libsumo",
     "find_sumo_binary",
     "libsumo_simulation",
@@ -143,6 +144,53 @@ class CollisionReport:
 
 
 @dataclasses.dataclass(frozen=True)
+class VehiclePlacements:
+    """Where every vehicle in the network is at one moment, for drawing it (one entry per vehicle).
+
+    Attributes:
+        x, y: [N] float64, the front bumper's centre in network coordinates (m), as SUMO reports it.
+        angle: [N] float64, the heading in degrees as SUMO gives it: 0 north (+y), clockwise (90 east, +x).
+        length: [N] float64, m.
+        equipped: [N] bool, an equipped (ACC) vehicle.
+
+    Examples:
+        >>> empty = VehiclePlacements.empty()
+        >>> len(empty), empty.x.dtype, empty.equipped.dtype
+        (0, dtype('float64'), dtype('bool'))
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    angle: np.ndarray
+    length: np.ndarray
+    equipped: np.ndarray
+
+    @classmethod
+    def empty(cls) -> VehiclePlacements:
+        nothing = np.zeros(0)
+        return cls(nothing, nothing, nothing, nothing, np.zeros(0, bool))
+
+    @classmethod
+    def from_rows(
+        cls, rows: Sequence[tuple[str, float, float, float, float]], equipped_types: Container[str]
+    ) -> VehiclePlacements:
+        """From ``(type id, x, y, angle, length)`` per vehicle, as both backends read them."""
+        if not rows:
+            return cls.empty()
+        types, x, y, angle, length = zip(*rows)
+        return cls(
+            np.asarray(x, np.float64),
+            np.asarray(y, np.float64),
+            np.asarray(angle, np.float64),
+            np.asarray(length, np.float64),
+            np.fromiter((vtype in equipped_types for vtype in types), bool, len(types)),
+        )
+
+    def __len__(self) -> int:
+        return len(self.x)
+
+
+@dataclasses.dataclass(frozen=True)
 class VehicleClass:
     """Static facts of a vehicle type: whether it is equipped, its length, its sigma."""
 
@@ -211,7 +259,7 @@ class Simulation:
 
     Subclasses implement the lifecycle and the interval (:meth:`start`, :meth:`close`,
     :meth:`set_equipped_gap`, :meth:`run_interval`, :meth:`statistic`,
-    :meth:`vehicle_positions`); this base validates the settings and writes the SUMO
+    :meth:`vehicle_positions`, :meth:`vehicle_placements`); this base validates the settings and writes the SUMO
     command line, so every backend runs the same simulation.
 
     Args:
@@ -345,6 +393,10 @@ class Simulation:
 
     def vehicle_positions(self, edges: Container[str]) -> list[tuple[str, int, float, float]]:
         """(edge, lane index, position on the lane in m, speed in m/s) of every vehicle on ``edges``."""
+        raise NotImplementedError
+
+    def vehicle_placements(self) -> VehiclePlacements:
+        """Where every vehicle in the network is now (junctions included), for drawing it."""
         raise NotImplementedError
 
     # ----------------------------------------------------------------- the GUI (TraCI with gui=True)

@@ -4,9 +4,10 @@ sumo-gui (a FOX toolkit program) needs an X server. On a desktop that is ``$DISP
 a server, a container or CI there is none, and sumo-gui dies at once with ``unable to open
 display`` (which TraCI answers by relaunching it for a minute). :class:`VirtualDisplay`
 runs an Xvfb server of its own, in memory, for as long as its owner needs it
-(``SaintGymEnv(render_mode="rgb_array")`` starts one at its first reset and stops it at
-``close()``); :func:`check_display` fails at once, before SUMO starts, where there is
-neither, naming the fix.
+(``SumoHighwayEnv(render_mode="sumo_gui_rgb_array")``, sumo-gui's own view as frames, starts
+one at its first reset and stops it at ``close()``); :func:`check_display` fails at once,
+before SUMO starts, where there is neither, naming the fix. ``render_mode="rgb_array"``
+needs none of this: it draws in numpy (:mod:`saint_torchrl.environment.rendering`).
 
 Written here rather than taken from ``pyvirtualdisplay``: what the package needs is one
 subprocess that reports its display number when it is ready (Xvfb's ``-displayfd``) and
@@ -66,7 +67,7 @@ def check_display(who: str, *, virtual: bool) -> None:
     """Raises :class:`DisplayUnavailable` unless sumo-gui will have a display; starts nothing.
 
     Args:
-        who: what needs it, named first in the message (``"render_mode='rgb_array'"``).
+        who: what needs it, named first in the message (``"render_mode='human'"``).
         virtual: a :class:`VirtualDisplay` would be started where Xvfb is found.
     """
     if not needs_display() or os.environ.get("DISPLAY") or (virtual and find_xvfb()):
@@ -74,12 +75,13 @@ def check_display(who: str, *, virtual: bool) -> None:
     if virtual:
         raise DisplayUnavailable(
             f"{who} needs a display: none in $DISPLAY and no Xvfb found; install Xvfb ({XVFB_INSTALL}), "
-            f"which it then starts and stops itself, or set DISPLAY to a running X server"
+            f"which it then starts and stops itself, or set DISPLAY to a running X server; "
+            f"render_mode='rgb_array' draws frames with no display at all"
         )
     raise DisplayUnavailable(
         f"{who} needs a display: none in $DISPLAY; set DISPLAY to a running X server (or run under "
-        f"`xvfb-run python ...`), or render headless with SaintGymEnv(render_mode='rgb_array'), which starts "
-        f"an Xvfb of its own ({XVFB_INSTALL})"
+        f"`xvfb-run -a python ...`, {XVFB_INSTALL}), or render without one: render_mode='rgb_array' draws "
+        f"frames in numpy with no display at all"
     )
 
 

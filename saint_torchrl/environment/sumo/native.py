@@ -31,6 +31,7 @@ from saint_torchrl.environment.sumo.common import (
     Simulation,
     SumoError,
     VehicleClass,
+    VehiclePlacements,
     claim_process_simulation,
     process_simulation,
     release_process_simulation,
@@ -102,8 +103,8 @@ class NativeSimulation(Simulation):
     The same settings, command line, slots and records as
     :class:`~saint_torchrl.environment.sumo.python_api.SumoSimulation` on libsumo, several
     times faster per interval (no Python per vehicle or sub-step). No GUI and no ``api``:
-    everything the env reads comes through :meth:`run_interval`, :meth:`statistic` and
-    :meth:`vehicle_positions`.
+    everything the env reads comes through :meth:`run_interval`, :meth:`statistic`,
+    :meth:`vehicle_positions` and :meth:`vehicle_placements`.
 
     Args:
         net_file: the network.
@@ -301,6 +302,16 @@ class NativeSimulation(Simulation):
         """
         self._check_running()
         return [row for row in self._native.vehicle_positions() if row[0] in edges]
+
+    def vehicle_placements(self) -> VehiclePlacements:
+        """Where every vehicle in the network is now (front bumper x, y; heading; length; equipped), for drawing.
+
+        The same values, in the same order, as
+        :meth:`~saint_torchrl.environment.sumo.python_api.SumoSimulation.vehicle_placements`,
+        read in C++ in one call.
+        """
+        self._check_running()
+        return VehiclePlacements.from_rows(self._native.vehicle_placements(), set(self.equipped_types))
 
     def raw_episode(
         self,

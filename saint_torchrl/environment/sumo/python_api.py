@@ -30,6 +30,7 @@ from saint_torchrl.environment.sumo.common import (
     Simulation,
     SumoError,
     VehicleClass,
+    VehiclePlacements,
     claim_process_simulation,
     libsumo_simulation,
     release_process_simulation,
@@ -490,6 +491,20 @@ class SumoSimulation(Simulation):
             if edge in edges:
                 out.append((edge, vehicle.getLaneIndex(vid), vehicle.getLanePosition(vid), vehicle.getSpeed(vid)))
         return out
+
+    def vehicle_placements(self) -> VehiclePlacements:
+        """Where every vehicle in the network is now (front bumper x, y; heading; length; equipped), for drawing.
+
+        Per-vehicle getter calls (four per vehicle, ~0.2 ms for a hundred on libsumo; over
+        TraCI's socket ~20 times that): once per drawn frame, never on the hot path.
+        Vehicles inside junctions are included (a roundabout's ring is mostly junction).
+        """
+        vehicle = self.api.vehicle
+        rows = [
+            (vehicle.getTypeID(vid), *vehicle.getPosition(vid), vehicle.getAngle(vid), vehicle.getLength(vid))
+            for vid in vehicle.getIDList()
+        ]
+        return VehiclePlacements.from_rows(rows, set(self.equipped_types))
 
     def _release(self) -> None:
         for slot in self._leaving:

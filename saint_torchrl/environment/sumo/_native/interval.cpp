@@ -546,6 +546,16 @@ NB_MODULE(_sumocpp, m) {
         }
         return out;
     });
+    // (type id, x, y, angle, length) of every vehicle, junctions included: what a drawn frame needs
+    m.def("vehicle_placements", []() {
+        std::vector<std::tuple<std::string, double, double, double, double>> out;
+        for (const std::string& id : Vehicle::getIDList()) {
+            const libsumo::TraCIPosition position = Vehicle::getPosition(id);
+            out.emplace_back(Vehicle::getTypeID(id), position.x, position.y, Vehicle::getAngle(id),
+                             Vehicle::getLength(id));
+        }
+        return out;
+    });
     m.def("_py_hypot", &py_hypot, nb::arg("x"), nb::arg("y"));  // for the test that it is math.hypot
     m.def("raw_episode", &raw_episode, nb::arg("command"), nb::arg("gaps"), nb::arg("steps_per_decision"),
           nb::arg("initial_gap"), nb::arg("equipped_types"), nb::arg("reads"), nb::arg("leader_lookahead"));

@@ -53,6 +53,7 @@ from saint_torchrl.environment.sumo import (
     Simulation,
     SumoError,
     VehicleClass,
+    free_backend,
     make_simulation,
 )
 from saint_torchrl.environment.traffic import OBSERVATION_SIZE, TrafficMeter, traffic_spec
@@ -160,7 +161,9 @@ class SumoHighwayEnv(EnvBase):
             :class:`~saint_torchrl.environment.sumo.Simulation` subclass to run instead
             (built with the env's network, lane roles and vehicle classes). None: ``"traci"``
             where sumo-gui runs (``gui=True``, ``render_mode="human"`` or
-            ``"sumo_gui_rgb_array"``), else the default backend.
+            ``"sumo_gui_rgb_array"``), else the default backend, or the next free one
+            where an open simulation of this process holds it
+            (:func:`~saint_torchrl.environment.sumo.free_backend`).
         gui: show ``sumo-gui`` (TraCI backend).
         render_mode: what :meth:`render` returns (:mod:`~saint_torchrl.environment.render_modes`):
             None (nothing), ``"rgb_array"`` (an ``[H, W, 3]`` uint8 top-down frame drawn in
@@ -317,7 +320,13 @@ class SumoHighwayEnv(EnvBase):
                 )
             gui = True
         if backend is None:
-            backend = "traci" if gui else DEFAULT_BACKEND
+            backend = "traci" if gui else free_backend()
+            if backend != DEFAULT_BACKEND and not gui:
+                logger.info(
+                    "another simulation of this process holds the %s backend: this env runs on %s (same answers)",
+                    DEFAULT_BACKEND,
+                    backend,
+                )
         # checked before any SUMO: a sumo-gui mode without a display fails here, naming the fix
         self._view = make_render_view(render_mode, scenario.network, size=render_size, region=render_region)
         self.render_mode = render_mode

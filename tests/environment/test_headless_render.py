@@ -41,7 +41,7 @@ def test_rgb_array_passes_gymnasiums_checks_with_no_display_and_no_xvfb(no_displ
     env = gymnasium.make("saint_torchrl/OnRamp-v0", render_mode="rgb_array", penetration_rate=0.5, episode_length=30.0)
     try:
         assert env.metadata["render_modes"] == ["rgb_array"]  # what this machine can render
-        check_env(env)  # gymnasium's defaults: the render checks, and a second env made from the spec
+        check_env(env.unwrapped)  # gymnasium's defaults: the render checks, and a second env made from the spec
         env.reset(seed=2)
         for _ in range(15):
             env.step({"acc": 4, "ttc": 8})

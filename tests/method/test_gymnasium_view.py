@@ -21,7 +21,7 @@ def test_gymnasium_checker_passes(gym_id, monkeypatch, tmp_path):
     monkeypatch.setenv("PATH", str(tmp_path))  # and without Xvfb (SUMO's binaries come from its wheel)
     env = gymnasium.make(gym_id, **SHORT)
     try:
-        check_env(env)  # gymnasium's defaults: the render checks too, on an env made from the spec per mode
+        check_env(env.unwrapped)  # gymnasium's defaults: the render checks too, on an env made from the spec per mode
     finally:
         env.close()
 

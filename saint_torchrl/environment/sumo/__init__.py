@@ -41,6 +41,7 @@ from saint_torchrl.environment.sumo.common import (
     close_libsumo,
     find_sumo_binary,
     libsumo_simulation,
+    process_simulation,
 )
 from saint_torchrl.environment.sumo.native import BUILD_HINT, NativeSimulation, native_built
 from saint_torchrl.environment.sumo.python_api import PYTHON_BACKENDS, SumoSimulation
@@ -60,6 +61,7 @@ __all__ = [
     "VehiclePlacements",
     "close_libsumo",
     "find_sumo_binary",
+    "free_backend",
     "libsumo_simulation",
     "make_simulation",
     "simulation_class",
@@ -76,6 +78,24 @@ if DEFAULT_BACKEND != NativeSimulation.backend:
     logger.info(
         "the native SUMO backend is not built, so the default backend is libsumo (same answers, slower): %s", BUILD_HINT
     )
+
+
+def free_backend() -> str:
+    """:data:`DEFAULT_BACKEND`, or where an open simulation of this process holds its copy of SUMO, the next free one.
+
+    The native and libsumo backends each run one simulation per process (separate copies of
+    SUMO, so one of each side by side); TraCI runs any number. A second env in a process
+    (Gymnasium's ``check_env`` makes one while the first is open) then runs on the next
+    free one, with the same answers: native, libsumo, traci.
+
+    Examples:
+        >>> free_backend() == DEFAULT_BACKEND  # nothing is open
+        True
+    """
+    for backend in dict.fromkeys((DEFAULT_BACKEND, "libsumo")):
+        if process_simulation(backend) is None:  # the library is named as the backend
+            return backend
+    return "traci"
 
 
 def simulation_class(backend: str | type[Simulation]) -> type[Simulation]:

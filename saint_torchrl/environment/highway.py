@@ -517,7 +517,8 @@ class SumoHighwayEnv(EnvBase):
         """The frame of ``render_mode``: an ``[H, W, 3]`` uint8 array (None without a mode, or for ``"human"``).
 
         ``"rgb_array"`` draws the vehicles where they are now (the last decision's end, the
-        road alone before the first reset), ~1-3 ms a frame; ``"sumo_gui_rgb_array"`` gives
+        road alone before the first reset), a few ms a frame (docs/guide/environment.md,
+        Rendering); ``"sumo_gui_rgb_array"`` gives
         sumo-gui's view at the last decision's end (a white frame before the first).
         """
         return None if self._view is None else self._view.frame(self._sim)

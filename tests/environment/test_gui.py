@@ -76,7 +76,7 @@ def test_the_gymnasium_view_renders_every_mode_on_a_display(display):
     )
     try:
         assert env.metadata["render_modes"] == ["rgb_array", "human", "sumo_gui_rgb_array"]
-        check_env(env.unwrapped)  # gymnasium's defaults: every mode, "human" (sumo-gui's window on the display) included
+        check_env(env.unwrapped)  # gymnasium's defaults: every mode, "human" (sumo-gui on the display) included
         env.reset(seed=2)
         for _ in range(30):
             env.step({"acc": 4, "ttc": 8})

@@ -26,7 +26,7 @@ from saint_torchrl import SumoHighwayEnv
         ({"initial_gap": 40}, r"initial_gap must be in \[1, 25\]"),
         ({"max_vehicles": 0}, r"max_vehicles must be a positive integer"),
         ({"backend": "sumo-web"}, r"backend must be one of \('native', 'libsumo', 'traci'\)"),
-        ({"gui": True}, r"gui=True needs backend='traci'"),
+        ({"gui": True, "backend": "libsumo"}, r"gui=True needs backend='traci'"),  # none given: TraCI
         ({"sumo_binary": "/no/such/sumo"}, r"sumo_binary '/no/such/sumo' is not an executable file"),
         ({"seed": -3}, r"seed must be a non-negative integer"),
     ],

@@ -541,8 +541,9 @@ class SumoHighwayEnv(EnvBase):
     def close(self, *, raise_if_closed: bool = True) -> None:
         """Closes SUMO and removes the private route folder. Idempotent."""
         self._sim.close()
-        if getattr(self, "_view", None) is not None:
-            self._view.close()  # after SUMO: sumo-gui leaves the display first
+        view = getattr(self, "_view", None)  # absent when construction failed before it
+        if view is not None:
+            view.close()  # after SUMO: sumo-gui leaves the display first
         if self._own_work_dir and self._work_dir.exists():
             shutil.rmtree(self._work_dir, ignore_errors=True)
         super().close(raise_if_closed=raise_if_closed)

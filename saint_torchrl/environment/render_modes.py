@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torchrl.data import Unbounded
+from torchrl.data import Composite, TensorSpec, Unbounded
 from torchrl.record import PixelRenderTransform
 
 from saint_torchrl.environment.networks import RoadNetwork
@@ -209,10 +209,10 @@ class FramePixels(PixelRenderTransform):
     def __init__(self, out_keys: list | None = None) -> None:
         super().__init__(out_keys=out_keys)
 
-    def transform_observation_spec(self, observation_spec):
+    def transform_observation_spec(self, observation_spec: TensorSpec) -> TensorSpec:
         parent = self.parent
         shape = getattr(getattr(parent, "base_env", parent), "frame_shape", None)
-        if shape is None:
+        if shape is None or not isinstance(observation_spec, Composite):
             return super().transform_observation_spec(observation_spec)
         observation_spec[self.out_keys[0]] = Unbounded(shape=shape, dtype=torch.uint8, device=observation_spec.device)
         return observation_spec

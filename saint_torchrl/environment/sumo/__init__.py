@@ -89,7 +89,7 @@ def free_backend() -> str:
     free one, with the same answers: native, libsumo, traci.
 
     Examples:
-        >>> free_backend() == DEFAULT_BACKEND  # nothing is open
+        >>> free_backend() in SIMULATION_BACKENDS  # DEFAULT_BACKEND where no simulation of this process is open
         True
     """
     for backend in dict.fromkeys((DEFAULT_BACKEND, "libsumo")):

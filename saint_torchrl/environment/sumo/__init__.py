@@ -37,9 +37,11 @@ from saint_torchrl.environment.sumo.common import (
     Simulation,
     SumoError,
     VehicleClass,
+    VehiclePlacements,
     close_libsumo,
     find_sumo_binary,
     libsumo_simulation,
+    process_simulation,
 )
 from saint_torchrl.environment.sumo.native import BUILD_HINT, NativeSimulation, native_built
 from saint_torchrl.environment.sumo.python_api import PYTHON_BACKENDS, SumoSimulation
@@ -56,8 +58,10 @@ __all__ = [
     "SumoError",
     "SumoSimulation",
     "VehicleClass",
+    "VehiclePlacements",
     "close_libsumo",
     "find_sumo_binary",
+    "free_backend",
     "libsumo_simulation",
     "make_simulation",
     "simulation_class",
@@ -74,6 +78,24 @@ if DEFAULT_BACKEND != NativeSimulation.backend:
     logger.info(
         "the native SUMO backend is not built, so the default backend is libsumo (same answers, slower): %s", BUILD_HINT
     )
+
+
+def free_backend() -> str:
+    """:data:`DEFAULT_BACKEND`, or where an open simulation of this process holds its copy of SUMO, the next free one.
+
+    The native and libsumo backends each run one simulation per process (separate copies of
+    SUMO, so one of each side by side); TraCI runs any number. A second env in a process
+    (Gymnasium's ``check_env`` makes one while the first is open) then runs on the next
+    free one, with the same answers: native, libsumo, traci.
+
+    Examples:
+        >>> free_backend() in SIMULATION_BACKENDS  # DEFAULT_BACKEND where no simulation of this process is open
+        True
+    """
+    for backend in dict.fromkeys((DEFAULT_BACKEND, "libsumo")):
+        if process_simulation(backend) is None:  # the library is named as the backend
+            return backend
+    return "traci"
 
 
 def simulation_class(backend: str | type[Simulation]) -> type[Simulation]:

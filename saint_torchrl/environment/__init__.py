@@ -17,6 +17,9 @@ one, never the reverse; ``pyproject.toml`` holds the contract that CI checks).
 | ``surrogates`` | one interval's surrogate safety measures (DRAC, MDRAC, headway, PET, TET/TIT) |
 | ``traffic`` | one interval of SUMO arrays -> ``traffic`` and the 13 features |
 | ``highway`` | ``SumoHighwayEnv``, the TorchRL env |
+| ``agent_slots`` | the multi-agent view's slot policy: which equipped vehicle each agent slot holds |
+| ``agent_features`` | what one agent observes: its vehicle's own state, the distance to the merge |
+| ``multi_agent`` | ``MultiAgentHighwayEnv`` (a gap per equipped vehicle) and ``SharedGap`` |
 
 The names below are imported from their modules when first used (PEP 562), so that
 ``import saint_torchrl.environment.demand`` (a config's defaults) does not load torch.
@@ -54,6 +57,7 @@ if TYPE_CHECKING:  # the same names, for type checkers and import-linter; at run
         TrafficDemand,
     )
     from saint_torchrl.environment.highway import SumoHighwayEnv
+    from saint_torchrl.environment.multi_agent import MultiAgentHighwayEnv, SharedGap
     from saint_torchrl.environment.safety import SAFETY_MEASURES, SafetyMeasure, SafetyThresholds
     from saint_torchrl.environment.scenarios import Scenario, available_scenarios
     from saint_torchrl.environment.sumo import SumoError
@@ -73,6 +77,7 @@ __all__ = [
     "MAX_GAP",
     "MAX_TTC_THRESHOLD",
     "MIN_GAP",
+    "MultiAgentHighwayEnv",
     "SAFETY_MEASURES",
     "STEP_LENGTH",
     "TRAFFIC_SETTINGS",
@@ -82,6 +87,7 @@ __all__ = [
     "SafetyMeasure",
     "SafetyThresholds",
     "Scenario",
+    "SharedGap",
     "SumoError",
     "SumoHighwayEnv",
     "TrafficDemand",
@@ -120,6 +126,7 @@ _MODULES = {
         "TrafficDemand",
     ),
     "saint_torchrl.environment.highway": ("SumoHighwayEnv",),
+    "saint_torchrl.environment.multi_agent": ("MultiAgentHighwayEnv", "SharedGap"),
     "saint_torchrl.environment.safety": ("SAFETY_MEASURES", "SafetyMeasure", "SafetyThresholds"),
     "saint_torchrl.environment.scenarios": ("Scenario", "available_scenarios"),
     "saint_torchrl.environment.sumo": ("SumoError",),

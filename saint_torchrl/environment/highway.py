@@ -419,15 +419,7 @@ class SumoHighwayEnv(EnvBase):
             raise RuntimeError("step() before reset(): call env.reset() first")
         self._gap = gap_of_action(self._action(tensordict, "acc"))
         self._ttc_threshold = ttc_threshold_of_action(self._action(tensordict, "ttc"))
-        try:
-            self._sim.set_equipped_gap(self._gap)
-            self._sim.run_interval(self._record)
-        except SumoError as error:  # the simulation is closed: the next reset() starts a fresh one
-            raise SumoError(
-                f"{error} (scenario {self.scenario.name!r}, seed {self._base_seed}, episode {self._episode - 1})"
-            ) from error
-        traffic, observation = self._meter.measure(self._record, self._ttc_threshold, self._gap)
-        truncated = self._sim.time >= self.episode_length - 1e-6
+        traffic, observation, truncated = self._run_decision()
         return TensorDict(
             {
                 "observation": observation,
@@ -438,6 +430,25 @@ class SumoHighwayEnv(EnvBase):
             },
             batch_size=[],
         )
+
+    def _run_decision(self, vehicle_gaps: tuple[np.ndarray, np.ndarray] | None = None):
+        """One interval at the gap in force: (traffic, observation, truncated).
+
+        ``vehicle_gaps``: (record columns, gaps in m) of vehicles that hold a gap of their own
+        (the multi-agent view's), commanded after the fleet's.
+        """
+        try:
+            self._sim.set_equipped_gap(self._gap)
+            if vehicle_gaps is not None:
+                self._sim.set_vehicle_gaps(*vehicle_gaps)
+            self._sim.run_interval(self._record)
+        except SumoError as error:  # the simulation is closed: the next reset() starts a fresh one
+            raise SumoError(
+                f"{error} (scenario {self.scenario.name!r}, seed {self._base_seed}, episode {self._episode - 1})"
+            ) from error
+        traffic, observation = self._meter.measure(self._record, self._ttc_threshold, self._gap)
+        truncated = self._sim.time >= self.episode_length - 1e-6
+        return traffic, observation, truncated
 
     def _action(self, tensordict: TensorDictBase, group: str) -> int:
         """The ``(group, "action")`` index, checked against the action spec (its ``is_in`` decides).

@@ -150,17 +150,20 @@ class RoadNetwork:
         lane_edge: normal lane id -> its edge id.
         lane_length: normal lane id -> length in metres.
         internal_from: internal (junction) lane id -> the normal lane it continues.
+        internal_length: internal lane id -> length in metres.
+        edge_nodes: normal edge id -> (from node, to node), the road graph.
     """
 
     lane_edge: dict[str, str]
     lane_length: dict[str, float]
     internal_from: dict[str, str]
     internal_length: dict[str, float] = dataclasses.field(default_factory=dict)
+    edge_nodes: dict[str, tuple[str, str]] = dataclasses.field(default_factory=dict)
 
     @classmethod
     def read(cls, net_file: str | Path) -> RoadNetwork:
         """The lanes of a ``.net.xml``; :class:`MalformedFileError` naming the file when it is not a network."""
-        lane_edge, lane_length, internal_from, internal_length = {}, {}, {}, {}
+        lane_edge, lane_length, internal_from, internal_length, edge_nodes = {}, {}, {}, {}, {}
         element = None
         try:
             for _, element in ET.iterparse(str(net_file)):
@@ -168,6 +171,7 @@ class RoadNetwork:
                     for lane in element.iter("lane"):
                         internal_length[_lane_id(lane, net_file)] = _lane_length(lane, net_file)
                 elif element.tag == "edge":
+                    edge_nodes[element.get("id")] = (element.get("from", ""), element.get("to", ""))
                     for lane in element.iter("lane"):
                         lane_id = _lane_id(lane, net_file)
                         lane_edge[lane_id], lane_length[lane_id] = element.get("id"), _lane_length(lane, net_file)
@@ -186,7 +190,7 @@ class RoadNetwork:
             raise MalformedFileError(f"{net_file} {what}, not a SUMO network (<net>); {NETWORK_REMEDY}")
         if not lane_edge:
             raise MalformedFileError(f"{net_file} is a SUMO network without a single lane; {NETWORK_REMEDY}")
-        return cls(lane_edge, lane_length, internal_from, internal_length)
+        return cls(lane_edge, lane_length, internal_from, internal_length, edge_nodes)
 
     @property
     def edges(self) -> set[str]:

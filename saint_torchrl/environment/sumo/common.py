@@ -309,9 +309,13 @@ class Simulation:
         return [name for name, cls in self.vehicle_classes.items() if cls.equipped]
 
     def _equipped_colliders(self, start: int) -> int:
-        """How many collisions logged since ``collision_log[start]`` an equipped vehicle caused."""
+        """How many collisions logged since ``collision_log[start]`` an equipped vehicle caused.
+
+        A vehicle given a gap of its own (:meth:`set_vehicle_gaps`) drives a type of its own,
+        which SUMO names ``<type>@<vehicle>``: it counts as the type it was copied from.
+        """
         equipped = set(self.equipped_types)
-        return sum(report.collider_type in equipped for report in self.collision_log[start:])
+        return sum(report.collider_type.split("@", 1)[0] in equipped for report in self.collision_log[start:])
 
     # ----------------------------------------------------------------- what a backend implements
     @property
@@ -337,6 +341,35 @@ class Simulation:
 
     def run_interval(self, record: IntervalRecord) -> None:
         """Advances ``record``'s sub-steps, filling it; SUMO's failures raise :class:`SumoError`."""
+        raise NotImplementedError
+
+    def set_vehicle_gaps(self, slots: np.ndarray, gaps: np.ndarray) -> None:
+        """Commands the equipped vehicles in record columns ``slots`` to hold ``gaps`` metres each, until they leave.
+
+        Written as each vehicle's own ``minGap`` (SUMO gives it a vehicle type of its own, a
+        copy of its type): from then on :meth:`set_equipped_gap` no longer reaches it. A vehicle
+        already holding the gap asked (its own, or the equipped types' while it has none) is
+        left alone, so asking every vehicle for the equipped types' gap changes nothing.
+
+        Raises:
+            ValueError: a slot holds no equipped vehicle that is still in the network.
+        """
+        raise NotImplementedError
+
+    def present_serials(self) -> np.ndarray:
+        """[S] int64: the serial of the vehicle in each record column now (after the last interval), -1 where none."""
+        raise NotImplementedError
+
+    def vehicle_id(self, serial: int) -> str:
+        """SUMO's id of the vehicle with episode serial ``serial`` (``IntervalRecord.serial``)."""
+        raise NotImplementedError
+
+    def lane_positions(self, slots: Sequence[int]) -> list[tuple[str, float]]:
+        """(lane id, position on the lane in m) now of the vehicle in each record column of ``slots``.
+
+        ``("", nan)`` for a column that holds no vehicle in the network (one that left in the
+        last interval).
+        """
         raise NotImplementedError
 
     def statistic(self, name: str) -> int:

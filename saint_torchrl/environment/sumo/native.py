@@ -24,6 +24,8 @@ from collections.abc import Container, Mapping, Sequence
 from pathlib import Path
 from types import ModuleType
 
+import numpy as np
+
 from saint_torchrl.environment.sumo.common import (
     MAX_VEHICLES,
     CollisionReport,
@@ -232,6 +234,36 @@ class NativeSimulation(Simulation):
         except Exception as error:  # a dead simulation: closed, as run_interval does
             self.close()
             raise SumoError(f"SUMO failed while setting the gap: {type(error).__name__}: {error}") from error
+
+    def set_vehicle_gaps(self, slots: np.ndarray, gaps: np.ndarray) -> None:
+        """Commands the equipped vehicles in record columns ``slots`` to hold ``gaps`` metres each, until they leave.
+
+        Each vehicle's own ``minGap`` where it changes, as on the Python backends.
+
+        Raises:
+            ValueError: a slot holds no equipped vehicle that is still in the network.
+        """
+        self._check_running()
+        try:
+            self._interval.set_vehicle_gaps(np.asarray(slots).tolist(), np.asarray(gaps, np.float64).tolist())
+        except ValueError:  # nanobind's std::invalid_argument: a slot without an equipped vehicle
+            raise
+        except Exception as error:  # a dead simulation: closed, as run_interval does
+            self.close()
+            raise SumoError(f"SUMO failed while setting a vehicle's gap: {type(error).__name__}: {error}") from error
+
+    def present_serials(self) -> np.ndarray:
+        """[S] int64: the serial of the vehicle in each record column now, -1 where none."""
+        return np.asarray(self._interval.present_serials(), np.int64)
+
+    def vehicle_id(self, serial: int) -> str:
+        """SUMO's id of the vehicle with episode serial ``serial``."""
+        return self._interval.vehicle_id(int(serial))
+
+    def lane_positions(self, slots: Sequence[int]) -> list[tuple[str, float]]:
+        """(lane id, position on the lane in m) now of the vehicle in each column of ``slots`` (``("", nan)``: none)."""
+        self._check_running()
+        return self._interval.lane_positions([int(slot) for slot in slots])
 
     def run_interval(self, record: IntervalRecord) -> None:
         """Advances ``record``'s sub-steps, filling it; frees the slots of arrived vehicles.

@@ -145,6 +145,9 @@ class SumoSimulation(Simulation):
         self._length = np.zeros(self.max_vehicles, np.float32)
         self._sigma = np.zeros(self.max_vehicles, np.float32)
         self._serial = np.full(self.max_vehicles, -1, np.int64)
+        self._own_gap = np.full(self.max_vehicles, np.nan)  # a vehicle's own commanded gap (NaN: its type's)
+        self._id_of: list[str | None] = [None] * self.max_vehicles  # slot -> the SUMO id of its vehicle
+        self._ids: list[str] = []  # serial -> SUMO id, for the episode
 
     @property
     def running(self) -> bool:
@@ -241,7 +244,49 @@ class SumoSimulation(Simulation):
             self.close()
             raise SumoError(f"SUMO failed while setting the gap: {type(error).__name__}: {error}") from error
         self._equipped_gap = gap
-        self._min_gap[self._equipped] = gap
+        self._min_gap[self._equipped & np.isnan(self._own_gap)] = gap  # a vehicle's own gap stays
+
+    def set_vehicle_gaps(self, slots: np.ndarray, gaps: np.ndarray) -> None:
+        """Commands the equipped vehicles in record columns ``slots`` to hold ``gaps`` metres each, until they leave.
+
+        One ``vehicle.setMinGap`` per vehicle whose gap changes (SUMO copies its type into one of
+        its own); a vehicle already holding the gap asked is left alone.
+
+        Raises:
+            ValueError: a slot holds no equipped vehicle that is still in the network.
+        """
+        vehicle = self.api.vehicle
+        for slot, gap in zip(np.asarray(slots).tolist(), np.asarray(gaps, np.float64).tolist()):
+            own = self._own_gap[slot]
+            if gap == own or (own != own and gap == self._equipped_gap):  # already held
+                continue
+            name = self._id_of[slot]
+            if name is None or not self._equipped[slot]:
+                raise ValueError(f"slot {slot} holds no equipped vehicle in the network: its gap cannot be set")
+            try:
+                vehicle.setMinGap(name, gap)
+            except Exception as error:  # a dead simulation: closed, as run_interval does
+                self.close()
+                raise SumoError(f"SUMO failed while setting {name}'s gap: {type(error).__name__}: {error}") from error
+            self._own_gap[slot] = gap
+            self._min_gap[slot] = gap
+
+    def present_serials(self) -> np.ndarray:
+        """[S] int64: the serial of the vehicle in each record column now, -1 where none."""
+        return self._serial.copy()
+
+    def vehicle_id(self, serial: int) -> str:
+        """SUMO's id of the vehicle with episode serial ``serial``."""
+        return self._ids[serial]
+
+    def lane_positions(self, slots: Sequence[int]) -> list[tuple[str, float]]:
+        """(lane id, position on the lane in m) now of the vehicle in each column of ``slots`` (``("", nan)``: none)."""
+        vehicle = self.api.vehicle
+        out = []
+        for slot in slots:
+            name = self._id_of[slot]
+            out.append(("", math.nan) if name is None else (vehicle.getLaneID(name), vehicle.getLanePosition(name)))
+        return out
 
     # ----------------------------------------------------------------- stepping
     def _admit(self, vehicle: str) -> None:
@@ -267,6 +312,8 @@ class SumoSimulation(Simulation):
             self._min_gap[slot] = api.vehicle.getMinGap(vehicle) if cls.equipped else cls.min_gap
         self._serial[slot] = self._next_serial
         self._next_serial += 1
+        self._id_of[slot] = vehicle
+        self._ids.append(vehicle)
 
     def request_screenshot(self, path: str | Path, view: str = "View #0") -> None:
         """Saves sumo-gui's view to ``path`` at the last sub-step of the next interval.
@@ -495,6 +542,8 @@ class SumoSimulation(Simulation):
         for slot in self._leaving:
             self._serial[slot] = -1
             self._equipped[slot] = False
+            self._own_gap[slot] = np.nan
+            self._id_of[slot] = None
             self._free.append(slot)
         self._leaving.clear()
 

@@ -209,6 +209,9 @@ public:
         length_.assign(slots_, 0.0f);
         sigma_.assign(slots_, 0.0f);
         serial_.assign(slots_, -1);
+        own_gap_.assign(slots_, std::numeric_limits<double>::quiet_NaN());
+        id_of_.assign(slots_, std::string());
+        ids_.clear();
         internal_.assign(slots_, 0);
         gap_ = std::numeric_limits<double>::quiet_NaN();
     }
@@ -224,10 +227,64 @@ public:
         gap_ = gap;
         const float stored = static_cast<float>(gap);  // numpy's float64 -> float32 assignment
         for (int s = 0; s < slots_; ++s) {
-            if (equipped_[s]) {
+            if (equipped_[s] && std::isnan(own_gap_[s])) {  // a vehicle's own gap stays
                 min_gap_[s] = stored;
             }
         }
+    }
+
+    // SumoSimulation.set_vehicle_gaps: each vehicle's own minGap, where it changes.
+    void set_vehicle_gaps(const std::vector<int>& slots, const std::vector<double>& gaps) {
+        if (slots.size() != gaps.size()) {
+            throw std::invalid_argument("set_vehicle_gaps: one gap per slot");
+        }
+        for (size_t i = 0; i < slots.size(); ++i) {
+            const int slot = slots[i];
+            const double gap = gaps[i];
+            if (slot < 0 || slot >= slots_) {
+                throw std::invalid_argument("slot " + std::to_string(slot) + " is not a record column");
+            }
+            const double own = own_gap_[slot];
+            if (gap == own || (std::isnan(own) && gap == gap_)) {  // already held
+                continue;
+            }
+            if (id_of_[slot].empty() || !equipped_[slot]) {
+                throw std::invalid_argument("slot " + std::to_string(slot) +
+                                            " holds no equipped vehicle in the network: its gap cannot be set");
+            }
+            Vehicle::setMinGap(id_of_[slot], gap);
+            own_gap_[slot] = gap;
+            min_gap_[slot] = static_cast<float>(gap);  // numpy's float64 -> float32 assignment
+        }
+    }
+
+    // SumoSimulation.present_serials: the serial in each column now, -1 where none.
+    std::vector<int64_t> present_serials() const { return serial_; }
+
+    // SumoSimulation.vehicle_id: SUMO's id of an episode serial.
+    std::string vehicle_id(int64_t serial) const {
+        if (serial < 0 || serial >= static_cast<int64_t>(ids_.size())) {
+            throw std::out_of_range("no vehicle has serial " + std::to_string(serial) + " in this episode");
+        }
+        return ids_[static_cast<size_t>(serial)];
+    }
+
+    // SumoSimulation.lane_positions: (lane id, position on it) of the vehicle in each column, ("", nan) if none.
+    std::vector<std::pair<std::string, double>> lane_positions(const std::vector<int>& slots) const {
+        std::vector<std::pair<std::string, double>> out;
+        out.reserve(slots.size());
+        for (const int slot : slots) {
+            if (slot < 0 || slot >= slots_) {
+                throw std::invalid_argument("slot " + std::to_string(slot) + " is not a record column");
+            }
+            const std::string& id = id_of_[slot];
+            if (id.empty()) {
+                out.emplace_back(std::string(), std::numeric_limits<double>::quiet_NaN());
+            } else {
+                out.emplace_back(Vehicle::getLaneID(id), Vehicle::getLanePosition(id));
+            }
+        }
+        return out;
     }
 
     // The collisions first seen since the last call (SumoSimulation.collision_log's entries).
@@ -392,6 +449,8 @@ private:
             min_gap_[slot] = static_cast<float>(cls.equipped ? Vehicle::getMinGap(id) : cls.min_gap);
         }
         serial_[slot] = next_serial_++;
+        id_of_[slot] = id;
+        ids_.push_back(id);
     }
 
     // SumoSimulation._release: the interval's arrivals' slots back on the free list, in arrival order.
@@ -399,6 +458,8 @@ private:
         for (const int slot : leaving_) {
             serial_[slot] = -1;
             equipped_[slot] = 0;
+            own_gap_[slot] = std::numeric_limits<double>::quiet_NaN();
+            id_of_[slot].clear();
             free_.push_back(slot);
         }
         leaving_.clear();
@@ -434,6 +495,9 @@ private:
     std::vector<float> length_;
     std::vector<float> sigma_;
     std::vector<int64_t> serial_;
+    std::vector<double> own_gap_;  // per slot, the vehicle's own commanded gap (NaN: its type's)
+    std::vector<std::string> id_of_;  // per slot, the SUMO id of its vehicle ("" when free)
+    std::vector<std::string> ids_;  // per serial, the SUMO id, for the episode
     std::vector<uint8_t> internal_;  // per slot, this sub-step: on a junction-internal lane
     double gap_;
 };
@@ -509,6 +573,10 @@ NB_MODULE(_sumocpp, m) {
         .def("reset", &Interval::reset)
         .def("set_equipped_gap", &Interval::set_equipped_gap, nb::arg("gap"))
         .def("take_collisions", &Interval::take_collisions)
+        .def("set_vehicle_gaps", &Interval::set_vehicle_gaps, nb::arg("slots"), nb::arg("gaps"))
+        .def("present_serials", &Interval::present_serials)
+        .def("vehicle_id", &Interval::vehicle_id, nb::arg("serial"))
+        .def("lane_positions", &Interval::lane_positions, nb::arg("slots"))
         .def_prop_ro("equipped_gap", &Interval::equipped_gap)
         .def_prop_ro("used", &Interval::used)
         .def_prop_ro("slots", &Interval::slots)

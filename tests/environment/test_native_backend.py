@@ -12,10 +12,13 @@ from conftest import MAPPING, write_plain_xml
 
 from saint_torchrl import SumoHighwayEnv
 from saint_torchrl.environment import AccVehicle, action_of_gap, sumo
+from saint_torchrl.environment.actions import GAP_ACTIONS
+from saint_torchrl.environment.multi_agent import MultiAgentHighwayEnv
 from saint_torchrl.environment.scenarios import Scenario
 from saint_torchrl.environment.sumo import IntervalRecord, SumoError, SumoSimulation, VehicleClass, make_simulation
 from saint_torchrl.environment.sumo import native as native_module
 from saint_torchrl.environment.sumo.common import process_simulation
+from saint_torchrl.reproduction.evaluation import play_episode
 
 needs_native = pytest.mark.skipif(
     not native_module.native_built(),
@@ -67,6 +70,32 @@ def test_native_traffic_and_observation_equal_libsumo(scenario, settings, busy, 
         actual = native["next", "traffic", key]
         assert actual.dtype == expected.dtype and actual.shape == expected.shape, key
         assert_identical(actual, expected, f"traffic/{key}")
+
+
+@needs_native
+@pytest.mark.parametrize("scenario", ["onramp", "roundabout"])
+def test_per_vehicle_gaps_give_libsumos_answers(scenario):
+    """The multi-agent view: a random gap per equipped vehicle every decision, the same everything on both backends."""
+    runs = []
+    for backend in ("native", "libsumo"):
+        env = MultiAgentHighwayEnv(
+            scenario, backend=backend, max_agents=48, penetration_rate=0.5, seed=4, episode_length=60.0
+        )
+        generator = torch.Generator().manual_seed(1)
+
+        def policy(td, generator=generator):
+            return td.set(("agents", "action"), torch.randint(0, GAP_ACTIONS, (48,), generator=generator))
+
+        try:
+            runs.append(torch.stack([td for td, _ in play_episode(env, policy)]))
+        finally:
+            env.close()
+    native, python = runs
+    assert int(python["next", "agents", "mask"].sum(-1).max()) > 10  # many vehicles with gaps of their own
+    for group in ("traffic", "agents"):
+        for key, expected in python["next", group].items():
+            assert_identical(native["next", group, key], expected, f"{group}/{key}")
+    assert_identical(native["next", "observation"], python["next", "observation"], "observation")
 
 
 class ClampCount(SumoSimulation):
@@ -171,11 +200,21 @@ def test_both_backends_side_by_side_fill_equal_records(own_scenario, tmp_path):
                 sim.start(routes, seed=3 + episode)
             for interval in range(100):
                 gap = [None, 4.0, 4.0, 12.5, 1.0][interval % 5]  # none commanded at first: SUMO's minGap
+                present = sims[0].present_serials()
+                np.testing.assert_array_equal(sims[1].present_serials(), present)
+                own = np.flatnonzero((present >= 0) & records[0].equipped)  # equipped vehicles in the network
                 for sim, record in zip(sims, records):
                     if gap is not None:
                         sim.set_equipped_gap(gap)
+                    if interval % 3 == 2:  # gaps of their own, some equal to the fleet's
+                        sim.set_vehicle_gaps(own, 4.0 + (own % 3) * 4.25)
                     sim.run_interval(record)
                 python, native = records
+                serials = sims[0].present_serials()
+                columns = np.flatnonzero(serials >= 0).tolist()  # the vehicles still in the network
+                assert sims[1].lane_positions(columns) == sims[0].lane_positions(columns)
+                names = [sims[0].vehicle_id(int(v)) for v in serials[columns]]
+                assert [sims[1].vehicle_id(int(v)) for v in serials[columns]] == names
                 for field in (*RECORD_FIELDS, *STATICS):
                     np.testing.assert_array_equal(getattr(native, field), getattr(python, field), err_msg=field)
                 assert native.used == python.used

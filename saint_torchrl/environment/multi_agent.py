@@ -299,7 +299,8 @@ class SharedGap(Transform):
             env = env.base_env
         if not isinstance(env, MultiAgentHighwayEnv) or not env.fleet_action:
             raise ValueError(
-                f"SharedGap needs a MultiAgentHighwayEnv(fleet_action=True), not {env!r}: the fleet gap is the shared one"
+                f"SharedGap needs a MultiAgentHighwayEnv(fleet_action=True), not {env!r}: "
+                "the fleet gap is the shared one"
             )
         return env.max_agents
 

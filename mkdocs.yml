@@ -59,6 +59,7 @@ nav:
   - Evaluate your own agent: evaluate_your_agent.md
   - The environment: guide/environment.md
   - "Safety at speed: surrogate measures": guide/safety.md
+  - "Many agents: a gap per vehicle": guide/multi_agent.md
   - Reproducing the paper:
       - Reproducing the paper: guide/reproduce.md
       - Results: guide/results.md

@@ -1,0 +1,189 @@
+"""IPPO and MAPPO learners for the multi-agent env: ``MultiAgentMLP``, TorchRL's ``ClipPPOLoss`` and ``GAE``, masked.
+
+One policy for every slot (parameters shared: the vehicles are alike), reading the slot's own
+observation; the critic reads the slot's own observation (IPPO) or every slot's (MAPPO's
+centralised critic, ``MultiAgentMLP(centralised=True)``). TorchRL's PPO loss and GAE apply no
+mask themselves, so here:
+
+* **GAE** runs along time per slot on the group's keys. A slot without a vehicle reads done,
+  so no advantage crosses into a decision the slot acted at from one it did not, and a vehicle
+  that left is terminated (no bootstrap from its zero observation).
+* **The loss** runs with ``reduction="none"`` and is averaged over the (decision, slot) entries
+  whose slot acted, ``("agents", "mask")`` at the decision: the others contribute nothing to
+  the gradient (tested), and advantages are normalised over the acting entries only.
+
+Examples:
+    >>> import torch
+    >>> from tensordict import TensorDict
+    >>> learner = make_marl_learner("mappo", 8)
+    >>> td = TensorDict({"agents": TensorDict({"observation": torch.zeros(8, 21)}, [8])}, [])
+    >>> learner.actor(td)["agents", "action"].shape
+    torch.Size([8])
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule
+from torch import nn
+from torch.distributions import Categorical
+from torchrl.modules import MultiAgentMLP, ProbabilisticActor, ValueOperator
+from torchrl.objectives import ClipPPOLoss
+
+from saint_torchrl.environment.actions import GAP_ACTIONS
+from saint_torchrl.environment.agent_features import AGENT_OBSERVATION_SIZE
+from saint_torchrl.method.settings import PPOSettings
+from saint_torchrl.method.training import load_optimizer_state, make_adam
+
+__all__ = ["MARL_ALGORITHMS", "MARLLearner", "make_marl_learner", "marl_ppo_update", "masked_advantages", "masked_loss"]
+
+MARL_ALGORITHMS = ("ippo", "mappo")
+AGENTS = "agents"
+LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")
+
+
+@dataclasses.dataclass
+class MARLLearner:
+    """The agents' shared policy and value networks, the loss over them, and the optimiser."""
+
+    algorithm: str
+    actor: ProbabilisticActor
+    critic: ValueOperator
+    loss: ClipPPOLoss
+    optimizer: torch.optim.Optimizer
+
+    def state_dict(self) -> dict:
+        return {"algorithm": self.algorithm, "loss": self.loss.state_dict(), "optimizer": self.optimizer.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        if state.get("algorithm") != self.algorithm:
+            raise ValueError(f"the state is of a {state.get('algorithm')!r} learner, this one is {self.algorithm!r}")
+        self.loss.load_state_dict(state["loss"])
+        load_optimizer_state(self.optimizer, state["optimizer"])
+
+
+def _network(outputs: int, agents: int, hidden: int, *, centralised: bool) -> MultiAgentMLP:
+    return MultiAgentMLP(
+        n_agent_inputs=AGENT_OBSERVATION_SIZE,
+        n_agent_outputs=outputs,
+        n_agents=agents,
+        centralised=centralised,
+        share_params=True,
+        depth=2,
+        num_cells=hidden,
+        activation_class=nn.Tanh,
+    )
+
+
+def make_marl_learner(
+    algorithm: str, max_agents: int, settings: PPOSettings = PPOSettings(), *, fused_adam: bool = False
+) -> MARLLearner:
+    """An IPPO or MAPPO learner for a ``MultiAgentHighwayEnv`` of ``max_agents`` slots.
+
+    Args:
+        algorithm: ``"ippo"`` (each slot's critic reads its own observation) or ``"mappo"``
+            (a centralised critic: every slot's).
+        max_agents: the env's slots N.
+        settings: the PPO hyperparameters (networks, GAE, the clipped loss, its updates).
+        fused_adam: the optimiser's fused Adam kernel.
+    """
+    if algorithm not in MARL_ALGORITHMS:
+        raise ValueError(f"algorithm must be one of {', '.join(MARL_ALGORITHMS)}, got {algorithm!r}")
+    if isinstance(max_agents, bool) or not isinstance(max_agents, int) or max_agents < 1:
+        raise ValueError(f"max_agents must be an integer >= 1, got {max_agents!r}")
+    settings.validate()
+    policy = _network(GAP_ACTIONS, max_agents, settings.hidden, centralised=False)
+    logits = TensorDictModule(policy, in_keys=[(AGENTS, "observation")], out_keys=[(AGENTS, "logits")])
+    actor = ProbabilisticActor(
+        logits,
+        in_keys={"logits": (AGENTS, "logits")},
+        out_keys=[(AGENTS, "action")],
+        distribution_class=Categorical,
+        return_log_prob=True,
+        log_prob_key=(AGENTS, "action_log_prob"),
+    )
+    value = _network(1, max_agents, settings.hidden, centralised=algorithm == "mappo")
+    critic = ValueOperator(value, in_keys=[(AGENTS, "observation")], out_keys=[(AGENTS, "state_value")])
+    loss = ClipPPOLoss(
+        actor,
+        critic,
+        clip_epsilon=settings.clip_epsilon,
+        entropy_coeff=settings.entropy_coef,
+        critic_coeff=settings.critic_coef,
+        normalize_advantage=False,  # over the acting entries only: masked_advantages
+        reduction="none",  # reduced over the acting entries only: masked_loss
+    )
+    loss.set_keys(
+        action=(AGENTS, "action"),
+        sample_log_prob=(AGENTS, "action_log_prob"),
+        value=(AGENTS, "state_value"),
+        advantage=(AGENTS, "advantage"),
+        value_target=(AGENTS, "value_target"),
+        reward=(AGENTS, "reward"),
+        done=(AGENTS, "done"),
+        terminated=(AGENTS, "terminated"),
+    )
+    loss.make_value_estimator(gamma=settings.gamma, lmbda=settings.lmbda)
+    return MARLLearner(algorithm, actor, critic, loss, make_adam(loss.parameters(), settings.lr, fused=fused_adam))
+
+
+def _acting(batch: TensorDictBase, like: torch.Tensor) -> torch.Tensor:
+    """``("agents", "mask")`` at the decision, shaped to broadcast against ``like`` ([..., N] or [..., N, 1])."""
+    mask = batch.get((AGENTS, "mask"))
+    return mask.reshape(*mask.shape, *([1] * (like.dim() - mask.dim())))
+
+
+def masked_advantages(learner: MARLLearner, batch: TensorDictBase) -> None:
+    """GAE along ``batch``'s last (time) dimension, then advantages normalised over the acting entries, 0 elsewhere."""
+    with torch.no_grad():
+        learner.loss.value_estimator(
+            batch, params=learner.loss.critic_network_params, target_params=learner.loss.target_critic_network_params
+        )
+        advantage = batch.get((AGENTS, "advantage"))
+        acting = _acting(batch, advantage).expand_as(advantage)
+        chosen = advantage[acting]
+        if chosen.numel() > 1:
+            normalised = (advantage - chosen.mean()) / chosen.std().clamp(min=1e-6)
+        else:
+            normalised = advantage - chosen.mean() if chosen.numel() else advantage
+        batch.set((AGENTS, "advantage"), torch.where(acting, normalised, torch.zeros_like(advantage)))
+
+
+def masked_loss(learner: MARLLearner, batch: TensorDictBase) -> dict[str, torch.Tensor]:
+    """The loss terms, each averaged over the entries whose slot acted (nothing else reaches the gradient)."""
+    terms = learner.loss(batch)
+    count = batch.get((AGENTS, "mask")).sum().clamp(min=1)
+    out = {}
+    for key in LOSS_TERMS:
+        term = terms.get(key)
+        acting = _acting(batch, term).expand_as(term)
+        out[key] = torch.where(acting, term, torch.zeros_like(term)).sum() / count
+    return out
+
+
+def marl_ppo_update(learner: MARLLearner, batch: TensorDictBase, settings: PPOSettings) -> dict[str, float]:
+    """GAE along ``batch``'s last (time) dimension, then ``settings.epochs`` passes of shuffled minibatches of decisions.
+
+    A minibatch holds whole decisions (every slot of each: the centralised critic reads them
+    together). Returns the mean ``loss``, ``loss_critic`` and ``entropy`` over the updates.
+    """
+    masked_advantages(learner, batch)
+    flat = batch.reshape(-1)
+    parameters = list(learner.loss.parameters())
+    logged: list[torch.Tensor] = []
+    for _ in range(settings.epochs):
+        for indices in torch.randperm(flat.numel()).split(settings.minibatch_size):
+            terms = masked_loss(learner, flat[indices])
+            loss = terms["loss_objective"] + terms["loss_critic"] + terms["loss_entropy"]
+            learner.optimizer.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(parameters, settings.max_grad_norm)
+            learner.optimizer.step()
+            logged.append(torch.stack([terms[key].detach() for key in LOSS_TERMS]))
+    means = torch.stack(logged).mean(0).tolist()
+    sums = dict(zip(LOSS_TERMS, means))
+    entropy = -sums["loss_entropy"] / settings.entropy_coef if settings.entropy_coef else float("nan")
+    return {"loss": sum(means), "loss_critic": sums["loss_critic"], "entropy": entropy}

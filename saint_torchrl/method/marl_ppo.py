@@ -165,7 +165,7 @@ def masked_loss(learner: MARLLearner, batch: TensorDictBase) -> dict[str, torch.
 
 
 def marl_ppo_update(learner: MARLLearner, batch: TensorDictBase, settings: PPOSettings) -> dict[str, float]:
-    """GAE along ``batch``'s last (time) dimension, then ``settings.epochs`` passes of shuffled minibatches of decisions.
+    """GAE along ``batch``'s last (time) dimension, then ``settings.epochs`` passes of shuffled minibatches.
 
     A minibatch holds whole decisions (every slot of each: the centralised critic reads them
     together). Returns the mean ``loss``, ``loss_critic`` and ``entropy`` over the updates.

@@ -155,6 +155,7 @@ class RoadNetwork:
         lane_shape: every lane id (normal and internal) -> its centre line, ``((x, y), ...)`` in
             network metres, as netconvert wrote it (what a drawing of the network needs).
         lane_width: every lane id -> its width in metres (SUMO's 3.2 where the file gives none).
+        edge_nodes: normal edge id -> (from node, to node), the road graph.
     """
 
     lane_edge: dict[str, str]
@@ -163,11 +164,12 @@ class RoadNetwork:
     internal_length: dict[str, float] = dataclasses.field(default_factory=dict)
     lane_shape: dict[str, tuple[tuple[float, float], ...]] = dataclasses.field(default_factory=dict)
     lane_width: dict[str, float] = dataclasses.field(default_factory=dict)
+    edge_nodes: dict[str, tuple[str, str]] = dataclasses.field(default_factory=dict)
 
     @classmethod
     def read(cls, net_file: str | Path) -> RoadNetwork:
         """The lanes of a ``.net.xml``; :class:`MalformedFileError` naming the file when it is not a network."""
-        lane_edge, lane_length, internal_from, internal_length = {}, {}, {}, {}
+        lane_edge, lane_length, internal_from, internal_length, edge_nodes = {}, {}, {}, {}, {}
         lane_shape, lane_width = {}, {}
         element = None
         try:
@@ -181,6 +183,7 @@ class RoadNetwork:
                     for lane in element.iter("lane"):
                         internal_length[_lane_id(lane, net_file)] = _lane_length(lane, net_file)
                 elif element.tag == "edge":
+                    edge_nodes[element.get("id")] = (element.get("from", ""), element.get("to", ""))
                     for lane in element.iter("lane"):
                         lane_id = _lane_id(lane, net_file)
                         lane_edge[lane_id], lane_length[lane_id] = element.get("id"), _lane_length(lane, net_file)
@@ -199,7 +202,15 @@ class RoadNetwork:
             raise MalformedFileError(f"{net_file} {what}, not a SUMO network (<net>); {NETWORK_REMEDY}")
         if not lane_edge:
             raise MalformedFileError(f"{net_file} is a SUMO network without a single lane; {NETWORK_REMEDY}")
-        return cls(lane_edge, lane_length, internal_from, internal_length, lane_shape, lane_width)
+        return cls(
+            lane_edge,
+            lane_length,
+            internal_from,
+            internal_length,
+            lane_shape=lane_shape,
+            lane_width=lane_width,
+            edge_nodes=edge_nodes,
+        )
 
     @property
     def edges(self) -> set[str]:

@@ -281,7 +281,7 @@ class DQNUpdate:
         >>> agents = make_agents("zhu")
         >>> buffers = {"acc": make_replay_buffer(batch_size=4)}
         >>> from tensordict import TensorDict
-        >>> buffers["acc"].extend(TensorDict({
+        >>> _ = buffers["acc"].extend(TensorDict({
         ...     ("acc", "observation"): torch.randn(8, 13), ("acc", "action"): torch.randint(25, (8,)),
         ...     ("next", "acc", "observation"): torch.randn(8, 13), ("next", "acc", "reward"): torch.randn(8, 1),
         ...     ("next", "done"): torch.zeros(8, 1, dtype=torch.bool),

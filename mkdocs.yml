@@ -59,6 +59,7 @@ nav:
   - Evaluate your own agent: evaluate_your_agent.md
   - The environment: guide/environment.md
   - "Safety at speed: surrogate measures": guide/safety.md
+  - "Safety as a constraint: PPO-Lagrangian": guide/constrained.md
   - Reproducing the paper:
       - Reproducing the paper: guide/reproduce.md
       - Results: guide/results.md

@@ -85,6 +85,8 @@ def test_every_script_explains_every_flag(script, monkeypatch, capsys):
         "saint_torchrl.method.training:AgentSettings",
         "saint_torchrl.method.ppo:PPOConfig",
         "saint_torchrl.method.ppo:PPOSettings",
+        "saint_torchrl.method.lagrangian:PPOLagrangianConfig",
+        "saint_torchrl.method.cost:CostSettings",
         "saint_torchrl.reproduction.plan:SweepPlan",
     ],
 )

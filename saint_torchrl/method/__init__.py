@@ -5,14 +5,17 @@ It imports the environment layer and nothing above it.
 | module | job |
 |---|---|
 | ``rewards`` | reward transforms ``TTCReward``, ``ACCReward``, ``ZhuReward`` and their shared terms |
+| ``cost`` | the cost channel: ``SafetyCost`` (``("next", "cost")`` from a safety measure), ``EpisodeCost`` |
+| ``cost_settings`` | ``CostSettings`` and the Lagrange multiplier's defaults, torch-free |
 | ``ttc_readings`` | what one FP / FN of R_TTC is: the readings as pure tensor functions |
 | ``agents`` | Table 1 Q-networks, e-greedy schedule, the hierarchical policy, constant TTC*, TTC hold |
 | ``training`` | builders: env + rewards, ``Learner`` per agent, replay buffers, Adam, ``DQNUpdate`` |
 | ``checkpoints`` | trained runs on disk: checkpoints, policy files, the agents rebuilt |
-| ``algorithms`` | the algorithm dispatch: ``"dqn"`` / ``"ppo"`` to their agent builders and settings |
+| ``algorithms`` | the algorithm dispatch: ``"dqn"`` / ``"ppo"`` / ``"ppo_lagrangian"`` to their agent builders and settings |
 | ``runs`` | ``TrainingRun``: collector, worker seeding, logs, checkpoints, resume, policy file |
 | ``trainer`` | ``TrainConfig`` and ``train``: the DQN training loop |
 | ``ppo`` | PPO learners (``ClipPPOLoss`` + ``GAE`` per agent) and ``train_ppo`` |
+| ``lagrangian`` | PPO-Lagrangian: a cost critic per agent, the Lagrange multiplier, ``train_ppo_lagrangian`` |
 | ``gymnasium_view`` | ``SaintGymEnv``: the env with a reward transform as a ``gymnasium.Env`` |
 | ``settings`` | the config dataclasses and the constants they default to, torch-free |
 

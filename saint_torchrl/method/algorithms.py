@@ -1,7 +1,7 @@
 """The training algorithms by name: each one's agent builder and settings, torch-free.
 
-A trained run's config says which algorithm trained it (``"algorithm"``: ``"dqn"`` or
-``"ppo"``); :func:`agent_builder` is the one place that turns the name into the function
+A trained run's config says which algorithm trained it (``"algorithm"``: ``"dqn"``,
+``"ppo"`` or ``"ppo_lagrangian"``); :func:`agent_builder` is the one place that turns the name into the function
 that rebuilds its agents (:func:`~saint_torchrl.method.checkpoints.load_agents` calls it).
 The builders are named here as ``"module:function"`` strings (as Gymnasium's entry points)
 and imported on first use: ``ppo`` builds on ``training``, so ``training`` importing
@@ -11,7 +11,7 @@ its entry to :data:`ALGORITHMS`.
 
 Examples:
     >>> sorted(ALGORITHMS)
-    ['dqn', 'ppo']
+    ['dqn', 'ppo', 'ppo_lagrangian']
     >>> ALGORITHMS["ppo"].settings.__name__
     'PPOSettings'
     >>> agent_builder("ppo").__name__
@@ -19,7 +19,7 @@ Examples:
     >>> agent_builder("sac")
     Traceback (most recent call last):
     ...
-    ValueError: algorithm must be one of ('dqn', 'ppo'), got 'sac'
+    ValueError: algorithm must be one of ('dqn', 'ppo', 'ppo_lagrangian'), got 'sac'
 """
 
 from __future__ import annotations
@@ -55,6 +55,8 @@ class Algorithm:
 ALGORITHMS: dict[str, Algorithm] = {
     "dqn": Algorithm("saint_torchrl.method.training:make_agents", AgentSettings),
     "ppo": Algorithm("saint_torchrl.method.ppo:make_ppo_agents", PPOSettings),
+    # PPO's agents with a cost critic each (its multiplier lives in the run's checkpoint, not in the agents)
+    "ppo_lagrangian": Algorithm("saint_torchrl.method.lagrangian:make_lagrangian_agents", PPOSettings),
 }
 
 

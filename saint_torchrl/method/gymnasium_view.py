@@ -24,6 +24,7 @@ from saint_torchrl.environment.actions import GAP_ACTIONS, TTC_ACTIONS
 from saint_torchrl.environment.highway import SumoHighwayEnv
 from saint_torchrl.environment.sumo.display import VirtualDisplay, check_display, find_xvfb
 from saint_torchrl.environment.traffic import DECISION_KEYS, OBSERVATION_SIZE, TrafficSummary
+from saint_torchrl.method.cost import COST_KEY, CostSettings, SafetyCost
 from saint_torchrl.method.gymnasium_registry import GYM_IDS, register_gymnasium_envs  # re-exported (torch-free)
 from saint_torchrl.method.rewards import ACCReward, TTCReward, ZhuReward
 
@@ -55,12 +56,14 @@ class SaintGymEnv(gymnasium.Env):
             by :meth:`close`), else on ``$DISPLAY``; with neither, construction fails at once
             with :class:`~saint_torchrl.environment.sumo.display.DisplayUnavailable`, naming
             the fix (``apt-get install xvfb``).
+        cost: the decision's cost (:class:`~saint_torchrl.method.cost.SafetyCost`), in ``info["cost"]``
+            as Safety-Gymnasium's Gymnasium wrapper puts it.
         **env_kwargs: passed to :class:`~saint_torchrl.environment.highway.SumoHighwayEnv`
             (``penetration_rate``, ``merge_inflow``, ``seed``, ...; ``seed`` is the base
             seed until ``reset(seed=...)`` sets another).
 
     Observations are the 13 features; ``info`` holds the decision's traffic scalars
-    (``near_collisions``, ``collisions``, ``mean_speed``, ...). Episodes end truncated
+    (``near_collisions``, ``collisions``, ``mean_speed``, ...) and its ``cost``. Episodes end truncated
     (a 7-minute horizon), never terminated.
 
     Examples:
@@ -71,8 +74,8 @@ class SaintGymEnv(gymnasium.Env):
         >>> observation.shape
         (13,)
         >>> observation, reward, terminated, truncated, info = env.step({"acc": 9, "ttc": 8})
-        >>> sorted(info)[:3]
-        ['arrivals', 'collisions', 'congested_delay']
+        >>> sorted(info)[:3], info["cost"] >= 0
+        (['arrivals', 'collisions', 'congested_delay'], True)
         >>> env.close()
     """
 
@@ -85,6 +88,7 @@ class SaintGymEnv(gymnasium.Env):
         reward: str = "acc",
         flat_actions: bool = False,
         render_mode: str | None = None,
+        cost: CostSettings = CostSettings(),
         **env_kwargs,
     ):
         if reward not in REWARDS:
@@ -98,7 +102,7 @@ class SaintGymEnv(gymnasium.Env):
             env_kwargs = {**env_kwargs, "backend": "traci", "gui": True}
         make_reward, self._reward_key = REWARDS[reward]
         self._base = SumoHighwayEnv(scenario, **env_kwargs)  # checks every argument; starts no SUMO
-        self._env = TransformedEnv(self._base, Compose(make_reward(), TrafficSummary()))
+        self._env = TransformedEnv(self._base, Compose(make_reward(), SafetyCost.from_settings(cost), TrafficSummary()))
         self.render_mode = render_mode
         self.flat_actions = bool(flat_actions)
         if self.flat_actions:
@@ -139,6 +143,7 @@ class SaintGymEnv(gymnasium.Env):
         nxt = out.get("next")
         self._td = nxt.select("observation")  # what the next decision starts from
         info = {key: float(nxt["traffic", key]) for key in DECISION_KEYS}
+        info[COST_KEY] = float(nxt[COST_KEY])  # Safety-Gymnasium's Gymnasium wrapper: info["cost"]
         reward = float(nxt.get(self._reward_key))
         return nxt["observation"].numpy(), reward, bool(nxt["terminated"]), bool(nxt["truncated"]), info
 

@@ -12,6 +12,7 @@ command line; ``policy.pt`` loads in the evaluation harness as method ``ppo``.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import torch
 from tensordict import TensorDictBase
@@ -40,7 +41,18 @@ from saint_torchrl.method.settings import (  # PPOConfig, PPOSettings: torch-fre
 )
 from saint_torchrl.method.training import Agents, load_optimizer_state, make_adam, ttc_periods
 
-__all__ = ["PPOConfig", "PPOLearner", "PPOSettings", "make_ppo_agents", "ppo_update", "train_ppo"]
+__all__ = [
+    "PPOAlgorithm",
+    "PPOConfig",
+    "PPOLearner",
+    "PPOSettings",
+    "agent_steps",
+    "estimate_advantage",
+    "make_ppo_agents",
+    "ppo_epochs",
+    "ppo_update",
+    "train_ppo",
+]
 
 PPO_KEYS = ("action_log_prob", "state_value", "advantage", "value_target")
 LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")
@@ -149,8 +161,12 @@ def make_ppo_agents(
     return Agents({"acc": acc, "ttc": ttc}, policy, greedy)
 
 
-def _agent_steps(data: TensorDictBase, name: str, cfg: PPOConfig) -> TensorDictBase:
-    """An agent's steps with the time dimension last (GAE runs along it)."""
+def agent_steps(data: TensorDictBase, name: str, cfg: PPOConfig, *, extra_rewards: tuple = ()) -> TensorDictBase:
+    """An agent's steps with the time dimension last (GAE runs along it).
+
+    ``extra_rewards`` are further ``("next", ...)`` entries the agent learns from (a cost),
+    summed over a TTC period as its reward is (:func:`~saint_torchrl.method.training.ttc_periods`).
+    """
     if name == "acc":
         batch = data.reshape(-1, data.shape[-1]) if data.ndim > 1 else data.unsqueeze(0)
         keys = [
@@ -161,9 +177,61 @@ def _agent_steps(data: TensorDictBase, name: str, cfg: PPOConfig) -> TensorDictB
             ("next", "acc", "reward"),
             ("next", "done"),
             ("next", "terminated"),
+            *extra_rewards,
         ]
         return batch.select(*keys)
-    return ttc_periods(data, cfg.ttc_period, cfg.agent.gamma, extra_keys=(("ttc", "action_log_prob"),))
+    return ttc_periods(
+        data, cfg.ttc_period, cfg.agent.gamma, extra_keys=(("ttc", "action_log_prob"),), extra_rewards=extra_rewards
+    )
+
+
+def estimate_advantage(learner: PPOLearner, steps: TensorDictBase) -> None:
+    """GAE along the steps' last (time) dimension: the agent's advantage and value target, in place."""
+    with torch.no_grad():
+        learner.loss.value_estimator(
+            steps, params=learner.loss.critic_network_params, target_params=learner.loss.target_critic_network_params
+        )
+
+
+# a further step per minibatch (a second critic's): minibatch -> its loss, detached
+MinibatchStep = Callable[[TensorDictBase], torch.Tensor]
+
+
+def ppo_epochs(
+    learner: PPOLearner, steps: TensorDictBase, settings: PPOSettings, *, also: MinibatchStep | None = None
+) -> dict[str, float]:
+    """``settings.epochs`` passes of shuffled minibatches through the agent's ``ClipPPOLoss`` (advantage given).
+
+    ``also`` runs after each minibatch's PPO step on the same minibatch (its mean loss is
+    returned as ``loss_also``). Returns the mean ``loss`` (objective + critic + entropy
+    terms), ``loss_critic`` and ``entropy`` over the updates.
+    """
+    flat = steps.reshape(-1)
+    parameters = list(learner.loss.parameters())
+    logged: list[torch.Tensor] = []  # each step's terms, read once after the epochs (no sync per step)
+    also_logged: list[torch.Tensor] = []
+    for _ in range(settings.epochs):
+        for indices in torch.randperm(flat.numel()).split(settings.minibatch_size):
+            minibatch = flat[indices]
+            terms = learner.loss(minibatch)
+            loss = terms["loss_objective"] + terms["loss_critic"] + terms["loss_entropy"]
+            learner.optimizer.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(parameters, settings.max_grad_norm)
+            learner.optimizer.step()
+            logged.append(torch.stack([terms[key].detach() for key in LOSS_TERMS]))
+            if also is not None:
+                also_logged.append(also(minibatch))
+    updates = len(logged)
+    sums = dict.fromkeys(LOSS_TERMS, 0.0)
+    for values in torch.stack(logged).tolist():  # summed in the order, and as Python floats, as before
+        for key, value in zip(LOSS_TERMS, values):
+            sums[key] += value
+    entropy = -sums["loss_entropy"] / updates / settings.entropy_coef if settings.entropy_coef else float("nan")
+    out = {"loss": sum(sums.values()) / updates, "loss_critic": sums["loss_critic"] / updates, "entropy": entropy}
+    if also_logged:
+        out["loss_also"] = torch.stack(also_logged).mean().item()
+    return out
 
 
 def ppo_update(learner: PPOLearner, steps: TensorDictBase, settings: PPOSettings) -> dict[str, float]:
@@ -172,32 +240,41 @@ def ppo_update(learner: PPOLearner, steps: TensorDictBase, settings: PPOSettings
     Returns the mean ``loss`` (objective + critic + entropy terms), ``loss_critic`` and
     ``entropy`` over the updates.
     """
-    with torch.no_grad():
-        learner.loss.value_estimator(
-            steps, params=learner.loss.critic_network_params, target_params=learner.loss.target_critic_network_params
-        )
-    flat = steps.reshape(-1)
-    parameters = list(learner.loss.parameters())
-    logged: list[torch.Tensor] = []  # each step's terms, read once after the epochs (no sync per step)
-    for _ in range(settings.epochs):
-        for indices in torch.randperm(flat.numel()).split(settings.minibatch_size):
-            terms = learner.loss(flat[indices])
-            loss = terms["loss_objective"] + terms["loss_critic"] + terms["loss_entropy"]
-            learner.optimizer.zero_grad()
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(parameters, settings.max_grad_norm)
-            learner.optimizer.step()
-            logged.append(torch.stack([terms[key].detach() for key in LOSS_TERMS]))
-    updates = len(logged)
-    sums = dict.fromkeys(LOSS_TERMS, 0.0)
-    for values in torch.stack(logged).tolist():  # summed in the order, and as Python floats, as before
-        for key, value in zip(LOSS_TERMS, values):
-            sums[key] += value
-    entropy = -sums["loss_entropy"] / updates / settings.entropy_coef if settings.entropy_coef else float("nan")
-    return {"loss": sum(sums.values()) / updates, "loss_critic": sums["loss_critic"] / updates, "entropy": entropy}
+    estimate_advantage(learner, steps)
+    return ppo_epochs(learner, steps, settings)
 
 
-def train_ppo(cfg: PPOConfig, progress: ProgressFactory | None = None) -> dict:
+class PPOAlgorithm:
+    """What :func:`train_ppo`'s loop asks of its algorithm: the agents, a batch's update, its own state.
+
+    PPO's is this class; a variant of PPO subclasses it and runs in the same loop
+    (:class:`~saint_torchrl.method.lagrangian.PPOLagrangian`).
+
+    Examples:
+        >>> agents = PPOAlgorithm().make_agents(PPOConfig(method="zhu"))
+        >>> sorted(agents), PPOAlgorithm().state_dict()
+        (['acc'], {})
+    """
+
+    def make_agents(self, cfg: PPOConfig) -> Agents:
+        """The run's agents (torch already seeded by the run)."""
+        return make_ppo_agents(cfg.method, cfg.agent, **cfg.hierarchy(), fused_adam=cfg.fused_adam)
+
+    def update(self, agents: Agents, data: TensorDictBase, cfg: PPOConfig, metrics: dict) -> None:
+        """One batch's updates of every agent; what they log goes into ``metrics``."""
+        for name, learner in agents.items():
+            for key, value in ppo_update(learner, agent_steps(data, name, cfg), cfg.agent).items():
+                metrics[f"{name}/{key}"] = value
+
+    def state_dict(self) -> dict:
+        """What the algorithm keeps besides the agents (a checkpoint's further entries)."""
+        return {}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restores :meth:`state_dict`'s entries from a checkpoint's ``state``."""
+
+
+def train_ppo(cfg: PPOConfig, progress: ProgressFactory | None = None, algorithm: PPOAlgorithm | None = None) -> dict:
     """Trains the agents of ``cfg.method`` with PPO; returns the run's summary (also in ``summary.json``).
 
     Per batch: GAE per agent along each worker's time axis (once, before the epochs),
@@ -206,15 +283,18 @@ def train_ppo(cfg: PPOConfig, progress: ProgressFactory | None = None) -> dict:
     Args:
         cfg: the run.
         progress: makes the progress bar (e.g. ``tqdm``), shown when ``cfg.progress``.
+        algorithm: what builds and updates the agents (PPO's, :class:`PPOAlgorithm`, by default).
     """
+    algorithm = algorithm or PPOAlgorithm()
     run = TrainingRun(cfg, progress)  # seeds torch, checks the env's arguments, makes the run folder
-    agents = make_ppo_agents(cfg.method, cfg.agent, **cfg.hierarchy(), fused_adam=cfg.fused_adam)
+    agents = algorithm.make_agents(cfg)
     state = run.resume()
     if state is not None:
         agents.load_state_dict(state["agents"])
+        algorithm.load_state_dict(state)
 
     def checkpoint() -> dict:
-        return {"agents": agents.state_dict()}
+        return {"agents": agents.state_dict(), **algorithm.state_dict()}
 
     if run.remaining <= 0:
         return run.done_summary()
@@ -222,9 +302,7 @@ def train_ppo(cfg: PPOConfig, progress: ProgressFactory | None = None) -> dict:
         metrics = run.traffic_metrics(data)
         data = data.exclude("traffic", ("next", "traffic"))
         acc_next_observation(data)
-        for name, learner in agents.items():
-            for key, value in ppo_update(learner, _agent_steps(data, name, cfg), cfg.agent).items():
-                metrics[f"{name}/{key}"] = value
+        algorithm.update(agents, data, cfg, metrics)
         if cfg.remote_workers:
             run.current_collector.update_policy_weights_()  # the new policy to the worker processes
         run.episodes_ended(data)

@@ -33,6 +33,7 @@ from saint_torchrl.environment.conditions import unused_settings
 from saint_torchrl.environment.sumo import SumoError
 from saint_torchrl.manifest import run_manifest, write_manifest
 from saint_torchrl.method.checkpoints import load_checkpoint, policy_state, save_checkpoint
+from saint_torchrl.method.cost import COST_KEY, EPISODE_COST_KEY, mean_episode_cost
 from saint_torchrl.method.settings import (  # torch-free, for the recipes' --help; re-exported here
     COLLECTOR_BACKENDS,
     SETTINGS_BEFORE_THEY_EXISTED,
@@ -60,6 +61,8 @@ ATTEMPTS = 2
 # worker i of a multi-worker run draws its episodes from seed + WORKER_SEED_STRIDE * i
 WORKER_SEED_STRIDE = 1_000_003
 TRAFFIC_METRICS = ("near_collisions", "collisions", "mean_speed", "mean_abs_accel", "mean_abs_jerk")
+# what the run's history (checkpoint, summary.json) keeps per batch that ends an episode, beside the episode rewards
+HISTORY_KEYS = (EPISODE_COST_KEY, "lagrangian")
 
 
 class ProgressBar(Protocol):
@@ -199,6 +202,7 @@ class TrainingRun:
             ttc_reading=cfg.ttc_reading,
             efficiency=cfg.efficiency,
             zhu_collision_penalty=cfg.zhu_collision_penalty,
+            cost=cfg.cost,
             **cfg.env_kwargs(),
             **cfg.simulation_kwargs(),
         )
@@ -373,12 +377,17 @@ class TrainingRun:
         checkpoint: Callable[[], dict],
         postfix: dict[str, str],
     ) -> None:
-        """Per batch, after the updates: rewards and episode returns, logs, history, checkpoint, bar."""
+        """Per batch, after the updates: rewards, costs and episode sums, logs, history, checkpoint, bar."""
         done = data.get(("next", "done")).squeeze(-1)
         for name in agents:
             metrics[f"{name}/reward"] = data.get(("next", name, "reward")).mean().item()
             if done.any():
                 metrics[f"{name}/episode_reward"] = data.get(("next", name, "episode_reward"))[done].mean().item()
+        cost = data.get(("next", COST_KEY), None)
+        if cost is not None:  # the cost channel, beside the rewards
+            metrics["cost"] = cost.mean().item()
+            if done.any():
+                metrics[EPISODE_COST_KEY] = mean_episode_cost(data)
         metrics["episodes"] = self.episodes
         metrics["frames_per_second"] = (self.frames - self._first_frame) / (time.perf_counter() - self._start)
         for log in self._loggers:
@@ -389,7 +398,7 @@ class TrainingRun:
                 {
                     "frames": self.frames,
                     "episodes": self.episodes,
-                    **{k: v for k, v in metrics.items() if "episode_reward" in k},
+                    **{k: v for k, v in metrics.items() if k in HISTORY_KEYS or "episode_reward" in k},
                 }
             )
         if self.frames - self._last_checkpoint >= self.cfg.checkpoint_frames:

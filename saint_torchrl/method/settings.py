@@ -1,14 +1,16 @@
 """The settings of a training run: its config dataclasses and the constants their defaults are, torch-free.
 
-:class:`RunConfig` (the fields every run has), :class:`TrainConfig` (DQN, with the paper's
-Table 1 nested as :class:`AgentSettings`) and :class:`PPOConfig` (with :class:`PPOSettings`)
-are the recipes' command lines; the reward weights, the readings of R_TTC and R_e and the
+:class:`RunConfig` (the fields every run has, the cost channel's :class:`CostSettings` among
+them), :class:`TrainConfig` (DQN, with the paper's Table 1 nested as :class:`AgentSettings`),
+:class:`PPOConfig` (with :class:`PPOSettings`) and :class:`PPOLagrangianConfig` (PPO's, with a
+cost limit) are the recipes' command lines; the reward weights, the readings of R_TTC and R_e and the
 hierarchy's defaults are written here once. Nothing here imports torch, so a recipe's
 ``--help`` (and a config's ``validate``) costs no torch import. The modules that use them
 re-export them: ``method.rewards`` the reward constants, ``method.ttc_readings``
 :data:`READINGS` and :func:`check_reading`, ``method.training`` :class:`AgentSettings`,
 ``method.runs`` :class:`RunConfig`, ``method.trainer`` :class:`TrainConfig` and
-``method.ppo`` :class:`PPOConfig` and :class:`PPOSettings`.
+``method.ppo`` :class:`PPOConfig` and :class:`PPOSettings`, ``method.lagrangian``
+:class:`PPOLagrangianConfig`.
 
 Examples:
     >>> TrainConfig(method="zhu", seed=3).run_dir(), PPOConfig(seed=3).run_dir()
@@ -35,6 +37,13 @@ from saint_torchrl.environment.demand import (
     HumanDriver,
     TrafficDemand,
 )
+from saint_torchrl.method.cost_settings import (
+    DEFAULT_COST_LIMIT,
+    LAGRANGIAN_INIT,
+    LAGRANGIAN_LR,
+    CostSettings,
+    finite_number,
+)
 
 __all__ = [
     "COLLECTOR_BACKENDS",
@@ -53,7 +62,9 @@ __all__ = [
     "ZHU_COLLISION_PENALTY",
     "ZHU_TTC_THRESHOLD",
     "AgentSettings",
+    "CostSettings",
     "PPOConfig",
+    "PPOLagrangianConfig",
     "PPOSettings",
     "RunConfig",
     "TrainConfig",
@@ -204,6 +215,7 @@ class RunConfig:
     ttc_reading: str = DEFAULT_TTC_READING  # what one FP / FN of R_TTC is (docs/ttc_readings.md)
     efficiency: str = DEFAULT_EFFICIENCY  # R_e: "mainline_speed" or "segment_delay" (docs/efficiency_readings.md)
     zhu_collision_penalty: float = ZHU_COLLISION_PENALTY  # Zhu's charge per collision an equipped car causes (0: none)
+    cost: CostSettings = CostSettings()  # the cost channel, logged as episode_cost (docs/guide/constrained.md)
     # output
     logger: str = "csv"  # "csv", "wandb" (offline without an API key), "both" or "none"
     out_dir: str = ""  # run directory; default runs/<method>-<scenario>-s<seed> (PPO: runs/ppo-...)
@@ -259,6 +271,7 @@ class RunConfig:
                 raise ValueError(f"{name} must be in (0, {MAX_HELD_THRESHOLD:g}] s, got {getattr(self, name)}")
         if not self.zhu_collision_penalty >= 0:
             raise ValueError(f"zhu_collision_penalty must be >= 0, got {self.zhu_collision_penalty}")
+        self.cost.validate()
         HumanDriver.preset(self.driver)  # an unknown preset fails here, listing the presets
         if self.logger not in LOGGERS:
             raise ValueError(f"logger must be one of {LOGGERS}, got {self.logger!r}")
@@ -372,3 +385,37 @@ class PPOConfig(RunConfig):
         """Raises ``ValueError`` naming the field and its allowed values."""
         super().validate()
         self.agent.validate()
+
+
+@dataclasses.dataclass
+class PPOLagrangianConfig(PPOConfig):
+    """A PPO-Lagrangian run: PPO's fields, the cost's limit and its Lagrange multiplier (OmniSafe's PPOLag).
+
+    The cost is ``cost`` (every run's :class:`CostSettings`); the constraint is its mean episode
+    sum at most ``cost_limit`` (:mod:`saint_torchrl.method.lagrangian`).
+
+    Examples:
+        >>> PPOLagrangianConfig(seed=3).run_dir()
+        PosixPath('runs/ppolag-saint-onramp-s3')
+        >>> PPOLagrangianConfig(cost_limit=-1.0).validate()
+        Traceback (most recent call last):
+        ...
+        ValueError: cost_limit must be a number >= 0, got -1.0
+    """
+
+    cost_limit: float = DEFAULT_COST_LIMIT  # the mean episode cost allowed (the constraint), >= 0
+    lagrangian_init: float = LAGRANGIAN_INIT  # the Lagrange multiplier's initial value, >= 0 (OmniSafe's)
+    lagrangian_lr: float = LAGRANGIAN_LR  # the multiplier's Adam learning rate, > 0 (OmniSafe's)
+
+    algorithm = "ppo_lagrangian"
+    run_prefix = "ppolag"
+
+    def validate(self) -> None:
+        """Raises ``ValueError`` naming the field and its allowed values."""
+        super().validate()
+        for name in ("cost_limit", "lagrangian_init"):
+            value = getattr(self, name)
+            if not (finite_number(value) and value >= 0):
+                raise ValueError(f"{name} must be a number >= 0, got {value!r}")
+        if not (finite_number(self.lagrangian_lr) and self.lagrangian_lr > 0):
+            raise ValueError(f"lagrangian_lr must be a number > 0, got {self.lagrangian_lr!r}")

@@ -32,6 +32,7 @@ from saint_torchrl.method.agents import (
     make_q_network,
     make_ttc_actor,
 )
+from saint_torchrl.method.cost import CostSettings, EpisodeCost, SafetyCost
 from saint_torchrl.method.rewards import ACCReward, TTCReward, ZhuReward
 from saint_torchrl.method.settings import (  # the configs, torch-free (AgentSettings, METHODS, TTC_PERIOD re-exported)
     ABLATION_TTC_THRESHOLD,
@@ -97,10 +98,11 @@ def make_env(
     ttc_reading: str = DEFAULT_TTC_READING,
     efficiency: str = DEFAULT_EFFICIENCY,
     zhu_collision_penalty: float = ZHU_COLLISION_PENALTY,
+    cost: CostSettings | None = CostSettings(),
     keep_traffic: bool = False,
     **env_kwargs,
 ) -> EnvBase:
-    """The training env: ``SumoHighwayEnv`` + step counter + the method's rewards + episode sums.
+    """The training env: ``SumoHighwayEnv`` + step counter + the method's rewards + the cost + episode sums.
 
     For several SUMO processes, give a multi-process ``Collector`` one ``make_env``
     per worker with distinct seeds (:func:`~saint_torchrl.method.trainer.train` does).
@@ -115,6 +117,8 @@ def make_env(
         ttc_reading: what one FP / FN of R_TTC is (``TTCReward``'s ``reading``; SAINT only).
         efficiency: R_e's reading (``ACCReward``'s ``efficiency``; SAINT only).
         zhu_collision_penalty: ``ZhuReward``'s ``collision_penalty`` (Zhu only).
+        cost: the cost channel (:class:`~saint_torchrl.method.cost.SafetyCost`: ``"cost"`` and its
+            episode sum ``"episode_cost"``, TorchRL's Safety-Gymnasium keys); ``None``: none.
         keep_traffic: keep the per-vehicle ``traffic`` tensors after the rewards (for
             metrics that need them, e.g. near-collision events). By default only the
             per-decision scalars remain (:class:`~saint_torchrl.environment.traffic.TrafficSummary`),
@@ -140,8 +144,10 @@ def make_env(
         rewards = [ZhuReward(zhu_threshold, collision_penalty=zhu_collision_penalty)]
         keys = [("acc", "reward")]
     episode_keys = [(agent, "episode_reward") for agent, _ in keys]
+    costs = [] if cost is None else [SafetyCost.from_settings(cost), EpisodeCost()]
     tail = [] if keep_traffic else [TrafficSummary()]
-    env = TransformedEnv(base, Compose(StepCounter(), *rewards, RewardSum(in_keys=keys, out_keys=episode_keys), *tail))
+    sums = RewardSum(in_keys=keys, out_keys=episode_keys)
+    env = TransformedEnv(base, Compose(StepCounter(), *rewards, sums, *costs, *tail))
     env.set_seed(seed)
     env.observation_spec  # noqa: B018 (builds the specs: a misordered transform fails here, not at its first step)
     return env
@@ -477,23 +483,27 @@ def make_replay_buffer(
 
 
 def ttc_periods(
-    data: TensorDictBase, period: int, gamma: float = AgentSettings.gamma, extra_keys: tuple = ()
+    data: TensorDictBase,
+    period: int,
+    gamma: float = AgentSettings.gamma,
+    extra_keys: tuple = (),
+    extra_rewards: tuple = (),
 ) -> TensorDictBase:
     """The TTC agent's steps from a batch of ACC steps ``[..., T]``, as ``[envs, T / K]``.
 
     With ``period`` K > 1 the TTC agent acts every K steps, so one of its steps spans K
     ACC steps: the observation and action (and ``extra_keys``, e.g. the action's
     log-probability) at its decision step, the discounted sum of the K TTC rewards (sum
-    of gamma^i r_i; its bootstrap discounts by gamma^K), and the next observation and
+    of gamma^i r_i; its bootstrap discounts by gamma^K; ``extra_rewards``, further
+    ``("next", ...)`` entries such as a cost, likewise), and the next observation and
     done flags of the K-th step. Periods must line up with the batch (``T`` a multiple
     of K, episodes a multiple of K steps). The time dimension is kept (for GAE).
     """
     flat = data.reshape(-1, data.shape[-1]) if data.ndim > 1 else data.unsqueeze(0)
     keys = ["observation", ("ttc", "action"), *extra_keys]
+    rewards = (("next", "ttc", "reward"), *extra_rewards)
     if period == 1:
-        return flat.select(
-            *keys, ("next", "observation"), ("next", "ttc", "reward"), ("next", "done"), ("next", "terminated")
-        )
+        return flat.select(*keys, ("next", "observation"), *rewards, ("next", "done"), ("next", "terminated"))
     steps = flat.shape[-1]
     if steps % period:
         raise ValueError(f"frames per batch per env ({steps}) must be a multiple of ttc_period={period}")
@@ -502,8 +512,11 @@ def ttc_periods(
         raise ValueError(f"ttc_period={period} does not divide the episode length in decisions")
     out = first.select(*keys).clone()
     grouped = flat.reshape(flat.shape[0], steps // period, period)
-    discount = gamma ** torch.arange(period, dtype=torch.float32).unsqueeze(-1)  # [K, 1]
-    out.set(("next", "ttc", "reward"), (grouped.get(("next", "ttc", "reward")) * discount).sum(-2))
+    discount = gamma ** torch.arange(period, dtype=torch.float32)  # [K]
+    for key in rewards:  # [envs, T / K, K, ...]: the period's axis is the grouped batch's last
+        value = grouped.get(key)
+        trailing = value.ndim - grouped.ndim
+        out.set(key, (value * discount.reshape(period, *[1] * trailing).to(value.dtype)).sum(grouped.ndim - 1))
     last = grouped[..., -1]
     for key in (("next", "observation"), ("next", "done"), ("next", "terminated")):
         out.set(key, last.get(key))

@@ -11,7 +11,7 @@ It imports the environment layer and nothing above it.
 | ``agents`` | Table 1 Q-networks, e-greedy schedule, the hierarchical policy, constant TTC*, TTC hold |
 | ``training`` | builders: env + rewards, ``Learner`` per agent, replay buffers, Adam, ``DQNUpdate`` |
 | ``checkpoints`` | trained runs on disk: checkpoints, policy files, the agents rebuilt |
-| ``algorithms`` | the algorithm dispatch: ``"dqn"`` / ``"ppo"`` / ``"ppo_lagrangian"`` to their agent builders and settings |
+| ``algorithms`` | the algorithm dispatch: ``"dqn"``, ``"ppo"``, ``"ppo_lagrangian"`` to their builders and settings |
 | ``runs`` | ``TrainingRun``: collector, worker seeding, logs, checkpoints, resume, policy file |
 | ``trainer`` | ``TrainConfig`` and ``train``: the DQN training loop |
 | ``ppo`` | PPO learners (``ClipPPOLoss`` + ``GAE`` per agent) and ``train_ppo`` |

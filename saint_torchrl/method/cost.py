@@ -27,6 +27,8 @@ Examples:
 
 from __future__ import annotations
 
+from typing import Any, cast
+
 import torch
 from tensordict import TensorDictBase
 from torchrl.data import Composite, Unbounded
@@ -171,10 +173,12 @@ post_encroachment_time, accel or a SafetyMeasure; got 'jerk'
             parent = self.parent
             threshold, step_length = self._given["threshold"], self._given["step_length"]
             if threshold is None:
-                thresholds = SafetyThresholds() if parent is None else _base_env_attribute(parent, "safety_thresholds")
+                thresholds: Any = (
+                    SafetyThresholds() if parent is None else _base_env_attribute(parent, "safety_thresholds")
+                )
                 threshold = default_threshold(self.measure, thresholds)
             if parent is not None:
-                env_step = float(_base_env_attribute(parent, "step_length"))
+                env_step = float(cast(float, _base_env_attribute(parent, "step_length")))
                 if step_length is not None and step_length != env_step:
                     raise ValueError(
                         f"SafetyCost(step_length={step_length}) disagrees with its env's step_length={env_step}: "
@@ -259,7 +263,10 @@ class EpisodeCost(RewardSum):
         super().__init__(in_keys=list(in_keys), out_keys=list(out_keys))
 
     def _generate_episode_reward_spec(self) -> Composite:
-        observation_spec = self.parent.full_observation_spec
+        parent = self.parent
+        if parent is None:
+            raise ValueError("EpisodeCost reads its spec from its env: put it on one")
+        observation_spec = parent.full_observation_spec
         spec = Composite()
         for in_key, out_key in zip(self.in_keys, self.out_keys, strict=True):
             if in_key not in observation_spec.keys(True):

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+from typing import cast
 
 import torch
 from tensordict import TensorDictBase
@@ -156,7 +157,9 @@ def _constrained(agent: str, learner: PPOLearner, settings: PPOSettings, *, fuse
     """``learner`` with a cost critic on its observation and the cost's GAE (the learner's own gamma)."""
     observation_key = learner.critic.in_keys[0]
     cost_critic = ValueOperator(_mlp(1, settings.hidden), in_keys=[observation_key], out_keys=[(agent, COST_VALUE)])
-    gamma = float(learner.loss.value_estimator.gamma)  # the agent's own (the TTC agent's spans its period)
+    gamma = float(
+        cast(torch.Tensor, learner.loss.value_estimator.gamma)
+    )  # the agent's own (the TTC agent's spans its period)
     estimator = GAE(gamma=gamma, lmbda=settings.lmbda, value_network=cost_critic)
     estimator.set_keys(
         reward=COST_KEY,

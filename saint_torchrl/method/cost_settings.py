@@ -41,8 +41,11 @@ DEFAULT_COLLISION_COST = 10.0
 # OmniSafe's PPOLag defaults for the multiplier: its initial value and Adam's learning rate
 LAGRANGIAN_INIT = 0.001
 LAGRANGIAN_LR = 0.035
-# The limit on the mean episode cost (docs/guide/constrained.md says where it comes from)
-DEFAULT_COST_LIMIT = 25.0
+# The limit on the mean episode cost under the default cost (TTC < 1.5 s, vehicle-sub-steps):
+# about half of what a fixed policy (gap 10 m, TTC* 4 s) costs in a default on-ramp episode
+# (8517 and 8636 on seeds 0 and 1, docs/guide/constrained.md), so that the constraint binds.
+# OmniSafe's 25 is on Safety-Gymnasium's scale, not this one.
+DEFAULT_COST_LIMIT = 4000.0
 
 
 def finite_number(value: object) -> bool:

@@ -106,11 +106,12 @@ def trained_label(method: str, algorithm: str = "dqn") -> str:
     """What a trained run is, from its saved config's ``method`` and ``algorithm``.
 
     Examples:
-        >>> trained_label("saint"), trained_label("saint", "ppo"), trained_label("zhu")
-        ('SAINT-ACC', 'SAINT-ACC (PPO)', 'Zhu')
+        >>> trained_label("saint"), trained_label("saint", "ppo"), trained_label("zhu", "ppo_lagrangian")
+        ('SAINT-ACC', 'SAINT-ACC (PPO)', 'Zhu (PPO-Lagrangian)')
     """
     label = METHOD_LABELS.get(method, method)
-    return label if algorithm == "dqn" else f"{label} ({algorithm.upper()})"
+    names = {"ppo_lagrangian": "PPO-Lagrangian"}  # the others read well in capitals
+    return label if algorithm == "dqn" else f"{label} ({names.get(algorithm, algorithm.upper())})"
 
 
 @dataclasses.dataclass

@@ -4,6 +4,7 @@
     python recipes/saint_acc.py --total-frames 2000 --logger csv # a short run
     python recipes/saint_acc.py --method zhu                     # = recipes/zhu.py
     python recipes/saint_acc.py --method ablation_trained        # the ACC agent alone, TTC* held at 4 s
+    python recipes/saint_acc.py --method saint_drac              # the threshold agent thresholds DRAC, not TTC
     python recipes/saint_acc.py --scenario roundabout            # the roundabout (section 4.1)
     python recipes/saint_acc.py --resume --out-dir runs/saint-onramp-s0
     python recipes/saint_acc.py --help                           # every hyperparameter, with its unit

@@ -73,6 +73,8 @@ THRESHOLD_KEY = ("ttc", "threshold")
 ZHU_MU, ZHU_SIGMA = 0.422618, 0.43659
 
 
+# the measures R_s has a form for: TTC's (the paper's) and DRAC's analogue (log_drac_penalty)
+_SAFETY_TERMS = ("time_to_collision", "drac")
 # each R_e reading's (measured, congested) traffic entries
 _EFFICIENCY_KEYS = {
     "mainline_speed": ("travel_time", "congested_travel_time"),
@@ -80,8 +82,11 @@ _EFFICIENCY_KEYS = {
 }
 
 
-def read_threshold(tensordict: TensorDictBase) -> torch.Tensor:
-    """TTC* in seconds, shape [..., 1], from the time-t tensordict."""
+def read_threshold(tensordict: TensorDictBase, measure: SafetyMeasure = TIME_TO_COLLISION) -> torch.Tensor:
+    """The threshold agent's threshold (TTC* in seconds for TTC), shape [..., 1], from the time-t tensordict.
+
+    Without ``("ttc", "threshold")`` it is ``measure``'s threshold of ``("ttc", "action")``.
+    """
     threshold = tensordict.get(THRESHOLD_KEY, None)
     if threshold is None:
         action = tensordict.get(("ttc", "action"), None)
@@ -90,7 +95,11 @@ def read_threshold(tensordict: TensorDictBase) -> torch.Tensor:
                 "the reward needs TTC*: write ('ttc', 'threshold') (seconds) or ('ttc', 'action') "
                 "into the tensordict before env.step()"
             )
-        threshold = ttc_threshold_of_action(action)
+        threshold = (
+            ttc_threshold_of_action(action)
+            if measure is TIME_TO_COLLISION
+            else torch.as_tensor(measure.threshold_of_action(action))
+        )
     return threshold.to(torch.float32).reshape(*tensordict.batch_size, 1)
 
 
@@ -123,6 +132,28 @@ def log_ttc_penalty(
     inside = mask & (ttc >= 0) & (ttc <= star) & (star > 0)
     log_ratio = torch.log(ttc.clamp(min=min_ttc) / star.clamp(min=min_ttc))
     return torch.where(inside, log_ratio, torch.zeros_like(log_ratio))
+
+
+def log_drac_penalty(
+    drac: torch.Tensor, threshold: torch.Tensor | float, mask: torch.Tensor, min_drac: float, max_drac: float
+) -> torch.Tensor:
+    """log(DRAC* / DRAC) where ``mask`` holds and DRAC >= DRAC*, else 0 (elementwise, <= 0): R_s's DRAC analogue.
+
+    DRAC warns above its threshold, so the penalty is the log ratio of threshold to measure
+    past it, as :func:`log_ttc_penalty`'s is of measure to threshold below TTC*. For one closing
+    speed dv, DRAC = dv / (2 TTC): the penalty is R_s's against the TTC threshold dv / (2 DRAC*).
+    DRAC* is floored at ``min_drac`` (a DRAC* of 0 warns on every closing vehicle, and costs
+    most) and DRAC capped at ``max_drac`` (an overlap's +inf costs log(DRAC* / max_drac), not -inf).
+
+    Examples:
+        >>> drac = torch.tensor([0.0, 2.0, 6.0, float("inf")])
+        >>> log_drac_penalty(drac, 3.0, torch.ones(4, dtype=torch.bool), 0.1, 60.0)
+        tensor([ 0.0000,  0.0000, -0.6931, -2.9957])
+    """
+    star = torch.as_tensor(threshold, dtype=drac.dtype).clamp(min=min_drac)
+    inside = mask & (drac >= star)
+    log_ratio = torch.log(star / drac.clamp(min=min_drac, max=max_drac))
+    return torch.where(inside, log_ratio.clamp(max=0.0), torch.zeros_like(log_ratio))
 
 
 def comfort_penalty(jerk: torch.Tensor, valid: torch.Tensor, bound: float) -> torch.Tensor:
@@ -351,7 +382,7 @@ class TTCReward(RewardTransform):
 
     def counts(self, tensordict: TensorDictBase, traffic: TensorDictBase) -> Counts:
         """This decision's FP, FN and TP counts under the transform's reading (advances its state)."""
-        threshold = read_threshold(tensordict)  # the first thing a caller may have forgotten
+        threshold = read_threshold(tensordict, self.measure)  # the first thing a caller may have forgotten
         interval = self.decision_interval if self.reading == "predictive" else None
         if self.reading == "predictive" and interval is None:
             raise ValueError("TTCReward(reading='predictive') has no env to read decision_interval from: pass it")
@@ -400,7 +431,10 @@ class ACCReward(_ComfortReward):
       that of passing it at the congested speed (``traffic/congested_delay``).
     * R_s = sum over valid vehicles with 0 <= TTC_i <= TTC* of log(TTC_i / TTC*),
       averaged over the interval's sub-steps; TTC_i is floored at ``min_ttc`` so a
-      touching vehicle costs log(min_ttc / TTC*), not -inf; 0 when TTC* = 0.
+      touching vehicle costs log(min_ttc / TTC*), not -inf; 0 when TTC* = 0. With
+      ``measure="drac"`` (method ``saint_drac``) its analogue: over valid vehicles with
+      DRAC_i >= DRAC*, log(DRAC* / DRAC_i) (:func:`log_drac_penalty`; DRAC* floored at
+      ``min_drac``, DRAC_i capped at ``max_drac``).
     * R_c = -mean(jerk^2) / (2 a / dt)^2 over vehicles with a valid jerk, clipped to
       [-1, 0], with the env's decision interval dt and acceleration bound a;
       (2 * 2.6 / 1)^2 is the paper's 27.04.
@@ -413,16 +447,23 @@ class ACCReward(_ComfortReward):
             read from it; a value that disagrees is an error).
         accel_bound: m/s^2, likewise.
         efficiency: the reading of R_e, one of :data:`EFFICIENCY_READINGS`.
+        measure: the threshold agent's measure R_s reads: TTC (the paper's) or DRAC.
+        min_drac: m/s^2, floor of DRAC* in R_s's DRAC analogue.
+        max_drac: m/s^2, cap of DRAC_i there (about 5 g: beyond any braking, so an overlap counts finitely).
 
     Examples:
         >>> from saint_torchrl.method.rewards import ACCReward
         >>> ACCReward(decision_interval=2.0, accel_bound=2.6).jerk_bound
         6.76
+        >>> ACCReward(measure="time_headway")
+        Traceback (most recent call last):
+        ...
+        ValueError: ACCReward's R_s is defined for measure time_to_collision or drac, got 'time_headway'
     """
 
     def read_keys(self) -> tuple[str, ...]:
         efficiency = _EFFICIENCY_KEYS[self.efficiency_reading]
-        return (*efficiency, "time_to_collision", "valid", "jerk", "jerk_valid")
+        return (*efficiency, self.measure.key, "valid", "jerk", "jerk_valid")
 
     def __init__(
         self,
@@ -433,9 +474,20 @@ class ACCReward(_ComfortReward):
         decision_interval: float | None = None,
         accel_bound: float | None = None,
         efficiency: str = DEFAULT_EFFICIENCY,
+        measure: str | SafetyMeasure = TIME_TO_COLLISION,
+        min_drac: float = 0.1,
+        max_drac: float = 50.0,
     ):
         if len(beta) != 3:
             raise ValueError(f"beta must be three weights, got {beta}")
+        self.measure = safety_measure(measure)  # read_keys() needs it before the base sets in_keys
+        if self.measure.key not in _SAFETY_TERMS:
+            raise ValueError(
+                f"ACCReward's R_s is defined for measure {' or '.join(_SAFETY_TERMS)}, got {self.measure.key!r}"
+            )
+        if not 0 < min_drac < max_drac:
+            raise ValueError(f"min_drac and max_drac must satisfy 0 < min_drac < max_drac, got {min_drac}, {max_drac}")
+        self.min_drac, self.max_drac = float(min_drac), float(max_drac)
         if efficiency not in EFFICIENCY_READINGS:
             raise ValueError(f"efficiency must be one of {', '.join(EFFICIENCY_READINGS)}; got {efficiency!r}")
         self.efficiency_reading = efficiency  # read_keys() needs it before the base sets in_keys
@@ -448,8 +500,12 @@ class ACCReward(_ComfortReward):
     def safety(self, threshold: torch.Tensor, traffic: TensorDictBase) -> torch.Tensor:
         """R_s, [..., 1]."""
         star = threshold.unsqueeze(-1)  # [..., 1, 1]
-        per_step = log_ttc_penalty(traffic["time_to_collision"], star, traffic["valid"], self.min_ttc).sum(-1)
-        return per_step.mean(-1, keepdim=True)
+        values, valid = traffic[self.measure.key], traffic["valid"]
+        if self.measure.key == "drac":
+            penalty = log_drac_penalty(values, star, valid, self.min_drac, self.max_drac)
+        else:
+            penalty = log_ttc_penalty(values, star, valid, self.min_ttc)
+        return penalty.sum(-1).mean(-1, keepdim=True)
 
     def efficiency(self, traffic: TensorDictBase) -> torch.Tensor:
         """R_e, [..., 1]."""
@@ -463,7 +519,7 @@ class ACCReward(_ComfortReward):
 
     def reward(self, tensordict, traffic):
         b1, b2, b3 = self.beta
-        safety = self.safety(read_threshold(tensordict), traffic)
+        safety = self.safety(read_threshold(tensordict, self.measure), traffic)
         return b1 * self.efficiency(traffic) + b2 * safety + b3 * self.comfort(traffic)
 
 

@@ -57,6 +57,7 @@ __all__ = [
     "PAPER_BETA",
     "READINGS",
     "SETTINGS_BEFORE_THEY_EXISTED",
+    "THRESHOLD_MEASURES",
     "TTC_PERIOD",
     "ABLATION_TTC_THRESHOLD",
     "ZHU_COLLISION_PENALTY",
@@ -74,8 +75,11 @@ __all__ = [
 
 # "saint": the TTC and ACC agents; "zhu": Zhu et al.'s ACC agent (ZhuReward, TTC* fixed);
 # "ablation_trained": SAINT-ACC's ACC agent alone, trained under ACCReward with TTC* held at
-# ABLATION_TTC_THRESHOLD (the paper's "ACC agent without the TTC agent", trained as such)
-METHODS = ("saint", "zhu", "ablation_trained")
+# ABLATION_TTC_THRESHOLD (the paper's "ACC agent without the TTC agent", trained as such);
+# "saint_drac": SAINT-ACC with DRAC for TTC, its threshold agent's measure (docs/guide/constrained.md)
+METHODS = ("saint", "zhu", "ablation_trained", "saint_drac")
+# the safety measure a method's threshold agent thresholds (environment.safety.SAFETY_MEASURES' key)
+THRESHOLD_MEASURES = {"saint": "time_to_collision", "saint_drac": "drac"}
 # the TTC agent decides at every ACC decision (the paper); K > 1 holds its TTC* for K decisions
 TTC_PERIOD = 1
 # Zhu et al. 2020 (TR-C 117:102662): the fixed TTC*
@@ -186,7 +190,7 @@ class RunConfig:
     """The fields every training run has, whatever the algorithm (see ``TrainConfig``, ``PPOConfig``)."""
 
     # what to train
-    method: str = "saint"  # "saint" (TTC + ACC agents), "zhu" (ACC agent, TTC* = 4 s) or "ablation_trained"
+    method: str = "saint"  # "saint" (TTC + ACC agents), "zhu" (ACC agent, TTC* = 4 s), "ablation_trained", "saint_drac"
     scenario: str = "onramp"  # a catalogue scenario: "onramp", "offramp" or "roundabout"
     penetration_rate: float = TrafficDemand.penetration_rate  # share of equipped vehicles, 0..1
     merge_inflow: float = TrafficDemand.merge_inflow  # veh/h entering from the on-ramp

@@ -22,6 +22,7 @@ from torchrl.objectives import DQNLoss, HardUpdate
 
 from saint_torchrl.environment.actions import GAP_ACTIONS, TTC_ACTIONS
 from saint_torchrl.environment.highway import SumoHighwayEnv
+from saint_torchrl.environment.safety import safety_measure
 from saint_torchrl.environment.traffic import TrafficSummary
 from saint_torchrl.method.agents import (
     ACC_OBSERVATION_KEY,
@@ -41,6 +42,7 @@ from saint_torchrl.method.settings import (  # the configs, torch-free (AgentSet
     METHODS,
     PAPER_ALPHA,
     PAPER_BETA,
+    THRESHOLD_MEASURES,
     TTC_PERIOD,
     ZHU_COLLISION_PENALTY,
     ZHU_TTC_THRESHOLD,
@@ -108,8 +110,11 @@ def make_env(
     per worker with distinct seeds (:func:`~saint_torchrl.method.trainer.train` does).
 
     Args:
-        method: ``"saint"`` (TTCReward + ACCReward), ``"zhu"`` (ZhuReward) or
-            ``"ablation_trained"`` (ACCReward alone: its TTC* comes from the policy's constant).
+        method: ``"saint"`` (TTCReward + ACCReward), ``"zhu"`` (ZhuReward),
+            ``"ablation_trained"`` (ACCReward alone: its TTC* comes from the policy's constant) or
+            ``"saint_drac"`` (SAINT-ACC's rewards with DRAC the threshold agent's measure:
+            its grid, 0 to 10 m/s^2 in steps of 0.5, is TTC*'s, so the policy's action and
+            ``("ttc", "threshold")`` read as DRAC* in m/s^2).
         seed: base seed of the env's episodes.
         alpha: the SAINT R_TTC weights (``TTCReward``'s ``alpha``).
         beta: the SAINT R_ACC weights (``ACCReward``'s ``beta``).
@@ -134,8 +139,12 @@ def make_env(
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     base = SumoHighwayEnv(**env_kwargs)  # validates every argument; starts no SUMO yet
-    if method == "saint":
-        rewards = [TTCReward(alpha, reading=ttc_reading), ACCReward(beta, efficiency=efficiency)]
+    if method in THRESHOLD_MEASURES:  # SAINT-ACC's two agents, thresholding TTC or another measure
+        measure = safety_measure(THRESHOLD_MEASURES[method])
+        rewards = [
+            TTCReward(alpha, reading=ttc_reading, measure=measure),
+            ACCReward(beta, efficiency=efficiency, measure=measure),
+        ]
         keys = [("ttc", "reward"), ("acc", "reward")]
     elif method == "ablation_trained":
         rewards = [ACCReward(beta, efficiency=efficiency)]

@@ -25,8 +25,9 @@ Methods (:func:`make_policy`): ``base`` (no intelligent ACC: evaluate it with
 constant TTC* substituted for its TTC agent at evaluation), ``ablation_trained`` (an ACC
 agent trained under SAINT-ACC's reward with TTC* held constant, ``method="ablation_trained"``
 in training: the ablation that says whether learning TTC* helps), ``fixed`` (SAINT-ACC's
-ACC agent with any constant TTC*: the motivation sweep), ``random`` and ``ppo``
-(SAINT-ACC's two agents trained with PPO, ``recipes/saint_ppo.py``).
+ACC agent with any constant TTC*: the motivation sweep), ``random``, ``ppo``
+(SAINT-ACC's two agents trained with PPO, ``recipes/saint_ppo.py``) and ``saint_drac``
+(SAINT-ACC with DRAC the threshold agent's measure, ``method="saint_drac"`` in training).
 """
 
 from __future__ import annotations
@@ -104,7 +105,7 @@ SURROGATE_GROUP_METRICS = tuple(f"{metric}_{group}" for metric in SURROGATE_METR
 _SUMMED = {"near_collisions", "collisions"}  # per-decision scalars summed over the episode
 _AVERAGED = ("mean_speed", "mean_abs_accel", "mean_abs_jerk")  # averaged over decisions
 # the training method of the checkpoint each evaluation method loads (the others need none)
-TRAINED_AS = {"zhu": "zhu", "ablation_trained": "ablation_trained", "ppo": "saint"}
+TRAINED_AS = {"zhu": "zhu", "ablation_trained": "ablation_trained", "ppo": "saint", "saint_drac": "saint_drac"}
 REWARD_AGENTS = ("ttc", "acc")
 
 
@@ -239,7 +240,7 @@ def make_policy(
             f"method {method!r} needs a {algorithm} {expected} checkpoint, {checkpoint} is a "
             f"{cfg['algorithm']} {cfg['method']} run"
         )
-    if method in ("zhu", "saint", "ppo", "ablation_trained"):
+    if method in ("zhu", "saint", "ppo", "ablation_trained", "saint_drac"):
         return agents.greedy_policy
     return GreedyDecision(agents["acc"].network, constant_threshold=threshold).eval()
 

@@ -95,6 +95,7 @@ CHECKPOINT_METHOD = {
     "ablation": "saint",
     "ablation_trained": "ablation_trained",
     "fixed": "saint",
+    "saint_drac": "saint_drac",
 }
 ALGORITHM_RATES = (0.2, 0.8)  # penetration rates of the DQN-vs-PPO comparison
 

@@ -44,6 +44,7 @@ METHOD_COLOURS = {
     "fixed": "tab:purple",
     "random": "tab:red",
     "ppo": "tab:brown",
+    "saint_drac": "darkcyan",
 }
 METHOD_STYLE = {method: (METHOD_LABELS[method], colour) for method, colour in METHOD_COLOURS.items()}  # label, colour
 # one's own agents (SweepPlan.agent): labelled by their names, coloured in turn

@@ -48,7 +48,7 @@ __all__ = [
 ]
 
 # the methods the harness evaluates greedily (reproduction.evaluation.make_policy builds each)
-EVALUATION_METHODS = ("base", "zhu", "saint", "ablation", "ablation_trained", "fixed", "random", "ppo")
+EVALUATION_METHODS = ("base", "zhu", "saint", "ablation", "ablation_trained", "fixed", "random", "ppo", "saint_drac")
 # the paper's experiments ("all"); OPTIONAL_EXPERIMENTS run only when named (reproduction.experiments)
 EXPERIMENT_NAMES = ("penetration_on", "penetration_off", "merging", "exiting", "interval", "motivation", "latency")
 OPTIONAL_EXPERIMENTS = ("algorithms", "roundabout_entry_flow")
@@ -76,6 +76,7 @@ METHOD_LABELS = {
     "fixed": "fixed TTC*",
     "random": "random",
     "ppo": "SAINT-ACC (PPO)",
+    "saint_drac": "SAINT-ACC (DRAC)",
 }
 _AGENT_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_.+-]*")
 
@@ -92,7 +93,7 @@ def check_agent_name(name: str) -> None:
         Traceback (most recent call last):
         ...
         ValueError: an agent's name must not be a method of the harness ('base', 'zhu', 'saint', 'ablation', \
-'ablation_trained', 'fixed', 'random', 'ppo') or 'all', got 'zhu'
+'ablation_trained', 'fixed', 'random', 'ppo', 'saint_drac') or 'all', got 'zhu'
     """
     if not isinstance(name, str) or not _AGENT_NAME.fullmatch(name):
         raise ValueError(f"an agent's name starts with a letter and holds letters, digits and _.+- only, got {name!r}")

@@ -60,6 +60,7 @@ nav:
   - The environment: guide/environment.md
   - "Safety at speed: surrogate measures": guide/safety.md
   - "Many agents: a gap per vehicle": guide/multi_agent.md
+  - "Safety as a constraint: PPO-Lagrangian": guide/constrained.md
   - Reproducing the paper:
       - Reproducing the paper: guide/reproduce.md
       - Results: guide/results.md

@@ -22,6 +22,7 @@ from saint_torchrl.environment.actions import GAP_ACTIONS, TTC_ACTIONS
 from saint_torchrl.environment.highway import SumoHighwayEnv
 from saint_torchrl.environment.render_modes import RENDER_MODES, available_render_modes
 from saint_torchrl.environment.traffic import DECISION_KEYS, OBSERVATION_SIZE, TrafficSummary
+from saint_torchrl.method.cost import COST_KEY, CostSettings, SafetyCost
 from saint_torchrl.method.gymnasium_registry import GYM_IDS, register_gymnasium_envs  # re-exported (torch-free)
 from saint_torchrl.method.rewards import ACCReward, TTCReward, ZhuReward
 
@@ -54,12 +55,14 @@ class SaintGymEnv(gymnasium.Env):
             fix) or ``"sumo_gui_rgb_array"`` (sumo-gui's own view as frames, on an Xvfb of
             the env's own): ``SumoHighwayEnv``'s modes
             (:mod:`~saint_torchrl.environment.render_modes`).
+        cost: the decision's cost (:class:`~saint_torchrl.method.cost.SafetyCost`), in ``info["cost"]``
+            as Safety-Gymnasium's Gymnasium wrapper puts it.
         **env_kwargs: passed to :class:`~saint_torchrl.environment.highway.SumoHighwayEnv`
             (``penetration_rate``, ``merge_inflow``, ``seed``, ...; ``seed`` is the base
             seed until ``reset(seed=...)`` sets another).
 
     Observations are the 13 features; ``info`` holds the decision's traffic scalars
-    (``near_collisions``, ``collisions``, ``mean_speed``, ...). Episodes end truncated
+    (``near_collisions``, ``collisions``, ``mean_speed``, ...) and its ``cost``. Episodes end truncated
     (a 7-minute horizon), never terminated. ``metadata["render_modes"]`` lists the modes
     this machine can render (``"rgb_array"`` always; the sumo-gui ones where it has a
     display, or Xvfb), so Gymnasium's ``check_env`` tries those.
@@ -72,8 +75,8 @@ class SaintGymEnv(gymnasium.Env):
         >>> observation.shape
         (13,)
         >>> observation, reward, terminated, truncated, info = env.step({"acc": 9, "ttc": 8})
-        >>> sorted(info)[:3]
-        ['arrivals', 'collisions', 'congested_delay']
+        >>> sorted(info)[:3], info["cost"] >= 0
+        (['arrivals', 'collisions', 'congested_delay'], True)
         >>> env.close()
     """
 
@@ -87,6 +90,7 @@ class SaintGymEnv(gymnasium.Env):
         reward: str = "acc",
         flat_actions: bool = False,
         render_mode: str | None = None,
+        cost: CostSettings = CostSettings(),
         **env_kwargs,
     ):
         if reward not in REWARDS:
@@ -95,7 +99,7 @@ class SaintGymEnv(gymnasium.Env):
         # checks every argument (a sumo-gui mode without a display included); starts no SUMO
         self._base = SumoHighwayEnv(scenario, render_mode=render_mode, **env_kwargs)
         self.metadata = {**type(self).metadata, "render_modes": available_render_modes()}
-        self._env = TransformedEnv(self._base, Compose(make_reward(), TrafficSummary()))
+        self._env = TransformedEnv(self._base, Compose(make_reward(), SafetyCost.from_settings(cost), TrafficSummary()))
         self.render_mode = render_mode
         self.flat_actions = bool(flat_actions)
         if self.flat_actions:
@@ -126,6 +130,7 @@ class SaintGymEnv(gymnasium.Env):
         nxt = out.get("next")
         self._td = nxt.select("observation")  # what the next decision starts from
         info = {key: float(nxt["traffic", key]) for key in DECISION_KEYS}
+        info[COST_KEY] = float(nxt[COST_KEY])  # Safety-Gymnasium's Gymnasium wrapper: info["cost"]
         reward = float(nxt.get(self._reward_key))
         return nxt["observation"].numpy(), reward, bool(nxt["terminated"]), bool(nxt["truncated"]), info
 

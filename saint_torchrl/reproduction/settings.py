@@ -44,7 +44,7 @@ __all__ = [
 ]
 
 # the methods the harness evaluates greedily (reproduction.evaluation.make_policy builds each)
-EVALUATION_METHODS = ("base", "zhu", "saint", "ablation", "ablation_trained", "fixed", "random", "ppo")
+EVALUATION_METHODS = ("base", "zhu", "saint", "ablation", "ablation_trained", "fixed", "random", "ppo", "saint_drac")
 # the paper's experiments ("all"); OPTIONAL_EXPERIMENTS run only when named (reproduction.experiments)
 EXPERIMENT_NAMES = ("penetration_on", "penetration_off", "merging", "exiting", "interval", "motivation", "latency")
 OPTIONAL_EXPERIMENTS = ("algorithms", "roundabout_entry_flow")
@@ -72,6 +72,7 @@ METHOD_LABELS = {
     "fixed": "fixed TTC*",
     "random": "random",
     "ppo": "SAINT-ACC (PPO)",
+    "saint_drac": "SAINT-ACC (DRAC)",
 }
 _AGENT_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_.+-]*")
 
@@ -88,7 +89,7 @@ def check_agent_name(name: str) -> None:
         Traceback (most recent call last):
         ...
         ValueError: an agent's name must not be a method of the harness ('base', 'zhu', 'saint', 'ablation', \
-'ablation_trained', 'fixed', 'random', 'ppo') or 'all', got 'zhu'
+'ablation_trained', 'fixed', 'random', 'ppo', 'saint_drac') or 'all', got 'zhu'
     """
     if not isinstance(name, str) or not _AGENT_NAME.fullmatch(name):
         raise ValueError(f"an agent's name starts with a letter and holds letters, digits and _.+- only, got {name!r}")
@@ -102,11 +103,12 @@ def trained_label(method: str, algorithm: str = "dqn") -> str:
     """What a trained run is, from its saved config's ``method`` and ``algorithm``.
 
     Examples:
-        >>> trained_label("saint"), trained_label("saint", "ppo"), trained_label("zhu")
-        ('SAINT-ACC', 'SAINT-ACC (PPO)', 'Zhu')
+        >>> trained_label("saint"), trained_label("saint", "ppo"), trained_label("zhu", "ppo_lagrangian")
+        ('SAINT-ACC', 'SAINT-ACC (PPO)', 'Zhu (PPO-Lagrangian)')
     """
     label = METHOD_LABELS.get(method, method)
-    return label if algorithm == "dqn" else f"{label} ({algorithm.upper()})"
+    names = {"ppo_lagrangian": "PPO-Lagrangian"}  # the others read well in capitals
+    return label if algorithm == "dqn" else f"{label} ({names.get(algorithm, algorithm.upper())})"
 
 
 @dataclasses.dataclass

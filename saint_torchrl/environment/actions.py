@@ -3,10 +3,12 @@
 The env takes a composite action with an ``acc`` and a ``ttc`` group (like TorchRL's
 multi-agent envs). Both are categorical indices on a uniform grid (paper, section 4):
 
-| key | actions | meaning | grid |
-|---|---|---|---|
-| acc/action | 25 | commanded bumper gap | 1, 2, ..., 25 m |
-| ttc/action | 21 | TTC* (time-to-collision threshold) | 0, 0.5, ..., 10 s |
+==============  =======  ==================================  =================
+key             actions  meaning                             grid
+==============  =======  ==================================  =================
+``acc/action``  25       commanded bumper gap                1, 2, ..., 25 m
+``ttc/action``  21       TTC* (time-to-collision threshold)  0, 0.5, ..., 10 s
+==============  =======  ==================================  =================
 
 Every other module converts through these functions and constants, so the grids are
 written once. The conversions accept Python numbers (and return Python numbers) or

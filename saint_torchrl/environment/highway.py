@@ -155,7 +155,7 @@ class SumoHighwayEnv(EnvBase):
         backend: the simulation backend: ``"native"`` (the compiled interval loop, the
             default where it is built), ``"libsumo"`` (the default elsewhere) or ``"traci"``
             (see :data:`~saint_torchrl.environment.sumo.SIMULATION_BACKENDS`), or a
-            :class:`~saint_torchrl.environment.sumo.Simulation` subclass to run instead
+            :class:`~saint_torchrl.environment.sumo.common.Simulation` subclass to run instead
             (built with the env's network, lane roles and vehicle classes).
         gui: show ``sumo-gui`` (TraCI backend).
         sumo_binary: explicit path to ``sumo``/``sumo-gui``.

@@ -7,23 +7,23 @@ The 13 features (index: meaning, unit, normalisation). "Segment" is every vehicl
 mainline or non-mainline lane; "interval" means over all sub-steps of the decision
 interval; "end" means at its last sub-step.
 
-====  ===========================================  ======  =====================
- idx   feature                                     unit    normalised by
-====  ===========================================  ======  =====================
-  0    mean acceleration, positive part (interval)  m/s^2   max accel (2.6)
-  1    mean deceleration magnitude (interval)       m/s^2   max decel (4.5)
-  2    mean time headway of followers (interval)    s       10 s (capped at 10 s)
-  3    mean driver imperfection sigma (end)         --      1 (equipped: 0)
-  4    minimum bumper gap to a leader (end)         m       25 m (capped at 25 m)
-  5    mean vehicle length (end)                    m       5 m
-  6    mainline density (end)                       veh/km  200 veh/km/lane
-  7    mainline space-mean speed (end)              m/s     speed limit
-  8    non-mainline density (end)                   veh/km  200 veh/km/lane
-  9    non-mainline space-mean speed (end)          m/s     speed limit
- 10    ramp length (scenario constant)              m       1000 m
- 11    TTC* in force during the interval            s       10 s
- 12    commanded gap in force during the interval   m       25 m
-====  ===========================================  ======  =====================
+===  ===========================================  ======  =====================
+idx  feature                                      unit    normalised by
+===  ===========================================  ======  =====================
+0    mean acceleration, positive part (interval)  m/s^2   max accel (2.6)
+1    mean deceleration magnitude (interval)       m/s^2   max decel (4.5)
+2    mean time headway of followers (interval)    s       10 s (capped at 10 s)
+3    mean driver imperfection sigma (end)         --      1 (equipped: 0)
+4    minimum bumper gap to a leader (end)         m       25 m (capped at 25 m)
+5    mean vehicle length (end)                    m       5 m
+6    mainline density (end)                       veh/km  200 veh/km/lane
+7    mainline space-mean speed (end)              m/s     speed limit
+8    non-mainline density (end)                   veh/km  200 veh/km/lane
+9    non-mainline space-mean speed (end)          m/s     speed limit
+10   ramp length (scenario constant)              m       1000 m
+11   TTC* in force during the interval            s       10 s
+12   commanded gap in force during the interval   m       25 m
+===  ===========================================  ======  =====================
 
 Densities are per lane: vehicles divided by the total lane length of their role.
 200 veh/km/lane is about the jam density of 4-5 m vehicles at zero gap.

@@ -2,7 +2,7 @@
 
 A thin adapter over the same TorchRL env (``SumoHighwayEnv`` with one of the package's
 reward transforms and ``TrafficSummary``), so the simulation, the measurements and the
-rewards are the ones TorchRL users get. Importing :mod:`saint_torchrl` registers
+rewards are the ones TorchRL users get. Importing ``saint_torchrl`` registers
 ``saint_torchrl/OnRamp-v0``, ``saint_torchrl/OffRamp-v0`` and ``saint_torchrl/Roundabout-v0``; ``gymnasium.make`` passes
 its keyword arguments to :class:`SaintGymEnv` (and from there to ``SumoHighwayEnv``).
 """

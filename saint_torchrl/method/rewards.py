@@ -475,7 +475,7 @@ class ZhuReward(_ComfortReward):
     (mu = 0.422618, sigma = 0.43659; -1 if the headway is <= 0), both averaged; plus
     F_jerk = -mean(jerk^2) / (2 a / dt)^2 over equipped vehicles: the paper's
     interval-scaled comfort bound (Zhu's own -jerk^2/3600 at 0.1 s corresponds to
-    |a| <= 3 m/s^2; ours uses the env's acceleration bound, as SAINT's R_c does, so both
+    ``|a| <= 3 m/s^2``; ours uses the env's acceleration bound, as SAINT's R_c does, so both
     methods share one comfort scale). Zero when no equipped vehicle is on the road.
     The log-TTC and comfort terms are SAINT's (:func:`log_ttc_penalty`,
     :func:`comfort_penalty`) with Zhu's threshold and vehicles.

@@ -339,7 +339,7 @@ class TrainingRun:
     def batches(self, policy: torch.nn.Module) -> Iterator[TensorDictBase]:
         """The collector's batches until the budget is spent, through SUMO failures.
 
-        An episode in which SUMO fails (:class:`~saint_torchrl.environment.sumo.SumoError`:
+        An episode in which SUMO fails (:class:`~saint_torchrl.environment.sumo.common.SumoError`:
         the env closed itself) is retried once from its seed in a fresh collector; a
         second failure is recorded and the run goes on with the next episode. Failures are
         logged, kept in the checkpoint and listed in ``summary.json`` (``failed_episodes``);

@@ -6,7 +6,7 @@ paired gain of SAINT-ACC over every other method at that point, from runs on the
 traffic seeds: the mean paired difference with its interval
 (:func:`torchrl.collectors.paired_comparison`) and the relative gain in % with an
 interval from the same paired resampling. Gains are signed so that positive means
-SAINT-ACC is better: fewer near collisions, collisions, |accel|, |jerk| and latency;
+SAINT-ACC is better: fewer near collisions, collisions, ``|accel|``, ``|jerk|`` and latency;
 higher speed and throughput; the ``difference`` column is likewise signed (other minus
 SAINT-ACC for lower-is-better metrics, SAINT-ACC minus other otherwise, in the metric's
 unit). The paper's "gain over Zhu" is ``(Zhu - SAINT) / Zhu``

@@ -3,8 +3,8 @@
 Run ``i`` of every method uses the same traffic seed, so methods are compared on the
 same traffic. Metrics per run (:data:`METRICS`): near collisions as flagged
 vehicle-sub-steps (the unit R_TTC counts) and as events (a vehicle entering a
-near-collision situation), collisions, mean speed (m/s), mean |acceleration| (m/s^2),
-mean |jerk| (m/s^3), throughput (vehicles that left the network per hour of episode,
+near-collision situation), collisions, mean speed (m/s), mean ``|acceleration|`` (m/s^2),
+mean ``|jerk|`` (m/s^3), throughput (vehicles that left the network per hour of episode,
 the fill-up of the initially empty road included), the mean decision latency
 (ms: wall-clock, the one metric a seed does not reproduce), and the episode return of
 every reward the env's transforms write (``ttc_reward``, ``acc_reward``). Beside them,

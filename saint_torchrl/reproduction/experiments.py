@@ -108,7 +108,7 @@ class Experiment:
         scenario: ``"onramp"``, ``"offramp"`` or ``"roundabout"`` (catalogue names).
         x: the swept setting, a key of :data:`X_FIELDS`.
         values: the grid of ``x``.
-        methods: evaluation methods (see :mod:`saint_torchrl.evaluation`).
+        methods: evaluation methods (see :mod:`saint_torchrl.reproduction.evaluation`).
         settings: env settings held fixed (penetration_rate, merge_inflow, exit_inflow,
             entry_inflow, decision_interval, episode_length, mainline_inflow).
         keep_latencies: store every decision's latency (the latency CDF).

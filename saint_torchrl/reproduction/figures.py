@@ -3,7 +3,7 @@
 :data:`PAPER_FIGURES` maps each file name to the experiment, the metric and the paper
 figure it stands for; :func:`write_figures` writes every one whose experiment has
 results. Safety is the near-collision event count (a vehicle entering a
-near-collision situation), efficiency the mean speed, comfort the mean |acceleration|.
+near-collision situation), efficiency the mean speed, comfort the mean ``|acceleration|``.
 
 Figures are drawn on :class:`matplotlib.figure.Figure` objects, never through
 ``pyplot``: importing this module selects no backend and opens no window, so it is

@@ -1,7 +1,7 @@
 """The sweep's runs as Ray tasks: the same results file and resume, past one machine.
 
 :func:`run_on_ray` is what ``run_sweep(..., backend="ray")`` calls, with the function
-that runs one episode (:func:`~saint_torchrl.reproduction.sweeps.execute`): each task
+that runs one episode (``sweeps.execute``): each task
 calls it in a Ray worker process, one SUMO per process; at most ``workers`` tasks are in
 flight, finished rows are written by the caller as they arrive, and a failed run is
 retried once from its seed, then recorded as failed without stopping the sweep, exactly

@@ -11,7 +11,9 @@
 from __future__ import annotations
 
 import html
+import inspect
 import posixpath
+import re
 import shutil
 from pathlib import Path
 from typing import Any
@@ -23,6 +25,7 @@ from sphinx.transforms.post_transforms import SphinxPostTransform
 from sphinx.util import logging
 
 logger = logging.getLogger(__name__)
+PARAM = re.compile(r"^:param (?:[^:]+ )?(\*{0,2}\w+):")  # napoleon's rendering of one Args: entry
 
 
 def toctrees(nav: dict[str, list[str]]) -> str:
@@ -140,10 +143,28 @@ def _copy_folders(app: Sphinx, exception: Exception | None) -> None:
     )
 
 
+def _params_in_signature(app: Sphinx, what: str, name: str, obj: Any, options: Any, lines: list[str]) -> None:
+    """A docstring's ``Args:`` entry that its signature lacks fails the build (napoleon does not check)."""
+    if what not in ("function", "method", "class"):
+        return
+    try:
+        signature = inspect.signature(obj)
+    except (TypeError, ValueError):
+        return
+    kinds = {p.kind for p in signature.parameters.values()}
+    if inspect.Parameter.VAR_KEYWORD in kinds:
+        return
+    for line in lines:
+        match = PARAM.match(line)
+        if match and match.group(1).lstrip("*") not in signature.parameters:
+            logger.warning("%s: Args: names %r, which the signature lacks", name, match.group(1), type="site")
+
+
 def setup(app: Sphinx) -> dict[str, Any]:
     app.add_config_value("site_nav", {}, "env")
     app.connect("source-read", _add_navigation)
     app.add_post_transform(FolderLinks)
+    app.connect("autodoc-process-docstring", _params_in_signature)
     app.connect("html-collect-pages", _folder_pages)
     app.connect("build-finished", _copy_folders)
     return {"parallel_read_safe": True, "parallel_write_safe": True}

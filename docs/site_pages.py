@@ -3,6 +3,8 @@
 - The navigation (``NAV`` in ``conf.py``) goes into the home page as hidden toctrees, so the
   README shows on GitHub with no Sphinx directive in it.
 - ``index.html`` sends a browser to the home page, ``README.html``.
+- A class whose TorchRL base hides its constructor's signature shows its ``__init__``'s, and
+  an ``Args:`` entry that the signature lacks fails the build.
 - A link to a folder of results (``[docs/reproduction/](docs/reproduction/)``, as GitHub
   lists a folder) goes to a page of that folder's files, each copied to the site. A link to
   a folder that does not exist under ``docs/`` fails the build as any broken link does.
@@ -23,6 +25,8 @@ from sphinx import addnodes
 from sphinx.application import Sphinx
 from sphinx.transforms.post_transforms import SphinxPostTransform
 from sphinx.util import logging
+from sphinx.util.inspect import signature as sphinx_signature
+from sphinx.util.inspect import stringify_signature
 
 logger = logging.getLogger(__name__)
 PARAM = re.compile(r"^:param (?:[^:]+ )?(\*{0,2}\w+):")  # napoleon's rendering of one Args: entry
@@ -160,11 +164,24 @@ def _params_in_signature(app: Sphinx, what: str, name: str, obj: Any, options: A
             logger.warning("%s: Args: names %r, which the signature lacks", name, match.group(1), type="site")
 
 
+def _init_signature(
+    app: Sphinx, what: str, name: str, obj: Any, options: Any, signature: str | None, return_annotation: str | None
+) -> tuple[str, str | None] | None:
+    """A class's ``__init__`` signature where TorchRL's metaclass or ``__new__`` hides it as ``(*args, **kwargs)``."""
+    if what != "class" or signature != "(*args, **kwargs)":
+        return None
+    init = next((klass.__dict__["__init__"] for klass in obj.__mro__ if "__init__" in klass.__dict__), None)
+    if init is None or not getattr(init, "__module__", "").startswith("saint_torchrl"):
+        return None
+    return stringify_signature(sphinx_signature(init, bound_method=True), show_return_annotation=False), None
+
+
 def setup(app: Sphinx) -> dict[str, Any]:
     app.add_config_value("site_nav", {}, "env")
     app.connect("source-read", _add_navigation)
     app.add_post_transform(FolderLinks)
     app.connect("autodoc-process-docstring", _params_in_signature)
+    app.connect("autodoc-process-signature", _init_signature)
     app.connect("html-collect-pages", _folder_pages)
     app.connect("build-finished", _copy_folders)
     return {"parallel_read_safe": True, "parallel_write_safe": True}

@@ -1,6 +1,7 @@
 """What one agent of the multi-agent view observes: its vehicle's own state beside the segment's 13 features.
 
-An agent's observation (:data:`AGENT_FEATURES`, then the 13 of :mod:`saint_torchrl.environment.traffic`):
+An agent's observation (:data:`AGENT_FEATURES`, then the 13 of :mod:`saint_torchrl.environment.traffic`;
+feature 20 is the gap in force for *its own* vehicle during the interval, not a fleet-wide one):
 
 ====  =====================================================  ======  ======================
  idx   feature (at the interval's last sub-step)              unit    normalised by
@@ -13,8 +14,7 @@ An agent's observation (:data:`AGENT_FEATURES`, then the 13 of :mod:`saint_torch
   5    its lane index (SUMO's: 0 is the rightmost lane)       --      1 (raw)
   6    1 on the mainline, 0 on the non-mainline               --      --
   7    signed distance to the merge or diverge (see below)    m       1000 m
- 8-20  the segment's 13 features; 20 is *its own* gap in
-       force during the interval, not a fleet-wide one
+8-20   the segment's 13 features (20: *its own* gap)          --      as the segment's
 ====  =====================================================  ======  ======================
 
 The distance to the merge or diverge is measured along the road: on an on-ramp to the node

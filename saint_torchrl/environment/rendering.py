@@ -3,7 +3,7 @@
 :class:`TopDownRenderer` draws a scenario's lanes (their centre lines and widths from the
 ``.net.xml``, :class:`~saint_torchrl.environment.networks.RoadNetwork`) once, then each
 frame copies that picture and stamps every vehicle on it as a rectangle of its length and
-heading at its position (:class:`~saint_torchrl.environment.sumo.VehiclePlacements`, what
+heading at its position (:class:`~saint_torchrl.environment.sumo.common.VehiclePlacements`, what
 the simulation backend reports): equipped (ACC) vehicles red, the others yellow, as in
 sumo-gui. It is what ``render_mode="rgb_array"`` returns, in the spirit of HighwayEnv's own
 drawing; nothing here talks to SUMO.

@@ -26,10 +26,13 @@ from saint_torchrl.method.settings import PPOConfig  # torch-free: --help loads 
 if __name__ == "__main__":
     with recipe(logging.INFO):
         cfg = tyro.cli(PPOConfig, description=__doc__)
+        cfg.validate()  # a bad value fails before torch loads
+        from saint_torchrl.method.checkpoints import updates_text
         from saint_torchrl.method.ppo import train_ppo  # torch, TorchRL: only once there is a run to train
 
         result = train_ppo(cfg, progress=tqdm)
         print(
-            f"trained {result['method']} with PPO for {result['frames']} frames ({result['episodes']} episodes) "
+            f"trained {result['method']} with PPO for {result['frames']} frames ({result['episodes']} episodes, "
+            f"{updates_text(result.get('updates'))}) "
             f"in {result['wall_time_s']:.0f} s -> {result['run_dir']}"
         )

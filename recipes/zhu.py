@@ -21,10 +21,13 @@ from saint_torchrl.method.settings import TrainConfig  # torch-free: --help load
 if __name__ == "__main__":
     with recipe(logging.INFO):
         cfg = tyro.cli(TrainConfig, default=TrainConfig(method="zhu"), description=__doc__)
+        cfg.validate()  # a bad value (a budget under the warm-up too) fails before torch loads
         from saint_torchrl.method import train  # torch, TorchRL: only once there is a run to train
+        from saint_torchrl.method.checkpoints import updates_text
 
         result = train(cfg, progress=tqdm)
         print(
-            f"trained {result['method']} for {result['frames']} frames ({result['episodes']} episodes) "
+            f"trained {result['method']} for {result['frames']} frames ({result['episodes']} episodes, "
+            f"{updates_text(result.get('updates'))}) "
             f"in {result['wall_time_s']:.0f} s -> {result['run_dir']}"
         )

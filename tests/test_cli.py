@@ -109,7 +109,7 @@ def test_a_good_run_still_trains_into_its_folder(tmp_path):
     args = ("--total-frames", "10", "--episode-length", "10", "--warmup-frames", "8", "--logger", "none")
     done = run_recipe("saint_acc", *args, "--out-dir", str(out))
     assert done.returncode == 0, done.stderr
-    assert "trained saint for 10 frames (1 episodes) in" in done.stdout
+    assert "trained saint for 10 frames (1 episodes, acc 10, ttc 10 gradient steps) in" in done.stdout
     assert (out / "summary.json").is_file() and (out / "policy.pt").is_file()
 
 
@@ -143,7 +143,9 @@ def test_a_resume_without_a_checkpoint_makes_no_folder(tmp_path):
 
     out = tmp_path / "typo"
     with pytest.raises(FileNotFoundError, match="nothing to resume"):
-        train(TrainConfig(out_dir=str(out), resume=True, total_frames=20, logger="none", progress=False))
+        train(
+            TrainConfig(out_dir=str(out), resume=True, total_frames=20, warmup_frames=16, logger="none", progress=False)
+        )
     assert not out.exists()
 
 

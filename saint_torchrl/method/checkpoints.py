@@ -23,13 +23,14 @@ import torch
 
 from saint_torchrl.environment.malformed import EMPTY, TORCH_FILE, MalformedFileError, describe_file
 from saint_torchrl.method.algorithms import ALGORITHMS, agent_builder, algorithm_settings
-from saint_torchrl.method.settings import ABLATION_TTC_THRESHOLD, METHODS
+from saint_torchrl.method.settings import ABLATION_TTC_THRESHOLD, METHODS, TrainConfig
 
 if TYPE_CHECKING:
     from saint_torchrl.method.training import Agents
 
 __all__ = [
     "CHECKPOINT_KEYS",
+    "FEW_UPDATES",
     "POLICY_KEYS",
     "load_agents",
     "load_checkpoint",
@@ -40,7 +41,14 @@ __all__ = [
     "previous_checkpoint",
     "run_file",
     "save_checkpoint",
+    "training_caveat",
+    "updates_text",
 ]
+
+
+# an evaluated agent with fewer gradient steps (any of its agents) is warned of as barely trained
+FEW_UPDATES = 1_000
+PAPER_DQN_STEPS = TrainConfig().gradient_steps()  # per agent, over the paper's 100 episodes (41750)
 
 
 def previous_checkpoint(path: str | Path) -> Path:
@@ -83,7 +91,7 @@ def save_checkpoint(path: str | Path, state: dict, *, keep_previous: bool = True
     os.replace(tmp, path)
 
 
-POLICY_KEYS = {"config", "frames", "actors"}
+POLICY_KEYS = {"config", "frames", "actors"}  # and "updates" (gradient steps per agent) since they are counted
 CHECKPOINT_KEYS = {"config", "frames", "agents"}
 # what a user does with a policy file that is not one (the refusal and the damaged copy say their own)
 POLICY_REMEDY = (
@@ -189,6 +197,16 @@ def _check_keys(path: Path, state: object, kind: str, keys: set[str]) -> dict:
         raise MalformedFileError(
             f"{path} is a torch file whose config names the algorithm {config['algorithm']!r}, not a name; {remedy}"
         )
+    updates = state.get("updates")
+    if updates is not None and not (
+        isinstance(updates, dict)
+        and all(
+            isinstance(k, str) and isinstance(v, int) and not isinstance(v, bool) and v >= 0 for k, v in updates.items()
+        )
+    ):
+        raise MalformedFileError(
+            f"{path} is a torch file whose updates is {updates!r:.80}, not gradient steps per agent; {remedy}"
+        )
     weights = state.get("actors", state.get("agents"))
     if not isinstance(weights, dict) or not all(isinstance(value, dict) for value in weights.values()):
         name = "actors" if "actors" in state else "agents"
@@ -254,10 +272,52 @@ def nest_agent_settings(config: dict) -> dict:
     return {**flat, "agent": {name: config[name] for name in names if name in config}}
 
 
-def policy_state(agents: Agents, config: dict, frames: int) -> dict:
-    """The trained actors only (a few KB): enough to rebuild the greedy policy."""
+def policy_state(agents: Agents, config: dict, frames: int, *, updates: Mapping[str, int] | None = None) -> dict:
+    """The trained actors only (a few KB): enough to rebuild the greedy policy.
+
+    Args:
+        agents: the trained learners.
+        config: the run's config as files store it.
+        frames: the decisions the run collected.
+        updates: the gradient steps each agent took (``"updates"`` in the file); None
+            leaves them out, and the file reads as "unknown", as one written before the count.
+    """
     actors = {name: learner.actor.state_dict() for name, learner in agents.items()}
-    return {"config": config, "frames": frames, "actors": actors}
+    state = {"config": config, "frames": frames, "actors": actors}
+    if updates is not None:
+        state["updates"] = {name: int(updates[name]) for name in agents}
+    return state
+
+
+def updates_text(updates: Mapping[str, int] | None) -> str:
+    """A run's gradient steps per agent in words (``load_agents``' ``trained_updates``).
+
+    Examples:
+        >>> updates_text({"acc": 6050, "ttc": 6050}), updates_text(None)
+        ('acc 6050, ttc 6050 gradient steps', 'gradient steps unknown (a file from before they were counted)')
+    """
+    if updates is None:
+        return "gradient steps unknown (a file from before they were counted)"
+    return ", ".join(f"{name} {count}" for name, count in updates.items()) + " gradient steps"
+
+
+def training_caveat(updates: Mapping[str, int] | None) -> str | None:
+    """Why an evaluated run's agents are barely trained or not at all, for a warning; None if not (or unknown).
+
+    Examples:
+        >>> training_caveat({"acc": 0})
+        'its agents took no gradient step (acc 0 gradient steps): untrained networks, whatever they score'
+        >>> training_caveat({"acc": 41750, "ttc": 41750}) is None, training_caveat(None) is None
+        (True, True)
+    """
+    if updates is None or not updates or min(updates.values()) >= FEW_UPDATES:
+        return None
+    if max(updates.values()) == 0:
+        return f"its agents took no gradient step ({updates_text(updates)}): untrained networks, whatever they score"
+    return (
+        f"its agents took few gradient steps ({updates_text(updates)}; fewer than {FEW_UPDATES}, where the "
+        f"paper's budget of 100 episodes takes {PAPER_DQN_STEPS} DQN steps per agent): barely trained"
+    )
 
 
 def run_file(path: str | os.PathLike) -> Path:
@@ -280,13 +340,20 @@ def load_agents(path: str | Path) -> tuple[Agents, dict]:
 
     Returns:
         the :class:`Agents` (greedy policy in eval mode) and the run's config plus
-        ``trained_frames``; ``algorithm`` says how they were trained (``"dqn"``, ``"ppo"``),
+        ``trained_frames`` and ``trained_updates`` (the gradient steps per agent; None for a
+        file written before they were counted); ``algorithm`` says how they were trained (``"dqn"``, ``"ppo"``),
         ``agent`` holds their settings (nested however old the run: :func:`nest_agent_settings`).
     """
     path = run_file(path)
     kind = "checkpoint" if path.name == "checkpoint.pt" else "policy file"
     state = load_checkpoint(path) if kind == "checkpoint" else load_policy_file(path)
-    cfg = {"algorithm": "dqn", **state["config"], "trained_frames": state["frames"]}
+    # gradient steps per agent; None where the file predates the count (unknown, not none)
+    cfg = {
+        "algorithm": "dqn",
+        **state["config"],
+        "trained_frames": state["frames"],
+        "trained_updates": state.get("updates"),
+    }
     _check_run_config(path, cfg, kind, state)
     algorithm, method = cfg["algorithm"], cfg["method"]
     remedy = _remedy(path, kind)

@@ -40,7 +40,7 @@ from saint_torchrl.method.settings import (  # PPOConfig, PPOSettings: torch-fre
 )
 from saint_torchrl.method.training import Agents, load_optimizer_state, make_adam, ttc_periods
 
-__all__ = ["PPOConfig", "PPOLearner", "PPOSettings", "make_ppo_agents", "ppo_update", "train_ppo"]
+__all__ = ["PPOConfig", "PPOLearner", "PPOSettings", "gradient_steps", "make_ppo_agents", "ppo_update", "train_ppo"]
 
 PPO_KEYS = ("action_log_prob", "state_value", "advantage", "value_target")
 LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")
@@ -166,6 +166,16 @@ def _agent_steps(data: TensorDictBase, name: str, cfg: PPOConfig) -> TensorDictB
     return ttc_periods(data, cfg.ttc_period, cfg.agent.gamma, extra_keys=(("ttc", "action_log_prob"),))
 
 
+def gradient_steps(decisions: int, settings: PPOSettings) -> int:
+    """The gradient steps :func:`ppo_update` takes on a batch of ``decisions`` steps: a minibatch each, per epoch.
+
+    Examples:
+        >>> gradient_steps(840, PPOSettings())  # 10 epochs of 14 minibatches (13 of 64, one of 8)
+        140
+    """
+    return settings.epochs * -(-decisions // settings.minibatch_size)
+
+
 def ppo_update(learner: PPOLearner, steps: TensorDictBase, settings: PPOSettings) -> dict[str, float]:
     """GAE along the steps' last (time) dimension, then ``settings.epochs`` passes of shuffled minibatches.
 
@@ -222,9 +232,13 @@ def train_ppo(cfg: PPOConfig, progress: ProgressFactory | None = None) -> dict:
         metrics = run.traffic_metrics(data)
         data = data.exclude("traffic", ("next", "traffic"))
         acc_next_observation(data)
+        steps_taken = {}
         for name, learner in agents.items():
-            for key, value in ppo_update(learner, _agent_steps(data, name, cfg), cfg.agent).items():
+            steps = _agent_steps(data, name, cfg)
+            for key, value in ppo_update(learner, steps, cfg.agent).items():
                 metrics[f"{name}/{key}"] = value
+            steps_taken[name] = gradient_steps(steps.numel(), cfg.agent)
+        run.count_updates(steps_taken)
         if cfg.remote_workers:
             run.current_collector.update_policy_weights_()  # the new policy to the worker processes
         run.episodes_ended(data)

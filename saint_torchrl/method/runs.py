@@ -18,7 +18,7 @@ import json
 import logging
 import os
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -220,6 +220,8 @@ class TrainingRun:
         self._resumed_rng: torch.Tensor | None = None
         self._collector: Collector | None = None
         self.failed_episodes: list[dict] = []  # episodes SUMO failed in: {"episode", "error", "retried"}
+        # gradient steps per agent so far; None: unknown (resumed from a checkpoint written before the count)
+        self.updates: dict[str, int] | None = {}
 
     def resume(self) -> dict | None:
         """The checkpoint's state when ``cfg.resume`` (frames, episodes, history and torch's RNG restored)."""
@@ -236,6 +238,7 @@ class TrainingRun:
         self.frames, self.episodes = state["frames"], state["episodes"]
         self.history, self.earlier_wall = state["history"], state["wall_time_s"]
         self.failed_episodes = state.get("failed_episodes", [])
+        self.updates = state.get("updates")  # a checkpoint from before the count: unknown from here on
         # restored once the collector exists: building one draws from torch's generator,
         # which the uninterrupted run did before its first frame, not at this one
         self._resumed_rng = state["torch_rng"]
@@ -312,6 +315,19 @@ class TrainingRun:
             torch.set_rng_state(self._resumed_rng)
             self._resumed_rng = None
         return collector
+
+    def count_updates(self, steps: Mapping[str, int]) -> None:
+        """Adds a batch's gradient steps per agent (every agent, 0 included) to the run's count."""
+        if self.updates is None:
+            return
+        for name, taken in steps.items():
+            self.updates[name] = self.updates.get(name, 0) + int(taken)
+
+    def updates_of(self, agents) -> dict[str, int] | None:
+        """The gradient steps each of ``agents`` took, as policy files record them; None when unknown."""
+        if self.updates is None:
+            return None
+        return {name: self.updates.get(name, 0) for name in agents}
 
     @property
     def skipped_episodes(self) -> int:
@@ -424,6 +440,7 @@ class TrainingRun:
                 "torch_rng": torch.get_rng_state(),
                 "history": self.history,
                 "failed_episodes": self.failed_episodes,
+                "updates": self.updates,
                 "wall_time_s": self.earlier_wall + time.perf_counter() - self._start,
                 "manifest": self.manifest,
                 **algorithm_state,
@@ -439,7 +456,10 @@ class TrainingRun:
         self.save(checkpoint())
         save_checkpoint(
             self.dir / "policy.pt",
-            {**policy_state(agents, self.config_record(), self.frames), "manifest": self.manifest},
+            {
+                **policy_state(agents, self.config_record(), self.frames, updates=self.updates_of(agents)),
+                "manifest": self.manifest,
+            },
             keep_previous=False,
         )
         summary = {
@@ -447,6 +467,7 @@ class TrainingRun:
             "scenario": self.cfg.scenario,
             "frames": self.frames,
             "episodes": self.episodes,
+            "updates": self.updates_of(agents),  # gradient steps per agent (None: unknown, an older checkpoint)
             "wall_time_s": self.earlier_wall + time.perf_counter() - self._start,
             "run_dir": str(self.dir),
             "failed_episodes": self.failed_episodes,

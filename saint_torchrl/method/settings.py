@@ -22,6 +22,7 @@ Examples:
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 from typing import ClassVar
 
@@ -306,12 +307,53 @@ class TrainConfig(RunConfig):
     warmup_frames: int = 256  # transitions in the buffer before learning starts
     agent: AgentSettings = AgentSettings()  # the DQN agents' hyperparameters (the paper's Table 1)
 
+    def gradient_steps(self) -> int:
+        """The gradient steps each agent takes over the budget (a fresh run), as :func:`train` counts them.
+
+        Learning starts after the batch that brings the replay buffer to ``warmup_frames``
+        transitions (one per decision), and from that batch on every decision owes
+        ``updates_per_frame`` steps; a buffer smaller than the warm-up never starts.
+
+        Examples:
+            >>> TrainConfig().gradient_steps()  # 100 episodes: the first 250 decisions only fill the buffer
+            41750
+            >>> TrainConfig(total_frames=10).gradient_steps()  # under the warm-up: none
+            0
+        """
+        if self.agent.buffer_size < self.warmup_frames or self.frames_per_batch < 1:
+            return 0
+        batches = self.total_frames // self.frames_per_batch
+        first = max(1, -(-self.warmup_frames // self.frames_per_batch))  # the batch whose buffer reaches the warm-up
+        owed = self.updates_per_frame * self.frames_per_batch * max(0, batches - first + 1)
+        return math.floor(owed + 1e-9)  # the loop's float sum of the same terms, counted down in whole steps
+
     def validate(self) -> None:
-        """Raises ``ValueError`` naming the field and its allowed values."""
+        """Raises ``ValueError`` naming the field and its allowed values.
+
+        A budget in which the agents would take no gradient step (``total_frames`` under the
+        warm-up, a replay buffer smaller than it, no updates per decision) is refused with its
+        numbers: such a run saves untrained networks that look like trained ones.
+        """
         super().validate()
         self.agent.validate()
-        if self.updates_per_frame < 0:
-            raise ValueError(f"updates_per_frame must be >= 0, got {self.updates_per_frame}")
+        if not self.updates_per_frame > 0:
+            raise ValueError(f"updates_per_frame must be > 0 (0 takes no gradient step), got {self.updates_per_frame}")
+        if self.warmup_frames < 0:
+            raise ValueError(f"warmup_frames must be >= 0, got {self.warmup_frames}")
+        if self.agent.buffer_size < self.warmup_frames:
+            raise ValueError(
+                f"agent.buffer_size ({self.agent.buffer_size}) must be >= warmup_frames ({self.warmup_frames}): "
+                "learning starts once the replay buffer holds warmup_frames transitions, which this one never does"
+            )
+        if self.gradient_steps() == 0:
+            batch = self.frames_per_batch
+            first = max(1, -(-self.warmup_frames // batch))
+            least = (first - 1 + math.ceil(1 / (self.updates_per_frame * batch) - 1e-9)) * batch
+            raise ValueError(
+                f"total_frames={self.total_frames} trains nothing: DQN learning starts once the replay buffer holds "
+                f"warmup_frames={self.warmup_frames} transitions (one per decision), so the agents would take no "
+                f"gradient step; use total_frames >= {least} or a smaller warmup_frames"
+            )
 
 
 @dataclasses.dataclass(frozen=True)

@@ -71,6 +71,7 @@ def train(cfg: TrainConfig, progress: ProgressFactory | None = None) -> dict:
             updates_owed -= 1
             steps += 1
         losses = update(steps)  # per agent (in the order they update and draw their samples), per step
+        run.count_updates(dict.fromkeys(agents, steps))  # every agent takes the batch's steps
         for name, learner in agents.items():
             # epsilon decays per decision of that agent: the TTC agent decides every ttc_period
             learner.explore.step(data.numel() // (cfg.ttc_period if name == "ttc" else 1))

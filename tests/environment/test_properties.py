@@ -132,11 +132,16 @@ def training_fields(draw) -> dict:
     batch = frames_per_batch[1]
     budget = st.integers(1, 20).map(lambda k: batch * k) if batch >= 1 else st.integers(1, 50)
     between = [batch * k + 1 for k in range(1, 4)] if batch > 1 else []
+    total_frames = draw(valid_or_junk(budget, junk(0, -5, *between)))
+    # the warm-up: at most the budget (the agents then take a gradient step); junk: past a valid budget, or < 0
+    total = total_frames[1] if not total_frames[0] and batch >= 1 else 0
+    warmup = draw(valid_or_junk(st.integers(0, total), junk(-1, *([total + 1, total * 3] if total else []))))
     return {
         "workers": workers,
         "ttc_period": ttc_period,
         "frames_per_batch": frames_per_batch,
-        "total_frames": draw(valid_or_junk(budget, junk(0, -5, *between))),
+        "total_frames": total_frames,
+        "warmup_frames": warmup,
         "logger": draw(valid_or_junk(st.sampled_from(["csv", "none"]), junk("tensorboard", ""))),
         "backend": draw(valid_or_junk(st.sampled_from(["process", "ray"]), junk("dask", ""))),
         "ttc_reading": draw(valid_or_junk(st.sampled_from(READINGS), junk("per_vehicle", "Event"))),

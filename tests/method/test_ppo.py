@@ -14,7 +14,8 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from saint_torchrl import RewardTransform, SumoHighwayEnv
 from saint_torchrl.environment import action_of_gap
 from saint_torchrl.method.agents import acc_next_observation
-from saint_torchrl.method.ppo import PPOConfig, PPOSettings, make_ppo_agents, ppo_update, train_ppo
+from saint_torchrl.method.checkpoints import load_agents
+from saint_torchrl.method.ppo import PPOConfig, PPOSettings, gradient_steps, make_ppo_agents, ppo_update, train_ppo
 from saint_torchrl.reproduction import make_policy
 
 PREFERRED_GAP = 18.0  # m
@@ -93,9 +94,17 @@ def test_ppo_run_logs_checkpoints_resumes_and_evaluates(tmp_path):
     assert list((out / "wandb").glob("offline-run-*"))
     resumed = train_ppo(PPOConfig(out_dir=str(out), logger="csv", resume=True, **{**SHORT, "total_frames": 360}))
     assert resumed["frames"] == 360 and json.loads((out / "summary.json").read_text())["episodes"] == 6
+    # a minibatch step per epoch, batch after batch, resumed or not: counted in the policy file too
+    per_batch = gradient_steps(120, SHORT["agent"])
+    assert resumed["updates"]["acc"] == 3 * per_batch == load_agents(out / "policy.pt")[1]["trained_updates"]["acc"]
+    assert resumed["updates"]["ttc"] > 0
     from saint_torchrl.method import TrainConfig, train
 
-    train(TrainConfig(out_dir=str(tmp_path / "dqn"), logger="none", total_frames=20, episode_length=10.0))
+    train(
+        TrainConfig(
+            out_dir=str(tmp_path / "dqn"), logger="none", total_frames=20, warmup_frames=10, episode_length=10.0
+        )
+    )
     with pytest.raises(ValueError, match="dqn run with the ppo recipe"):  # a DQN run is not resumed as PPO
         train_ppo(PPOConfig(out_dir=str(tmp_path / "dqn"), logger="none", resume=True, **SHORT))
     policy = make_policy("ppo", out / "policy.pt")

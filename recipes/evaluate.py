@@ -38,32 +38,45 @@ from tqdm import tqdm
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.reproduction.settings import EVALUATION_METHODS, SweepPlan  # torch-free: --help loads no torch
 
+# the table's columns: metric, heading (the measure and its unit), decimals (one fixed-point notation per column)
+COLUMNS = (
+    ("near_collision_events", "near-coll. events", 0),
+    ("mean_speed", "mean speed m/s", 2),
+    ("mean_abs_accel", "|accel| m/s2", 3),
+)
+GAIN_METRICS = ("near_collision_events", "mean_speed")
 
-def print_table(summary: list[dict], gains: list[dict]) -> None:
+
+def print_table(summary: list[dict], gains: list[dict], caveats: dict | None = None) -> None:
+    """Per point and method the mean [95 % CI] of each column, then the paired gains in %.
+
+    A cell from fewer than 5 runs gives the run count in place of a CI; a method whose agents
+    took no or few gradient steps (``caveats``: warned of once, before the sweep) is marked.
+    """
+    from saint_torchrl.reproduction.bootstrap import estimate_cell, gain_cell  # torch: the sweep has loaded it
+
+    caveats = caveats or {}
     by_key = {(r["experiment"], r["x"], r["method"], r["metric"]): r for r in summary}
-    width = max([9, *(len(r["method"]) for r in summary)])  # your agents are named by you
-    print(
-        f"{'experiment':16} {'x':>7} {'method':{width}} {'near-coll. events':>22} {'mean speed m/s':>20} "
-        f"{'|accel| m/s2':>18}"
-    )
+    names = {r["method"]: r["method"] + (" (!)" if r["method"] in caveats else "") for r in summary}
+    width = max([9, *(len(name) for name in names.values())])  # your agents are named by you
+    print("per episode: mean [95 % bootstrap CI] over the runs (fewer than 5 runs: their count, no CI)")
+    print(f"{'experiment':16} {'x':>7} {'method':{width}}" + "".join(f" {title:>24}" for _, title, _ in COLUMNS))
     for experiment, x, method, metric in by_key:
-        if metric != "near_collision_events":
+        if metric != COLUMNS[0][0]:
             continue
         cells = []
-        for m in ("near_collision_events", "mean_speed", "mean_abs_accel"):
-            s = by_key[(experiment, x, method, m)]
-            cells.append(f"{s['estimate']:.4g} [{s['ci_low']:.3g}, {s['ci_high']:.3g}]")
-        print(f"{experiment:16} {x:7g} {method:{width}} {cells[0]:>22} {cells[1]:>20} {cells[2]:>18}")
+        for key, _, digits in COLUMNS:
+            s = by_key[(experiment, x, method, key)]
+            cells.append(estimate_cell(s["estimate"], s["ci_low"], s["ci_high"], s["n"], digits))
+        print(f"{experiment:16} {x:7g} {names[method]:{width}}" + "".join(f" {cell:>24}" for cell in cells))
     for g in gains:
         own = g["method"] not in EVALUATION_METHODS  # your agent: its gains over Base, Zhu and SAINT-ACC
-        if g["metric"] in ("near_collision_events", "mean_speed") and g["versus"] in (
-            ("zhu", "base", "saint") if own else ("zhu", "base")
-        ):
+        if g["metric"] in GAIN_METRICS and g["versus"] in (("zhu", "base", "saint") if own else ("zhu", "base")):
             name = g["method"] if own else "SAINT"
-            print(
-                f"gain {name} vs {g['versus']:5} {g['experiment']:16} x={g['x']:<6g} {g['metric']:22} "
-                f"{g['gain_pct']:+7.1f} % [{g['gain_pct_ci_low']:+.1f}, {g['gain_pct_ci_high']:+.1f}]"
-            )
+            cell = gain_cell(g["gain_pct"], g["gain_pct_ci_low"], g["gain_pct_ci_high"], g["n"])
+            print(f"gain {name} vs {g['versus']:5} {g['experiment']:16} x={g['x']:<6g} {g['metric']:22} {cell}")
+    if caveats:
+        print("(!): its agents took no or few gradient steps (the warning above the sweep says how many)")
 
 
 if __name__ == "__main__":
@@ -72,4 +85,4 @@ if __name__ == "__main__":
         from saint_torchrl.reproduction.pipeline import run_plan  # torch, TorchRL, matplotlib: only for a sweep
 
         result = run_plan(plan, progress=tqdm)
-        print_table(result["summary"], result["gains"])
+        print_table(result["summary"], result["gains"], result["caveats"])

@@ -21,6 +21,7 @@ plain bootstrap over runs, resample for resample.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import torch
@@ -39,6 +40,9 @@ __all__ = [
     "agent_of",
     "SUMMARY_COLUMNS",
     "GAIN_COLUMNS",
+    "MIN_RUNS_FOR_CI",
+    "estimate_cell",
+    "gain_cell",
 ]
 
 LOWER_IS_BETTER = (
@@ -68,6 +72,36 @@ GAIN_COLUMNS = (
 )
 CONFIDENCE = 0.95
 RESAMPLES = 2000
+# a table's cell from fewer runs says so in place of a CI: a bootstrap of 2-4 values is no interval to go by
+MIN_RUNS_FOR_CI = 5
+
+
+def estimate_cell(estimate: float, low: float, high: float, n: int, digits: int) -> str:
+    """A table's cell: the mean and its 95 % CI in one fixed-point notation, or the run count where too few.
+
+    Examples:
+        >>> estimate_cell(2756.4, 2620.0, 2890.2, 10, 0), estimate_cell(17.314, 16.9, 17.8, 2, 2)
+        ('2756 [2620, 2890]', '17.31 (n=2, no CI)')
+    """
+    if n < MIN_RUNS_FOR_CI:
+        return f"{estimate:.{digits}f} (n={n}, no CI)"
+    if math.isnan(low) or math.isnan(high):
+        return f"{estimate:.{digits}f} [CI undefined]"
+    return f"{estimate:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
+
+
+def gain_cell(gain: float, low: float, high: float, n: int) -> str:
+    """A paired relative gain in %, signed, with its CI as :func:`estimate_cell` writes one.
+
+    Examples:
+        >>> gain_cell(7.06, 1.0, 9.04, 20), gain_cell(-3.2, -9.0, 1.0, 3)
+        ('+7.1 % [+1.0, +9.0]', '-3.2 % (n=3, no CI)')
+    """
+    if n < MIN_RUNS_FOR_CI:
+        return f"{gain:+.1f} % (n={n}, no CI)"
+    if math.isnan(low) or math.isnan(high):
+        return f"{gain:+.1f} % [CI undefined]"
+    return f"{gain:+.1f} % [{low:+.1f}, {high:+.1f}]"
 
 
 def _generator(seed: int) -> torch.Generator:

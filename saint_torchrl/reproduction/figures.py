@@ -12,7 +12,6 @@ safe in notebooks and on servers alike.
 
 from __future__ import annotations
 
-import logging
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -33,7 +32,6 @@ __all__ = [
     "write_figures",
 ]
 
-logger = logging.getLogger(__name__)
 
 METHOD_COLOURS = {
     "base": "0.55",
@@ -313,5 +311,4 @@ def write_figures(summary: Sequence[dict], out_dir: str | Path) -> list[Path]:
         if methods is not None and stem.startswith("fig_ablation") and (experiment, "ablation") not in have:
             continue
         written.append(plot_metric(summary, experiment, metric, out_dir / f"{stem}.png", title=title, methods=methods))
-    logger.info("wrote %d figures to %s", len(written), out_dir)
     return written

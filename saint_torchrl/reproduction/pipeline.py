@@ -21,7 +21,7 @@ import torch
 
 from saint_torchrl.environment.highway import SumoHighwayEnv
 from saint_torchrl.manifest import read_manifest
-from saint_torchrl.method.checkpoints import load_checkpoint, load_policy_file, run_file
+from saint_torchrl.method.checkpoints import load_checkpoint, load_policy_file, run_file, training_caveat
 from saint_torchrl.method.runs import ProgressFactory
 from saint_torchrl.reproduction.bootstrap import GAIN_COLUMNS, SUMMARY_COLUMNS, paired_gains, summarize
 from saint_torchrl.reproduction.evaluation import (
@@ -70,15 +70,20 @@ def run_plan(
             policy runs in this process (one worker).
 
     Returns ``summary`` and ``gains`` (the rows of ``summary.csv`` and ``gains.csv``),
-    the written ``figures`` and the run ``info``.
+    the written ``figures``, the run ``info`` and ``caveats``: method -> (its trained file,
+    why it is barely trained or not at all) for every method whose agents took fewer than
+    :data:`~saint_torchrl.method.checkpoints.FEW_UPDATES` gradient steps (warned of once, before the sweep).
     """
     built = build_specs(cfg, policies)  # everything that can be wrong is checked before the first simulation
+    all_specs = [spec for _, specs in built.values() for spec in specs]
+    caveats = undertrained_methods(all_specs)
+    for method, (checkpoint, caveat) in caveats.items():  # once per method, before the sweep's bar
+        logger.warning("warning: %s (%s): %s", method, checkpoint, caveat)
     out_dir = Path(cfg.out_dir)
     figures_dir = out_dir / "figures"
     figures_dir.mkdir(parents=True, exist_ok=True)
 
     start = time.perf_counter()
-    all_specs = [spec for _, specs in built.values() for spec in specs]
     results_file = out_dir / "results.jsonl"
     done = load_results(results_file)
     stale = next((r for r in done.values() if not set(METRICS) <= set(r)), None)
@@ -106,7 +111,7 @@ def run_plan(
         )
     sweep_wall = time.perf_counter() - start
 
-    summary, gains = [], []
+    summary, gains, figures = [], [], []
     for experiment, specs in built.values():
         points = points_of(specs, rows)
         metrics = metrics_of(points)
@@ -121,12 +126,13 @@ def run_plan(
                 for m in experiment.methods
             }
             if all(latencies.values()):
-                plot_latency_cdf(latencies, figures_dir / "fig_latency_cdf.png")
+                figures.append(plot_latency_cdf(latencies, figures_dir / "fig_latency_cdf.png"))
     write_csv(out_dir / "summary.csv", summary, SUMMARY_COLUMNS)
     write_csv(out_dir / "gains.csv", gains, GAIN_COLUMNS)
-    figures = write_figures(summary, figures_dir)
+    figures += write_figures(summary, figures_dir)
     if cfg.spacetime and not cfg.summarize_only:
         figures.append(spacetime(cfg, figures_dir / "fig_spacetime.png"))
+    logger.info("wrote %d figures to %s", len(figures), figures_dir)  # every figure written, counted once
 
     unique = {s.run_id: rows[s.run_id] for s in all_specs if s.run_id in rows}
     info = {
@@ -146,7 +152,28 @@ def run_plan(
     if not cfg.summarize_only:  # run_info describes sweeps
         (out_dir / "run_info.json").write_text(json.dumps(info, indent=1))
     logger.info("%d runs (%.0f s for the ones not already done); results in %s", len(unique), sweep_wall, out_dir)
-    return {"summary": summary, "gains": gains, "figures": figures, "info": info}
+    return {"summary": summary, "gains": gains, "figures": figures, "info": info, "caveats": caveats}
+
+
+def undertrained_methods(specs: Sequence[RunSpec]) -> dict[str, tuple[str, str]]:
+    """method -> (a trained file of it, why it is barely trained) for the methods whose agents took few steps.
+
+    Reads each trained file once (a policy file is a few KB); a file written before the
+    gradient steps were counted has no caveat (its count is unknown, not small).
+    """
+    caveats: dict[str, tuple[str, str]] = {}
+    checked: dict[str, str | None] = {}
+    for spec in specs:
+        if not spec.checkpoint or spec.method in caveats:
+            continue
+        if spec.checkpoint not in checked:
+            path = run_file(spec.checkpoint)
+            state = load_checkpoint(path) if path.name == "checkpoint.pt" else load_policy_file(path)
+            checked[spec.checkpoint] = training_caveat(state.get("updates"))
+        caveat = checked[spec.checkpoint]
+        if caveat is not None:
+            caveats[spec.method] = (spec.checkpoint, caveat)
+    return caveats
 
 
 def trained_agents(specs: Sequence[RunSpec]) -> dict[str, dict]:

@@ -78,6 +78,10 @@ def test_own_agents_are_methods_of_their_own_on_the_same_seeds(runs, swept):
     with (Path(plan.out_dir) / "gains.csv").open() as handle:
         assert {"mine", "held", "saint"} == {row["method"] for row in csv.DictReader(handle)}
     assert (Path(plan.out_dir) / "figures" / "fig_latency_cdf.png").read_bytes()[:4] == b"\x89PNG"
+    assert sorted(result["figures"]) == sorted((Path(plan.out_dir) / "figures").glob("*.png"))  # every one written
+    # the tiny agents took 30 gradient steps each; the committed PPO file predates the count (unknown: no caveat)
+    assert set(result["caveats"]) == {"saint", "zhu", "held"}
+    assert "few gradient steps (acc 30 gradient steps" in result["caveats"]["held"][1]
     assert json.loads((Path(plan.out_dir) / "run_info.json").read_text())["config"]["agent"] == list(plan.agent)
 
 
@@ -90,6 +94,11 @@ def test_the_command_line_evaluates_an_agent_file_and_prints_its_gains(runs, swe
     assert result.returncode == 0, result.stderr[-3000:]
     table = result.stdout.splitlines()
     assert any(line.startswith("latency") and " mine " in line for line in table)
+    assert any(line.startswith("latency") and " held (!) " in line for line in table)  # barely trained: marked
+    assert sum("warning: held" in line for line in result.stderr.splitlines()) == 1  # warned of once
+    assert all("[" not in line and "n=2, no CI" in line for line in table if line.startswith("latency"))
+    figures = len(list((Path(plan.out_dir) / "figures").glob("*.png")))
+    assert f"wrote {figures} figures" in result.stderr
     assert any(line.startswith("gain mine vs zhu") for line in table)
     assert any(line.startswith("gain held vs saint") for line in table)
     assert "SAINT-ACC (PPO) trained on the onramp" in result.stderr  # what the file is, read from it

@@ -48,6 +48,7 @@ from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on s
 from saint_torchrl.environment import DECISION_INTERVAL, DEFAULT_DRIVER, EPISODE_LENGTH
 from saint_torchrl.environment.demand import ACC_PREFIX, DEFAULT_ACC, LEGACY_ACC
 from saint_torchrl.method.settings import DEFAULT_TTC_READING
+from saint_torchrl.reproduction.studies import check_study  # torch-free
 
 METHODS = ("base", "zhu", "saint", "random")  # "random": a random gap and TTC* at every decision (a stress test)
 LABELS = {"base": "Base", "zhu": "Zhu", "saint": "SAINT-ACC", "random": "random gaps"}
@@ -227,6 +228,7 @@ def table(rows: list[dict], cfg: Config) -> str:
 
 
 def main(cfg: Config) -> None:
+    check_study(cfg)  # the settings the studies share, named by this recipe's flags, before any SUMO
     from saint_torchrl.environment.demand import AccVehicle
 
     for preset in cfg.presets:

@@ -32,6 +32,7 @@ from tqdm import tqdm
 from saint_torchrl import HumanDriver, TrafficDemand
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import EPISODE_LENGTH
+from saint_torchrl.reproduction.studies import check_study  # torch-free
 
 
 @dataclasses.dataclass
@@ -203,6 +204,7 @@ def check(cfg: Config) -> tuple[float, ...]:
 
 
 def main(cfg: Config) -> None:
+    check_study(cfg)  # the settings the studies share, named by this recipe's flags, before any SUMO
     inflows = check(cfg)
     jobs = [(cfg, m, cfg.first_seed + s) for m in inflows for s in range(cfg.seeds)]
     with mp.get_context("spawn").Pool(cfg.workers) as pool:

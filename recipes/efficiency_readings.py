@@ -32,7 +32,7 @@ from saint_torchrl import TrafficDemand
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import DEFAULT_DRIVER, EPISODE_LENGTH
 from saint_torchrl.method.settings import EFFICIENCY_READINGS
-from saint_torchrl.reproduction.studies import run_in_processes, write_rows
+from saint_torchrl.reproduction.studies import check_study, run_in_processes, write_rows
 
 MEASURED = {
     "mainline_speed": ("travel_time", "congested_travel_time"),
@@ -169,6 +169,7 @@ def plot(rows: list[dict], cfg: Config, path: Path) -> None:
 
 
 def main(cfg: Config) -> None:
+    check_study(cfg)  # the settings the studies share, named by this recipe's flags, before any SUMO
     rows = run_in_processes(run, [(cfg, job) for job in jobs(cfg)], workers=cfg.workers, progress=tqdm)
     out = Path(cfg.out_dir)
     write_rows(out / "efficiency_readings.csv", rows)

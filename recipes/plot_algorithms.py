@@ -26,7 +26,20 @@ class Config:
     frames_per_episode: int = 420  # decisions per episode (the x axis is in episodes)
 
 
+def check(cfg: Config) -> None:
+    """Every entry is LABEL=path of a summary.json, and the frames per episode a count, before matplotlib loads."""
+    if cfg.frames_per_episode < 1:
+        raise ValueError(f"frames_per_episode must be >= 1, got {cfg.frames_per_episode}")
+    for entry in cfg.runs:
+        label, equals, path = entry.partition("=")
+        if not equals or not label or not path:
+            raise ValueError(f"runs must be LABEL=path/to/summary.json each, got {entry!r}")
+        if not Path(path).is_file():
+            raise FileNotFoundError(f"runs: no summary file at {path} (from {entry!r})")
+
+
 def main(cfg: Config) -> None:
+    check(cfg)
     from matplotlib.figure import Figure  # matplotlib loads once there is a figure to draw: not for --help
 
     figure = Figure(figsize=(11, 3.8), dpi=110)

@@ -48,6 +48,12 @@ class Config:
 
 
 def main(args: Config) -> None:
+    if args.frames_per_episode < 1:
+        raise ValueError(f"frames_per_episode must be >= 1, got {args.frames_per_episode}")
+    for flag in ("saint", "zhu"):
+        run = getattr(args, flag)
+        if run and not (Path(run) / "summary.json").is_file():
+            raise FileNotFoundError(f"{flag}: no summary.json in {run} (give a run folder of recipes/saint_acc.py)")
     from matplotlib.figure import Figure  # matplotlib loads once there is a figure to draw: not for --help
 
     runs = {"SAINT-ACC": Path(args.saint), **({"Zhu": Path(args.zhu)} if args.zhu else {})}

@@ -38,7 +38,7 @@ from saint_torchrl.environment import TrafficDemand
 from saint_torchrl.environment.conditions import EPISODE_LENGTH, unused_settings
 from saint_torchrl.reproduction import adaptation
 from saint_torchrl.reproduction.settings import CURRENT_AGENTS, METHOD_LABELS
-from saint_torchrl.reproduction.studies import write_rows
+from saint_torchrl.reproduction.studies import check_study, write_rows
 
 SETTINGS = ("merge_inflow", "exit_inflow", "entry_inflow", "penetration_rate")
 NATURAL_SETTING = {"onramp": "merge_inflow", "offramp": "exit_inflow", "roundabout": "entry_inflow"}
@@ -236,6 +236,7 @@ def markdown(rows: list[dict], table: str) -> str:
 
 
 def main(cfg: Config) -> None:
+    check_study(cfg)  # the settings the studies share, named by this recipe's flags, before any SUMO
     table, page = Path(f"{cfg.out}.csv"), Path(f"{cfg.out}.md")
     if cfg.markdown_only:
         if not table.is_file():

@@ -2,7 +2,7 @@
 
 Runs a few minutes of on-ramp traffic for Base (no equipped vehicle) and for 20 %
 equipped vehicles holding a fixed gap or a random one, on the same traffic seeds, and
-prints near collisions, collisions, mean speed and comfort.
+prints near-collision events, collisions, mean speed and comfort.
 
     python recipes/rollout.py
     python recipes/rollout.py --scenario offramp --episode-length 120 --seeds 2
@@ -17,6 +17,7 @@ from tqdm import tqdm
 
 from saint_torchrl import TrafficDemand
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
+from saint_torchrl.reproduction.studies import check_study  # torch-free
 
 
 @dataclasses.dataclass
@@ -30,6 +31,7 @@ class Config:
 
 
 def main(cfg: Config) -> None:
+    check_study(cfg)  # the settings the studies share, named by this recipe's flags, before any SUMO
     # torch and TorchRL load here, once the command line is parsed: --help needs neither
     from saint_torchrl import SumoHighwayEnv
     from saint_torchrl.reproduction import ConstantActions, RandomActions, base_policy, run_episode
@@ -49,18 +51,19 @@ def main(cfg: Config) -> None:
             result = run_episode(env, make_policy(seed))
         finally:
             env.close()
-        for key in ("near_collisions", "collisions", "mean_speed", "mean_abs_accel"):
+        for key in ("near_collision_events", "collisions", "mean_speed", "mean_abs_accel"):
             rows.setdefault(name, {}).setdefault(key, []).append(result[key])
     print(
         f"\n{cfg.scenario}: {cfg.episode_length:g} s, {cfg.seeds} paired seeds, "
-        f"penetration {cfg.penetration_rate:.0%} (Base: 0 %)"
+        f"penetration {cfg.penetration_rate:.0%} (Base: 0 %); per episode, mean over the seeds: near-collision events "
+        "(vehicles entering a near collision, as evaluate.py counts them), collisions, mean speed, mean |acceleration|"
     )
-    header = f"{'policy':<18} {'near coll.':>10} {'collisions':>10} {'speed m/s':>10} {'|accel| m/s2':>12}"
+    header = f"{'policy':<18} {'near-coll. events':>17} {'collisions':>10} {'speed m/s':>10} {'|accel| m/s2':>12}"
     print(header + "\n" + "-" * len(header))
     for name, metrics in rows.items():
         mean = {k: sum(v) / len(v) for k, v in metrics.items()}
         print(
-            f"{name:<18} {mean['near_collisions']:>10.0f} {mean['collisions']:>10.1f} "
+            f"{name:<18} {mean['near_collision_events']:>17.0f} {mean['collisions']:>10.1f} "
             f"{mean['mean_speed']:>10.2f} {mean['mean_abs_accel']:>12.3f}"
         )
 

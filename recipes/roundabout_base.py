@@ -27,6 +27,7 @@ from tqdm import tqdm
 from saint_torchrl import HumanDriver, TrafficDemand
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import DEFAULT_DRIVER, EPISODE_LENGTH
+from saint_torchrl.reproduction.studies import check_study  # torch-free
 
 
 @dataclasses.dataclass
@@ -107,6 +108,7 @@ def base_episode(cfg: Config, inflow: float, seed: int) -> dict:
 
 
 def main(cfg: Config) -> None:
+    check_study(cfg)  # the settings the studies share, named by this recipe's flags, before any SUMO
     HumanDriver.preset(cfg.driver)  # an unknown name fails here, before any SUMO starts
     jobs = [(m, cfg.first_seed + s) for m in cfg.entry_inflows for s in range(cfg.seeds)]
     # one process, one SUMO after another: libsumo runs one simulation per process, and

@@ -39,10 +39,10 @@ import tyro
 from tqdm import tqdm
 
 from saint_torchrl import TrafficDemand
-from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
+from saint_torchrl.cli import flags_named, recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import DEFAULT_DRIVER, EPISODE_LENGTH
 from saint_torchrl.method.settings import DEFAULT_TTC_READING, PAPER_ALPHA
-from saint_torchrl.reproduction.studies import run_in_processes, write_rows
+from saint_torchrl.reproduction.studies import check_study, run_in_processes, write_rows
 
 METRICS = (
     "backlog_max",
@@ -223,10 +223,12 @@ def plot(rows: list[dict], cfg: Config, path: Path) -> None:
 
 
 def main(cfg: Config) -> None:
+    check_study(cfg)  # the settings the studies share, named by this recipe's flags, before any SUMO
     from saint_torchrl import SumoHighwayEnv  # torch and TorchRL: not for --help
 
-    for step in cfg.step_lengths:
-        SumoHighwayEnv(cfg.scenario, step_length=step, episode_length=cfg.episode_length).close()  # bad values fail now
+    with flags_named(step_length="step_lengths"):  # bad values fail now, named by this recipe's flag
+        for step in cfg.step_lengths:
+            SumoHighwayEnv(cfg.scenario, step_length=step, episode_length=cfg.episode_length).close()
     rows = run_in_processes(run, [(cfg, job) for job in jobs(cfg)], workers=cfg.workers, progress=tqdm)
     out = Path(cfg.out_dir)
     write_rows(out / "step_length.csv", rows)

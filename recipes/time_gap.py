@@ -33,9 +33,9 @@ import tyro
 from tqdm import tqdm
 
 from saint_torchrl import AccVehicle, TrafficDemand
-from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
+from saint_torchrl.cli import flags_named, recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import DEFAULT_DRIVER, EPISODE_LENGTH
-from saint_torchrl.reproduction.studies import run_in_processes, write_rows
+from saint_torchrl.reproduction.studies import check_study, run_in_processes, write_rows
 
 AT_SPEED, QUEUE_SPEED = 15.0, 5.0  # m/s: headways "at speed" above, "in a queue" below
 
@@ -206,8 +206,10 @@ def plot(rows: list[dict], cfg: Config, path: Path) -> None:
 
 
 def main(cfg: Config) -> None:
-    for tau in cfg.time_gaps:
-        dataclasses.replace(AccVehicle(), time_headway=tau)  # a bad tau fails here, before any run
+    check_study(cfg)  # the settings the studies share, named by this recipe's flags, before any SUMO
+    with flags_named(time_headway="time_gaps"):  # a bad tau fails here, before any run, named by this recipe's flag
+        for tau in cfg.time_gaps:
+            dataclasses.replace(AccVehicle(), time_headway=tau)
     rows = run_in_processes(run, [(cfg, job) for job in jobs(cfg)], workers=cfg.workers, progress=tqdm)
     out = Path(cfg.out_dir)
     write_rows(out / "time_gap.csv", rows)

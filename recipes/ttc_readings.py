@@ -37,6 +37,7 @@ from saint_torchrl import TrafficDemand
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import DECISION_INTERVAL, DEFAULT_DRIVER, EPISODE_LENGTH
 from saint_torchrl.method.settings import PAPER_ALPHA, READINGS
+from saint_torchrl.reproduction.studies import check_study  # torch-free
 
 # torch, TorchRL and matplotlib load in the functions that use them, so that --help needs none of them
 if TYPE_CHECKING:
@@ -165,6 +166,7 @@ def best_thresholds(rewards: np.ndarray) -> tuple[float, list[float]]:
 
 
 def main(cfg: Config) -> None:
+    check_study(cfg)  # the settings the studies share, named by this recipe's flags, before any SUMO
     for reading in cfg.readings:
         if reading not in READINGS:
             raise ValueError(f"readings must be among {', '.join(READINGS)}; got {reading!r}")

@@ -41,7 +41,7 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["BAD_INPUT", "DEBUG_VARIABLE", "BadInputExit", "debugging", "recipe"]
+__all__ = ["BAD_INPUT", "DEBUG_VARIABLE", "BadInputExit", "debugging", "flags_named", "recipe"]
 
 DEBUG_VARIABLE = "SAINT_TORCHRL_DEBUG"  # set (not "" or "0"): tracebacks for bad inputs, TorchRL's INFO logs
 BAD_INPUT = (ValueError, FileNotFoundError)  # what the package's checks raise for a bad value or a missing file
@@ -97,6 +97,31 @@ def _is_bad_input(error: BaseException) -> bool:
         return False
     main = getattr(sys.modules.get("__main__"), "__file__", None)
     return origin.is_relative_to(PACKAGE) or (main is not None and origin == Path(main).resolve())
+
+
+@contextlib.contextmanager
+def flags_named(**names: str) -> Iterator[None]:
+    """Re-raises a ``ValueError`` whose message names a setting under the name of the recipe's flag for it.
+
+    A recipe that fills another config (``compare.py``'s ``train_frames`` is the training's
+    ``total_frames``) checks it inside this, so its one ``error:`` line names a flag it has.
+
+    Examples:
+        >>> with flags_named(total_frames="train_frames"):
+        ...     raise ValueError("total_frames must be >= 1, got -5")
+        Traceback (most recent call last):
+        ...
+        ValueError: train_frames must be >= 1, got -5
+    """
+    try:
+        yield
+    except ValueError as error:
+        message = str(error)
+        for setting, flag in names.items():
+            message = re.sub(rf"\b{re.escape(setting)}\b", flag, message)
+        if message == str(error):
+            raise
+        raise ValueError(message) from error
 
 
 @contextlib.contextmanager

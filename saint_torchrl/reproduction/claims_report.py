@@ -65,8 +65,8 @@ def sweep_plan(results_dir: Path, runs: int | None = None) -> SweepPlan:
         plan = SweepPlan.from_dict(json.loads(info.read_text())["config"])
     elif runs is None:
         raise FileNotFoundError(
-            f"{info} not found (the sweep has not finished once): give the sweep's --runs "
-            f"(and run from the checkout that holds its checkpoints)"
+            f"results: {info} not found (the sweep has not finished once, or {results_dir} holds no sweep): give a "
+            f"finished sweep's folder, or the sweep's --runs (and run from the checkout that holds its checkpoints)"
         )
     else:
         plan = SweepPlan()

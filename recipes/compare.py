@@ -67,9 +67,7 @@ class Config:
     seed: int = 0  # the demo training's seed (and the random policy's)
     eval_seeds: int = 5  # held-out traffic seeds (paired across methods); under 5 the table gives no CI
     first_eval_seed: int = 10_000  # far from the training seeds
-    report_agents: str = (
-        CURRENT_AGENTS  # the committed agents' folder (<method>-<scenario>-s<seed>-policy.pt); "": none
-    )
+    report_agents: str = CURRENT_AGENTS  # the committed agents (<method>-<scenario>-s<seed>-policy.pt); "": none
     report_seeds: tuple[int, ...] = (0, 1, 2, 3, 4)  # the report agents' training seeds, taking turns over the seeds
     out_dir: str = "runs/compare"  # the demo's training runs and results.json
     saint_run: str = ""  # evaluate this trained SAINT run (folder or policy.pt) instead of training the demo's

@@ -85,7 +85,14 @@ def test_resume_with_another_configuration_is_refused(tmp_path):
 def test_a_run_recorded_with_flat_settings_resumes_and_loads(tmp_path):
     """Runs recorded before ``agent`` was nested (top-level ``hidden``, ``lr``, ...) resume and rebuild."""
     out = tmp_path / "run"
-    short = {**SHORT, "method": "zhu", "out_dir": str(out), "logger": "none", "checkpoint_frames": 60}
+    short = {
+        **SHORT,
+        "method": "zhu",
+        "out_dir": str(out),
+        "logger": "none",
+        "checkpoint_frames": 60,
+        "warmup_frames": 32,
+    }
     train(Config(**{**short, "total_frames": 60}))
     path = out / "checkpoint.pt"
     state = torch.load(path, weights_only=True)

@@ -1,7 +1,7 @@
 """The main job: a brief demo training of SAINT-ACC and Zhu, and the committed report agents, against Base.
 
-    python recipes/compare.py                       # ~4-5 minutes on 2 cores
-    python recipes/compare.py --train-frames 42000 --eval-seeds 10   # the paper's budget (about 15 minutes)
+    python recipes/compare.py                       # minutes on a quiet machine (the README times it)
+    python recipes/compare.py --train-frames 42000 --eval-seeds 10   # the demo at the paper's budget
     python recipes/compare.py --saint-run runs/saint-onramp-s0 --zhu-run runs/zhu-onramp-s0   # your runs
     python recipes/compare.py --report-agents ""    # the demo alone
 

@@ -60,9 +60,11 @@ def bare_seconds(make_env, frames: int, seed: int) -> float:
 def main(args: Config) -> None:
     # torch-bound imports after tyro.cli: --help loads no torch
     import torch
+    from torchrl.collectors import Collector
 
     from saint_torchrl.method import TrainConfig, make_env, train
     from saint_torchrl.method.ppo import PPOConfig, train_ppo
+    from saint_torchrl.method.training import make_agents
 
     torch.set_num_threads(1)
 
@@ -85,10 +87,24 @@ def main(args: Config) -> None:
     common = dict(total_frames=args.frames, seed=args.seed, logger="none", checkpoint_frames=10**9, progress=False)
     if args.fused_adam:  # named only when set: the benchmark also runs on code from before the setting
         common["fused_adam"] = True
-    # the recipe's own collection with no update: the same exploring policy, the same kind of traffic
-    with tempfile.TemporaryDirectory() as out:
-        run = train(TrainConfig(out_dir=out, updates_per_frame=0.0, **common))
-    collect_fps = run["frames"] / run["wall_time_s"]
+    # the recipe's own collection with no update: its exploring policy through TorchRL's collector,
+    # in batches of the recipe's size, over the same env
+    cfg = TrainConfig(seed=args.seed)
+    torch.manual_seed(args.seed)
+    agents = make_agents(cfg.method, cfg.agent, **cfg.hierarchy())
+    env = make_env(cfg.method, seed=args.seed)
+    collector = Collector(
+        env,
+        agents.policy,
+        frames_per_batch=cfg.frames_per_batch,
+        total_frames=args.frames,
+        auto_register_policy_transforms=False,
+    )
+    start = time.perf_counter()
+    collected = sum(batch.numel() for batch in collector)
+    collect_fps = collected / (time.perf_counter() - start)
+    collector.shutdown()
+    env.close()
     print(f"DQN recipe, collection only (no update): {collect_fps:.1f} frames/s, {bare_fps / collect_fps:.2f}x bare")
     print(f"collect_ratio={collect_fps / rollout_fps:.3f}")
     if args.ppo:

@@ -48,6 +48,7 @@ __all__ = [
     "PPOSettings",
     "agent_steps",
     "estimate_advantage",
+    "gradient_steps",
     "make_ppo_agents",
     "ppo_epochs",
     "ppo_update",
@@ -234,6 +235,16 @@ def ppo_epochs(
     return out
 
 
+def gradient_steps(decisions: int, settings: PPOSettings) -> int:
+    """The gradient steps :func:`ppo_update` takes on a batch of ``decisions`` steps: a minibatch each, per epoch.
+
+    Examples:
+        >>> gradient_steps(840, PPOSettings())  # 10 epochs of 14 minibatches (13 of 64, one of 8)
+        140
+    """
+    return settings.epochs * -(-decisions // settings.minibatch_size)
+
+
 def ppo_update(learner: PPOLearner, steps: TensorDictBase, settings: PPOSettings) -> dict[str, float]:
     """GAE along the steps' last (time) dimension, then ``settings.epochs`` passes of shuffled minibatches.
 
@@ -303,6 +314,13 @@ def train_ppo(cfg: PPOConfig, progress: ProgressFactory | None = None, algorithm
         data = data.exclude("traffic", ("next", "traffic"))
         acc_next_observation(data)
         algorithm.update(agents, data, cfg, metrics)
+        # each agent's decisions in the batch (the TTC agent's: one a period), a minibatch step each per epoch
+        run.count_updates(
+            {
+                name: gradient_steps(data.numel() // (cfg.ttc_period if name == "ttc" else 1), cfg.agent)
+                for name in agents
+            }
+        )
         if cfg.remote_workers:
             run.current_collector.update_policy_weights_()  # the new policy to the worker processes
         run.episodes_ended(data)

@@ -153,7 +153,8 @@ def test_the_packages_bad_input_exits_2_with_one_line(capsys):
     with pytest.raises(BadInputExit) as done, recipe():
         held_threshold("bogus")
     assert done.value.code == 2
-    assert capsys.readouterr().err == "error: method must be one of ('saint', 'zhu', 'ablation_trained'), got 'bogus'\n"
+    methods = "('saint', 'zhu', 'ablation_trained', 'saint_drac')"
+    assert capsys.readouterr().err == f"error: method must be one of {methods}, got 'bogus'\n"
 
 
 def test_a_missing_file_the_package_checks_for_exits_2(tmp_path, capsys):

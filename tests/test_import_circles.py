@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import ast
 import json
 import os
 import shutil
@@ -55,22 +54,11 @@ def test_the_contract_catches_a_circle_through_an_import_inside_a_function(tmp_p
     (package / "training.py").write_text("def load():\n    from circle.ppo import build\n    return build()\n")
     (package / "ppo.py").write_text("from circle.training import load\n\ndef build():\n    return load\n")
     checked = {**contract(), "ancestors": ["circle"]}
-    checked.pop("ignore_imports")
+    checked.pop("ignore_imports", None)
     code, report = lint("circle", checked, tmp_path, tmp_path / "src")
     assert code != 0 and f"{CONTRACT} BROKEN" in report and "No cycles are allowed in circle" in report, report
 
 
-def test_the_one_ignored_import_is_an_annotation_only():
-    """What the contract ignores must never run: it sits under ``if TYPE_CHECKING:``."""
-    for ignored in contract()["ignore_imports"]:
-        importer, imported = (part.strip() for part in ignored.split("->"))
-        tree = ast.parse((ROOT / (importer.replace(".", "/") + ".py")).read_text())
-        guarded = {
-            node.module
-            for block in tree.body
-            if isinstance(block, ast.If) and ast.unparse(block.test) == "TYPE_CHECKING"
-            for node in ast.walk(block)
-            if isinstance(node, ast.ImportFrom)
-        }
-        everywhere = [node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)]
-        assert imported in guarded and everywhere.count(imported) == 1, ignored
+def test_the_contract_excuses_no_import():
+    """No circle is excused: every arrow in the package points one way, annotations included."""
+    assert not contract().get("ignore_imports")

@@ -30,6 +30,7 @@ BAD_VALUES = {
     "plot_training": (("--saint", "no-such-run"), "saint", "no-such-run"),
     "policy_actions": (("--bins", "0"), "bins", ">= 1"),
     "power": (("--power", "1.5"), "power", "(0, 1)"),
+    "ppo_lagrangian": (("--cost-limit", "-1"), "cost_limit", ">= 0, got -1.0"),
     "report": (("--results", "no-such-sweep"), "results", "no-such-sweep/run_info.json"),
     "rollout": (("--fixed-gap", "40"), "fixed_gap", "got 40.0"),
     "roundabout_base": (("--entry-inflows", "200", "-1"), "entry_inflows", "got -1.0"),

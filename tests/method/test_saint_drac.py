@@ -59,7 +59,10 @@ def test_saint_drac_rewards_read_drac_and_refuse_a_timed_reading():
 
 def test_saint_drac_trains_and_evaluates_like_saint(tmp_path):
     out = tmp_path / "saint_drac"
-    run = train(TrainConfig(method="saint_drac", out_dir=str(out), logger="none", total_frames=20, episode_length=10.0))
+    cfg = TrainConfig(
+        method="saint_drac", out_dir=str(out), logger="none", total_frames=20, warmup_frames=8, episode_length=10.0
+    )
+    run = train(cfg)
     assert run["method"] == "saint_drac" and run["frames"] == 20
     policy = make_policy("saint_drac", out / "policy.pt")
     env = SumoHighwayEnv("onramp", seed=3, episode_length=5.0)

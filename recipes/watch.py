@@ -108,25 +108,16 @@ def as_flag(error: ValueError) -> ValueError:
 
 def video_loggers(cfg: Config, name: str) -> list:
     """The --video loggers: TorchRL's CSVLogger (frames as a .pt: no video library) and WandbLogger (an mp4)."""
-    from torchrl.record import CSVLogger, WandbLogger
+    from torchrl.record import CSVLogger
+
+    from saint_torchrl.method.runs import wandb_logger
 
     loggers = []
     if cfg.video_logger in ("csv", "both"):
         # "pt": the frames exactly, with nothing to install; the CSV logger's "mp4" needs torchcodec
         loggers.append(CSVLogger(name, log_dir=os.path.join(cfg.video_dir, "csv"), video_format="pt"))
     if cfg.video_logger in ("wandb", "both"):
-        # offline unless the user has an API key: watching never blocks on the network
-        offline = not os.environ.get("WANDB_API_KEY") or os.environ.get("WANDB_MODE") == "offline"
-        loggers.append(
-            WandbLogger(
-                name,
-                offline=offline,
-                save_dir=cfg.video_dir,
-                project="saint-torchrl",
-                config=dataclasses.asdict(cfg),
-                log_env_packages=False,
-            )
-        )
+        loggers.append(wandb_logger(name, cfg.video_dir, dataclasses.asdict(cfg)))  # offline without an API key
     return loggers
 
 

@@ -51,6 +51,7 @@ __all__ = [
     "RunConfig",
     "TrainingRun",
     "retry_after",
+    "wandb_logger",
 ]
 
 logger = logging.getLogger(__name__)
@@ -137,19 +138,21 @@ def make_loggers(cfg: RunConfig, run_dir: Path, manifest: dict | None = None) ->
         csv_logger.log_hparams({**config, "manifest": json.dumps(manifest)} if manifest else config)
         loggers.append(csv_logger)
     if cfg.logger in ("wandb", "both"):
-        # offline unless the user has an API key: a run never blocks on the network
-        offline = not os.environ.get("WANDB_API_KEY") or os.environ.get("WANDB_MODE") == "offline"
         loggers.append(
-            WandbLogger(
-                name,
-                offline=offline,
-                save_dir=str(run_dir),
-                project="saint-torchrl",
-                config={**dataclasses.asdict(cfg), **({"manifest": manifest} if manifest else {})},
-                log_env_packages=False,
-            )
+            wandb_logger(name, run_dir, {**dataclasses.asdict(cfg), **({"manifest": manifest} if manifest else {})})
         )
     return loggers
+
+
+def wandb_logger(name: str, save_dir: str | Path, config: dict) -> WandbLogger:
+    """TorchRL's wandb logger in the project ``saint-torchrl``, offline unless the user has an API key.
+
+    Offline by default, so that a run never blocks on the network (``wandb sync`` uploads it later).
+    """
+    offline = not os.environ.get("WANDB_API_KEY") or os.environ.get("WANDB_MODE") == "offline"
+    return WandbLogger(
+        name, offline=offline, save_dir=str(save_dir), project="saint-torchrl", config=config, log_env_packages=False
+    )
 
 
 def asynchronous_weights() -> dict:

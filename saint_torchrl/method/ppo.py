@@ -323,6 +323,6 @@ def train_ppo(cfg: PPOConfig, progress: ProgressFactory | None = None, algorithm
         )
         if cfg.remote_workers:
             run.current_collector.update_policy_weights_()  # the new policy to the worker processes
-        run.episodes_ended(data)
+        run.count_batch(data)
         run.record(data, metrics, agents, checkpoint, postfix={"speed": f"{metrics['mean_speed']:.1f}"})
     return run.finish(checkpoint, agents)

@@ -399,8 +399,8 @@ class TrainingRun:
         traffic = data.get(("next", "traffic"))
         return {key: traffic[key].float().mean().item() for key in TRAFFIC_METRICS}
 
-    def episodes_ended(self, data: TensorDictBase) -> int:
-        """Counts the batch's finished episodes (and its frames)."""
+    def count_batch(self, data: TensorDictBase) -> int:
+        """Adds the batch's frames and finished episodes to the run's counts; returns the episodes it finished."""
         self.frames += data.numel()
         ended = int(data.get(("next", "done")).sum())
         self.episodes += ended

@@ -78,7 +78,7 @@ def train(cfg: TrainConfig, progress: ProgressFactory | None = None) -> dict:
         if cfg.remote_workers and not cfg.async_collection:  # asynchronous: sent at the next hand-over
             run.current_collector.update_policy_weights_()  # new weights and epsilon to the worker processes
 
-        for _ in range(run.episodes_ended(data)):
+        for _ in range(run.count_batch(data)):
             for learner in agents.values():
                 learner.target.step()  # copies the target every target_update_episodes episodes
         for name, learner in agents.items():

@@ -6,9 +6,15 @@
     python recipes/train_seeds.py --scenarios roundabout           # the roundabout's agents (section 4.1)
     python recipes/train_seeds.py --total-frames 2000 --runs-dir runs/try --policy-dir runs/try/policies
     python recipes/train_seeds.py --fused-adam --runs-dir runs/fused --policy-dir runs/fused/policies
+    python recipes/train_seeds.py --algorithm ppo --methods saint --scenarios onramp      # SAINT-ACC with PPO
+    python recipes/train_seeds.py --algorithm ppo_lagrangian --cost-limit 2000 --methods saint --scenarios onramp
 
 Each training is ``saint_torchrl.method.train`` with the paper's defaults (and this
-config's driver and R_TTC reading) in ``<runs-dir>/<method>-<scenario>-s<seed>``. Run the
+config's driver and R_TTC reading) in ``<runs-dir>/<agent>-<scenario>-s<seed>``. The agent's
+name is the method's for DQN; ``--algorithm ppo`` trains the method's agents with PPO
+(``train_ppo``, agent ``ppo`` for SAINT-ACC's, ``ppo_<method>`` for another's) and
+``--algorithm ppo_lagrangian`` with PPO-Lagrangian under ``--cost-limit`` (agent
+``ppolag<limit>``, ``ppolag<limit>_<method>``), the names ``recipes/evaluate.py`` looks for. Run the
 same command again after an interruption: a finished training (its ``policy.pt``
 exists) is skipped, an interrupted one resumes from its last checkpoint. Every finished
 policy (a few KB) and its summary are copied to ``<policy-dir>`` as
@@ -34,7 +40,17 @@ from tqdm import tqdm
 
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import DEFAULT_DRIVER
-from saint_torchrl.method.settings import DEFAULT_TTC_READING, METHODS, TrainConfig
+from saint_torchrl.method.cost_settings import DEFAULT_COST_LIMIT
+from saint_torchrl.method.settings import (
+    DEFAULT_TTC_READING,
+    METHODS,
+    PPOConfig,
+    PPOLagrangianConfig,
+    RunConfig,
+    TrainConfig,
+)
+
+ALGORITHMS = ("dqn", "ppo", "ppo_lagrangian")
 
 
 @dataclasses.dataclass
@@ -49,16 +65,35 @@ class Config:
     runs_dir: str = "runs/seeds"  # holds <driver>-<reading>/<method>-<scenario>-s<seed>/ (logs, checkpoints)
     policy_dir: str = ""  # where finished policies and summaries go; empty: docs/results/<driver>-<reading>
     fused_adam: bool = False  # Adam's fused kernel (TrainConfig.fused_adam: faster, not the default's bits)
+    algorithm: str = "dqn"  # what trains the agents: "dqn" (the paper's), "ppo" or "ppo_lagrangian"
+    cost_limit: float = DEFAULT_COST_LIMIT  # ppo_lagrangian's limit on the mean episode cost (>= 0)
 
 
-def configs(cfg: Config) -> list[TrainConfig]:
+def agent_name(cfg: Config, method: str) -> str:
+    """The trained agent's name in file names: the method's for DQN, with the algorithm's prefix otherwise.
+
+    Examples:
+        >>> agent_name(Config(), "zhu"), agent_name(Config(algorithm="ppo"), "saint")
+        ('zhu', 'ppo')
+        >>> agent_name(Config(algorithm="ppo_lagrangian", cost_limit=2000), "zhu")
+        'ppolag2000_zhu'
+    """
+    prefix = {"dqn": "", "ppo": "ppo", "ppo_lagrangian": f"ppolag{cfg.cost_limit:g}"}[cfg.algorithm]
+    if not prefix:
+        return method
+    return prefix if method == "saint" else f"{prefix}_{method}"
+
+
+def configs(cfg: Config) -> list[RunConfig]:
     """Every training, scenario-major: all seeds of the first scenario finish first."""
+    if cfg.algorithm not in ALGORITHMS:
+        raise ValueError(f"algorithm must be one of {ALGORITHMS}, got {cfg.algorithm!r}")
     runs = []
     for scenario in cfg.scenarios:
         for seed in cfg.seeds:
             for method in cfg.methods:
-                name = f"{method}-{scenario}-s{seed}"
-                run = TrainConfig(
+                name = f"{agent_name(cfg, method)}-{scenario}-s{seed}"
+                common = dict(
                     method=method,
                     scenario=scenario,
                     seed=seed,
@@ -70,20 +105,37 @@ def configs(cfg: Config) -> list[TrainConfig]:
                     progress=False,
                     fused_adam=cfg.fused_adam,
                 )
+                run: RunConfig
+                if cfg.algorithm == "dqn":
+                    run = TrainConfig(**common)
+                elif cfg.algorithm == "ppo":
+                    run = PPOConfig(**common)
+                else:
+                    run = PPOLagrangianConfig(**common, cost_limit=cfg.cost_limit)
                 run.validate()  # every training's settings are checked before any starts
                 runs.append(run)
     return runs
 
 
-def train_one(run: TrainConfig) -> dict:
+def train_one(run: RunConfig) -> dict:
     """One training in a worker process; resumes when the run folder holds a checkpoint."""
-    from saint_torchrl.method import train  # torch and TorchRL load in the workers only: --help needs neither
-
     run = dataclasses.replace(run, resume=(Path(run.out_dir) / "checkpoint.pt").is_file())
+    # torch and TorchRL load in the workers only: --help needs neither
+    if isinstance(run, PPOLagrangianConfig):
+        from saint_torchrl.method.lagrangian import train_ppo_lagrangian
+
+        return train_ppo_lagrangian(run)
+    if isinstance(run, PPOConfig):
+        from saint_torchrl.method.ppo import train_ppo
+
+        return train_ppo(run)
+    from saint_torchrl.method import train
+
+    assert isinstance(run, TrainConfig)
     return train(run)
 
 
-def publish(run: TrainConfig, policy_dir: Path) -> None:
+def publish(run: RunConfig, policy_dir: Path) -> None:
     """Copies the finished run's policy and summary next to the other agents."""
     source, name = Path(run.out_dir), Path(run.out_dir).name
     policy_dir.mkdir(parents=True, exist_ok=True)

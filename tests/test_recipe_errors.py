@@ -53,13 +53,18 @@ def test_every_recipe_has_a_bad_value_case():
 @pytest.mark.parametrize("name", sorted(BAD_VALUES))
 def test_a_bad_value_is_one_error_line_naming_the_recipes_flag(name, tmp_path):
     args, flag, detail = BAD_VALUES[name]
+    assert_one_error_line(name, args, flag, detail, tmp_path)
+
+
+def assert_one_error_line(name: str, args: tuple[str, ...], flag: str, detail: str, cwd: Path) -> None:
+    """Run the recipe as a user would; it must exit 2 with one ``error:`` line naming ``flag``."""
     env = {key: value for key, value in os.environ.items() if key not in (DEBUG_VARIABLE, "RL_LOGGING_LEVEL")}
     done = subprocess.run(
         [sys.executable, str(ROOT / "recipes" / f"{name}.py"), *args],
         capture_output=True,
         text=True,
         env=env,
-        cwd=tmp_path,  # a check that came too late would write its outputs here, not into the checkout
+        cwd=cwd,  # a check that came too late would write its outputs here, not into the checkout
         timeout=300,
     )
     lines = done.stderr.splitlines()
@@ -67,3 +72,20 @@ def test_a_bad_value_is_one_error_line_naming_the_recipes_flag(name, tmp_path):
     assert "Traceback" not in done.stderr and done.stdout == ""
     assert len(lines) == 1 and lines[0].startswith("error: "), done.stderr[-2000:]
     assert flag in lines[0] and detail in lines[0], lines[0]
+
+
+# further bad values of one recipe's flags that its single case above does not reach
+MORE_BAD_VALUES = {
+    "train_seeds --algorithm": ("train_seeds", ("--algorithm", "sac"), "algorithm", "got 'sac'"),
+    "train_seeds --cost-limit": (
+        "train_seeds",
+        ("--algorithm", "ppo_lagrangian", "--cost-limit", "-3"),
+        "cost_limit",
+        ">= 0, got -3.0",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(MORE_BAD_VALUES))
+def test_more_bad_values_are_one_error_line_naming_the_flag(case, tmp_path):
+    assert_one_error_line(*MORE_BAD_VALUES[case], tmp_path)

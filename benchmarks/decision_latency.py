@@ -33,7 +33,7 @@ from saint_torchrl.method.agents import (
     make_q_network,
     make_ttc_actor,
 )
-from saint_torchrl.method.checkpoints import load_greedy_policy
+from saint_torchrl.method.policy_file import load_greedy_policy
 from saint_torchrl.method.rewards import ZHU_TTC_THRESHOLD
 
 

@@ -22,7 +22,7 @@ import tyro
 
 from saint_torchrl.environment import EPISODE_LENGTH
 from saint_torchrl.method import TrainConfig, train
-from saint_torchrl.method.checkpoints import load_checkpoint
+from saint_torchrl.method.policy_file import load_checkpoint
 from saint_torchrl.method.training import make_replay_buffer
 
 

@@ -158,7 +158,7 @@ def test_the_packages_bad_input_exits_2_with_one_line(capsys):
 
 
 def test_a_missing_file_the_package_checks_for_exits_2(tmp_path, capsys):
-    from saint_torchrl.method.checkpoints import load_checkpoint
+    from saint_torchrl.method.policy_file import load_checkpoint
 
     with pytest.raises(BadInputExit), recipe():
         load_checkpoint(tmp_path / "absent.pt")

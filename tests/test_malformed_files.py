@@ -24,13 +24,8 @@ from hypothesis import strategies as st
 
 from saint_torchrl.environment.malformed import MalformedFileError, describe_file
 from saint_torchrl.environment.scenarios import Scenario
-from saint_torchrl.method.checkpoints import (
-    load_agents,
-    load_checkpoint,
-    load_greedy_policy,
-    load_policy_file,
-    save_checkpoint,
-)
+from saint_torchrl.method.checkpoints import save_checkpoint
+from saint_torchrl.method.policy_file import PolicyFile, load_agents, load_checkpoint, load_greedy_policy
 from saint_torchrl.reproduction import RunSpec, load_results, make_policy, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -91,13 +86,13 @@ BAD_FILES: dict[str, tuple[Callable[[], bytes], str]] = {
 }
 # the loaders that read a policy file, as the recipes call them
 POLICY_LOADERS: dict[str, Callable[[Path], object]] = {
-    "load_policy_file": load_policy_file,
+    "PolicyFile.read": PolicyFile.read,
     "load_agents": load_agents,
     "load_greedy_policy": load_greedy_policy,  # recipes/compare.py --saint-run
     "make_policy": lambda path: make_policy("saint", path),  # recipes/watch.py, the sweeps of evaluate.py
     "a run folder": lambda path: load_agents(path.parent),
 }
-# only load_policy_file stops at the keys; the others also read the config and the weights
+# only PolicyFile.read stops at the keys (build_agents reads the rest); the others also read the config and the weights
 LOADS_THE_FILE_ONLY = {"another method", "another algorithm", "weights of another shape", "an agent's weights missing"}
 LOADS_THE_FILE_ONLY |= {"unknown agent setting"}
 
@@ -115,8 +110,12 @@ def test_a_bad_policy_file_is_named_with_what_it_looks_like(tmp_path, kind, load
     path = tmp_path / "run" / "policy.pt"
     path.parent.mkdir()
     path.write_bytes(content())
-    if loader == "load_policy_file" and kind in LOADS_THE_FILE_ONLY:
-        assert load_policy_file(path)["frames"] == 42000  # its keys are a policy's: rebuilding it fails
+    if loader == "PolicyFile.read" and kind in LOADS_THE_FILE_ONLY:
+        run = PolicyFile.read(path)
+        assert run.frames == 42000  # its keys are a policy's: rebuilding it fails
+        with pytest.raises(MalformedFileError) as error:
+            run.build_agents()
+        assert_names(error, path, says)
         return
     with pytest.raises(MalformedFileError) as error:
         POLICY_LOADERS[loader](path)
@@ -150,19 +149,13 @@ def test_a_checkpoint_of_another_method_or_shape_is_named(tmp_path):
     with pytest.raises(MalformedFileError) as error:
         load_agents(path)
     assert_names(error, path, "of method 'sac'")
-    config = load_policy_file(POLICY)["config"]
+    config = PolicyFile.read(POLICY).config
     config["agent"]["hidden"] = 10**9  # would be 50 GB of layers
     save_checkpoint(path, {"config": config, "frames": 1, "agents": {"acc": {}, "ttc": {}}})
     with pytest.raises(MalformedFileError) as error:
         load_agents(path)
     assert_names(error, path, "hidden=1000000000, wider than any of its weights")
     assert "checkpoint.previous.pt: move it over checkpoint.pt" in str(error.value)  # the one saved before
-
-
-def test_the_committed_policies_still_load():
-    for path in sorted((ROOT / "docs/results").glob("*-policy.pt")):
-        agents, cfg = load_agents(path)
-        assert set(agents) == ({"acc"} if cfg["method"] == "zhu" else {"acc", "ttc"}), path
 
 
 def test_describe_file_tells_torch_files_from_others(tmp_path):

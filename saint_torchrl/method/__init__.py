@@ -10,7 +10,8 @@ It imports the environment layer and nothing above it.
 | ``ttc_readings`` | what one FP / FN of R_TTC is: the readings as pure tensor functions |
 | ``agents`` | Table 1 Q-networks, e-greedy schedule, the hierarchical policy, constant TTC*, TTC hold |
 | ``training`` | builders: env + rewards, ``Learner`` per agent, replay buffers, Adam, ``DQNUpdate`` |
-| ``checkpoints`` | trained runs on disk: checkpoints, policy files, the agents rebuilt |
+| ``checkpoints`` | trained runs on disk: checkpoints written atomically, policy files, the gradient steps' caveat |
+| ``policy_file`` | ``PolicyFile``: the one reader of a policy file or checkpoint (checked, migrated, agents built) |
 | ``algorithms`` | the algorithm dispatch: ``"dqn"``, ``"ppo"``, ``"ppo_lagrangian"`` to their builders and settings |
 | ``runs`` | ``TrainingRun``: collector, worker seeding, logs, checkpoints, resume, policy file |
 | ``trainer`` | ``TrainConfig`` and ``train``: the DQN training loop |
@@ -31,7 +32,7 @@ from saint_torchrl._lazy import lazy_exports
 
 if TYPE_CHECKING:  # the same names, for type checkers and import-linter; at run time see _MODULES
     from saint_torchrl.method.agents import ConstantThreshold, GreedyDecision, make_hierarchical_policy
-    from saint_torchrl.method.checkpoints import load_agents, load_greedy_policy
+    from saint_torchrl.method.policy_file import load_agents, load_greedy_policy
     from saint_torchrl.method.rewards import ACCReward, RewardTransform, TTCReward, ZhuReward
     from saint_torchrl.method.settings import AgentSettings, TrainConfig
     from saint_torchrl.method.trainer import train
@@ -59,7 +60,7 @@ __all__ = [
 # module -> the names imported from it on first use (the TYPE_CHECKING imports above, as data)
 _MODULES = {
     "saint_torchrl.method.agents": ("ConstantThreshold", "GreedyDecision", "make_hierarchical_policy"),
-    "saint_torchrl.method.checkpoints": ("load_agents", "load_greedy_policy"),
+    "saint_torchrl.method.policy_file": ("load_agents", "load_greedy_policy"),
     "saint_torchrl.method.rewards": ("ACCReward", "RewardTransform", "TTCReward", "ZhuReward"),
     "saint_torchrl.method.settings": ("AgentSettings", "TrainConfig"),
     "saint_torchrl.method.trainer": ("train",),

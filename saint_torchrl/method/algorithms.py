@@ -2,7 +2,7 @@
 
 A trained run's config says which algorithm trained it (``"algorithm"``: ``"dqn"``,
 ``"ppo"`` or ``"ppo_lagrangian"``); :func:`agent_builder` is the one place that turns the name into the function
-that rebuilds its agents (:func:`~saint_torchrl.method.checkpoints.load_agents` calls it).
+that rebuilds its agents (:meth:`~saint_torchrl.method.policy_file.PolicyFile.build_agents` calls it).
 The builders are named here as ``"module:function"`` strings (as Gymnasium's entry points)
 and imported on first use: ``ppo`` builds on ``training``, so ``training`` importing
 ``ppo`` would make a circle, and this module imports neither (the import contract in

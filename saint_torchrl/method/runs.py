@@ -33,8 +33,9 @@ from torchrl.weight_update import MultiProcessWeightSyncScheme
 from saint_torchrl.environment.conditions import unused_settings
 from saint_torchrl.environment.sumo import SumoError
 from saint_torchrl.manifest import run_manifest, write_manifest
-from saint_torchrl.method.checkpoints import load_checkpoint, policy_state, save_checkpoint
+from saint_torchrl.method.checkpoints import policy_state, save_checkpoint
 from saint_torchrl.method.cost import COST_KEY, EPISODE_COST_KEY, mean_episode_cost
+from saint_torchrl.method.policy_file import load_checkpoint
 from saint_torchrl.method.settings import (  # torch-free, for the recipes' --help; re-exported here
     COLLECTOR_BACKENDS,
     SETTINGS_BEFORE_THEY_EXISTED,

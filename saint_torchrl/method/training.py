@@ -2,7 +2,8 @@
 
 Each function builds one piece from plain arguments so a user can assemble their own
 recipe; :func:`saint_torchrl.method.trainer.train` is the whole loop. Trained runs on disk
-(checkpoints, policy files, the agents rebuilt from them) are :mod:`saint_torchrl.method.checkpoints`.
+(checkpoints, policy files) are :mod:`saint_torchrl.method.checkpoints`, the agents rebuilt from them
+:class:`~saint_torchrl.method.policy_file.PolicyFile`.
 """
 
 from __future__ import annotations

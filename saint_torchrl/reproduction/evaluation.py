@@ -52,7 +52,7 @@ from saint_torchrl.environment.actions import (
 )
 from saint_torchrl.environment.safety import SafetyThresholds
 from saint_torchrl.method.agents import GreedyDecision
-from saint_torchrl.method.checkpoints import load_agents
+from saint_torchrl.method.policy_file import PolicyFile
 from saint_torchrl.method.settings import ABLATION_TTC_THRESHOLD, ZHU_TTC_THRESHOLD
 from saint_torchrl.reproduction.settings import (  # torch-free, for SweepPlan; re-exported here
     EVALUATION_METHODS,
@@ -221,18 +221,20 @@ def make_policy(
                 f"policy registered in this process, register_python_policy), got {method!r}"
             )
         check_agent_name(method)
-        agents, _ = load_agents(checkpoint)  # one's own agent acts as it was trained, whatever its method
-        return agents.greedy_policy
-    if method == "base":
+    elif method == "base":
         return base_policy
-    if method == "random":
+    elif method == "random":
         return RandomActions(seed)
-    if checkpoint is None:
+    elif checkpoint is None:
         raise ValueError(f"method {method!r} needs a checkpoint")
     threshold = constant_threshold(method, ttc_threshold)
     if method == "fixed" and (threshold is None or not 0.0 <= threshold <= MAX_TTC_THRESHOLD):
         raise ValueError(f"ttc_threshold must be in [0, {MAX_TTC_THRESHOLD:g}] s for method 'fixed', got {threshold}")
-    agents, cfg = load_agents(checkpoint)
+    run = PolicyFile.read(checkpoint)
+    agents = run.build_agents()
+    if method not in EVALUATION_METHODS:  # one's own agent acts as it was trained, whatever its method
+        return agents.greedy_policy
+    cfg = run.run_config()
     expected = TRAINED_AS.get(method, "saint")
     algorithm = "ppo" if method == "ppo" else "dqn"
     if cfg["method"] != expected or cfg["algorithm"] != algorithm:
@@ -240,7 +242,7 @@ def make_policy(
             f"method {method!r} needs a {algorithm} {expected} checkpoint, {checkpoint} is a "
             f"{cfg['algorithm']} {cfg['method']} run"
         )
-    if method in ("zhu", "saint", "ppo", "ablation_trained", "saint_drac"):
+    if threshold is None:  # zhu, saint, ppo, ablation_trained, saint_drac: as trained
         return agents.greedy_policy
     return GreedyDecision(agents["acc"].network, constant_threshold=threshold).eval()
 

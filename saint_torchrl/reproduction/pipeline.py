@@ -21,7 +21,8 @@ import torch
 
 from saint_torchrl.environment.highway import SumoHighwayEnv
 from saint_torchrl.manifest import read_manifest
-from saint_torchrl.method.checkpoints import load_checkpoint, load_policy_file, run_file, training_caveat
+from saint_torchrl.method.checkpoints import training_caveat
+from saint_torchrl.method.policy_file import PolicyFile
 from saint_torchrl.method.runs import ProgressFactory
 from saint_torchrl.reproduction.bootstrap import GAIN_COLUMNS, SUMMARY_COLUMNS, paired_gains, summarize
 from saint_torchrl.reproduction.evaluation import (
@@ -167,9 +168,7 @@ def undertrained_methods(specs: Sequence[RunSpec]) -> dict[str, tuple[str, str]]
         if not spec.checkpoint or spec.method in caveats:
             continue
         if spec.checkpoint not in checked:
-            path = run_file(spec.checkpoint)
-            state = load_checkpoint(path) if path.name == "checkpoint.pt" else load_policy_file(path)
-            checked[spec.checkpoint] = training_caveat(state.get("updates"))
+            checked[spec.checkpoint] = training_caveat(PolicyFile.read(spec.checkpoint).updates)
         caveat = checked[spec.checkpoint]
         if caveat is not None:
             caveats[spec.method] = (spec.checkpoint, caveat)
@@ -184,11 +183,10 @@ def trained_agents(specs: Sequence[RunSpec]) -> dict[str, dict]:
     """
     agents = {}
     for checkpoint in sorted({spec.checkpoint for spec in specs if spec.checkpoint}):
-        path = run_file(checkpoint)
-        state = load_checkpoint(path) if path.name == "checkpoint.pt" else load_policy_file(path)
-        trained = state.get("manifest") or {}
+        run = PolicyFile.read(checkpoint)
+        trained = run.state.get("manifest") or {}
         setup = {key: trained[key] for key in ("package", "git", "sumo", "libraries") if key in trained}
-        agents[checkpoint] = {"config": state["config"], **setup}
+        agents[checkpoint] = {"config": run.config, **setup}
     return agents
 
 

@@ -36,7 +36,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 from saint_torchrl.environment.highway import SumoHighwayEnv
-from saint_torchrl.method.checkpoints import load_agents, run_file
+from saint_torchrl.method.policy_file import PolicyFile, run_file
 from saint_torchrl.reproduction.evaluation import register_python_policy
 from saint_torchrl.reproduction.experiments import Experiment, joins, paper_experiments
 from saint_torchrl.reproduction.settings import (  # torch-free, for evaluate.py's --help; re-exported here
@@ -121,7 +121,9 @@ def own_agents(plan: SweepPlan, policies: Mapping[str, Agent] | None = None) -> 
                     f"agent {name!r}: no trained run at {agent} (a policy.pt, a checkpoint.pt, or a run folder "
                     f"holding one: what recipes/saint_acc.py, zhu.py and saint_ppo.py write)"
                 )
-            _, cfg = load_agents(Path(agent))
+            run = PolicyFile.read(agent)
+            run.build_agents()  # a config or weights that do not build fail here, naming the file
+            cfg = run.run_config()
             label = trained_label(cfg["method"], cfg["algorithm"])
             agents[name] = OwnAgent(name, str(agent), str(cfg["scenario"]), label)
             logger.info(

@@ -25,7 +25,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from saint_torchrl.environment.demand import ACC_PRESETS
-from saint_torchrl.method.checkpoints import load_policy_file
+from saint_torchrl.method.policy_file import PolicyFile
 from saint_torchrl.method.settings import SETTINGS_BEFORE_THEY_EXISTED
 from saint_torchrl.reproduction.claims import AT_SPEED_SAFETY, CLAIMS, Claim
 from saint_torchrl.reproduction.claims_report import claim_points, claims_plan, judge_claims
@@ -83,7 +83,7 @@ def _plan(results_dir: Path) -> SweepPlan:
 
 def _trained_config(plan: SweepPlan, agent: str) -> dict:
     """The training config of the plan's first ``agent`` on the on-ramp, older runs' settings filled in."""
-    config = load_policy_file(find_checkpoint(plan, agent, "onramp"))["config"]
+    config = PolicyFile.read(find_checkpoint(plan, agent, "onramp")).config
     return {**SETTINGS_BEFORE_THEY_EXISTED, **config}
 
 

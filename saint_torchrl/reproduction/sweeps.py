@@ -56,7 +56,7 @@ from saint_torchrl.manifest import (
     sumo_version,
     write_manifest,
 )
-from saint_torchrl.method.checkpoints import run_file
+from saint_torchrl.method.policy_file import run_file
 from saint_torchrl.method.runs import SETTINGS_BEFORE_THEY_EXISTED, ProgressFactory
 from saint_torchrl.reproduction.evaluation import constant_threshold, make_policy, run_episode
 from saint_torchrl.reproduction.ray_backend import run_on_ray  # imports Ray only when a sweep runs on it

@@ -31,7 +31,7 @@ import pytest
 import torch
 
 from saint_torchrl.method import TrainConfig, train
-from saint_torchrl.method.checkpoints import load_checkpoint
+from saint_torchrl.method.policy_file import load_checkpoint
 from saint_torchrl.method.ppo import PPOConfig, train_ppo
 
 GOLDEN = Path(__file__).with_name("golden_training.json")

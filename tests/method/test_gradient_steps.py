@@ -13,7 +13,8 @@ import torch
 
 from saint_torchrl.environment.malformed import MalformedFileError
 from saint_torchrl.method import TrainConfig, train
-from saint_torchrl.method.checkpoints import load_agents, load_checkpoint, training_caveat
+from saint_torchrl.method.checkpoints import training_caveat
+from saint_torchrl.method.policy_file import load_agents, load_checkpoint
 from saint_torchrl.method.settings import AgentSettings
 
 ROOT = Path(__file__).resolve().parents[2]

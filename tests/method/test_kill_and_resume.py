@@ -12,7 +12,7 @@ from pathlib import Path
 import torch
 
 from saint_torchrl.method import TrainConfig, train
-from saint_torchrl.method.checkpoints import load_checkpoint
+from saint_torchrl.method.policy_file import load_checkpoint
 from saint_torchrl.method.training import make_replay_buffer
 
 # checkpoints fall on episode ends (120 frames = 2 episodes of 60): what resuming replays exactly

@@ -10,7 +10,6 @@ from tensordict import TensorDict
 
 from saint_torchrl import SumoHighwayEnv
 from saint_torchrl.method.agents import ACC_OBSERVATION_KEY
-from saint_torchrl.method.checkpoints import load_agents, load_checkpoint
 from saint_torchrl.method.lagrangian import (
     LagrangeMultiplier,
     PPOLagrangianConfig,
@@ -19,6 +18,7 @@ from saint_torchrl.method.lagrangian import (
     make_lagrangian_agents,
     train_ppo_lagrangian,
 )
+from saint_torchrl.method.policy_file import load_agents, load_checkpoint
 from saint_torchrl.method.ppo import PPOSettings, estimate_advantage, make_ppo_agents, ppo_update
 from saint_torchrl.method.training import ttc_periods
 from saint_torchrl.reproduction.evaluation import make_policy

@@ -14,7 +14,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from saint_torchrl import RewardTransform, SumoHighwayEnv
 from saint_torchrl.environment import action_of_gap
 from saint_torchrl.method.agents import acc_next_observation
-from saint_torchrl.method.checkpoints import load_agents
+from saint_torchrl.method.policy_file import load_agents
 from saint_torchrl.method.ppo import PPOConfig, PPOSettings, gradient_steps, make_ppo_agents, ppo_update, train_ppo
 from saint_torchrl.reproduction import make_policy
 
@@ -140,7 +140,7 @@ def test_a_dqn_acc_agent_under_a_ppo_ttc_agent():
 
 def test_a_ppo_policy_recorded_with_flat_settings_loads():
     """The committed PPO policy predates the nested ``agent``: its settings move there on load."""
-    from saint_torchrl.method.checkpoints import load_agents
+    from saint_torchrl.method.policy_file import load_agents
 
     agents, cfg = load_agents("docs/results/ppo-onramp-s0-policy.pt")
     assert cfg["algorithm"] == "ppo" and cfg["agent"] == {**vars(PPOSettings()), "hidden": 64}

@@ -9,7 +9,7 @@ import torch
 
 from saint_torchrl.environment.actions import MAX_TTC_THRESHOLD
 from saint_torchrl.method import TrainConfig, train
-from saint_torchrl.method.checkpoints import load_agents
+from saint_torchrl.method.policy_file import load_agents
 from saint_torchrl.method.rewards import read_threshold
 from saint_torchrl.method.settings import MAX_HELD_THRESHOLD, SETTINGS_BEFORE_THEY_EXISTED, held_threshold
 from saint_torchrl.method.training import make_agents, make_env

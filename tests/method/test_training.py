@@ -14,7 +14,7 @@ from saint_torchrl.environment import MAX_TTC_THRESHOLD, ttc_threshold_of_action
 from saint_torchrl.environment.traffic import TTC_FEATURE
 from saint_torchrl.method import TrainConfig as Config
 from saint_torchrl.method import train
-from saint_torchrl.method.checkpoints import load_agents, load_checkpoint, load_greedy_policy
+from saint_torchrl.method.policy_file import load_agents, load_checkpoint, load_greedy_policy
 from saint_torchrl.method.training import AgentSettings, make_agents, make_env, make_replay_buffer, ttc_transitions
 
 SHORT = dict(total_frames=300, episode_length=60.0, warmup_frames=64, checkpoint_frames=100, progress=False)

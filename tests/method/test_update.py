@@ -16,7 +16,7 @@ from tensordict import TensorDict
 
 from saint_torchrl.environment.actions import GAP_ACTIONS, TTC_ACTIONS
 from saint_torchrl.method import TrainConfig, train
-from saint_torchrl.method.checkpoints import load_checkpoint
+from saint_torchrl.method.policy_file import load_checkpoint
 from saint_torchrl.method.ppo import make_ppo_agents
 from saint_torchrl.method.training import AgentSettings, DQNUpdate, make_adam, make_agents, make_replay_buffer
 

@@ -200,7 +200,7 @@ def test_the_default_agents_are_the_current_reports():
 
 
 def test_compare_labels_runs_by_what_they_are_and_trains_at_the_training_rate():
-    from saint_torchrl.method.checkpoints import load_agents
+    from saint_torchrl.method.policy_file import load_agents
     from saint_torchrl.reproduction.settings import trained_label
 
     _, cfg = load_agents(PPO)

@@ -26,9 +26,7 @@ from saint_torchrl.environment.actions import GAP_ACTIONS, TTC_ACTIONS
 from saint_torchrl.environment.traffic import OBSERVATION_SIZE
 from saint_torchrl.method.agents import (
     ACC_OBSERVATION_KEY,
-    GreedyDecision,
     acc_next_observation,
-    make_hierarchical_policy,
 )
 from saint_torchrl.method.runs import ProgressFactory, TrainingRun
 from saint_torchrl.method.settings import (  # PPOConfig, PPOSettings: torch-free, for --help; re-exported here
@@ -37,9 +35,8 @@ from saint_torchrl.method.settings import (  # PPOConfig, PPOSettings: torch-fre
     ZHU_TTC_THRESHOLD,
     PPOConfig,
     PPOSettings,
-    held_threshold,
 )
-from saint_torchrl.method.training import Agents, load_optimizer_state, make_adam, ttc_periods
+from saint_torchrl.method.training import Agents, assemble_agents, load_optimizer_state, make_adam, ttc_periods
 
 __all__ = [
     "PPOAlgorithm",
@@ -149,17 +146,22 @@ def make_ppo_agents(
         >>> sorted(agents), td["ttc", "action_log_prob"].shape
         (['acc', 'ttc'], torch.Size([]))
     """
-    threshold = held_threshold(method, zhu_threshold=zhu_threshold, ablation_threshold=ablation_threshold)
-    acc = _learner("acc", GAP_ACTIONS, ACC_OBSERVATION_KEY, settings, gamma=settings.gamma, fused=fused_adam)
-    if threshold is not None:
-        policy = make_hierarchical_policy(acc.actor, constant_threshold=threshold)
-        return Agents({"acc": acc}, policy, GreedyDecision(acc.network, constant_threshold=threshold))
-    # one TTC step spans ttc_period ACC steps: it discounts by gamma^K
-    ttc = _learner("ttc", TTC_ACTIONS, "observation", settings, gamma=settings.gamma**ttc_period, fused=fused_adam)
-    policy = make_hierarchical_policy(acc.actor, ttc.actor, ttc_period=ttc_period)
-    # the mode of a categorical is the argmax of its logits: the fused greedy decision applies
-    greedy = GreedyDecision(acc.network, ttc.network) if ttc_period == 1 else policy
-    return Agents({"acc": acc, "ttc": ttc}, policy, greedy)
+
+    def learner(agent: str, gamma: float) -> PPOLearner:
+        n_actions, observation_key = (
+            (GAP_ACTIONS, ACC_OBSERVATION_KEY) if agent == "acc" else (TTC_ACTIONS, "observation")
+        )
+        return _learner(agent, n_actions, observation_key, settings, gamma=gamma, fused=fused_adam)
+
+    # the greedy decision takes the mode of each categorical: the argmax of its logits
+    return assemble_agents(
+        method,
+        learner,
+        gamma=settings.gamma,
+        ttc_period=ttc_period,
+        zhu_threshold=zhu_threshold,
+        ablation_threshold=ablation_threshold,
+    )
 
 
 def agent_steps(data: TensorDictBase, name: str, cfg: PPOConfig, *, extra_rewards: tuple = ()) -> TensorDictBase:

@@ -11,7 +11,8 @@ from __future__ import annotations
 import copy
 import dataclasses
 import logging
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import torch
 from tensordict import TensorDictBase
@@ -58,6 +59,7 @@ __all__ = [
     "Agents",
     "DQNUpdate",
     "Learner",
+    "assemble_agents",
     "load_optimizer_state",
     "make_adam",
     "make_agents",
@@ -456,26 +458,73 @@ def make_agents(
         ablation_threshold: s, the fixed TTC* of ``ablation_trained``.
         fused_adam: the optimisers' fused Adam kernel (:func:`make_adam`; not the same bits).
     """
+
+    def learner(agent: str, gamma: float) -> Learner:
+        n_actions, eps_decay = (
+            (GAP_ACTIONS, settings.acc_eps_decay) if agent == "acc" else (TTC_ACTIONS, settings.ttc_eps_decay)
+        )
+        return _learner(agent, n_actions, settings, gamma=gamma, eps_decay=eps_decay, fused=fused_adam)
+
+    return assemble_agents(
+        method,
+        learner,
+        gamma=settings.gamma,
+        ttc_period=ttc_period,
+        zhu_threshold=zhu_threshold,
+        ablation_threshold=ablation_threshold,
+    )
+
+
+def assemble_agents(
+    method: str,
+    learner: Callable[[str, float], Any],
+    *,
+    gamma: float,
+    ttc_period: int = TTC_PERIOD,
+    zhu_threshold: float = ZHU_TTC_THRESHOLD,
+    ablation_threshold: float = ABLATION_TTC_THRESHOLD,
+) -> Agents:
+    """A method's agents from one algorithm's learners: SAINT-ACC's TTC agent over its ACC agent, or that alone.
+
+    The one assembly of the hierarchy for every algorithm (:func:`make_agents`' DQN,
+    :func:`~saint_torchrl.method.ppo.make_ppo_agents`' PPO): the ACC agent under the method's
+    constant TTC* (Zhu, ``ablation_trained``), or SAINT-ACC's TTC agent above it deciding every
+    ``ttc_period`` ACC decisions; the exploring policy that collects, and the greedy one that
+    evaluates (:class:`~saint_torchrl.method.agents.GreedyDecision`, the fused fast path; holding
+    TTC* for ``ttc_period > 1`` needs the composable policy, without its exploration).
+
+    Args:
+        method: ``"saint"`` or ``"saint_drac"`` (TTC + ACC agents), ``"zhu"`` or ``"ablation_trained"``
+            (an ACC agent under a fixed TTC*).
+        learner: ``learner(agent, gamma)`` builds agent ``"acc"`` or ``"ttc"``'s learner with that
+            discount: one with an ``actor`` (the policy's), its ``network`` (action values or
+            logits: the greedy action is their argmax) and, where it explores by e-greedy, an
+            ``explore`` module (PPO's actors sample instead). The ACC agent is built first: the
+            order the learners draw their initial weights and update in.
+        gamma: the ACC agent's discount; the TTC agent's, one step spanning ``ttc_period`` ACC
+            steps, is ``gamma ** ttc_period``.
+        ttc_period: the TTC agent decides every this many ACC decisions.
+        zhu_threshold: s, Zhu's fixed TTC*.
+        ablation_threshold: s, the fixed TTC* of ``ablation_trained``.
+
+    Examples:
+        >>> dqn = make_agents("saint")  # its learners, held every third decision below
+        >>> agents = assemble_agents("saint", lambda agent, gamma: dqn[agent], gamma=0.99, ttc_period=3)
+        >>> sorted(agents), type(agents.greedy_policy).__name__
+        (['acc', 'ttc'], 'TensorDictSequential')
+    """
     threshold = held_threshold(method, zhu_threshold=zhu_threshold, ablation_threshold=ablation_threshold)
-    acc = _learner(
-        "acc", GAP_ACTIONS, settings, gamma=settings.gamma, eps_decay=settings.acc_eps_decay, fused=fused_adam
-    )
+    acc = learner("acc", gamma)
+    acc_explore = getattr(acc, "explore", None)
     if threshold is not None:
-        policy = make_hierarchical_policy(acc.actor, constant_threshold=threshold, acc_explore=acc.explore)
+        policy = make_hierarchical_policy(acc.actor, constant_threshold=threshold, acc_explore=acc_explore)
         return Agents({"acc": acc}, policy, GreedyDecision(acc.network, constant_threshold=threshold))
-    # one TTC transition spans ttc_period ACC steps: its bootstrap discounts by gamma^K
-    ttc = _learner(
-        "ttc",
-        TTC_ACTIONS,
-        settings,
-        gamma=settings.gamma**ttc_period,
-        eps_decay=settings.ttc_eps_decay,
-        fused=fused_adam,
-    )
+    # one TTC step spans ttc_period ACC steps: its bootstrap discounts by gamma^K
+    ttc = learner("ttc", gamma**ttc_period)
+    ttc_explore = getattr(ttc, "explore", None)
     policy = make_hierarchical_policy(
-        acc.actor, ttc.actor, acc_explore=acc.explore, ttc_explore=ttc.explore, ttc_period=ttc_period
+        acc.actor, ttc.actor, acc_explore=acc_explore, ttc_explore=ttc_explore, ttc_period=ttc_period
     )
-    # the fused greedy decision is the fast path; holding TTC* needs the composable policy
     greedy = (
         GreedyDecision(acc.network, ttc.network)
         if ttc_period == 1

@@ -12,7 +12,8 @@ one, never the reverse; ``pyproject.toml`` holds the contract that CI checks).
 | ``networks`` | netconvert builds cached by content, the lanes of a ``.net.xml`` |
 | ``scenarios`` | the catalogue in ``envs/``, bring-your-own networks |
 | ``roundabout`` | a roundabout's arms, turning shares and the exit each vehicle takes |
-| ``demand`` | vehicle types, named driver presets, the per-episode route file |
+| ``vehicles`` | the human driver, the ACC vehicle, their named presets and SUMO vehicle types |
+| ``demand`` | the traffic demand (``TrafficDemand``) and the per-episode route file |
 | ``measures`` | pure tensor measures: TTC, near collision, headway, jerk, ... |
 | ``surrogates`` | one interval's surrogate safety measures (DRAC, MDRAC, headway, PET, TET/TIT) |
 | ``traffic`` | one interval of SUMO arrays -> ``traffic`` and the 13 features |
@@ -22,7 +23,7 @@ one, never the reverse; ``pyproject.toml`` holds the contract that CI checks).
 | ``multi_agent`` | ``MultiAgentHighwayEnv`` (a gap per equipped vehicle) and ``SharedGap`` |
 
 The names below are imported from their modules when first used (PEP 562), so that
-``import saint_torchrl.environment.demand`` (a config's defaults) does not load torch.
+``import saint_torchrl.environment.vehicles`` (a config's defaults) does not load torch.
 """
 
 from __future__ import annotations
@@ -44,7 +45,14 @@ if TYPE_CHECKING:  # the same names, for type checkers and import-linter; at run
         ttc_threshold_of_action,
     )
     from saint_torchrl.environment.conditions import DECISION_INTERVAL, EPISODE_LENGTH, STEP_LENGTH, TRAFFIC_SETTINGS
-    from saint_torchrl.environment.demand import (
+    from saint_torchrl.environment.demand import TrafficDemand
+    from saint_torchrl.environment.highway import SumoHighwayEnv
+    from saint_torchrl.environment.multi_agent import MultiAgentHighwayEnv, SharedGap
+    from saint_torchrl.environment.safety import SAFETY_MEASURES, SafetyMeasure, SafetyThresholds
+    from saint_torchrl.environment.scenarios import Scenario, available_scenarios
+    from saint_torchrl.environment.sumo import SumoError
+    from saint_torchrl.environment.traffic import TrafficSummary
+    from saint_torchrl.environment.vehicles import (
         ACC_PRESETS,
         CAR_FOLLOW_MODELS,
         DEFAULT_ACC,
@@ -54,14 +62,7 @@ if TYPE_CHECKING:  # the same names, for type checkers and import-linter; at run
         LEGACY_DRIVER,
         AccVehicle,
         HumanDriver,
-        TrafficDemand,
     )
-    from saint_torchrl.environment.highway import SumoHighwayEnv
-    from saint_torchrl.environment.multi_agent import MultiAgentHighwayEnv, SharedGap
-    from saint_torchrl.environment.safety import SAFETY_MEASURES, SafetyMeasure, SafetyThresholds
-    from saint_torchrl.environment.scenarios import Scenario, available_scenarios
-    from saint_torchrl.environment.sumo import SumoError
-    from saint_torchrl.environment.traffic import TrafficSummary
 
 __all__ = [
     "ACC_PRESETS",
@@ -113,7 +114,8 @@ _MODULES = {
         "ttc_threshold_of_action",
     ),
     "saint_torchrl.environment.conditions": ("DECISION_INTERVAL", "EPISODE_LENGTH", "STEP_LENGTH", "TRAFFIC_SETTINGS"),
-    "saint_torchrl.environment.demand": (
+    "saint_torchrl.environment.demand": ("TrafficDemand",),
+    "saint_torchrl.environment.vehicles": (
         "ACC_PRESETS",
         "CAR_FOLLOW_MODELS",
         "DEFAULT_ACC",
@@ -123,7 +125,6 @@ _MODULES = {
         "LEGACY_DRIVER",
         "AccVehicle",
         "HumanDriver",
-        "TrafficDemand",
     ),
     "saint_torchrl.environment.highway": ("SumoHighwayEnv",),
     "saint_torchrl.environment.multi_agent": ("MultiAgentHighwayEnv", "SharedGap"),

@@ -14,8 +14,9 @@ from __future__ import annotations
 
 from types import MappingProxyType
 
-from saint_torchrl.environment.demand import DEFAULT_ACC, DEFAULT_DRIVER, TrafficDemand
+from saint_torchrl.environment.demand import TrafficDemand
 from saint_torchrl.environment.scenarios import Scenario
+from saint_torchrl.environment.vehicles import DEFAULT_ACC, DEFAULT_DRIVER
 
 __all__ = [
     "DECISION_INTERVAL",
@@ -43,7 +44,7 @@ TRAFFIC_DEFAULTS: MappingProxyType[str, str | float] = MappingProxyType(
         "mainline_inflow": TrafficDemand.mainline_inflow,
         "entry_inflow": TrafficDemand.entry_inflow,
         "driver": DEFAULT_DRIVER,
-        "acc_vehicle": DEFAULT_ACC,  # the equipped vehicle's preset (demand.ACC_PRESETS)
+        "acc_vehicle": DEFAULT_ACC,  # the equipped vehicle's preset (vehicles.ACC_PRESETS)
         "decision_interval": DECISION_INTERVAL,
         "episode_length": EPISODE_LENGTH,
         "step_length": STEP_LENGTH,

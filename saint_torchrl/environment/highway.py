@@ -32,15 +32,7 @@ from saint_torchrl.environment.conditions import (
     TRAFFIC_SETTINGS,
     UNUSED_SETTINGS,
 )
-from saint_torchrl.environment.demand import (
-    ACC_PREFIX,
-    HUMAN_PREFIX,
-    LENGTH_BINS,
-    AccVehicle,
-    HumanDriver,
-    TrafficDemand,
-    write_routes,
-)
+from saint_torchrl.environment.demand import TrafficDemand, write_routes
 from saint_torchrl.environment.measures import NEAR_COLLISION_GAP
 from saint_torchrl.environment.render_modes import SUMO_GUI_MODES, make_render_view
 from saint_torchrl.environment.rendering import DEFAULT_RENDER_SIZE
@@ -57,6 +49,7 @@ from saint_torchrl.environment.sumo import (
     make_simulation,
 )
 from saint_torchrl.environment.traffic import OBSERVATION_SIZE, TrafficMeter, traffic_spec
+from saint_torchrl.environment.vehicles import ACC_PREFIX, HUMAN_PREFIX, LENGTH_BINS, AccVehicle, HumanDriver
 
 __all__ = [
     "DECISION_INTERVAL",
@@ -119,7 +112,7 @@ class SumoHighwayEnv(EnvBase):
     equipped vehicle types (all equipped vehicles, present and future, at once); the
     ACC model regulates the bumper gap to ``minGap + tau * v`` with ``tau = 0.8 s`` by
     default, so at steady speed the gap is the commanded one plus 0.8 s x speed (see
-    :class:`~saint_torchrl.environment.demand.AccVehicle`; tested on a platoon).
+    :class:`~saint_torchrl.environment.vehicles.AccVehicle`; tested on a platoon).
 
     Keys: ``observation`` [13] (see :mod:`saint_torchrl.environment.traffic` for each feature);
     ``traffic`` with per-sub-step ``time_to_collision``, ``near_collision``, ``valid``, ``mainline``,
@@ -185,9 +178,9 @@ class SumoHighwayEnv(EnvBase):
         initial_gap: m, the gap in force before the first decision.
         initial_ttc_threshold: s, the TTC* in force before the first decision.
         driver: non-equipped driver model, or the name of a calibration in
-            :data:`~saint_torchrl.environment.demand.DRIVER_PRESETS` (``"paper-regime"``, ``"v1"``).
+            :data:`~saint_torchrl.environment.vehicles.DRIVER_PRESETS` (``"paper-regime"``, ``"v1"``).
         acc_vehicle: equipped vehicle model, or the name of one in
-            :data:`~saint_torchrl.environment.demand.ACC_PRESETS` (``"iso-time-gap"``, the default,
+            :data:`~saint_torchrl.environment.vehicles.ACC_PRESETS` (``"iso-time-gap"``, the default,
             ``"safe-following"``, ``"sumo-default"``).
         time_to_teleport: SUMO's ``--time-to-teleport`` in s.
         work_dir: where route files go (default: a private temporary folder).

@@ -29,14 +29,14 @@ from pathlib import Path
 from typing import ClassVar
 
 from saint_torchrl.environment.conditions import DECISION_INTERVAL, EPISODE_LENGTH, STEP_LENGTH, TRAFFIC_SETTINGS
-from saint_torchrl.environment.demand import (
+from saint_torchrl.environment.demand import TrafficDemand
+from saint_torchrl.environment.vehicles import (
     DEFAULT_ACC,
     DEFAULT_DRIVER,
     LEGACY_ACC,
     LEGACY_DRIVER,
     AccVehicle,
     HumanDriver,
-    TrafficDemand,
 )
 from saint_torchrl.method.cost_settings import (
     DEFAULT_COST_LIMIT,

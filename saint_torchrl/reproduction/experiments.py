@@ -44,8 +44,9 @@ from collections.abc import Sequence
 
 from saint_torchrl.environment.actions import MAX_TTC_THRESHOLD
 from saint_torchrl.environment.conditions import EPISODE_LENGTH, STEP_LENGTH
-from saint_torchrl.environment.demand import DEFAULT_ACC, DEFAULT_DRIVER, MAX_LANE_FLOW, TrafficDemand
+from saint_torchrl.environment.demand import MAX_LANE_FLOW, TrafficDemand
 from saint_torchrl.environment.scenarios import SCENARIO_KINDS
+from saint_torchrl.environment.vehicles import DEFAULT_ACC, DEFAULT_DRIVER
 from saint_torchrl.reproduction.settings import (  # the grids and names, torch-free for --help; re-exported here
     DECISION_INTERVALS,
     ENTRY_INFLOWS,

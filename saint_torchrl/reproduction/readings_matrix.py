@@ -24,7 +24,7 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
-from saint_torchrl.environment.demand import ACC_PRESETS
+from saint_torchrl.environment.vehicles import ACC_PRESETS
 from saint_torchrl.method.policy_file import PolicyFile
 from saint_torchrl.method.settings import SETTINGS_BEFORE_THEY_EXISTED
 from saint_torchrl.reproduction.claims import AT_SPEED_SAFETY, CLAIMS, Claim

@@ -23,7 +23,8 @@ import re
 from typing import Any
 
 from saint_torchrl.environment.conditions import EPISODE_LENGTH, STEP_LENGTH
-from saint_torchrl.environment.demand import DEFAULT_ACC, DEFAULT_DRIVER, TrafficDemand
+from saint_torchrl.environment.demand import TrafficDemand
+from saint_torchrl.environment.vehicles import DEFAULT_ACC, DEFAULT_DRIVER
 from saint_torchrl.method.settings import SETTINGS_BEFORE_THEY_EXISTED
 
 __all__ = [

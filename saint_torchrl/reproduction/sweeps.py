@@ -39,15 +39,9 @@ from saint_torchrl.environment.conditions import (
     TRAFFIC_SETTINGS,
     unused_settings,
 )
-from saint_torchrl.environment.demand import (
-    DEFAULT_ACC,
-    DEFAULT_DRIVER,
-    LEGACY_ACC,
-    AccVehicle,
-    HumanDriver,
-    TrafficDemand,
-)
+from saint_torchrl.environment.demand import TrafficDemand
 from saint_torchrl.environment.highway import SumoHighwayEnv
+from saint_torchrl.environment.vehicles import DEFAULT_ACC, DEFAULT_DRIVER, LEGACY_ACC, AccVehicle, HumanDriver
 from saint_torchrl.manifest import (
     ROW_KEY,
     UNKNOWN,

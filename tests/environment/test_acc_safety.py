@@ -12,10 +12,10 @@ import pytest
 from conftest import MAPPING, write_plain_xml
 
 from saint_torchrl.environment.actions import MIN_GAP
-from saint_torchrl.environment.demand import ACC_PRESETS, DEFAULT_ACC, LEGACY_ACC, AccVehicle, HumanDriver
 from saint_torchrl.environment.networks import build_network
 from saint_torchrl.environment.scenarios import Scenario
 from saint_torchrl.environment.sumo import IntervalRecord, SumoSimulation, VehicleClass
+from saint_torchrl.environment.vehicles import ACC_PRESETS, DEFAULT_ACC, LEGACY_ACC, AccVehicle, HumanDriver
 
 STEP = 0.1
 ACC_LENGTH, HUMAN_LENGTH = 4.05, 4.45

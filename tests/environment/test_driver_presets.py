@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from saint_torchrl import DRIVER_PRESETS, HumanDriver, Scenario, SumoHighwayEnv, TrafficDemand
-from saint_torchrl.environment.demand import AccVehicle, write_routes
+from saint_torchrl.environment.demand import write_routes
+from saint_torchrl.environment.vehicles import AccVehicle
 from saint_torchrl.reproduction import base_policy, run_episode
 
 # The <vType> lines the first calibration wrote before presets existed (commit ae320b2).

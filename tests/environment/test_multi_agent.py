@@ -11,8 +11,8 @@ from torchrl.envs.utils import check_env_specs, step_mdp
 from saint_torchrl import Scenario, SumoHighwayEnv
 from saint_torchrl.environment.actions import GAP_ACTIONS, TTC_ACTIONS
 from saint_torchrl.environment.agent_features import AGENT_FEATURES
-from saint_torchrl.environment.demand import ACC_PREFIX
 from saint_torchrl.environment.multi_agent import MultiAgentHighwayEnv, SharedGap
+from saint_torchrl.environment.vehicles import ACC_PREFIX
 
 SETTINGS = dict(penetration_rate=0.4, seed=5, episode_length=60.0)
 SPEED = AGENT_FEATURES.index("speed")

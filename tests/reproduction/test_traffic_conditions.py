@@ -16,9 +16,10 @@ import pytest
 
 from saint_torchrl.environment import highway
 from saint_torchrl.environment.conditions import TRAFFIC_DEFAULTS, TRAFFIC_SETTINGS, UNUSED_SETTINGS, unused_settings
-from saint_torchrl.environment.demand import AccVehicle, HumanDriver, TrafficDemand, write_routes
+from saint_torchrl.environment.demand import TrafficDemand, write_routes
 from saint_torchrl.environment.highway import SumoHighwayEnv
 from saint_torchrl.environment.scenarios import SCENARIO_KINDS, Scenario
+from saint_torchrl.environment.vehicles import AccVehicle, HumanDriver
 from saint_torchrl.method.runs import RunConfig, check_resumable
 from saint_torchrl.reproduction.sweeps import NOT_USED, RunSpec
 

@@ -39,15 +39,9 @@ from saint_torchrl.environment.conditions import (
     TRAFFIC_SETTINGS,
     unused_settings,
 )
-from saint_torchrl.environment.demand import (
-    DEFAULT_ACC,
-    DEFAULT_DRIVER,
-    LEGACY_ACC,
-    AccVehicle,
-    HumanDriver,
-    TrafficDemand,
-)
+from saint_torchrl.environment.demand import TrafficDemand
 from saint_torchrl.environment.highway import SumoHighwayEnv
+from saint_torchrl.environment.vehicles import DEFAULT_ACC, DEFAULT_DRIVER, LEGACY_ACC, AccVehicle, HumanDriver
 from saint_torchrl.manifest import (
     ROW_KEY,
     UNKNOWN,
@@ -56,7 +50,7 @@ from saint_torchrl.manifest import (
     sumo_version,
     write_manifest,
 )
-from saint_torchrl.method.checkpoints import run_file
+from saint_torchrl.method.policy_file import run_file
 from saint_torchrl.method.runs import SETTINGS_BEFORE_THEY_EXISTED, ProgressFactory
 from saint_torchrl.reproduction.evaluation import constant_threshold, make_policy, run_episode
 from saint_torchrl.reproduction.ray_backend import run_on_ray  # imports Ray only when a sweep runs on it

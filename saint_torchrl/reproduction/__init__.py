@@ -39,6 +39,7 @@ from saint_torchrl._lazy import lazy_exports
 
 if TYPE_CHECKING:  # the same names, for type checkers and import-linter; at run time see _MODULES
     from saint_torchrl.reproduction.evaluation import (
+        COST_METRICS,
         EVALUATION_METHODS,
         METRICS,
         SEVERITY_METRICS,
@@ -59,6 +60,7 @@ if TYPE_CHECKING:  # the same names, for type checkers and import-linter; at run
     from saint_torchrl.reproduction.sweeps import RunSpec, run_sweep
 
 __all__ = [
+    "COST_METRICS",
     "EVALUATION_METHODS",
     "METRICS",
     "SEVERITY_METRICS",
@@ -84,6 +86,7 @@ __all__ = [
 # module -> the names imported from it on first use (the TYPE_CHECKING imports above, as data)
 _MODULES = {
     "saint_torchrl.reproduction.evaluation": (
+        "COST_METRICS",
         "EVALUATION_METHODS",
         "METRICS",
         "SEVERITY_METRICS",

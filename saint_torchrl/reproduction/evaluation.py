@@ -18,7 +18,11 @@ vehicles; ``drac_events`` and ``mdrac_events``, a vehicle's DRAC (MDRAC) rising 
 m/s^2; ``hard_braking_events``, a vehicle's deceleration rising beyond 3 m/s^2;
 ``pet_conflicts``, merges and diverges with a PET under 2 s, of ``pet_events`` with a PET.
 Each is also split into the same groups (``tet_at_speed``, ``tit_human_non_mainline``, ...:
-:data:`SURROGATE_GROUP_METRICS`).
+:data:`SURROGATE_GROUP_METRICS`). :data:`COST_METRICS`: ``episode_cost``, the episode sum of
+the cost channel's default cost (:class:`~saint_torchrl.method.cost.SafetyCost` with
+:class:`~saint_torchrl.method.cost_settings.CostSettings`'s defaults: one per valid
+vehicle-sub-step with a TTC under the env's 1.5 s, plus 10 per collision), what a
+PPO-Lagrangian agent trained with the default cost is held to (its ``cost_limit``).
 
 Methods (:func:`make_policy`): ``base`` (no intelligent ACC: evaluate it with
 ``penetration_rate=0``), ``zhu``, ``saint``, ``ablation`` (SAINT-ACC's ACC agent with a
@@ -53,6 +57,7 @@ from saint_torchrl.environment.actions import (
 from saint_torchrl.environment.safety import SafetyThresholds
 from saint_torchrl.method.agents import GreedyDecision
 from saint_torchrl.method.checkpoints import load_agents
+from saint_torchrl.method.cost import CostSettings, SafetyCost, default_threshold
 from saint_torchrl.method.settings import ABLATION_TTC_THRESHOLD, ZHU_TTC_THRESHOLD
 from saint_torchrl.reproduction.settings import (  # torch-free, for SweepPlan; re-exported here
     EVALUATION_METHODS,
@@ -60,6 +65,7 @@ from saint_torchrl.reproduction.settings import (  # torch-free, for SweepPlan; 
 )
 
 __all__ = [
+    "COST_METRICS",
     "METRICS",
     "EVALUATION_METHODS",
     "SEVERITY_METRICS",
@@ -102,6 +108,8 @@ SURROGATE_METRICS = (
     "pet_events",
 )
 SURROGATE_GROUP_METRICS = tuple(f"{metric}_{group}" for metric in SURROGATE_METRICS for group in measures.EVENT_GROUPS)
+# the cost channel's default cost summed over the episode; like SURROGATE_METRICS, older rows lack it
+COST_METRICS = ("episode_cost",)
 _SUMMED = {"near_collisions", "collisions"}  # per-decision scalars summed over the episode
 _AVERAGED = ("mean_speed", "mean_abs_accel", "mean_abs_jerk")  # averaged over decisions
 # the training method of the checkpoint each evaluation method loads (the others need none)
@@ -287,7 +295,10 @@ def run_episode(env: EnvBase, policy: Policy, *, keep_latencies: bool = False) -
     latencies: list[float] = []
     base = getattr(env, "base_env", env)
     interval = float(base.decision_interval)
-    surrogates = _SurrogateTally(getattr(base, "safety_thresholds", SafetyThresholds()), interval)
+    thresholds = getattr(base, "safety_thresholds", SafetyThresholds())
+    surrogates = _SurrogateTally(thresholds, interval)
+    cost = _default_cost(thresholds, float(base.step_length))
+    episode_cost = 0.0
     previous_flags = None
     for td, latency in play_episode(env, policy):
         latencies.append(latency)
@@ -309,6 +320,7 @@ def run_episode(env: EnvBase, policy: Policy, *, keep_latencies: bool = False) -
             totals[f"near_collision_events_{group}"] += count
         previous_flags = flags[-1]
         surrogates.add(traffic)
+        episode_cost += float(cost.cost(traffic).sum())
         for agent in REWARD_AGENTS:
             reward = td.get(("next", agent, "reward"), None)
             if reward is not None:
@@ -321,9 +333,23 @@ def run_episode(env: EnvBase, policy: Policy, *, keep_latencies: bool = False) -
     metrics = {key: metrics[key] for key in METRICS}
     metrics.update({key: totals[key] for key in SEVERITY_METRICS})
     metrics.update(surrogates.totals)
+    metrics["episode_cost"] = episode_cost
     if keep_latencies:
         metrics["latencies_ms"] = latencies
     return {**metrics, **returns}
+
+
+def _default_cost(thresholds: SafetyThresholds, step_length: float) -> SafetyCost:
+    """The cost channel's default cost, counted against the env's thresholds (as a training env's is)."""
+    settings = CostSettings()
+    measure = SafetyCost.from_settings(settings).measure
+    return SafetyCost(
+        measure,
+        kind=settings.kind,
+        threshold=default_threshold(measure, thresholds) if settings.threshold is None else settings.threshold,
+        collision_weight=settings.collision_weight,
+        step_length=step_length,
+    )
 
 
 class _SurrogateTally:

@@ -25,6 +25,7 @@ from saint_torchrl.method.checkpoints import load_checkpoint, load_policy_file, 
 from saint_torchrl.method.runs import ProgressFactory
 from saint_torchrl.reproduction.bootstrap import GAIN_COLUMNS, SUMMARY_COLUMNS, paired_gains, summarize
 from saint_torchrl.reproduction.evaluation import (
+    COST_METRICS,
     METRICS,
     SEVERITY_METRICS,
     SURROGATE_GROUP_METRICS,
@@ -52,7 +53,7 @@ def write_csv(path: Path, rows: list[dict], columns: Sequence[str]) -> None:
 def metrics_of(points: Points) -> tuple[str, ...]:
     """:data:`METRICS`, and the severity split where every run of the experiment has it (older rows have not)."""
     rows = [row for point in points.values() for row in point]
-    optional = (*SEVERITY_METRICS, *SURROGATE_METRICS, *SURROGATE_GROUP_METRICS)
+    optional = (*SEVERITY_METRICS, *SURROGATE_METRICS, *SURROGATE_GROUP_METRICS, *COST_METRICS)
     return METRICS + tuple(metric for metric in optional if rows and all(metric in row for row in rows))
 
 

@@ -10,7 +10,10 @@ results by grid point. ``recipes/report.py`` rebuilds a finished sweep's plan fr
 Agents of one's own (:class:`OwnAgent`) come from the plan's ``agent`` (``NAME=PATH``: a
 trained run of this package, any method, DQN or PPO) and from ``build_specs``'
 ``policies`` (name -> a Python policy, or a path). Each is a method of its own, labelled
-by its name, on the same traffic seeds as the harness's methods. It joins the
+by its name, on the same traffic seeds as the harness's methods. A path with ``{seed}`` in it
+(``ppo=runs/ppo-onramp-s{seed}/policy.pt``) names one agent per training seed of the plan
+(``checkpoint_seeds``): run ``i`` evaluates the agent of seed ``i mod n``, as the harness's
+methods do, so several trained seeds are one method. It joins the
 experiments that evaluate ``saint`` (:func:`~saint_torchrl.reproduction.experiments.joins`):
 under "all" those on its training scenario (read from its saved config; a Python policy
 has none: every one), and every experiment named in the plan. Under "all", experiments
@@ -74,8 +77,9 @@ class OwnAgent:
 
     Args:
         name: its method name in the results and tables.
-        checkpoint: the trained run (``policy.pt``, ``checkpoint.pt`` or a run folder);
-            None: a Python policy, registered under ``name`` in this process.
+        checkpoint: the trained run (``policy.pt``, ``checkpoint.pt`` or a run folder), or
+            one per training seed of the plan (a path given with ``{seed}``); None: a
+            Python policy, registered under ``name`` in this process.
         scenario: the scenario it was trained on (None: a Python policy).
         label: what it is (``"SAINT-ACC (PPO)"``, ``"Python policy"``).
         digest: a Python policy's identity, its runs' ``checkpoint_sha``: its pickled
@@ -90,7 +94,7 @@ class OwnAgent:
     """
 
     name: str
-    checkpoint: str | None
+    checkpoint: str | tuple[str, ...] | None
     scenario: str | None
     label: str
     digest: str | None = None
@@ -116,14 +120,22 @@ def own_agents(plan: SweepPlan, policies: Mapping[str, Agent] | None = None) -> 
     agents = {}
     for name, agent in given.items():
         if isinstance(agent, str | os.PathLike):
-            if not run_file(agent).is_file():
-                raise FileNotFoundError(
-                    f"agent {name!r}: no trained run at {agent} (a policy.pt, a checkpoint.pt, or a run folder "
-                    f"holding one: what recipes/saint_acc.py, zhu.py and saint_ppo.py write)"
-                )
-            _, cfg = load_agents(Path(agent))
+            paths = seeded_paths(str(agent), plan.training_seeds())
+            configs = []
+            for path in paths:
+                if not run_file(path).is_file():
+                    raise FileNotFoundError(
+                        f"agent {name!r}: no trained run at {path} (a policy.pt, a checkpoint.pt, or a run folder "
+                        f"holding one: what recipes/saint_acc.py, zhu.py and saint_ppo.py write)"
+                    )
+                configs.append(load_agents(Path(path))[1])
+            kinds = {(cfg["method"], cfg["algorithm"], str(cfg["scenario"])) for cfg in configs}
+            if len(kinds) > 1:
+                raise ValueError(f"agent {name!r}: its seeds' runs differ in method, algorithm or scenario: {kinds}")
+            cfg = configs[0]
             label = trained_label(cfg["method"], cfg["algorithm"])
-            agents[name] = OwnAgent(name, str(agent), str(cfg["scenario"]), label)
+            checkpoint = paths[0] if len(paths) == 1 and paths[0] == str(agent) else paths
+            agents[name] = OwnAgent(name, checkpoint, str(cfg["scenario"]), label)
             logger.info(
                 "agent %s: %s trained on the %s (%d frames), %s",
                 name,
@@ -140,6 +152,23 @@ def own_agents(plan: SweepPlan, policies: Mapping[str, Agent] | None = None) -> 
                 digest = f"unpickled-{uuid.uuid4().hex[:8]}"  # never an earlier policy's runs
             agents[name] = OwnAgent(name, None, None, "Python policy", digest)
     return agents
+
+
+def seeded_paths(path: str, seeds: Sequence[int]) -> tuple[str, ...]:
+    """``path`` once per training seed where it holds ``{seed}``; else ``path`` alone.
+
+    Examples:
+        >>> seeded_paths("runs/ppo-onramp-s{seed}/policy.pt", (0, 1))
+        ('runs/ppo-onramp-s0/policy.pt', 'runs/ppo-onramp-s1/policy.pt')
+        >>> seeded_paths("runs/mine/policy.pt", (0, 1))
+        ('runs/mine/policy.pt',)
+    """
+    if "{seed}" not in path:
+        return (path,)
+    try:
+        return tuple(path.format(seed=seed) for seed in seeds)
+    except (KeyError, IndexError, ValueError):
+        raise ValueError(f"agent path {path!r}: {{seed}} is the only placeholder it may hold") from None
 
 
 def _pickled_digest(policy: Callable) -> str | None:

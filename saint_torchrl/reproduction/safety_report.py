@@ -12,7 +12,7 @@ direction verdict; :func:`plot_distributions` the measures' per-run distribution
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -87,11 +87,15 @@ def _measures_in(points: Points, measures: Sequence[str]) -> list[str]:
 
 
 def measures_table(
-    points: Points, methods: Sequence[str], measures: Sequence[str] = tuple(SAFETY_MEASURES_AT_SPEED)
+    points: Points,
+    methods: Sequence[str],
+    measures: Sequence[str] = tuple(SAFETY_MEASURES_AT_SPEED),
+    labels: Mapping[str, tuple[str, str]] = SAFETY_MEASURES_AT_SPEED,
 ) -> str:
     """Markdown: per measure, point and method, the mean per run and its 95 % two-level bootstrap CI.
 
-    Measures missing from some run (rows from before they existed) are left out.
+    Measures missing from some run (rows from before they existed) are left out. ``labels``:
+    metric -> (label, unit) of the first column.
     """
     xs = sorted({x for x, _ in points})
     measures = _measures_in(points, measures)
@@ -99,7 +103,7 @@ def measures_table(
     lines = [head, "|---|---|" + "---|" * len(methods)]
     generator = torch.Generator().manual_seed(0)
     for metric in measures:
-        label, unit = SAFETY_MEASURES_AT_SPEED.get(metric, (metric, ""))
+        label, unit = labels.get(metric, (metric, ""))
         for x in xs:
             cells = []
             for method in methods:

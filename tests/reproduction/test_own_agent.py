@@ -211,3 +211,29 @@ def test_compare_labels_runs_by_what_they_are_and_trains_at_the_training_rate():
     assert result.returncode == 0
     penetration = result.stdout[result.stdout.index("--penetration-rate") :].split("--merge-inflow")[0]
     assert "0.2" in penetration and "0.4" not in penetration
+
+
+def test_an_agent_path_with_seed_is_one_method_over_the_plans_training_seeds(tmp_path):
+    committed = Path(CURRENT_AGENTS)
+    pattern = str(committed / "saint-onramp-s{seed}-policy.pt")
+    plan = SweepPlan(
+        experiments=("penetration_on",),
+        methods=("base",),
+        penetration_rates=(0.2,),
+        runs=4,
+        checkpoint_seeds=(0, 1, 2),
+        agent=(f"five={pattern}",),
+        out_dir=str(tmp_path),
+        spacetime=False,
+        progress=False,
+    )
+    _, specs = build_specs(plan)["penetration_on"]
+    mine = [spec for spec in specs if spec.method == "five"]
+    # run i plays the agent of seed i mod 3, on the traffic seed every method meets in run i
+    assert [spec.checkpoint for spec in mine] == [pattern.format(seed=seed) for seed in (0, 1, 2, 0)]
+    assert [spec.seed for spec in mine] == [spec.seed for spec in specs if spec.method == "base"]
+    missing = dataclasses.replace(plan, checkpoint_seeds=(0, 7))
+    with pytest.raises(FileNotFoundError, match=r"agent 'five': no trained run at .*saint-onramp-s7-policy\.pt"):
+        build_specs(missing)
+    with pytest.raises(ValueError, match=r"\{seed\} is the only placeholder"):
+        build_specs(dataclasses.replace(plan, agent=(f"five={committed}/saint-{{scenario}}-s{{seed}}-policy.pt",)))

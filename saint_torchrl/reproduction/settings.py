@@ -139,7 +139,7 @@ class SweepPlan:
     checkpoint_seed: int = 0  # training seed in the checkpoint names
     checkpoint_seeds: tuple[int, ...] = ()  # several agents: run i evaluates seed i mod their number (empty: one)
     trained_ablation: bool = True  # penetration sweeps also run ablation_trained (TTC* held at 4 s in training)
-    agent: tuple[str, ...] = ()  # your agents, NAME=PATH (policy.pt, checkpoint.pt or run folder; {seed} in PATH: one per checkpoint_seeds): a method each
+    agent: tuple[str, ...] = ()  # your agents NAME=PATH, a method each ({seed} in PATH: one per checkpoint_seeds)
     # grids (paper section 5)
     penetration_rates: tuple[float, ...] = PENETRATION_RATES  # shares of equipped vehicles
     merge_inflows: tuple[float, ...] = MERGE_INFLOWS  # veh/h

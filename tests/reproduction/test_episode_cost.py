@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections import deque
+
 import pytest
 
 from saint_torchrl import SumoHighwayEnv
@@ -9,15 +11,13 @@ from saint_torchrl.method.training import make_env
 from saint_torchrl.reproduction.evaluation import ConstantActions, play_episode, run_episode
 
 
-@pytest.mark.parametrize("gap", [2.0])
-def test_the_episode_cost_is_the_training_envs_episode_cost(gap):
-    policy = ConstantActions(gap=gap, ttc_threshold=4.0)
+def test_the_episode_cost_is_the_training_envs_episode_cost():
+    policy = ConstantActions(gap=2.0, ttc_threshold=4.0)
     settings = dict(scenario="onramp", seed=5, episode_length=150, penetration_rate=0.8)
     env = make_env("saint", keep_traffic=True, **settings)  # SafetyCost + EpisodeCost with CostSettings' defaults
     try:
-        for td, _ in play_episode(env, policy):
-            pass
-        expected = float(td["next", "episode_cost"])
+        ((last, _),) = deque(play_episode(env, policy), maxlen=1)
+        expected = float(last["next", "episode_cost"])
     finally:
         env.close()
     bare = SumoHighwayEnv(**settings)  # what a sweep runs: no transforms

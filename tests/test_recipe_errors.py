@@ -26,6 +26,7 @@ BAD_VALUES = {
     "compare": (("--train-frames", "-5"), "train_frames", ">= 1, got -5"),
     "efficiency_readings": (("--gaps", "1", "30"), "gaps", "got 30.0"),
     "evaluate": (("--runs", "0"), "runs", "got 0"),
+    "marl_ppo": (("--max-agents", "0"), "max_agents", "integer >= 1 (agent slots), got 0"),
     "plot_algorithms": (("--runs", "DQN"), "runs", "LABEL=path"),
     "plot_training": (("--saint", "no-such-run"), "saint", "no-such-run"),
     "policy_actions": (("--bins", "0"), "bins", ">= 1"),

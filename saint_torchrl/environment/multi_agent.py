@@ -17,7 +17,7 @@ from torchrl.envs import Transform, TransformedEnv
 
 from saint_torchrl.environment.actions import GAP_ACTIONS, MAX_GAP, action_spec, gap_of_action
 from saint_torchrl.environment.agent_features import AGENT_OBSERVATION_SIZE, MergeDistance, own_features
-from saint_torchrl.environment.agent_slots import AgentSlots, SlotUpdate
+from saint_torchrl.environment.agent_slots import DEFAULT_MAX_AGENTS, AgentSlots, SlotUpdate
 from saint_torchrl.environment.highway import SumoHighwayEnv
 from saint_torchrl.environment.sumo import SumoError
 from saint_torchrl.environment.traffic import FEATURES
@@ -25,9 +25,6 @@ from saint_torchrl.environment.traffic import FEATURES
 __all__ = ["AGENTS", "DEFAULT_MAX_AGENTS", "MultiAgentHighwayEnv", "SharedGap"]
 
 AGENTS = "agents"  # the agent group's key
-# Slots by default: more than the equipped vehicles of a default 7-minute on-ramp episode at 80 %
-# penetration (a slot is never reused within an episode, so they are counted over the episode).
-DEFAULT_MAX_AGENTS = 512
 GAP_FEATURE = len(FEATURES) - 1  # the segment features' "gap in force", an agent's own here
 _FLAGS = ("done", "terminated", "truncated")
 

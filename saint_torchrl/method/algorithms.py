@@ -1,7 +1,7 @@
 """The training algorithms by name: each one's agent builder and settings, torch-free.
 
 A trained run's config says which algorithm trained it (``"algorithm"``: ``"dqn"``,
-``"ppo"`` or ``"ppo_lagrangian"``); :func:`agent_builder` is the one place that turns the name into the function
+``"ppo"``, ``"ppo_lagrangian"``, or ``"ippo"`` / ``"mappo"`` on the multi-agent env); :func:`agent_builder` is the one place that turns the name into the function
 that rebuilds its agents (:func:`~saint_torchrl.method.checkpoints.load_agents` calls it).
 The builders are named here as ``"module:function"`` strings (as Gymnasium's entry points)
 and imported on first use: ``ppo`` builds on ``training``, so ``training`` importing
@@ -11,7 +11,7 @@ its entry to :data:`ALGORITHMS`.
 
 Examples:
     >>> sorted(ALGORITHMS)
-    ['dqn', 'ppo', 'ppo_lagrangian']
+    ['dqn', 'ippo', 'mappo', 'ppo', 'ppo_lagrangian']
     >>> ALGORITHMS["ppo"].settings.__name__
     'PPOSettings'
     >>> agent_builder("ppo").__name__
@@ -19,7 +19,7 @@ Examples:
     >>> agent_builder("sac")
     Traceback (most recent call last):
     ...
-    ValueError: algorithm must be one of ('dqn', 'ppo', 'ppo_lagrangian'), got 'sac'
+    ValueError: algorithm must be one of ('dqn', 'ppo', 'ppo_lagrangian', 'ippo', 'mappo'), got 'sac'
 """
 
 from __future__ import annotations
@@ -40,8 +40,11 @@ class Algorithm:
 
     Attributes:
         builder: ``"module:function"`` of the function that builds the agents, called as
-            ``builder(method, settings, ttc_period=..., zhu_threshold=..., ablation_threshold=...)``.
+            ``builder(method, settings, ttc_period=..., zhu_threshold=..., ablation_threshold=...)``
+            and each of ``run_settings`` as a keyword.
         settings: the dataclass of its agents' hyperparameters (a run config's ``agent``).
+        run_settings: further fields of the run's config the builder takes (the multi-agent
+            learners' ``max_agents``: their networks are as wide as the env's group).
 
     Examples:
         >>> ALGORITHMS["dqn"].builder
@@ -50,6 +53,7 @@ class Algorithm:
 
     builder: str
     settings: type
+    run_settings: tuple[str, ...] = ()
 
 
 ALGORITHMS: dict[str, Algorithm] = {
@@ -57,6 +61,9 @@ ALGORITHMS: dict[str, Algorithm] = {
     "ppo": Algorithm("saint_torchrl.method.ppo:make_ppo_agents", PPOSettings),
     # PPO's agents with a cost critic each (its multiplier lives in the run's checkpoint, not in the agents)
     "ppo_lagrangian": Algorithm("saint_torchrl.method.lagrangian:make_lagrangian_agents", PPOSettings),
+    # every equipped vehicle its own agent (environment.multi_agent): one policy shared by the slots
+    "ippo": Algorithm("saint_torchrl.method.marl_ppo:make_ippo_agents", PPOSettings, ("max_agents",)),
+    "mappo": Algorithm("saint_torchrl.method.marl_ppo:make_mappo_agents", PPOSettings, ("max_agents",)),
 }
 
 

@@ -364,8 +364,10 @@ def load_agents(path: str | Path) -> tuple[Agents, dict]:
             "zhu_threshold": cfg["zhu_threshold"],
             "ablation_threshold": cfg.get("ablation_threshold", ABLATION_TTC_THRESHOLD),  # older runs: none trained
         }
+        # what else the builder takes from the run (the multi-agent learners' max_agents); absent: its TypeError
+        extra = {name: cfg[name] for name in ALGORITHMS[algorithm].run_settings if name in cfg}
         # the algorithm's builder by name (make_agents, ppo's make_ppo_agents): ppo builds on this module
-        agents = agent_builder(algorithm)(method, settings, **hierarchy)
+        agents = agent_builder(algorithm)(method, settings, **hierarchy, **extra)
     # the settings come from the file: a wrong name or value fails in the dataclass or in torch's layers
     except (TypeError, ValueError, RuntimeError, OverflowError) as error:
         raise MalformedFileError(

@@ -35,12 +35,22 @@ from torchrl.objectives import ClipPPOLoss
 
 from saint_torchrl.environment.actions import GAP_ACTIONS
 from saint_torchrl.environment.agent_features import AGENT_OBSERVATION_SIZE
+from saint_torchrl.method.marl_settings import MARL_ALGORITHMS, MARL_METHODS
 from saint_torchrl.method.settings import PPOSettings
-from saint_torchrl.method.training import load_optimizer_state, make_adam
+from saint_torchrl.method.training import Agents, load_optimizer_state, make_adam
 
-__all__ = ["MARL_ALGORITHMS", "MARLLearner", "make_marl_learner", "marl_ppo_update", "masked_advantages", "masked_loss"]
-
-MARL_ALGORITHMS = ("ippo", "mappo")
+__all__ = [
+    "MARL_ALGORITHMS",
+    "MARLLearner",
+    "MultiAgentGreedy",
+    "make_ippo_agents",
+    "make_mappo_agents",
+    "make_marl_agents",
+    "make_marl_learner",
+    "marl_ppo_update",
+    "masked_advantages",
+    "masked_loss",
+]
 AGENTS = "agents"
 LOSS_TERMS = ("loss_objective", "loss_critic", "loss_entropy")
 
@@ -54,6 +64,7 @@ class MARLLearner:
     critic: ValueOperator
     loss: ClipPPOLoss
     optimizer: torch.optim.Optimizer
+    network: nn.Module  # the policy's MultiAgentMLP inside ``actor`` (the greedy decision's logits)
 
     def state_dict(self) -> dict:
         return {"algorithm": self.algorithm, "loss": self.loss.state_dict(), "optimizer": self.optimizer.state_dict()}
@@ -127,7 +138,8 @@ def make_marl_learner(
         terminated=(AGENTS, "terminated"),
     )
     loss.make_value_estimator(gamma=settings.gamma, lmbda=settings.lmbda)
-    return MARLLearner(algorithm, actor, critic, loss, make_adam(loss.parameters(), settings.lr, fused=fused_adam))
+    optimizer = make_adam(loss.parameters(), settings.lr, fused=fused_adam)
+    return MARLLearner(algorithm, actor, critic, loss, optimizer, policy)
 
 
 def _acting(batch: TensorDictBase, like: torch.Tensor) -> torch.Tensor:
@@ -187,3 +199,72 @@ def marl_ppo_update(learner: MARLLearner, batch: TensorDictBase, settings: PPOSe
     sums = dict(zip(LOSS_TERMS, means))
     entropy = -sums["loss_entropy"] / settings.entropy_coef if settings.entropy_coef else float("nan")
     return {"loss": sum(means), "loss_critic": sums["loss_critic"], "entropy": entropy}
+
+
+class MultiAgentGreedy(nn.Module):
+    """Every slot's most likely gap: the greedy decision of a shared multi-agent policy (it evaluates so).
+
+    Reads ``("agents", "observation")`` [..., N, 21] and writes ``("agents", "action")`` [..., N],
+    the argmax of the policy's logits (the mode of its categorical). ``max_agents`` is the group
+    size N it was trained on: the env it plays on has as many slots
+    (:func:`~saint_torchrl.reproduction.evaluation.policy_env`).
+
+    Args:
+        network: the policy's ``MultiAgentMLP`` (observation -> 25 logits per slot).
+        max_agents: its number of slots N.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> agents = make_marl_agents("ippo", "saint", max_agents=4)
+        >>> td = TensorDict({("agents", "observation"): torch.zeros(4, 21)})
+        >>> agents.greedy_policy(td)["agents", "action"].shape, agents.greedy_policy.max_agents
+        (torch.Size([4]), 4)
+    """
+
+    def __init__(self, network: nn.Module, max_agents: int):
+        super().__init__()
+        self.network = network
+        self.max_agents = max_agents
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        logits = self.network(tensordict.get((AGENTS, "observation")))
+        tensordict.set((AGENTS, "action"), logits.argmax(-1))
+        return tensordict
+
+
+def make_marl_agents(
+    algorithm: str,
+    method: str = "saint",
+    settings: PPOSettings = PPOSettings(),
+    *,
+    max_agents: int,
+    fused_adam: bool = False,
+    **hierarchy,
+) -> Agents:
+    """An IPPO or MAPPO learner as a run's agents: ``"agents"``, its sampling actor and :class:`MultiAgentGreedy`.
+
+    Args:
+        algorithm: ``"ippo"`` or ``"mappo"``.
+        method: the per-agent reward it learns from, ``"saint"`` or ``"zhu"`` (the networks are the same).
+        settings: the PPO hyperparameters.
+        max_agents: the env's slots N.
+        fused_adam: the optimiser's fused Adam kernel.
+        **hierarchy: the single-agent methods' ``ttc_period``, ``zhu_threshold`` and
+            ``ablation_threshold`` (how ``load_agents`` calls every builder): no TTC agent here.
+    """
+    if method not in MARL_METHODS:
+        raise ValueError(f"method must be one of {', '.join(MARL_METHODS)} for the multi-agent env, got {method!r}")
+    learner = make_marl_learner(algorithm, max_agents, settings, fused_adam=fused_adam)
+    greedy = MultiAgentGreedy(learner.network, max_agents)
+    return Agents({AGENTS: learner}, learner.actor, greedy)  # pyright: ignore[reportArgumentType]
+
+
+def make_ippo_agents(method: str, settings: PPOSettings = PPOSettings(), **options) -> Agents:
+    """:func:`make_marl_agents` of IPPO (``load_agents`` rebuilds an ``"ippo"`` run with it)."""
+    return make_marl_agents("ippo", method, settings, **options)
+
+
+def make_mappo_agents(method: str, settings: PPOSettings = PPOSettings(), **options) -> Agents:
+    """:func:`make_marl_agents` of MAPPO (``load_agents`` rebuilds a ``"mappo"`` run with it)."""
+    return make_marl_agents("mappo", method, settings, **options)

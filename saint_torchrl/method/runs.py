@@ -40,7 +40,7 @@ from saint_torchrl.method.settings import (  # torch-free, for the recipes' --he
     SETTINGS_BEFORE_THEY_EXISTED,
     RunConfig,
 )
-from saint_torchrl.method.training import make_env
+from saint_torchrl.method.training import make_env as default_make_env
 
 __all__ = [
     "ATTEMPTS",
@@ -64,7 +64,7 @@ ATTEMPTS = 2
 WORKER_SEED_STRIDE = 1_000_003
 TRAFFIC_METRICS = ("near_collisions", "collisions", "mean_speed", "mean_abs_accel", "mean_abs_jerk")
 # what the run's history (checkpoint, summary.json) keeps per batch that ends an episode, beside the episode rewards
-HISTORY_KEYS = (EPISODE_COST_KEY, "lagrangian")
+HISTORY_KEYS = (EPISODE_COST_KEY, "lagrangian", "unslotted_total")
 
 
 class ProgressBar(Protocol):
@@ -202,9 +202,14 @@ class TrainingRun:
     Args:
         cfg: the run's config.
         progress: makes the progress bar (e.g. ``tqdm``), shown when ``cfg.progress``.
+        make_env: what builds the run's envs, called as ``make_env(seed=..., first_episode=...)``
+            (default: :func:`~saint_torchrl.method.training.make_env` with ``cfg``'s method,
+            rewards, cost and traffic; the multi-agent runs give their own).
     """
 
-    def __init__(self, cfg: RunConfig, progress: ProgressFactory | None = None):
+    def __init__(
+        self, cfg: RunConfig, progress: ProgressFactory | None = None, *, make_env: Callable[..., EnvBase] | None = None
+    ):
         cfg.validate()
         self.cfg = cfg
         self.dir = cfg.run_dir()
@@ -213,8 +218,8 @@ class TrainingRun:
             raise FileNotFoundError(f"no checkpoint at {self.checkpoint_path}: nothing to resume")
         torch.manual_seed(cfg.seed)
         torch.set_num_threads(cfg.torch_threads)
-        self.make_env = functools.partial(
-            make_env,
+        self.make_env = make_env or functools.partial(
+            default_make_env,
             cfg.method,
             alpha=cfg.alpha,
             beta=cfg.beta,

@@ -28,6 +28,10 @@ in training: the ablation that says whether learning TTC* helps), ``fixed`` (SAI
 ACC agent with any constant TTC*: the motivation sweep), ``random``, ``ppo``
 (SAINT-ACC's two agents trained with PPO, ``recipes/saint_ppo.py``) and ``saint_drac``
 (SAINT-ACC with DRAC the threshold agent's measure, ``method="saint_drac"`` in training).
+An agent of one's own trained on the multi-agent env (IPPO, MAPPO: ``recipes/marl_ppo.py``)
+plays on a :class:`~saint_torchrl.environment.multi_agent.MultiAgentHighwayEnv` with as many
+slots as it was trained with (:func:`policy_env`): the same traffic seeds, demand and metrics,
+read from the same ``traffic``.
 """
 
 from __future__ import annotations
@@ -50,6 +54,8 @@ from saint_torchrl.environment.actions import (
     action_of_gap,
     action_of_ttc_threshold,
 )
+from saint_torchrl.environment.highway import SumoHighwayEnv
+from saint_torchrl.environment.multi_agent import MultiAgentHighwayEnv
 from saint_torchrl.environment.safety import SafetyThresholds
 from saint_torchrl.method.agents import GreedyDecision
 from saint_torchrl.method.checkpoints import load_agents
@@ -72,6 +78,7 @@ __all__ = [
     "evaluate",
     "make_policy",
     "play_episode",
+    "policy_env",
     "register_python_policy",
     "run_episode",
 ]
@@ -243,6 +250,28 @@ def make_policy(
     if method in ("zhu", "saint", "ppo", "ablation_trained", "saint_drac"):
         return agents.greedy_policy
     return GreedyDecision(agents["acc"].network, constant_threshold=threshold).eval()
+
+
+def policy_env(policy: Policy, **env_kwargs) -> SumoHighwayEnv:
+    """The env a policy plays on: ``SumoHighwayEnv``, or the multi-agent env for a per-vehicle policy.
+
+    A policy with a ``max_agents`` (:class:`~saint_torchrl.method.marl_ppo.MultiAgentGreedy`:
+    IPPO, MAPPO) decides for that many agent slots, so it plays on a
+    :class:`~saint_torchrl.environment.multi_agent.MultiAgentHighwayEnv` of as many; the
+    traffic, its seeds and the metrics read from it are the same as every other method's.
+
+    Args:
+        policy: the greedy policy.
+        **env_kwargs: the env's arguments (seed and traffic condition).
+
+    Examples:
+        >>> type(policy_env(base_policy, seed=1)).__name__
+        'SumoHighwayEnv'
+    """
+    slots = getattr(policy, "max_agents", None)
+    if slots is None:
+        return SumoHighwayEnv(**env_kwargs)
+    return MultiAgentHighwayEnv(max_agents=slots, **env_kwargs)
 
 
 def play_episode(env: EnvBase, policy: Policy) -> Iterator[tuple[TensorDictBase, float]]:

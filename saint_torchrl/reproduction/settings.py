@@ -24,6 +24,7 @@ from typing import Any
 
 from saint_torchrl.environment.conditions import EPISODE_LENGTH, STEP_LENGTH
 from saint_torchrl.environment.demand import DEFAULT_ACC, DEFAULT_DRIVER, TrafficDemand
+from saint_torchrl.method.marl_settings import MARL_ALGORITHMS
 from saint_torchrl.method.settings import SETTINGS_BEFORE_THEY_EXISTED
 
 __all__ = [
@@ -105,7 +106,12 @@ def trained_label(method: str, algorithm: str = "dqn") -> str:
     Examples:
         >>> trained_label("saint"), trained_label("saint", "ppo"), trained_label("zhu", "ppo_lagrangian")
         ('SAINT-ACC', 'SAINT-ACC (PPO)', 'Zhu (PPO-Lagrangian)')
+        >>> trained_label("saint", "mappo")  # every equipped vehicle its own agent, on the per-vehicle R_ACC
+        'MAPPO (R_ACC per vehicle)'
     """
+    if algorithm in MARL_ALGORITHMS:
+        reward = {"saint": "R_ACC", "zhu": "Zhu's reward"}.get(method, method)
+        return f"{algorithm.upper()} ({reward} per vehicle)"
     label = METHOD_LABELS.get(method, method)
     names = {"ppo_lagrangian": "PPO-Lagrangian"}  # the others read well in capitals
     return label if algorithm == "dqn" else f"{label} ({names.get(algorithm, algorithm.upper())})"

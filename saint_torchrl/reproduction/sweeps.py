@@ -58,7 +58,7 @@ from saint_torchrl.manifest import (
 )
 from saint_torchrl.method.checkpoints import run_file
 from saint_torchrl.method.runs import SETTINGS_BEFORE_THEY_EXISTED, ProgressFactory
-from saint_torchrl.reproduction.evaluation import constant_threshold, make_policy, run_episode
+from saint_torchrl.reproduction.evaluation import constant_threshold, make_policy, policy_env, run_episode
 from saint_torchrl.reproduction.ray_backend import run_on_ray  # imports Ray only when a sweep runs on it
 from saint_torchrl.reproduction.results_file import (
     HARNESS_VERSION,
@@ -259,7 +259,7 @@ def execute(spec: RunSpec) -> dict:
         if key not in _POLICY_CACHE:
             _POLICY_CACHE[key] = make_policy(spec.method, spec.checkpoint, ttc_threshold=spec.ttc_threshold)
         policy = _POLICY_CACHE[key]
-    env = SumoHighwayEnv(**spec.env_kwargs())
+    env = policy_env(policy, **spec.env_kwargs())  # a per-vehicle policy plays on the multi-agent env
     try:
         start = time.perf_counter()
         metrics = run_episode(env, policy, keep_latencies=spec.keep_latencies)

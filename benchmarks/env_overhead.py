@@ -21,6 +21,12 @@ random sequence drawn up front, so no loop pays for drawing it):
   **measures**, ``TrafficMeter.measure`` called once per decision on one real interval's
   record.
 
+* **fleet env** and **multi-agent env** at each of ``--multi-agent-rates`` (20 % and 80 %):
+  ``env.rollout`` of ``SumoHighwayEnv`` replaying the random gap sequence against
+  ``MultiAgentHighwayEnv`` (``--max-agents`` slots) with a random gap per slot at every
+  decision (drawn up front), same traffic (scenario, penetration, seed), on the default backend;
+  the benchmark prints their ratio (target <= 1.3).
+
 ``native interval loop + TorchRL rollout (canned)`` is a floor of the native env: what it
 would cost if its measures were free. The benchmark prints that floor over bare (Python)
 beside the ratio.
@@ -48,6 +54,8 @@ from tensordict import TensorDictBase
 
 from saint_torchrl import SumoHighwayEnv, TrafficDemand
 from saint_torchrl.environment import EPISODE_LENGTH, GAP_ACTIONS, TTC_ACTIONS, gap_of_action
+from saint_torchrl.environment.agent_slots import DEFAULT_MAX_AGENTS
+from saint_torchrl.environment.multi_agent import MultiAgentHighwayEnv
 from saint_torchrl.environment.sumo import DEFAULT_BACKEND, MAX_VEHICLES, IntervalRecord
 
 
@@ -61,6 +69,8 @@ class Config:
     seed: int = 7  # traffic seed of every repeat (and of the action sequence)
     max_vehicles: int = MAX_VEHICLES  # slots of the env's per-vehicle tensors
     driver: str = "paper-regime"  # the human driver's calibration (DRIVER_PRESETS)
+    multi_agent_rates: tuple[float, ...] = (0.2, 0.8)  # penetrations the multi-agent env is timed at (none: skip)
+    max_agents: int = DEFAULT_MAX_AGENTS  # the multi-agent env's agent slots
 
 
 class Replay:
@@ -101,6 +111,44 @@ def env_episode(args: Config, actions: tuple[torch.Tensor, torch.Tensor], backen
         return time.perf_counter() - start
     finally:
         env.close()
+
+
+class SlotReplay:
+    """Writes the next pre-drawn gap index of every agent slot at every call: the multi-agent env's policy."""
+
+    def __init__(self, gaps: torch.Tensor):
+        self.gaps, self.step = gaps, 0
+
+    def __call__(self, tensordict: TensorDictBase) -> TensorDictBase:
+        tensordict.set(("agents", "action"), self.gaps[self.step])
+        self.step += 1
+        return tensordict
+
+
+def fleet_and_agents(args: Config, rate: float, actions: tuple[torch.Tensor, ...], slot_gaps: torch.Tensor):
+    """The two loops at penetration ``rate``: the fleet env's rollout and the multi-agent env's, same traffic."""
+    kwargs = {**make_env_kwargs(args, DEFAULT_BACKEND), "penetration_rate": rate}
+
+    def fleet() -> float:
+        env = SumoHighwayEnv(**kwargs)
+        try:
+            start = time.perf_counter()
+            env.rollout(len(actions[0]), policy=Replay(*actions))
+            return time.perf_counter() - start
+        finally:
+            env.close()
+
+    def agents() -> float:
+        env = MultiAgentHighwayEnv(max_agents=args.max_agents, **kwargs)
+        try:
+            start = time.perf_counter()
+            # slots without a vehicle read done: the episode ends with the top-level done alone
+            env.rollout(len(slot_gaps), policy=SlotReplay(slot_gaps), break_when_any_done=False)
+            return time.perf_counter() - start
+        finally:
+            env.close()
+
+    return fleet, agents
 
 
 def raw_episode(args: Config, actions: tuple[torch.Tensor, torch.Tensor], backend: str, reads: bool) -> float:
@@ -211,6 +259,10 @@ def main(args: Config) -> None:
         "TorchRL rollout (canned)": lambda: torchrl_rollout(args, actions),
         "measures": lambda: measures_alone(args, actions),
     }
+    slot_gaps = torch.randint(GAP_ACTIONS, (decisions, args.max_agents), generator=generator)
+    for rate in args.multi_agent_rates:
+        fleet, agents = fleet_and_agents(args, rate, actions, slot_gaps)
+        loops |= {f"fleet env {rate:.0%}": fleet, f"multi-agent env {rate:.0%}": agents}
     times: dict[str, list[float]] = {name: [] for name in loops}
     for repeat in range(args.repeats):
         for name, loop in loops.items():
@@ -240,6 +292,12 @@ def main(args: Config) -> None:
         print(f"env.rollout traci median: {traci:.3f} s (traci/libsumo = {traci / median['env libsumo']:.2f})")
     print(f"traffic per decision: {traffic_bytes(args) / 1024:.1f} KiB at max_vehicles={args.max_vehicles}")
     print(f"peak RSS of this process: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
+    for rate in args.multi_agent_rates:
+        fleet, agents = median[f"fleet env {rate:.0%}"], median[f"multi-agent env {rate:.0%}"]
+        print(
+            f"multi-agent env / fleet env at {rate:.0%} penetration ({args.max_agents} slots, {DEFAULT_BACKEND}): "
+            f"{agents:.3f} / {fleet:.3f} s = {agents / fleet:.2f} (target <= 1.3)"
+        )
     if not native:
         print("the native backend is not built: the ratio is the libsumo env's (env/bare)")
     print(f"ratio={median['env native' if native else 'env libsumo'] / bare:.3f}")

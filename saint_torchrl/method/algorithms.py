@@ -1,8 +1,9 @@
 """The training algorithms by name: each one's agent builder and settings, torch-free.
 
 A trained run's config says which algorithm trained it (``"algorithm"``: ``"dqn"``,
-``"ppo"``, ``"ppo_lagrangian"``, or ``"ippo"`` / ``"mappo"`` on the multi-agent env); :func:`agent_builder` is the one place that turns the name into the function
-that rebuilds its agents (:func:`~saint_torchrl.method.checkpoints.load_agents` calls it).
+``"ppo"``, ``"ppo_lagrangian"``, or ``"ippo"`` / ``"mappo"`` on the multi-agent env);
+:func:`agent_builder` is the one place that turns the name into the function that rebuilds
+its agents (:func:`~saint_torchrl.method.checkpoints.load_agents` calls it).
 The builders are named here as ``"module:function"`` strings (as Gymnasium's entry points)
 and imported on first use: ``ppo`` builds on ``training``, so ``training`` importing
 ``ppo`` would make a circle, and this module imports neither (the import contract in

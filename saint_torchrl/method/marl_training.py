@@ -23,6 +23,7 @@ evaluates beside the other methods with ``recipes/evaluate.py --agent NAME=PATH`
 from __future__ import annotations
 
 import functools
+from typing import cast
 
 import torch
 from tensordict import TensorDictBase
@@ -32,7 +33,7 @@ from saint_torchrl.environment.multi_agent import AGENTS, MultiAgentHighwayEnv
 from saint_torchrl.environment.traffic import TrafficSummary
 from saint_torchrl.method.agent_rewards import AgentACCReward, AgentZhuReward
 from saint_torchrl.method.cost import CostSettings, EpisodeCost, SafetyCost
-from saint_torchrl.method.marl_ppo import make_marl_agents, marl_ppo_update
+from saint_torchrl.method.marl_ppo import MARLLearner, make_marl_agents, marl_ppo_update
 from saint_torchrl.method.marl_settings import MARL_METHODS, MARLPPOConfig
 from saint_torchrl.method.ppo import gradient_steps
 from saint_torchrl.method.runs import ProgressFactory, TrainingRun
@@ -123,7 +124,8 @@ class EpisodeTally:
         refused = rows.get(("next", "unslotted_total")).reshape(rows.shape)
         workers, slots = acting.shape[0], acting.shape[-1]
         if self.returns is None or self.seen is None or self.seen.shape != (workers, slots):
-            self.returns, self.seen = torch.zeros(workers, dtype=torch.float64), torch.zeros(workers, slots, dtype=bool)
+            self.returns = torch.zeros(workers, dtype=torch.float64)
+            self.seen = torch.zeros(workers, slots, dtype=torch.bool)
         per_decision = reward.sum(-1)  # [W, T]
         returns, refusals = [], []
         for w in range(workers):
@@ -173,8 +175,10 @@ def train_marl_ppo(cfg: MARLPPOConfig, progress: ProgressFactory | None = None) 
         **cfg.simulation_kwargs(),
     )
     run = TrainingRun(cfg, progress, make_env=make_env)  # seeds torch, checks the env, makes the run folder
-    agents = make_marl_agents(cfg.algorithm, cfg.method, cfg.agent, max_agents=cfg.max_agents, fused_adam=cfg.fused_adam)
-    learner = agents[AGENTS]
+    agents = make_marl_agents(
+        cfg.algorithm, cfg.method, cfg.agent, max_agents=cfg.max_agents, fused_adam=cfg.fused_adam
+    )
+    learner = cast(MARLLearner, agents[AGENTS])  # the run's one learner, the slots' shared policy
     tally = EpisodeTally()
     state = run.resume()
     if state is not None:

@@ -1,4 +1,4 @@
-"""IPPO / MAPPO runs: logged, killed and resumed bit for bit, and evaluated by ``evaluate.py --agent`` beside the others."""
+"""IPPO / MAPPO runs: logged, killed and resumed bit for bit, evaluated by ``evaluate.py --agent`` beside the others."""
 
 from __future__ import annotations
 

@@ -294,9 +294,12 @@ def main(args: Config) -> None:
     print(f"peak RSS of this process: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
     for rate in args.multi_agent_rates:
         fleet, agents = median[f"fleet env {rate:.0%}"], median[f"multi-agent env {rate:.0%}"]
+        # each repeat's pair ran back to back: their ratios see the same load, where the medians may not
+        pairs = zip(times[f"multi-agent env {rate:.0%}"], times[f"fleet env {rate:.0%}"])
         print(
             f"multi-agent env / fleet env at {rate:.0%} penetration ({args.max_agents} slots, {DEFAULT_BACKEND}): "
-            f"{agents:.3f} / {fleet:.3f} s = {agents / fleet:.2f} (target <= 1.3)"
+            f"{agents:.3f} / {fleet:.3f} s = {agents / fleet:.2f} (target <= 1.3); per repeat "
+            + ", ".join(f"{a / f:.2f}" for a, f in pairs)
         )
     if not native:
         print("the native backend is not built: the ratio is the libsumo env's (env/bare)")

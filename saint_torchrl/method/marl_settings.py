@@ -24,6 +24,9 @@ import dataclasses
 from pathlib import Path
 
 from saint_torchrl.environment.agent_slots import DEFAULT_MAX_AGENTS
+
+# the dataclass's __init__ reads its inherited fields' annotations (RunConfig's cost) in this module's names
+from saint_torchrl.method.cost_settings import CostSettings  # noqa: F401
 from saint_torchrl.method.settings import PPOSettings, RunConfig
 
 __all__ = ["MARL_ALGORITHMS", "MARL_METHODS", "MARLPPOConfig"]

@@ -369,6 +369,7 @@ class SumoHighwayEnv(EnvBase):
             max_decel=driver.decel,
             near_collision_gap=near_collision_gap,
             thresholds=safety_thresholds,
+            native=self._sim.backend == "native",  # the native backend measures in C++ too
         )
         self._record = IntervalRecord(self.steps_per_decision, self.max_vehicles)
         self._own_work_dir = work_dir is None

@@ -51,6 +51,7 @@ from saint_torchrl.environment import measures
 from saint_torchrl.environment.actions import MAX_GAP, MAX_TTC_THRESHOLD
 from saint_torchrl.environment.safety import SafetyThresholds
 from saint_torchrl.environment.sumo import IntervalRecord
+from saint_torchrl.environment.sumo.native_measures import NativeMeasures
 from saint_torchrl.environment.surrogates import SURROGATE_STEP_KEYS, SurrogateMeter, padded
 
 __all__ = [
@@ -178,6 +179,19 @@ STEP_FLOAT_KEYS = _schema_keys("step", torch.float32)
 STEP_FLAG_KEYS = _schema_keys("step", torch.bool)
 DECISION_FLOAT_KEYS = _schema_keys("decision", torch.float32)
 DECISION_COUNT_KEYS = _schema_keys("decision", torch.int64)
+SLOT_FLOAT_KEYS = _schema_keys("slot", torch.float32)
+SLOT_FLAG_KEYS = _schema_keys("slot", torch.bool)
+(SLOT_SERIAL_KEY,) = _schema_keys("slot", torch.int64)
+# what the native measures write, block by block (their C++ checks it): features 0-10, the measured ones
+NATIVE_ROWS = (
+    STEP_FLOAT_KEYS,
+    STEP_FLAG_KEYS,
+    SLOT_FLOAT_KEYS,
+    SLOT_FLAG_KEYS,
+    DECISION_FLOAT_KEYS,
+    DECISION_COUNT_KEYS,
+    TTC_FEATURE,
+)
 
 
 def _in_order(values: dict, keys: tuple[str, ...], what: str) -> list:
@@ -256,6 +270,8 @@ class TrafficMeter:
         max_decel: m/s^2, normalises feature 1.
         near_collision_gap: m.
         thresholds: what the surrogate safety measures count against (TET's TTC, DRAC, PET, ...).
+        native: measure in C++ (the native extension's, ``environment/sumo/native_measures.py``):
+            the native backend's path, the same values bit for bit; else numpy.
     """
 
     decision_interval: float
@@ -268,15 +284,46 @@ class TrafficMeter:
     max_decel: float = 4.5
     near_collision_gap: float = measures.NEAR_COLLISION_GAP
     thresholds: SafetyThresholds = dataclasses.field(default_factory=SafetyThresholds)
+    native: bool = False
 
     def __post_init__(self):
         self._last_accel: np.ndarray | None = None  # [S] the previous interval's end accelerations
         self._last_serial: np.ndarray | None = None  # [S] and whose they were
         self._surrogates = SurrogateMeter(self.decision_interval, self.thresholds)
+        self._native = NativeMeasures(self._native_settings(), NATIVE_ROWS) if self.native else None
+
+    def _native_settings(self) -> dict[str, float]:
+        thresholds = self.thresholds
+        return dict(
+            decision_interval=self.decision_interval,
+            near_collision_gap=self.near_collision_gap,
+            reaction_time=thresholds.reaction_time,
+            ttc_exposure=thresholds.ttc_exposure,
+            drac=thresholds.drac,
+            mdrac=thresholds.mdrac,
+            hard_braking=thresholds.hard_braking,
+            pet=thresholds.pet,
+            segment_length=self.segment_length,
+            congested_speed=self.congested_speed,
+            speed_limit=self.speed_limit,
+            mainline_km=self.lane_km[0],
+            non_mainline_km=self.lane_km[1],
+            ramp_length=self.ramp_length,
+            max_accel=self.max_accel,
+            max_decel=self.max_decel,
+            delay_speed_floor=measures.DELAY_SPEED_FLOOR,
+            jam_density=JAM_DENSITY,
+            headway_cap=HEADWAY_CAP,
+            length_scale=LENGTH_SCALE,
+            ramp_scale=RAMP_SCALE,
+            gap_cap=GAP_CAP,
+        )
 
     def reset(self) -> None:
         self._last_accel = self._last_serial = None
         self._surrogates.reset()
+        if self._native is not None:
+            self._native.reset()
 
     def empty(self, steps: int, slots: int) -> TensorDict:
         """The ``traffic`` of a reset: no vehicle measured yet."""
@@ -294,12 +341,48 @@ class TrafficMeter:
     def measure(self, record: IntervalRecord, ttc_threshold: float, gap: float) -> tuple[TensorDict, torch.Tensor]:
         """(traffic, observation) for one interval; the record may be reused afterwards.
 
-        Computed with numpy on the slots in use only (``record.used``, the first
-        columns): on arrays of a few hundred elements numpy's per-call cost is a
-        fraction of torch's, and the env makes about a hundred such calls a decision.
-        The per-step keys are then written into one padded block per dtype (one
-        allocation each) and handed to torch without copying.
+        Written into one fresh block per shape and dtype (a few allocations), handed to torch
+        without copying: by the native extension's C++ where ``native`` (the same values, bit
+        for bit), else by :meth:`_measure_python`.
         """
+        steps, slots = record.speed.shape
+        blocks = (
+            np.empty((len(STEP_FLOAT_KEYS), steps, slots), np.float32),
+            np.empty((len(STEP_FLAG_KEYS), steps, slots), bool),
+            np.empty((len(SLOT_FLOAT_KEYS), slots), np.float32),
+            np.empty((len(SLOT_FLAG_KEYS), slots), bool),
+            np.empty(slots, np.int64),
+            np.empty(len(DECISION_FLOAT_KEYS), np.float32),
+            np.empty(len(DECISION_COUNT_KEYS), np.int64),
+            np.empty(OBSERVATION_SIZE, np.float32),
+        )
+        if self._native is not None:
+            self._native.measure(record, blocks)
+        else:
+            self._measure_python(record, blocks)
+        floats, flags, slot_floats, slot_flags, vehicle, decision_floats, counts, observation = blocks
+        # the actions' features, in Python on both paths (their arithmetic is the caller's types')
+        observation[TTC_FEATURE] = ttc_threshold / TTC_CAP
+        observation[FEATURES.index("gap")] = gap / GAP_CAP
+        by_key = {
+            **dict(zip(STEP_FLOAT_KEYS, torch.from_numpy(floats).unbind(0))),
+            **dict(zip(STEP_FLAG_KEYS, torch.from_numpy(flags).unbind(0))),
+            **dict(zip(SLOT_FLOAT_KEYS, torch.from_numpy(slot_floats).unbind(0))),
+            **dict(zip(SLOT_FLAG_KEYS, torch.from_numpy(slot_flags).unbind(0))),
+            SLOT_SERIAL_KEY: torch.from_numpy(vehicle),
+            # one array per dtype, rows in schema order, each row a [1] view
+            **dict(zip(DECISION_FLOAT_KEYS, torch.from_numpy(decision_floats.reshape(-1, 1)).unbind(0))),
+            **dict(zip(DECISION_COUNT_KEYS, torch.from_numpy(counts.reshape(-1, 1)).unbind(0))),
+        }
+        traffic = TensorDict({key: by_key[key] for key in TRAFFIC_SCHEMA}, batch_size=[])
+        return traffic, torch.from_numpy(observation)
+
+    def _measure_python(self, record: IntervalRecord, blocks: tuple[np.ndarray, ...]) -> None:
+        """:meth:`measure`'s blocks with numpy, on the slots in use only (``record.used``, the first columns).
+
+        The specification of the native path (``environment/sumo/_native/measures.cpp``).
+        """
+        floats, flags, slot_floats, slot_flags, vehicle, decision_floats, counts, observation = blocks
         steps, slots = record.speed.shape
         n = max(record.used, 1)
         role = record.role[:, :n]
@@ -335,18 +418,18 @@ class TrafficMeter:
             **{key: safety[key] for key in SURROGATE_STEP_KEYS},
         )
         step_flags = dict(near_collision=near, valid=valid, mainline=mainline)
-        floats = np.empty((len(STEP_FLOAT_KEYS), steps, slots), np.float32)
-        flags = np.zeros((len(STEP_FLAG_KEYS), steps, slots), bool)
-        per_step = {}
         for i, (key, values) in enumerate(zip(STEP_FLOAT_KEYS, _in_order(step_floats, STEP_FLOAT_KEYS, "step floats"))):
             floats[i, :, n:] = TRAFFIC_SCHEMA[key][2]
             floats[i, :, :n] = values
-            per_step[key] = torch.from_numpy(floats[i])
-        for i, (key, values) in enumerate(zip(STEP_FLAG_KEYS, _in_order(step_flags, STEP_FLAG_KEYS, "step flags"))):
+        for i, values in enumerate(_in_order(step_flags, STEP_FLAG_KEYS, "step flags")):
+            flags[i, :, n:] = False
             flags[i, :, :n] = values
-            per_step[key] = torch.from_numpy(flags[i])
+        per_slot_floats = dict(jerk=jerk, **{key: padded(safety[key], slots) for key in ("tet", "tit")})
+        slot_floats[:] = _in_order(per_slot_floats, SLOT_FLOAT_KEYS, "slot floats")
+        slot_flags[:] = _in_order(dict(equipped=record.equipped, jerk_valid=jerk_valid), SLOT_FLAG_KEYS, "slot flags")
+        vehicle[:] = serial
         mainline_speed = measures.masked_mean(speed, mainline) if mainline.any() else np.float32(self.speed_limit)
-        decision_floats = dict(
+        per_decision_floats = dict(
             mean_speed=measures.masked_mean(speed, valid),
             mean_abs_accel=measures.masked_mean(np.abs(accel), valid),
             mean_abs_jerk=measures.masked_mean(np.abs(jerk), jerk_valid),
@@ -359,7 +442,7 @@ class TrafficMeter:
             tet_total=safety["tet"].sum(),
             tit_total=safety["tit"].sum(),
         )
-        decision_counts = dict(
+        per_decision_counts = dict(
             near_collisions=np.count_nonzero(near),
             collisions=record.collisions.sum(),
             equipped_collisions=record.equipped_collisions,
@@ -367,32 +450,14 @@ class TrafficMeter:
             arrivals=record.arrivals.sum(),
             **{key: safety[key] for key in ("drac_exceedances", "mdrac_exceedances", "hard_brakings", "pet_conflicts")},
         )
-        # one array per dtype, rows in schema order, each row a [1] view
-        floats_1 = torch.from_numpy(
-            np.array(_in_order(decision_floats, DECISION_FLOAT_KEYS, "decision floats"), np.float32).reshape(-1, 1)
+        decision_floats[:] = np.array(
+            _in_order(per_decision_floats, DECISION_FLOAT_KEYS, "decision floats"), np.float32
         )
-        counts_1 = torch.from_numpy(
-            np.array(_in_order(decision_counts, DECISION_COUNT_KEYS, "decision counts"), np.int64).reshape(-1, 1)
-        )
-        per_slot = {
-            "equipped": torch.from_numpy(record.equipped.copy()),
-            "vehicle": torch.from_numpy(serial),
-            "jerk": torch.from_numpy(jerk),
-            "jerk_valid": torch.from_numpy(jerk_valid),
-            **{key: torch.from_numpy(padded(safety[key], slots)) for key in ("tet", "tit")},
-        }
-        per_decision = {
-            **dict(zip(DECISION_FLOAT_KEYS, floats_1.unbind(0))),
-            **dict(zip(DECISION_COUNT_KEYS, counts_1.unbind(0))),
-        }
-        by_key = {**per_step, **per_slot, **per_decision}
-        traffic = TensorDict({key: by_key[key] for key in TRAFFIC_SCHEMA}, batch_size=[])
-        observation = self._features(
-            record, valid, mainline, speed, accel, gap_m, safety["time_headway"], ttc_threshold, gap
-        )
-        return traffic, observation
+        counts[:] = np.array(_in_order(per_decision_counts, DECISION_COUNT_KEYS, "decision counts"), np.int64)
+        observation[:] = self._features(record, valid, mainline, speed, accel, gap_m, safety["time_headway"])
 
-    def _features(self, record, valid, mainline, speed, accel, gap_m, headway, ttc_threshold, gap) -> torch.Tensor:
+    def _features(self, record, valid, mainline, speed, accel, gap_m, headway) -> np.ndarray:
+        """Features 0-10 (11 and 12, the actions', are :meth:`measure`'s: NaN here)."""
         end_valid, end_mainline = valid[-1], mainline[-1]
         end_non_mainline = end_valid & ~end_mainline
         has_headway = valid & np.isfinite(headway)
@@ -417,10 +482,10 @@ class TrafficMeter:
             ),
             non_mainline_speed=measures.masked_mean(speed[-1], end_non_mainline) / self.speed_limit,
             ramp_length=self.ramp_length / RAMP_SCALE,
-            ttc_threshold=ttc_threshold / TTC_CAP,
-            gap=gap / GAP_CAP,
+            ttc_threshold=np.nan,
+            gap=np.nan,
         )
-        return torch.from_numpy(np.array(_in_order(features, FEATURES, "observation features"), np.float32))
+        return np.array(_in_order(features, FEATURES, "observation features"), np.float32)
 
     def initial_observation(self, ttc_threshold: float, gap: float) -> torch.Tensor:
         """The observation of an empty road (reset)."""

@@ -504,6 +504,8 @@ private:
 
 }  // namespace
 
+void bind_measures(nb::module_& m);  // measures.cpp: the per-sub-step work of TrafficMeter.measure
+
 static volatile double raw_sink = 0.0;  // where raw_episode's reads end up, so none is optimised away
 
 // The bare loops of benchmarks/env_overhead.py, as SumoSimulation.raw_episode in Python: the
@@ -624,6 +626,7 @@ NB_MODULE(_sumocpp, m) {
         }
         return out;
     });
+    bind_measures(m);
     m.def("_py_hypot", &py_hypot, nb::arg("x"), nb::arg("y"));  // for the test that it is math.hypot
     m.def("raw_episode", &raw_episode, nb::arg("command"), nb::arg("gaps"), nb::arg("steps_per_decision"),
           nb::arg("initial_gap"), nb::arg("equipped_types"), nb::arg("reads"), nb::arg("leader_lookahead"));

@@ -160,12 +160,17 @@ def torchrl_rollout(args: Config, actions: tuple[torch.Tensor, torch.Tensor]) ->
         env.close()
 
 
-def measures_alone(args: Config, actions: tuple[torch.Tensor, torch.Tensor]) -> float:
-    """``TrafficMeter.measure`` once per decision on the record of the episode's 60th decision."""
+def measures_alone(args: Config, actions: tuple[torch.Tensor, torch.Tensor], native: bool) -> float:
+    """``TrafficMeter.measure`` once per decision on the record of the episode's 60th decision.
+
+    ``native``: the env's own meter (C++ on the native backend); else the same meter on numpy.
+    """
     env = make_env(args, DEFAULT_BACKEND)
     try:
         env.rollout(min(60, len(actions[0])), policy=Replay(*actions))
-        meter, record = env._meter, env._record  # the env's own meter, on a record with traffic in it
+        # the env's own meter (or its numpy twin), on a record with traffic in it
+        meter = env._meter if native else dataclasses.replace(env._meter, native=False)
+        record = env._record
         start = time.perf_counter()
         for gap in actions[0]:
             meter.measure(record, 4.0, gap_of_action(int(gap)))
@@ -209,8 +214,10 @@ def main(args: Config) -> None:
         }
     loops |= {
         "TorchRL rollout (canned)": lambda: torchrl_rollout(args, actions),
-        "measures": lambda: measures_alone(args, actions),
+        "measures": lambda: measures_alone(args, actions, native=True),
     }
+    if native:  # the same measures on numpy, as the libsumo backend takes them
+        loops["measures (numpy)"] = lambda: measures_alone(args, actions, native=False)
     times: dict[str, list[float]] = {name: [] for name in loops}
     for repeat in range(args.repeats):
         for name, loop in loops.items():

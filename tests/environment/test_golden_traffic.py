@@ -25,6 +25,7 @@ import torch
 from saint_torchrl import SumoHighwayEnv
 from saint_torchrl.environment.actions import GAP_ACTIONS, TTC_ACTIONS
 from saint_torchrl.environment.sumo import native as native_module
+from saint_torchrl.environment.traffic import TRAFFIC_SCHEMA
 from saint_torchrl.reproduction.evaluation import play_episode
 
 GOLDEN = Path(__file__).with_name("golden_traffic.json")
@@ -73,19 +74,18 @@ def digest(tensor: torch.Tensor) -> str:
     return hashlib.sha256(tensor.contiguous().numpy().tobytes()).hexdigest()[:16]
 
 
-def episode_digests(scenario: str, backend: str) -> dict[str, str]:
-    """Per state key, the digest of its values stacked over every decision of the episode."""
-    stacks: dict[str, list[torch.Tensor]] = {key: [] for key in STATE_KEYS}
+def episode_digests(scenario: str, backend: str, keys: tuple[str, ...] = STATE_KEYS) -> dict[str, str]:
+    """Per key of ``traffic`` (or ``"observation"``): its values over every decision of the episode, digested."""
+    stacks: dict[str, list[torch.Tensor]] = {key: [] for key in (*keys, "vehicles", "arrivals")}
     with SumoHighwayEnv(
         scenario, backend=backend, seed=SEED, episode_length=EPISODE_LENGTH, **EPISODES[scenario]
     ) as env:
         for td, _ in play_episode(env, CyclingActions()):
-            traffic = td["next", "traffic"]
-            for key in STATE_KEYS:
-                stacks[key].append(traffic[key])
+            for key in stacks:
+                stacks[key].append(td["next", key] if key == "observation" else td["next", "traffic", key])
     assert int(torch.stack(stacks["vehicles"]).max()) > 10, "an empty road pins nothing"
     assert int(torch.stack(stacks["arrivals"]).sum()) > 0, "no vehicle arrived: the exits are not pinned"
-    return {key: digest(torch.stack(values)) for key, values in stacks.items()}
+    return {key: digest(torch.stack(stacks[key])) for key in keys}
 
 
 def digest_id(digests: dict) -> str:
@@ -125,6 +125,16 @@ def test_both_backends_pin_the_same_traffic():
     episodes = load_golden()["episodes"]
     for scenario in EPISODES:
         assert episodes[f"{scenario}/libsumo"] == episodes[f"{scenario}/native"], scenario
+
+
+@pytest.mark.skipif(not native_module.native_built(), reason="the native SUMO backend is not built")
+@pytest.mark.parametrize("scenario", sorted(EPISODES))
+def test_both_backends_measure_the_pinned_traffic_alike(scenario):
+    """What the package derives from the traffic (TTC, DRAC, PET, TET, the counts, the features: numpy on
+    libsumo, C++ on native) is the same bytes on both backends; not pinned, so a new measure moves no digest."""
+    derived = (*(key for key in TRAFFIC_SCHEMA if key not in STATE_KEYS), "observation")
+    native, python = (episode_digests(scenario, backend, derived) for backend in ("native", "libsumo"))
+    assert native == python, [key for key in derived if native[key] != python[key]]
 
 
 def test_the_digests_in_force_are_in_the_changelog():

@@ -38,7 +38,10 @@ def rollout(backend: str, scenario, **settings):
 
 
 def assert_identical(actual, expected, what: str) -> None:
+    """The same values (assert_close's message where not), then the same bits: the sign of a zero, NaN's payload."""
     torch.testing.assert_close(actual, expected, rtol=0, atol=0, equal_nan=True, msg=lambda m: f"{what}: {m}")
+    same_bits = actual.contiguous().numpy().tobytes() == expected.contiguous().numpy().tobytes()
+    assert same_bits, f"{what}: equal values in different bits"
 
 
 @pytest.fixture(scope="module")

@@ -107,7 +107,7 @@ def crafted(rng: np.random.Generator, steps: int, slots: int, used: int, serial:
 def test_native_measures_equal_numpys_on_crafted_intervals(steps, slots, used):
     """Random intervals one after another (serials kept, replaced or freed), sums long and short."""
     rng = np.random.default_rng(steps * 1000 + used)
-    settings = dict(
+    python = TrafficMeter(
         decision_interval=1.3,
         segment_length=1234.5,
         congested_speed=7.3,
@@ -119,7 +119,7 @@ def test_native_measures_equal_numpys_on_crafted_intervals(steps, slots, used):
         near_collision_gap=2.7,
         thresholds=SafetyThresholds(ttc_exposure=3.3, drac=2.1, mdrac=2.3, reaction_time=0.7, pet=4.4),
     )
-    native, python = TrafficMeter(**settings, native=True), TrafficMeter(**settings)
+    native = dataclasses.replace(python, native=True)
     serial = np.full(slots, -1, np.int64)
     serial[:used] = np.arange(used)
     for interval in range(6):

@@ -57,10 +57,8 @@ class NativeMeasures:
                 "the compiled module is stale, rebuild it with `pip install -e .`"
             )
         if sorted(settings) != sorted(module.MEASURE_SETTINGS):
-            raise ValueError(
-                f"settings must name exactly {sorted(module.MEASURE_SETTINGS)}, got {sorted(settings)}"
-            )
-        self._features = int(built[-1])  # the observation's features it writes, from the first
+            raise ValueError(f"settings must name exactly {sorted(module.MEASURE_SETTINGS)}, got {sorted(settings)}")
+        self._features = int(built[-1])  # how many of the observation's first features it writes
         self._meter = module.Meter({name: float(value) for name, value in settings.items()})
 
     def reset(self) -> None:

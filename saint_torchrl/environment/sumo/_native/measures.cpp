@@ -204,18 +204,15 @@ private:
         }
         if (n == 1) tit_column_.clear();
         near_ = drac_over_ = mdrac_over_ = hard_ = pet_conflicts_ = 0;
+        // the schema's fills beyond the slots in use, row by row (contiguous runs: the bulk of the bytes)
+        const float fills[] = {INF, 0.0f, 0.0f, INF, 0.0f, 0.0f, 0.0f, INF, INF};  // StepFloat's order
         for (size_t k = 0; k < K; ++k) {
-            for (size_t j = 0; j < S; ++j) {
+            for (size_t r = 0; r < STEP_FLOATS.size(); ++r) std::fill_n(F + r * plane + k * S + n, S - n, fills[r]);
+            for (size_t r = 0; r < STEP_FLAGS.size(); ++r) std::fill_n(B + r * plane + k * S + n, S - n, false);
+        }
+        for (size_t k = 0; k < K; ++k) {
+            for (size_t j = 0; j < n; ++j) {
                 const size_t i = k * S + j;
-                if (j >= n) {  // the schema's fills beyond the slots in use
-                    F[TTC * plane + i] = INF;
-                    F[SPEED * plane + i] = F[ACCEL * plane + i] = 0.0f;
-                    F[GAP * plane + i] = INF;
-                    F[LEADER_SPEED * plane + i] = F[DRAC * plane + i] = F[MDRAC * plane + i] = 0.0f;
-                    F[HEADWAY * plane + i] = F[PET * plane + i] = INF;
-                    B[NEAR * plane + i] = B[VALID * plane + i] = B[MAINLINE * plane + i] = false;
-                    continue;
-                }
                 const bool valid = ro_in[i] >= 0, mainline = ro_in[i] == 0;
                 const float sp = valid ? sp_in[i] : 0.0f;
                 const float ac = valid ? ac_in[i] : 0.0f;

@@ -13,7 +13,9 @@ random sequence drawn up front, so no loop pays for drawing it):
 * **native interval loop**: ``NativeSimulation.start``, ``set_equipped_gap`` and
   ``run_interval`` into an ``IntervalRecord``, without the env's measures or TorchRL;
 * **env**: ``env.rollout`` of ``SumoHighwayEnv`` replaying the same actions, on the
-  native backend and on libsumo (and over TraCI: ``--traci-repeats``);
+  native backend and on libsumo (and over TraCI: ``--traci-repeats``); and on the native
+  backend with the measures on numpy instead of C++ (**env native, numpy measures**, the
+  native env before its measures moved to C++);
 * the env's two costs on top of the simulation, each alone: **TorchRL rollout (canned)**,
   ``env.rollout`` of the same actions whose ``_step`` hands back one ready next tensordict
   (a real decision's, copied) without simulating or measuring: what TorchRL's ``step``,
@@ -92,8 +94,13 @@ def make_env(args: Config, backend: str) -> SumoHighwayEnv:
     return SumoHighwayEnv(**make_env_kwargs(args, backend))
 
 
-def env_episode(args: Config, actions: tuple[torch.Tensor, torch.Tensor], backend: str) -> float:
+def env_episode(
+    args: Config, actions: tuple[torch.Tensor, torch.Tensor], backend: str, numpy_measures: bool = False
+) -> float:
+    """``env.rollout`` of the episode; ``numpy_measures``: the native backend with the meter on numpy (as before)."""
     env = make_env(args, backend)
+    if numpy_measures:
+        env._meter = dataclasses.replace(env._meter, native=False)
     try:
         policy = Replay(*actions)
         start = time.perf_counter()
@@ -211,6 +218,7 @@ def main(args: Config) -> None:
             "reads (C++)": lambda: raw_episode(args, actions, "native", reads=True),
             "native interval loop": lambda: native_loop(args, actions),
             "env native": lambda: env_episode(args, actions, "native"),
+            "env native, numpy measures": lambda: env_episode(args, actions, "native", numpy_measures=True),
         }
     loops |= {
         "TorchRL rollout (canned)": lambda: torchrl_rollout(args, actions),

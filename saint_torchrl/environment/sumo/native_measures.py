@@ -17,7 +17,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from saint_torchrl.environment.sumo.common import IntervalRecord
-from saint_torchrl.environment.sumo.native import native_extension
+from saint_torchrl.environment.sumo.native import BUILD_HINT, native_extension
 
 __all__ = ["NativeMeasures"]
 
@@ -34,8 +34,8 @@ class NativeMeasures:
             counts, then the number of features written. They must be the compiled module's.
 
     Raises:
-        ValueError: the native module is not built, or was built with other rows or settings
-            (a stale build: rebuild with ``pip install -e .``).
+        ValueError: the native module is not built, or is a stale build (without the native
+            measures, or with other rows or settings): rebuild with ``pip install -e .``.
 
     Examples:
         >>> from saint_torchrl.environment.sumo import native_built
@@ -48,7 +48,9 @@ class NativeMeasures:
 
     def __init__(self, settings: Mapping[str, float], rows: Sequence):
         module = native_extension()
-        built = module.MEASURE_ROWS
+        built = getattr(module, "MEASURE_ROWS", None)
+        if built is None:
+            raise ValueError(f"the compiled native module predates the native measures; {BUILD_HINT}")
         built_rows = (*(tuple(names) for names in built[:-1]), int(built[-1]))
         expected = (*(tuple(names) for names in rows[:-1]), int(rows[-1]))
         if built_rows != expected:

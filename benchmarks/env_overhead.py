@@ -13,7 +13,9 @@ random sequence drawn up front, so no loop pays for drawing it):
 * **native interval loop**: ``NativeSimulation.start``, ``set_equipped_gap`` and
   ``run_interval`` into an ``IntervalRecord``, without the env's measures or TorchRL;
 * **env**: ``env.rollout`` of ``SumoHighwayEnv`` replaying the same actions, on the
-  native backend and on libsumo (and over TraCI: ``--traci-repeats``);
+  native backend and on libsumo (and over TraCI: ``--traci-repeats``); and on the native
+  backend with the measures on numpy instead of C++ (**env native, numpy measures**, the
+  native env before its measures moved to C++);
 * the env's two costs on top of the simulation, each alone: **TorchRL rollout (canned)**,
   ``env.rollout`` of the same actions whose ``_step`` hands back one ready next tensordict
   (a real decision's, copied) without simulating or measuring: what TorchRL's ``step``,
@@ -102,8 +104,13 @@ def make_env(args: Config, backend: str) -> SumoHighwayEnv:
     return SumoHighwayEnv(**make_env_kwargs(args, backend))
 
 
-def env_episode(args: Config, actions: tuple[torch.Tensor, torch.Tensor], backend: str) -> float:
+def env_episode(
+    args: Config, actions: tuple[torch.Tensor, torch.Tensor], backend: str, numpy_measures: bool = False
+) -> float:
+    """``env.rollout`` of the episode; ``numpy_measures``: the native backend with the meter on numpy (as before)."""
     env = make_env(args, backend)
+    if numpy_measures:
+        env._meter = dataclasses.replace(env._meter, native=False)
     try:
         policy = Replay(*actions)
         start = time.perf_counter()
@@ -208,12 +215,17 @@ def torchrl_rollout(args: Config, actions: tuple[torch.Tensor, torch.Tensor]) ->
         env.close()
 
 
-def measures_alone(args: Config, actions: tuple[torch.Tensor, torch.Tensor]) -> float:
-    """``TrafficMeter.measure`` once per decision on the record of the episode's 60th decision."""
+def measures_alone(args: Config, actions: tuple[torch.Tensor, torch.Tensor], native: bool) -> float:
+    """``TrafficMeter.measure`` once per decision on the record of the episode's 60th decision.
+
+    ``native``: the env's own meter (C++ on the native backend); else the same meter on numpy.
+    """
     env = make_env(args, DEFAULT_BACKEND)
     try:
         env.rollout(min(60, len(actions[0])), policy=Replay(*actions))
-        meter, record = env._meter, env._record  # the env's own meter, on a record with traffic in it
+        # the env's own meter (or its numpy twin), on a record with traffic in it
+        meter = env._meter if native else dataclasses.replace(env._meter, native=False)
+        record = env._record
         start = time.perf_counter()
         for gap in actions[0]:
             meter.measure(record, 4.0, gap_of_action(int(gap)))
@@ -254,11 +266,14 @@ def main(args: Config) -> None:
             "reads (C++)": lambda: raw_episode(args, actions, "native", reads=True),
             "native interval loop": lambda: native_loop(args, actions),
             "env native": lambda: env_episode(args, actions, "native"),
+            "env native, numpy measures": lambda: env_episode(args, actions, "native", numpy_measures=True),
         }
     loops |= {
         "TorchRL rollout (canned)": lambda: torchrl_rollout(args, actions),
-        "measures": lambda: measures_alone(args, actions),
+        "measures": lambda: measures_alone(args, actions, native=True),
     }
+    if native:  # the same measures on numpy, as the libsumo backend takes them
+        loops["measures (numpy)"] = lambda: measures_alone(args, actions, native=False)
     slot_gaps = torch.randint(GAP_ACTIONS, (decisions, args.max_agents), generator=generator)
     for rate in args.multi_agent_rates:
         fleet, agents = fleet_and_agents(args, rate, actions, slot_gaps)

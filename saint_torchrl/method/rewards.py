@@ -47,7 +47,14 @@ from saint_torchrl.method.settings import (  # written there, torch-free, for th
     ZHU_COLLISION_PENALTY,
     ZHU_TTC_THRESHOLD,
 )
-from saint_torchrl.method.ttc_readings import STATEFUL_READINGS, Counts, WarningState, check_reading, score
+from saint_torchrl.method.ttc_readings import (
+    STATEFUL_READINGS,
+    Counts,
+    WarningState,
+    check_reading,
+    score,
+    ttc_reward,
+)
 
 __all__ = [
     "ACCReward",
@@ -405,9 +412,7 @@ class TTCReward(RewardTransform):
         return counts
 
     def reward(self, tensordict, traffic):
-        counts = self.counts(tensordict, traffic)
-        a1, a2, a3 = self.alpha
-        return -(a1 * counts.false_positives + a2 * counts.false_negatives + a3 * traffic["collisions"])
+        return ttc_reward(self.counts(tensordict, traffic), traffic["collisions"], self.alpha)
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
         mask = None if tensordict is None else tensordict.get("_reset", None)

@@ -5,7 +5,7 @@ false positive is recorded in the event that the TTC model with a given TTC* det
 dangerous situation (TTC < TTC*) and a near-collision is not registered in simulation"
 and a false negative the other way round, but not what one *record* is. Each reading
 below is one answer; :class:`~saint_torchrl.method.rewards.TTCReward` takes its name and
-``recipes/ttc_readings.py`` scores recorded traffic with the same functions.
+``studies/ttc_readings.py`` scores recorded traffic with the same functions.
 
 Inputs are one decision interval of the env's ``traffic`` (batch dims ``...`` first):
 ``time_to_collision``, ``near_collision`` and ``valid`` of shape ``[..., K, S]`` (K
@@ -77,6 +77,7 @@ __all__ = [
     "score",
     "score_thresholds",
     "segment_decision",
+    "ttc_reward",
     "vehicle_decision",
     "warnings",
 ]
@@ -368,7 +369,7 @@ def score_thresholds(
     """One recorded episode scored at every threshold of a grid: episode totals of FP, FN and TP.
 
     With a policy that ignores TTC* the traffic does not depend on it, so one recording
-    serves the whole grid (``recipes/ttc_readings.py``, ``recipes/step_length.py``).
+    serves the whole grid (``studies/ttc_readings.py``, ``studies/step_length.py``).
 
     Args:
         ttc: [D, K, S] the safety measure over the episode's D decisions.
@@ -409,6 +410,22 @@ def score_thresholds(
         )
         totals += torch.stack([c.flatten() for c in counts])
     return Counts(*totals.unbind(0))
+
+
+def ttc_reward(counts: Counts, collisions, alpha: tuple[float, float, float]):
+    """R_TTC = -a1 FP - a2 FN - a3 AC (section 4.1) from the counts of one decision or one episode.
+
+    The formula's one home: :class:`~saint_torchrl.method.rewards.TTCReward` and the studies that
+    score a recorded episode at every TTC* (``saint_torchrl.reproduction.studies``) call it.
+    Tensors, arrays and numbers alike; ``collisions`` broadcasts against the counts.
+
+    Examples:
+        >>> import torch
+        >>> ttc_reward(Counts(torch.tensor([2]), torch.tensor([1]), torch.tensor([5])), 1, (1.0, 2.0, 10.0))
+        tensor([-14.])
+    """
+    a1, a2, a3 = alpha
+    return -(a1 * counts.false_positives + a2 * counts.false_negatives + a3 * collisions)
 
 
 def best_thresholds(rewards, thresholds) -> tuple[float, list[float]]:

@@ -1,8 +1,15 @@
-"""What the no-learning studies share: their settings' checks, their episodes in worker processes, their rows in a CSV.
+"""The studies' library: check their settings, record a fixed-policy episode, score R_TTC's readings, run a grid.
 
-``recipes/step_length.py``, ``recipes/time_gap.py`` and ``recipes/efficiency_readings.py`` each
-run a grid of fixed-policy episodes and keep one row per episode. Nothing here imports torch,
-so a recipe's ``--help`` stays instant.
+Each study under ``studies/`` (``ttc_readings.py``, ``calibrate_base.py``, ``acc_collisions.py``,
+``step_length.py``, ``time_gap.py``, ``efficiency_readings.py``, ``roundabout_base.py``) is a config,
+one episode's row, and its table and figure over these pieces: :func:`check_study` (the settings
+they share, named by each study's flags), :func:`fixed_policy` and :func:`record_episode` (one
+episode's per-decision traffic), :func:`score_ttc_readings` (R_TTC at every TTC* of the grid from
+the recorded counts, with the formula of ``method.ttc_readings.ttc_reward``),
+:func:`near_collision_onsets` (``environment.measures.onsets`` over a recording) and
+:func:`run_grid` (every episode of a grid in one process pool, the rows in one CSV, read back by
+:func:`read_rows`). Importing this module loads no torch, so a study's ``--help`` stays instant:
+the functions that simulate or score import it when called.
 """
 
 from __future__ import annotations
@@ -12,11 +19,28 @@ import math
 import multiprocessing as mp
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from saint_torchrl.environment.demand import MAX_LANE_FLOW, HumanDriver
+from saint_torchrl.method.settings import PAPER_ALPHA
 
-__all__ = ["check_study", "run_in_processes", "write_rows"]
+if TYPE_CHECKING:  # torch loads in the functions that simulate or score
+    import numpy as np
+    import torch
+
+__all__ = [
+    "RECORDED",
+    "check_study",
+    "fixed_policy",
+    "near_collision_onsets",
+    "read_rows",
+    "record_episode",
+    "run_grid",
+    "run_in_processes",
+    "score_ttc_readings",
+    "ttc_thresholds",
+    "write_rows",
+]
 
 # a study's setting -> (least, most, whether the least is allowed, unit): every value of it, or of its grid, lies there
 _RANGES = {
@@ -122,8 +146,44 @@ def _star(item: tuple[Callable[..., Any], tuple]) -> Any:
     return function(*args)
 
 
+def run_grid(
+    function: Callable[..., dict | list[dict]],
+    arguments: Sequence[tuple],
+    *,
+    workers: int,
+    path: str | Path | None = None,
+    progress: Callable[..., Iterable] | None = None,
+) -> list[dict]:
+    """A study's grid: ``function(*args)`` per episode in :func:`run_in_processes`, its rows in one CSV.
+
+    ``function`` returns one row (a dict) or a list of them (an episode scored at several
+    thresholds); the rows come back in the order of ``arguments`` and, with ``path``, go to
+    that CSV through :func:`write_rows`.
+
+    Raises:
+        ValueError: ``workers`` below 1, or an empty grid, before any process starts.
+
+    Examples:
+        >>> import operator, tempfile
+        >>> folder = tempfile.mkdtemp()
+        >>> rows = run_grid(dict, [((("a", 1),),), ((("a", 2),),)], workers=1, path=f"{folder}/rows.csv")
+        >>> rows, read_rows(f"{folder}/rows.csv") == rows
+        ([{'a': 1}, {'a': 2}], True)
+    """
+    if not arguments:
+        raise ValueError("the study's grid is empty: nothing to run")
+    results = run_in_processes(function, arguments, workers=workers, progress=progress)
+    rows = [row for result in results for row in (result if isinstance(result, list) else [result])]
+    if path is not None:
+        write_rows(path, rows)
+    return rows
+
+
 def write_rows(path: str | Path, rows: Sequence[dict]) -> Path:
-    """Writes ``rows`` (dicts with the same keys) as a CSV, creating the folder; returns the path."""
+    """Writes ``rows`` (dicts with the same keys) as a CSV, creating the folder; returns the path.
+
+    Every study's CSV goes through here (:func:`run_grid`), and :func:`read_rows` reads it back.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w", newline="") as handle:
@@ -131,3 +191,123 @@ def write_rows(path: str | Path, rows: Sequence[dict]) -> Path:
         writer.writeheader()
         writer.writerows(rows)
     return path
+
+
+def _number(text: str) -> int | float | str:
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def read_rows(path: str | Path) -> list[dict]:
+    """The rows of a CSV :func:`write_rows` wrote, with their numbers back (int where it reads as one, else float).
+
+    What a study's ``--plot-only`` redraws its table and figure from, without SUMO. Text stays
+    text (an empty cell too).
+
+    Raises:
+        FileNotFoundError: no such file, naming it.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no study results at {path}: run the study without --plot-only first")
+    with open(path, newline="") as handle:
+        return [{key: _number(value) for key, value in row.items()} for row in csv.DictReader(handle)]
+
+
+def fixed_policy(gap: float | None):
+    """Base (``None``: no equipped vehicle acts) or every equipped vehicle holding ``gap`` m: the studies' policies.
+
+    Neither reads the traffic, so their TTC* changes nothing in it: one recording serves every TTC*.
+    """
+    from saint_torchrl.reproduction.evaluation import ConstantActions, base_policy  # torch: when called
+
+    return base_policy if gap is None else ConstantActions(gap=float(gap))
+
+
+RECORDED = ("time_to_collision", "near_collision", "valid")  # what R_TTC's readings score, beside "vehicle"
+
+
+def record_episode(
+    env, policy, keys: Sequence[str] = RECORDED, *, each: Callable[[Any], None] | None = None
+) -> dict[str, torch.Tensor]:
+    """Plays one episode of ``policy`` (``evaluation.play_episode``) and keeps each decision's traffic.
+
+    Returns ``keys`` ([D, K, S]: D decisions, K sub-steps), ``"vehicle"`` ([D, S]) and
+    ``"collisions"`` ([D], new collisions per decision), cut to the slots ever used (S: the
+    last slot that held a vehicle, + 1; the rest hold the env's fills). ``each(td)`` sees every
+    decision's tensordict as it comes (a study's other measurements). The env stays open: the
+    caller closes it (and may read its simulation's statistics first).
+    """
+    import torch
+
+    from saint_torchrl.reproduction.evaluation import play_episode
+
+    kept: dict[str, list[torch.Tensor]] = {key: [] for key in (*keys, "vehicle")}
+    collisions = []
+    for td, _ in play_episode(env, policy):
+        traffic = td["next", "traffic"]
+        for key in keys:
+            kept[key].append(traffic[key].clone())
+        kept["vehicle"].append(traffic["vehicle"].clone())
+        collisions.append(int(traffic["collisions"].sum()))
+        if each is not None:
+            each(td)
+    out = {key: torch.stack(values) for key, values in kept.items()}
+    present = (out["vehicle"] >= 0) | out["valid"].any(1)  # [D, S]: a slot that held a vehicle
+    used = max(int(present.any(0).nonzero().max()) + 1 if bool(present.any()) else 0, 1)
+    out = {key: value[..., :used] for key, value in out.items()}
+    out["collisions"] = torch.tensor(collisions)
+    return out
+
+
+def ttc_thresholds() -> torch.Tensor:
+    """The action grid of TTC*, 0..10 s (``environment.actions``)."""
+    import torch
+
+    from saint_torchrl.environment.actions import TTC_ACTIONS, ttc_threshold_of_action
+
+    return ttc_threshold_of_action(torch.arange(TTC_ACTIONS))
+
+
+def score_ttc_readings(
+    recording: dict[str, torch.Tensor],
+    reading: str,
+    thresholds: torch.Tensor | None = None,
+    *,
+    decision_interval: float | None = None,
+    alpha: tuple[float, float, float] = PAPER_ALPHA,
+) -> dict[str, np.ndarray]:
+    """A recorded episode's totals of FP, FN and TP under ``reading`` at every TTC* of ``thresholds``, and R_TTC.
+
+    The counts are ``method.ttc_readings.score_thresholds``'s, the reward is
+    ``method.ttc_readings.ttc_reward`` over them and the episode's collisions (what
+    ``TTCReward`` would have summed over the episode at that TTC*). ``thresholds`` defaults to
+    :func:`ttc_thresholds`; ``decision_interval`` (s) is what the predictive reading needs.
+
+    Returns:
+        ``"fp"``, ``"fn"``, ``"tp"`` (int64) and ``"reward"`` (float64), each ``[len(thresholds)]``.
+    """
+    from saint_torchrl.method.ttc_readings import score_thresholds, ttc_reward
+
+    thresholds = ttc_thresholds() if thresholds is None else thresholds
+    ttc, near, valid, vehicle = (recording[key] for key in (*RECORDED, "vehicle"))
+    counts = score_thresholds(reading, ttc, near, valid, vehicle, thresholds, decision_interval=decision_interval)
+    totals = type(counts)(*(c.numpy() for c in counts))
+    reward = ttc_reward(totals, int(recording["collisions"].sum()), alpha).astype(float)
+    return {"fp": totals.false_positives, "fn": totals.false_negatives, "tp": totals.true_positives, "reward": reward}
+
+
+def near_collision_onsets(recording: dict[str, torch.Tensor]) -> int:
+    """Near-collision events of a recorded episode: ``environment.measures.onsets`` decision after decision.
+
+    As ``evaluation.run_episode`` counts them: a rise of a slot's flag, the first sub-step of
+    a decision compared with the slot's last sub-step of the decision before.
+    """
+    from saint_torchrl.environment import measures
+
+    flags = recording["near_collision"]
+    return sum(int(measures.onsets(flags[d], flags[d - 1][-1] if d else None).sum()) for d in range(len(flags)))

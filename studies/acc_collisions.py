@@ -3,7 +3,7 @@
 SUMO's ACC model with SUMO's own ``collisionAvoidanceOverride`` (2 m/s) lets equipped
 followers exceed the speed they can stop from, and SUMO inserts faster vehicles on top of
 equipped ones near the lane start (its insertion check trusts the ACC's secure gap, which
-is negative behind a faster vehicle). This recipe plays Base, Zhu and SAINT-ACC (the
+is negative behind a faster vehicle). This study plays Base, Zhu and SAINT-ACC (the
 committed agents of one training seed) at every penetration rate on the on-ramp, the
 off-ramp and the roundabout, with the equipped vehicle of each ACC preset
 (``saint_torchrl.environment.demand.ACC_PRESETS``: ``"sumo-default"`` before,
@@ -26,17 +26,15 @@ The agents were trained under ``"sumo-default"``. It writes ``acc_collisions.csv
 row per episode) under ``--out-dir`` and prints the markdown table
 ``docs/acc_collisions.md`` quotes.
 
-    python recipes/acc_collisions.py                                  # the committed table
-    python recipes/acc_collisions.py --scenarios onramp --penetration-rates 0.8 --seeds 1
-    python recipes/acc_collisions.py --methods random --penetration-rates 0.8 --out-dir /tmp/stress
+    python studies/acc_collisions.py                                  # the committed table
+    python studies/acc_collisions.py --scenarios onramp --penetration-rates 0.8 --seeds 1
+    python studies/acc_collisions.py --methods random --penetration-rates 0.8 --out-dir /tmp/stress
 """
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import itertools
-import multiprocessing as mp
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -48,7 +46,7 @@ from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on s
 from saint_torchrl.environment import DECISION_INTERVAL, DEFAULT_DRIVER, EPISODE_LENGTH
 from saint_torchrl.environment.demand import ACC_PREFIX, DEFAULT_ACC, LEGACY_ACC
 from saint_torchrl.method.settings import DEFAULT_TTC_READING
-from saint_torchrl.reproduction.studies import check_study  # torch-free
+from saint_torchrl.reproduction.studies import check_study, read_rows, run_grid  # torch-free
 
 METHODS = ("base", "zhu", "saint", "random")  # "random": a random gap and TTC* at every decision (a stress test)
 LABELS = {"base": "Base", "zhu": "Zhu", "saint": "SAINT-ACC", "random": "random gaps"}
@@ -62,7 +60,7 @@ class Config:
     penetration_rates: tuple[float, ...] = (0.05, 0.1, 0.2, 0.4, 0.8)  # shares of equipped vehicles (paper)
     presets: tuple[str, ...] = (LEGACY_ACC, DEFAULT_ACC)  # ACC presets compared: before, after
     gap_opening_rate: float = 1.0  # m/s: also play the default preset opening the gap this slowly (0: do not)
-    agent_seed: int = 0  # training seed of the agents (<method>-<scenario>-s<seed>-policy.pt)
+    agent_seed: int = 0  # training seed of the agents (<method>-<scenario>-s<seed>-policy.pt, or its folder form)
     checkpoint_dir: str = f"docs/results/{DEFAULT_DRIVER}-{DEFAULT_TTC_READING}"  # where the policy files are
     seeds: int = 2  # traffic seeds per condition (the same seeds under every preset)
     first_seed: int = 10_000  # traffic seed of the first episode (training used seeds from 0)
@@ -70,6 +68,7 @@ class Config:
     driver: str = DEFAULT_DRIVER  # human drivers' calibration: "paper-regime" or "v1" (docs/calibration.md)
     workers: int = 2  # processes, one SUMO each
     out_dir: str = "docs"  # where acc_collisions.csv goes
+    plot_only: bool = False  # print the table from out_dir/acc_collisions.csv again (no SUMO)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -98,7 +97,14 @@ def jobs(cfg: Config) -> list[Job]:
 
 
 def policy_file(cfg: Config, job: Job) -> Path:
-    return Path(cfg.checkpoint_dir) / f"{job.method}-{job.scenario}-s{cfg.agent_seed}-policy.pt"
+    """The agents' policy file (``<method>-<scenario>-s<seed>-policy.pt``, or its folder form), as sweeps find it.
+
+    Raises:
+        FileNotFoundError: none in ``checkpoint_dir``, saying how to train it.
+    """
+    from saint_torchrl.reproduction.plan import SweepPlan, find_checkpoint  # torch: not for --help
+
+    return find_checkpoint(SweepPlan(checkpoint_dir=cfg.checkpoint_dir), job.method, job.scenario, cfg.agent_seed)
 
 
 def gap_ramp(rate: float, interval: float):
@@ -177,10 +183,6 @@ def run(cfg: Config, job: Job) -> dict:
     }
 
 
-def _run(args) -> dict:
-    return run(*args)
-
-
 def table(rows: list[dict], cfg: Config) -> str:
     """Markdown: per scenario, method and penetration rate, per episode (seed mean) under each variant:
     real collisions with an equipped / a human collider, and near-collision events."""
@@ -228,7 +230,7 @@ def table(rows: list[dict], cfg: Config) -> str:
 
 
 def main(cfg: Config) -> None:
-    check_study(cfg)  # the settings the studies share, named by this recipe's flags, before any SUMO
+    check_study(cfg)  # the settings the studies share, named by this study's flags, before any SUMO
     from saint_torchrl.environment.demand import AccVehicle
 
     for preset in cfg.presets:
@@ -236,25 +238,19 @@ def main(cfg: Config) -> None:
     unknown = sorted(set(cfg.methods) - set(METHODS))
     if unknown:
         raise ValueError(f"methods must be among {METHODS}, got {unknown}")
-    if cfg.workers < 1:
-        raise ValueError(f"workers must be >= 1, got {cfg.workers}")
     if cfg.gap_opening_rate < 0:
         raise ValueError(f"gap_opening_rate must be >= 0 m/s, got {cfg.gap_opening_rate}")
-    todo = jobs(cfg)
-    missing = sorted({str(policy_file(cfg, job)) for job in todo if job.method in ("zhu", "saint")})
-    missing = [path for path in missing if not Path(path).is_file()]
-    if missing:
-        raise FileNotFoundError(f"no policy file {', '.join(missing)}: train it with recipes/train_seeds.py")
-    with mp.get_context("spawn").Pool(cfg.workers) as pool:
-        rows = list(tqdm(pool.imap_unordered(_run, [(cfg, job) for job in todo]), total=len(todo), desc="episodes"))
-    key = {job: i for i, job in enumerate(todo)}
-    rows.sort(key=lambda r: key[Job(r["scenario"], r["method"], r["penetration_rate"], r["acc"], r["seed"])])
     out = Path(cfg.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / "acc_collisions.csv", "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    if cfg.plot_only:
+        rows = read_rows(out / "acc_collisions.csv")
+    else:
+        todo = jobs(cfg)
+        for job in todo:
+            if job.method in ("zhu", "saint"):
+                policy_file(cfg, job)  # a missing one fails now, before any SUMO, saying how to train it
+        rows = run_grid(
+            run, [(cfg, job) for job in todo], workers=cfg.workers, path=out / "acc_collisions.csv", progress=tqdm
+        )
     print(table(rows, cfg))
     print(f"wrote {out / 'acc_collisions.csv'}")
 

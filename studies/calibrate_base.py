@@ -2,7 +2,7 @@
 
 The paper's Base (no equipped vehicle) shows near collisions that grow with the merging
 density and a breakdown of mean speed at the top densities while the lowest density
-flows freely. This recipe runs Base episodes of one driver preset
+flows freely. This study runs Base episodes of one driver preset
 (``saint_torchrl.DRIVER_PRESETS``) for several inflows and seeds, prints a table and
 the calibration criteria (pass/fail each), and writes ``calibration.png`` and
 ``calibration.csv`` (``calibration_offramp.*`` for the off-ramp) under ``--out-dir``.
@@ -13,17 +13,15 @@ real collisions are rare at the default merging inflow, and the mainline without
 merging flows. On the off-ramp the inflow swept is the exiting one and the checks are
 free flow at the lightest and a breakdown at the top exiting inflow.
 
-    python recipes/calibrate_base.py --workers 1                      # the committed figure
-    python recipes/calibrate_base.py --scenario offramp --workers 1   # the off-ramp check
-    python recipes/calibrate_base.py --driver v1 --out-dir /tmp/v1    # the first calibration
-    python recipes/calibrate_base.py --seeds 1 --episode-length 120   # a quick look
+    python studies/calibrate_base.py --workers 1                      # the committed figure
+    python studies/calibrate_base.py --scenario offramp --workers 1   # the off-ramp check
+    python studies/calibrate_base.py --driver v1 --out-dir /tmp/v1    # the first calibration
+    python studies/calibrate_base.py --seeds 1 --episode-length 120   # a quick look
 """
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import multiprocessing as mp
 from pathlib import Path
 
 import tyro
@@ -32,7 +30,7 @@ from tqdm import tqdm
 from saint_torchrl import HumanDriver, TrafficDemand
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import EPISODE_LENGTH
-from saint_torchrl.reproduction.studies import check_study  # torch-free
+from saint_torchrl.reproduction.studies import check_study, fixed_policy, read_rows, run_grid  # torch-free
 
 
 @dataclasses.dataclass
@@ -47,6 +45,7 @@ class Config:
     episode_length: float = EPISODE_LENGTH  # s (paper: 7 min)
     workers: int = 2  # processes, one SUMO each
     out_dir: str = "docs"  # where the csv and png go
+    plot_only: bool = False  # redraw the table, criteria and figure from the csv in out_dir (no SUMO)
     free_inflow: float = 200.0  # veh/h, light merging that must flow freely (offramp: lowest exiting inflow > 0)
     free_speed: float = 24.0  # m/s, the least mean speed of free flow (at free_inflow, and at 0 veh/h)
     heavy_inflow: float = 1800.0  # veh/h, heavy merging that must break the mainline down (offramp: top exit inflow)
@@ -57,12 +56,12 @@ class Config:
     growth_rank: float = 0.7  # least Spearman rank correlation of near collisions with the inflow (over inflows > 0)
 
 
-def base_episode(args: tuple[Config, float, int]) -> dict:
+def base_episode(cfg: Config, inflow: float, seed: int) -> dict:
+    """One Base episode's row of the csv."""
     # torch and TorchRL load in the worker processes that simulate: --help needs neither
     from saint_torchrl import SumoHighwayEnv
-    from saint_torchrl.reproduction import base_policy, run_episode
+    from saint_torchrl.reproduction import run_episode
 
-    cfg, inflow, seed = args
     flow = {"merge_inflow": inflow} if cfg.scenario == "onramp" else {"exit_inflow": inflow}
     env = SumoHighwayEnv(
         cfg.scenario,
@@ -74,7 +73,7 @@ def base_episode(args: tuple[Config, float, int]) -> dict:
         **flow,
     )
     try:
-        result = run_episode(env, base_policy)  # Base has no equipped vehicle: the actions reach no one
+        result = run_episode(env, fixed_policy(None))  # Base has no equipped vehicle: the actions reach no one
     finally:
         env.close()
     return {
@@ -177,7 +176,7 @@ def check(cfg: Config) -> tuple[float, ...]:
     if cfg.scenario not in ("onramp", "offramp"):
         raise ValueError(
             f"scenario must be 'onramp' or 'offramp', got {cfg.scenario!r} "
-            f"(the roundabout's Base study is recipes/roundabout_base.py)"
+            f"(the roundabout's Base study is studies/roundabout_base.py)"
         )
     for name in ("seeds", "workers"):
         if getattr(cfg, name) < 1:
@@ -204,18 +203,15 @@ def check(cfg: Config) -> tuple[float, ...]:
 
 
 def main(cfg: Config) -> None:
-    check_study(cfg)  # the settings the studies share, named by this recipe's flags, before any SUMO
+    check_study(cfg)  # the settings the studies share, named by this study's flags, before any SUMO
     inflows = check(cfg)
-    jobs = [(cfg, m, cfg.first_seed + s) for m in inflows for s in range(cfg.seeds)]
-    with mp.get_context("spawn").Pool(cfg.workers) as pool:
-        rows = list(tqdm(pool.imap(base_episode, jobs), total=len(jobs), desc=f"Base episodes ({cfg.driver})"))
     out = Path(cfg.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     stem = "calibration" if cfg.scenario == "onramp" else "calibration_offramp"
-    with open(out / f"{stem}.csv", "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    if cfg.plot_only:
+        rows = read_rows(out / f"{stem}.csv")
+    else:
+        jobs = [(cfg, m, cfg.first_seed + s) for m in inflows for s in range(cfg.seeds)]
+        rows = run_grid(base_episode, jobs, workers=cfg.workers, path=out / f"{stem}.csv", progress=tqdm)
 
     flow = "merge" if cfg.scenario == "onramp" else "exit"
     print(f"driver {cfg.driver}: {HumanDriver.preset(cfg.driver)}")

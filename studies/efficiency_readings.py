@@ -5,7 +5,7 @@ congested. Its two readings (``saint_torchrl.method.rewards.EFFICIENCY_READINGS`
 ``mainline_speed`` compares the segment length over the *mainline's* space-mean speed
 with ``segment_length / congested_speed``; ``segment_delay`` compares the mean delay to
 pass the segment of *every* vehicle on it (merging vehicles queued on the ramp included)
-with the delay at the congested speed. This recipe runs Base and fixed-gap ACC traffic
+with the delay at the congested speed. This study runs Base and fixed-gap ACC traffic
 (each commanded gap held for a whole episode) on the on-ramp for several penetration
 rates and merging inflows, and reports the share of decisions with R_e = +1 under each
 reading, the gap with the most R_e per condition, and the ramp's state beside them.
@@ -13,8 +13,8 @@ reading, the gap with the most R_e per condition, and the ramp's state beside th
 It writes ``efficiency_readings.csv`` and ``efficiency_readings.png`` under
 ``--out-dir`` and prints the table ``docs/efficiency_readings.md`` quotes.
 
-    python recipes/efficiency_readings.py --workers 1                     # the committed figure
-    python recipes/efficiency_readings.py --seeds 1 --episode-length 120  # a quick look
+    python studies/efficiency_readings.py --workers 1                     # the committed figure
+    python studies/efficiency_readings.py --seeds 1 --episode-length 120  # a quick look
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from saint_torchrl import TrafficDemand
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import DEFAULT_DRIVER, EPISODE_LENGTH
 from saint_torchrl.method.settings import EFFICIENCY_READINGS
-from saint_torchrl.reproduction.studies import check_study, run_in_processes, write_rows
+from saint_torchrl.reproduction.studies import check_study, fixed_policy, read_rows, run_grid  # torch-free
 
 MEASURED = {
     "mainline_speed": ("travel_time", "congested_travel_time"),
@@ -53,6 +53,7 @@ class Config:
     episode_length: float = EPISODE_LENGTH  # s (paper: 7 min)
     workers: int = 2  # processes, one SUMO each
     out_dir: str = "docs"  # where efficiency_readings.csv and .png go
+    plot_only: bool = False  # redraw the table and figure from out_dir/efficiency_readings.csv (no SUMO)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -78,7 +79,7 @@ def run(cfg: Config, job: Job) -> dict:
     # torch and TorchRL load in the worker processes that simulate: --help needs neither
     from saint_torchrl import SumoHighwayEnv
     from saint_torchrl.environment.traffic import FEATURES
-    from saint_torchrl.reproduction import ConstantActions, base_policy, play_episode
+    from saint_torchrl.reproduction import play_episode
 
     ramp_feature = FEATURES.index("non_mainline_density")
     env = SumoHighwayEnv(
@@ -90,7 +91,7 @@ def run(cfg: Config, job: Job) -> dict:
         driver=cfg.driver,
         seed=job.seed,
     )
-    policy = base_policy if job.penetration_rate == 0 else ConstantActions(gap=job.gap)
+    policy = fixed_policy(None if job.penetration_rate == 0 else job.gap)
     fast = defaultdict(list)
     speeds, delays, ramp_density = [], [], []
     try:
@@ -169,10 +170,13 @@ def plot(rows: list[dict], cfg: Config, path: Path) -> None:
 
 
 def main(cfg: Config) -> None:
-    check_study(cfg)  # the settings the studies share, named by this recipe's flags, before any SUMO
-    rows = run_in_processes(run, [(cfg, job) for job in jobs(cfg)], workers=cfg.workers, progress=tqdm)
+    check_study(cfg)  # the settings the studies share, named by this study's flags, before any SUMO
     out = Path(cfg.out_dir)
-    write_rows(out / "efficiency_readings.csv", rows)
+    if cfg.plot_only:
+        rows = read_rows(out / "efficiency_readings.csv")
+    else:
+        jobs_ = [(cfg, job) for job in jobs(cfg)]
+        rows = run_grid(run, jobs_, workers=cfg.workers, path=out / "efficiency_readings.csv", progress=tqdm)
     plot(rows, cfg, out / "efficiency_readings.png")
     print(table(rows, cfg))
     print(f"wrote {out / 'efficiency_readings.csv'} and {out / 'efficiency_readings.png'}")

@@ -6,17 +6,16 @@ four arms, the default turning shares) and seeds. Near-collision events (a vehic
 entering a near-collision situation) are split by where the flagged vehicle is: on an
 entry or exit road (the non-mainline part of the state) or in the ring (the mainline,
 where a circulating vehicle closes on one that has just merged in front of it). The
-recipe prints a table and its checks (pass/fail), and writes ``roundabout_base.csv``
+study prints a table and its checks (pass/fail), and writes ``roundabout_base.csv``
 and ``roundabout_base.png`` under ``--out-dir`` (the committed ones are in ``docs/``,
 described in ``docs/roundabout.md``).
 
-    python recipes/roundabout_base.py                                  # the committed study (~1 min)
-    python recipes/roundabout_base.py --seeds 1 --episode-length 120   # a quick look
+    python studies/roundabout_base.py                                  # the committed study (~1 min)
+    python studies/roundabout_base.py --seeds 1 --episode-length 120   # a quick look
 """
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 from pathlib import Path
 
@@ -27,7 +26,7 @@ from tqdm import tqdm
 from saint_torchrl import HumanDriver, TrafficDemand
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import DEFAULT_DRIVER, EPISODE_LENGTH
-from saint_torchrl.reproduction.studies import check_study  # torch-free
+from saint_torchrl.reproduction.studies import check_study, fixed_policy, read_rows, run_grid  # torch-free
 
 
 @dataclasses.dataclass
@@ -38,6 +37,8 @@ class Config:
     episode_length: float = EPISODE_LENGTH  # s of simulated time per episode (paper: 7 min)
     driver: str = DEFAULT_DRIVER  # human-driver preset: a name in saint_torchrl.DRIVER_PRESETS
     out_dir: str = "docs"  # where roundabout_base.csv and roundabout_base.png go
+    workers: int = 1  # processes, one SUMO each (the whole study takes about a minute in one)
+    plot_only: bool = False  # redraw the table, checks and figure from out_dir/roundabout_base.csv (no SUMO)
     growth_rank: float = 0.9  # least Spearman rank correlation of entry near-collision events with the entry flow
     default_inflow: float = TrafficDemand.entry_inflow  # veh/h, where teleports and collisions must be absent
 
@@ -60,7 +61,7 @@ def base_episode(cfg: Config, inflow: float, seed: int) -> dict:
     # torch and TorchRL load once there is an episode to simulate: --help needs neither
     from saint_torchrl import SumoHighwayEnv
     from saint_torchrl.environment import measures
-    from saint_torchrl.reproduction import base_policy, play_episode
+    from saint_torchrl.reproduction import play_episode
 
     env = SumoHighwayEnv(
         "roundabout",
@@ -75,7 +76,7 @@ def base_episode(cfg: Config, inflow: float, seed: int) -> dict:
     speeds, ring_speeds = [], []
     previous = None
     try:
-        for td, _ in play_episode(env, base_policy):
+        for td, _ in play_episode(env, fixed_policy(None)):
             traffic = td["next", "traffic"]
             flags, mainline, valid = traffic["near_collision"], traffic["mainline"], traffic["valid"]
             onsets = measures.onsets(flags, previous)  # [K, S]: a vehicle entering a near collision
@@ -108,18 +109,14 @@ def base_episode(cfg: Config, inflow: float, seed: int) -> dict:
 
 
 def main(cfg: Config) -> None:
-    check_study(cfg)  # the settings the studies share, named by this recipe's flags, before any SUMO
+    check_study(cfg)  # the settings the studies share, named by this study's flags, before any SUMO
     HumanDriver.preset(cfg.driver)  # an unknown name fails here, before any SUMO starts
-    jobs = [(m, cfg.first_seed + s) for m in cfg.entry_inflows for s in range(cfg.seeds)]
-    # one process, one SUMO after another: libsumo runs one simulation per process, and
-    # the whole study takes about a minute
-    rows = [base_episode(cfg, m, seed) for m, seed in tqdm(jobs, desc="Base episodes (roundabout)")]
     out = Path(cfg.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / "roundabout_base.csv", "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    if cfg.plot_only:
+        rows = read_rows(out / "roundabout_base.csv")
+    else:
+        jobs = [(cfg, m, cfg.first_seed + s) for m in cfg.entry_inflows for s in range(cfg.seeds)]
+        rows = run_grid(base_episode, jobs, workers=cfg.workers, path=out / "roundabout_base.csv", progress=tqdm)
 
     summary = {
         m: {key: float(np.mean([r[key] for r in rows if r["entry_inflow"] == m])) for key in COLUMNS}

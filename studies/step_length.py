@@ -3,7 +3,7 @@
 The paper gives no SUMO step length; 0.1 s is ours. A coarser step makes every episode
 cheaper, but it also changes the physics: SUMO rounds each driver's ``actionStepLength``
 (reaction time) up to a whole number of steps, inserts vehicles only at steps, and
-checks collisions only at steps. This recipe runs the same traffic (same route files and
+checks collisions only at steps. This study runs the same traffic (same route files and
 SUMO seeds) at each step length for Base (no equipped vehicle) and for fixed-gap ACC
 traffic on the on-ramp, over merging inflows and seeds, and reports per condition:
 
@@ -16,14 +16,14 @@ traffic on the on-ramp, over merging inflows and seeds, and reports per conditio
 * real collisions;
 * the best TTC* of R_TTC under the default reading (``DEFAULT_TTC_READING``) with the
   paper's weights, scored offline at every TTC* of the grid on the same recording
-  (``saint_torchrl.method.ttc_readings.score_thresholds``);
+  (``saint_torchrl.reproduction.studies.score_ttc_readings``);
 * the wall time of an episode.
 
 It writes ``step_length.csv`` (one row per episode) and ``step_length.png`` under
 ``--out-dir`` and prints the table ``docs/step_length.md`` quotes.
 
-    python recipes/step_length.py --workers 1                       # the committed figure
-    python recipes/step_length.py --seeds 1 --episode-length 120    # a quick look
+    python studies/step_length.py --workers 1                       # the committed figure
+    python studies/step_length.py --seeds 1 --episode-length 120    # a quick look
 """
 
 from __future__ import annotations
@@ -41,8 +41,17 @@ from tqdm import tqdm
 from saint_torchrl import TrafficDemand
 from saint_torchrl.cli import flags_named, recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import DEFAULT_DRIVER, EPISODE_LENGTH
-from saint_torchrl.method.settings import DEFAULT_TTC_READING, PAPER_ALPHA
-from saint_torchrl.reproduction.studies import check_study, run_in_processes, write_rows
+from saint_torchrl.method.settings import DEFAULT_TTC_READING
+from saint_torchrl.reproduction.studies import (  # torch-free until a function simulates or scores
+    check_study,
+    fixed_policy,
+    near_collision_onsets,
+    read_rows,
+    record_episode,
+    run_grid,
+    score_ttc_readings,
+    ttc_thresholds,
+)
 
 METRICS = (
     "backlog_max",
@@ -72,6 +81,7 @@ class Config:
     reading: str = DEFAULT_TTC_READING  # the R_TTC reading whose best TTC* is reported
     workers: int = 2  # processes, one SUMO each
     out_dir: str = "docs"  # where step_length.csv and step_length.png go
+    plot_only: bool = False  # redraw the table and figure from out_dir/step_length.csv (no SUMO)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -100,11 +110,8 @@ def run(cfg: Config, job: Job) -> dict:
     import torch
 
     from saint_torchrl import SumoHighwayEnv
-    from saint_torchrl.environment import TTC_ACTIONS, ttc_threshold_of_action
-    from saint_torchrl.method.ttc_readings import best_thresholds, score_thresholds
-    from saint_torchrl.reproduction import ConstantActions, base_policy, play_episode
+    from saint_torchrl.method.ttc_readings import best_thresholds
 
-    thresholds = ttc_threshold_of_action(torch.arange(TTC_ACTIONS))  # the action grid, 0..10 s
     torch.set_num_threads(1)
     env = SumoHighwayEnv(
         cfg.scenario,
@@ -116,45 +123,36 @@ def run(cfg: Config, job: Job) -> dict:
         driver=cfg.driver,
         seed=job.seed,
     )
-    policy = base_policy if job.penetration_rate == 0 else ConstantActions(gap=cfg.gap)
-    keys = ("time_to_collision", "near_collision", "valid")
-    recorded: dict[str, list[torch.Tensor]] = defaultdict(list)
-    speeds, collisions, backlog_max = [], 0, 0
+    speeds, backlog = [], [0]
+
+    def measure(td) -> None:
+        speeds.append(float(td["next", "traffic", "mean_speed"]))
+        backlog[0] = max(backlog[0], env.simulation.statistic("vehicles.waiting"))
+
     start = time.perf_counter()
     try:
-        for td, _ in play_episode(env, policy):
-            traffic = td["next", "traffic"]
-            for key in keys:
-                recorded[key].append(traffic[key].clone())
-            recorded["vehicle"].append(traffic["vehicle"].clone())
-            speeds.append(float(traffic["mean_speed"]))
-            collisions += int(traffic["collisions"].sum())
-            backlog_max = max(backlog_max, env.simulation.statistic("vehicles.waiting"))
+        recording = record_episode(env, fixed_policy(None if job.penetration_rate == 0 else cfg.gap), each=measure)
         backlog_end = env.simulation.statistic("vehicles.waiting")
         inserted = env.simulation.statistic("vehicles.inserted")
     finally:
         env.close()
     wall = time.perf_counter() - start
-    ttc, near, valid, vehicle = (torch.stack(recorded[key]) for key in (*keys, "vehicle"))
-    counts = score_thresholds(cfg.reading, ttc, near, valid, vehicle, thresholds, decision_interval=1.0)
-    a1, a2, a3 = PAPER_ALPHA
-    rewards = -(a1 * counts.false_positives + a2 * counts.false_negatives + a3 * collisions).numpy()
-    # at TTC* = 0 nothing is ever detected, so every near-collision onset is a false negative
-    onsets = int(score_thresholds("event", ttc, near, valid, vehicle, thresholds[:1]).false_negatives[0])
+    scores = score_ttc_readings(recording, cfg.reading, ttc_thresholds(), decision_interval=1.0)
+    near, valid = recording["near_collision"], recording["valid"]
     return {
         "step_length": job.step_length,
         "policy": job.policy,
         "penetration_rate": job.penetration_rate,
         "merge_inflow": job.merge_inflow,
         "seed": job.seed,
-        "backlog_max": backlog_max,
+        "backlog_max": backlog[0],
         "backlog_end": backlog_end,
         "inserted": inserted,
         "mean_speed": float(np.mean(speeds)),
-        "near_events": onsets,
+        "near_events": near_collision_onsets(recording),
         "near_seconds": float((near & valid).sum()) * job.step_length,
-        "collisions": collisions,
-        "best_ttc": best_thresholds(rewards, thresholds.tolist())[0],
+        "collisions": int(recording["collisions"].sum()),
+        "best_ttc": best_thresholds(scores["reward"], ttc_thresholds().tolist())[0],
         "wall_s": wall,
     }
 
@@ -223,15 +221,18 @@ def plot(rows: list[dict], cfg: Config, path: Path) -> None:
 
 
 def main(cfg: Config) -> None:
-    check_study(cfg)  # the settings the studies share, named by this recipe's flags, before any SUMO
-    from saint_torchrl import SumoHighwayEnv  # torch and TorchRL: not for --help
-
-    with flags_named(step_length="step_lengths"):  # bad values fail now, named by this recipe's flag
-        for step in cfg.step_lengths:
-            SumoHighwayEnv(cfg.scenario, step_length=step, episode_length=cfg.episode_length).close()
-    rows = run_in_processes(run, [(cfg, job) for job in jobs(cfg)], workers=cfg.workers, progress=tqdm)
+    check_study(cfg)  # the settings the studies share, named by this study's flags, before any SUMO
     out = Path(cfg.out_dir)
-    write_rows(out / "step_length.csv", rows)
+    if cfg.plot_only:
+        rows = read_rows(out / "step_length.csv")
+    else:
+        from saint_torchrl import SumoHighwayEnv  # torch and TorchRL: not for --help
+
+        with flags_named(step_length="step_lengths"):  # bad values fail now, named by this study's flag
+            for step in cfg.step_lengths:
+                SumoHighwayEnv(cfg.scenario, step_length=step, episode_length=cfg.episode_length).close()
+        jobs_ = [(cfg, job) for job in jobs(cfg)]
+        rows = run_grid(run, jobs_, workers=cfg.workers, path=out / "step_length.csv", progress=tqdm)
     plot(rows, cfg, out / "step_length.png")
     print(table(rows, cfg))
     print(f"wrote {out / 'step_length.csv'} and {out / 'step_length.png'}")

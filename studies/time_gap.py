@@ -4,7 +4,7 @@ SUMO's ACC model holds a bumper gap of ``g + tau * v``: the ACC agent's action `
 the paper's) plus the time gap ``tau`` (``AccVehicle.time_headway``) times the speed. The
 paper does not give ``tau``. At 0.1 s (the first choice) the 1-25 m actions mean 0.14-1.1 s
 of time headway at 25 m/s, shorter than any real ACC offers (ISO 15622: the shortest
-selectable time gap is at least 0.8 s). This recipe runs fixed-gap ACC traffic (each gap
+selectable time gap is at least 0.8 s). This study runs fixed-gap ACC traffic (each gap
 held for a whole episode) beside Base on the on-ramp for several ``tau``, penetration rates
 and merging inflows, and reports per condition:
 
@@ -17,8 +17,8 @@ and merging inflows, and reports per condition:
 It writes ``time_gap.csv`` and ``time_gap.png`` under ``--out-dir`` and prints the table
 ``docs/time_gap.md`` quotes.
 
-    python recipes/time_gap.py --workers 1                        # the committed figure
-    python recipes/time_gap.py --seeds 1 --episode-length 120     # a quick look
+    python studies/time_gap.py --workers 1                        # the committed figure
+    python studies/time_gap.py --seeds 1 --episode-length 120     # a quick look
 """
 
 from __future__ import annotations
@@ -35,7 +35,14 @@ from tqdm import tqdm
 from saint_torchrl import AccVehicle, TrafficDemand
 from saint_torchrl.cli import flags_named, recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import DEFAULT_DRIVER, EPISODE_LENGTH
-from saint_torchrl.reproduction.studies import check_study, run_in_processes, write_rows
+from saint_torchrl.reproduction.studies import (  # torch-free until a function simulates
+    check_study,
+    fixed_policy,
+    near_collision_onsets,
+    read_rows,
+    record_episode,
+    run_grid,
+)
 
 AT_SPEED, QUEUE_SPEED = 15.0, 5.0  # m/s: headways "at speed" above, "in a queue" below
 
@@ -54,6 +61,7 @@ class Config:
     episode_length: float = EPISODE_LENGTH  # s (paper: 7 min)
     workers: int = 2  # processes, one SUMO each
     out_dir: str = "docs"  # where time_gap.csv and time_gap.png go
+    plot_only: bool = False  # redraw the table and figure from out_dir/time_gap.csv (no SUMO)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,7 +91,6 @@ def run(cfg: Config, job: Job) -> dict:
     # the env and the policies import torch: here, not at the top, so --help stays instant
     from saint_torchrl import SumoHighwayEnv
     from saint_torchrl.environment.traffic import FEATURES
-    from saint_torchrl.reproduction import ConstantActions, base_policy, play_episode
 
     ramp_speed_feature, ramp_density_feature = (
         FEATURES.index("non_mainline_speed"),
@@ -100,29 +107,23 @@ def run(cfg: Config, job: Job) -> dict:
         acc_vehicle=acc,
         seed=job.seed,
     )
-    policy = base_policy if job.penetration_rate == 0 else ConstantActions(gap=job.gap)
     at_speed, in_queue, ramp_speed, ramp_density = [], [], [], []
-    near, collisions, arrivals = 0, 0, 0
-    previous = None
+    arrivals = [0]
+
+    def measure(td) -> None:
+        traffic = td["next", "traffic"]
+        speed, gap, valid = traffic["speed"], traffic["gap"], traffic["valid"]
+        equipped = traffic["equipped"].unsqueeze(0) & valid & gap.isfinite()
+        headway = (gap / speed.clamp(min=1e-3)).numpy()
+        at_speed.append(headway[(equipped & (speed >= AT_SPEED)).numpy()])
+        in_queue.append(headway[(equipped & (speed < QUEUE_SPEED) & (speed > 0.1)).numpy()])
+        arrivals[0] += int(traffic["arrivals"].sum())
+        observation = td["next", "observation"]
+        ramp_speed.append(float(observation[ramp_speed_feature]))
+        ramp_density.append(float(observation[ramp_density_feature]))
+
     try:
-        for td, _ in play_episode(env, policy):
-            traffic = td["next", "traffic"]
-            speed, gap, valid = traffic["speed"], traffic["gap"], traffic["valid"]
-            equipped = traffic["equipped"].unsqueeze(0) & valid & gap.isfinite()
-            headway = (gap / speed.clamp(min=1e-3)).numpy()
-            at_speed.append(headway[(equipped & (speed >= AT_SPEED)).numpy()])
-            in_queue.append(headway[(equipped & (speed < QUEUE_SPEED) & (speed > 0.1)).numpy()])
-            flags = (traffic["near_collision"] & valid).numpy()
-            # onsets: near now, not near at the sub-step before (in the same slot; a slot changes vehicle
-            # only between intervals, where this may rarely merge two vehicles' flags)
-            before = np.zeros_like(flags[0]) if previous is None else previous
-            near += int((flags & ~np.vstack([before[None], flags[:-1]])).sum())
-            previous = flags[-1]
-            collisions += int(traffic["collisions"].sum())
-            arrivals += int(traffic["arrivals"].sum())
-            observation = td["next", "observation"]
-            ramp_speed.append(float(observation[ramp_speed_feature]))
-            ramp_density.append(float(observation[ramp_density_feature]))
+        recording = record_episode(env, fixed_policy(None if job.penetration_rate == 0 else job.gap), each=measure)
         backlog = env.simulation.statistic("vehicles.waiting")
         teleports = env.simulation.statistic("teleports.total")
         speed_limit = env.scenario.speed_limit
@@ -138,9 +139,9 @@ def run(cfg: Config, job: Job) -> dict:
         "seed": job.seed,
         "headway_at_speed": float(np.median(at_speed_all)) if at_speed_all.size else float("nan"),
         "headway_in_queue": float(np.median(in_queue_all)) if in_queue_all.size else float("nan"),
-        "near_events": near,
-        "collisions": collisions,
-        "throughput_per_h": arrivals * 3600.0 / cfg.episode_length,
+        "near_events": near_collision_onsets(recording),
+        "collisions": int(recording["collisions"].sum()),
+        "throughput_per_h": arrivals[0] * 3600.0 / cfg.episode_length,
         "backlog_end": backlog,
         "ramp_speed": float(np.mean(ramp_speed)) * speed_limit,
         "ramp_density": float(np.mean(ramp_density)) * 200.0,  # veh/km/lane (the feature's scale)
@@ -206,13 +207,16 @@ def plot(rows: list[dict], cfg: Config, path: Path) -> None:
 
 
 def main(cfg: Config) -> None:
-    check_study(cfg)  # the settings the studies share, named by this recipe's flags, before any SUMO
-    with flags_named(time_headway="time_gaps"):  # a bad tau fails here, before any run, named by this recipe's flag
+    check_study(cfg)  # the settings the studies share, named by this study's flags, before any SUMO
+    with flags_named(time_headway="time_gaps"):  # a bad tau fails here, before any run, named by this study's flag
         for tau in cfg.time_gaps:
             dataclasses.replace(AccVehicle(), time_headway=tau)
-    rows = run_in_processes(run, [(cfg, job) for job in jobs(cfg)], workers=cfg.workers, progress=tqdm)
     out = Path(cfg.out_dir)
-    write_rows(out / "time_gap.csv", rows)
+    if cfg.plot_only:
+        rows = read_rows(out / "time_gap.csv")
+    else:
+        jobs_ = [(cfg, job) for job in jobs(cfg)]
+        rows = run_grid(run, jobs_, workers=cfg.workers, path=out / "time_gap.csv", progress=tqdm)
     plot(rows, cfg, out / "time_gap.png")
     print(table(rows))
     print(f"wrote {out / 'time_gap.csv'} and {out / 'time_gap.png'}")

@@ -2,7 +2,7 @@
 
 With a fixed policy the TTC* changes nothing in the traffic (it only enters the
 observation and the rewards), so one recorded episode serves every TTC* of the action
-grid. This recipe records episodes of Base (penetration 0) and of fixed-gap ACC traffic
+grid. This study records episodes of Base (penetration 0) and of fixed-gap ACC traffic
 (``ConstantActions``) on the on-ramp for several penetration rates, merging inflows and
 traffic seeds, keeps each decision's ``time_to_collision``, ``near_collision``,
 ``valid`` (the slots in use only), ``vehicle`` and ``collisions``, and scores them
@@ -12,8 +12,8 @@ uses (:mod:`saint_torchrl.method.ttc_readings`). It writes the per-episode R_TTC
 reading (and R_TTC curves of a few conditions) to ``docs/ttc_threshold_readings.png``,
 and prints the best-TTC* table (markdown) used in ``docs/ttc_readings.md``.
 
-    python recipes/ttc_readings.py                                # the committed figure (~10 min)
-    python recipes/ttc_readings.py --seeds 1 --episode-length 120  # a quick look
+    python studies/ttc_readings.py                                # the committed figure (~10 min)
+    python studies/ttc_readings.py --seeds 1 --episode-length 120  # a quick look
 
 Recordings are cached under ``--cache-dir`` (one file per episode), so a rerun only
 rescoring them starts no SUMO.
@@ -21,7 +21,6 @@ rescoring them starts no SUMO.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import functools
 import itertools
@@ -37,13 +36,19 @@ from saint_torchrl import TrafficDemand
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import DECISION_INTERVAL, DEFAULT_DRIVER, EPISODE_LENGTH
 from saint_torchrl.method.settings import PAPER_ALPHA, READINGS
-from saint_torchrl.reproduction.studies import check_study  # torch-free
+from saint_torchrl.reproduction.studies import (  # torch-free until a function simulates or scores
+    check_study,
+    fixed_policy,
+    read_rows,
+    record_episode,
+    run_grid,
+    score_ttc_readings,
+    ttc_thresholds,
+)
 
 # torch, TorchRL and matplotlib load in the functions that use them, so that --help needs none of them
 if TYPE_CHECKING:
     import torch
-
-RECORDED = ("time_to_collision", "near_collision", "valid")
 
 
 @dataclasses.dataclass
@@ -58,6 +63,7 @@ class Config:
     first_seed: int = 1000  # traffic seed of the first episode
     episode_length: float = EPISODE_LENGTH  # s (paper: 7 min)
     readings: tuple[str, ...] = READINGS  # the readings of FP / FN to score
+    workers: int = 1  # processes, one SUMO each
     plot_only: bool = False  # redraw the figure and table from out_dir/ttc_readings.csv (no SUMO, no scoring)
     cache_dir: str = "runs/ttc_readings"  # recorded episodes (reused when present)
     out_dir: str = "docs"  # where ttc_readings.csv and ttc_threshold_readings.png go
@@ -68,6 +74,11 @@ class Condition:
     policy: str  # "base" or "gap<m>"
     penetration_rate: float
     merge_inflow: float
+
+    @property
+    def gap(self) -> float:
+        """m, the ACC traffic's commanded gap (``"gap<m>"``)."""
+        return float(self.policy[3:])
 
     @property
     def label(self) -> str:
@@ -86,22 +97,11 @@ def conditions(cfg: Config) -> list[Condition]:
     return base + acc
 
 
-@functools.cache
-def thresholds() -> torch.Tensor:
-    """The action grid of TTC*, 0..10 s."""
-    import torch
-
-    from saint_torchrl.environment import TTC_ACTIONS, ttc_threshold_of_action
-
-    return ttc_threshold_of_action(torch.arange(TTC_ACTIONS))
-
-
 def record(cfg: Config, condition: Condition, seed: int) -> dict[str, torch.Tensor]:
-    """One episode's per-decision tensors, cut to the slots ever used: [D, K, U], [D, U], [D]."""
+    """One episode's per-decision tensors (``studies.record_episode``), cached under ``cache_dir``."""
     import torch
 
     from saint_torchrl import SumoHighwayEnv
-    from saint_torchrl.reproduction import ConstantActions, base_policy, play_episode
 
     path = Path(cfg.cache_dir) / (
         f"{cfg.scenario}-{condition.policy}-p{condition.penetration_rate:g}-m{condition.merge_inflow:g}"
@@ -118,66 +118,69 @@ def record(cfg: Config, condition: Condition, seed: int) -> dict[str, torch.Tens
         episode_length=cfg.episode_length,
         driver=cfg.driver,
     )
-    policy = base_policy if condition.policy == "base" else ConstantActions(gap=float(condition.policy[3:]))
-    decisions = []
     try:
-        for td, _ in play_episode(env, policy):
-            traffic = td["next", "traffic"]
-            present = (traffic["vehicle"] >= 0) | traffic["valid"].any(0)
-            used = int(present.nonzero().max()) + 1 if bool(present.any()) else 0
-            decisions.append(
-                {
-                    **{key: traffic[key][:, :used].clone() for key in RECORDED},
-                    "vehicle": traffic["vehicle"][:used].clone(),
-                    "collisions": int(traffic["collisions"].sum()),
-                }
-            )
+        recording = record_episode(env, fixed_policy(None if condition.policy == "base" else condition.gap))
     finally:
         env.close()
-    width = max(max(d["vehicle"].shape[0] for d in decisions), 1)
-    fills = {"time_to_collision": float("inf"), "near_collision": False, "valid": False, "vehicle": -1}
-
-    def stack(key):
-        rows = [d[key] for d in decisions]
-        pad = [torch.nn.functional.pad(r, (0, width - r.shape[-1]), value=fills[key]) for r in rows]
-        return torch.stack(pad)
-
-    out = {key: stack(key) for key in (*RECORDED, "vehicle")}
-    out["collisions"] = torch.tensor([d["collisions"] for d in decisions])
     path.parent.mkdir(parents=True, exist_ok=True)
-    torch.save(out, path)
-    return out
+    torch.save(recording, path)
+    return recording
 
 
-def rate(recording: dict[str, torch.Tensor], reading: str, decision_interval: float) -> dict[str, np.ndarray]:
-    """Episode totals of FP, FN, TP for every TTC* of the grid: each [len(thresholds())]."""
-    from saint_torchrl.method.ttc_readings import score_thresholds
+def score_episode(cfg: Config, condition: Condition, seed: int) -> list[dict]:
+    """One episode recorded (or loaded) and scored: a row per (reading, TTC*)."""
+    import torch
 
-    ttc, near, valid, vehicle = (recording[k] for k in (*RECORDED, "vehicle"))
-    counts = score_thresholds(reading, ttc, near, valid, vehicle, thresholds(), decision_interval=decision_interval)
-    return {name: c.numpy() for name, c in zip(("fp", "fn", "tp"), counts)}
+    torch.set_num_threads(1)  # one core for SUMO and the scoring: the machine is shared
+    recording = record(cfg, condition, seed)
+    collisions = int(recording["collisions"].sum())
+    near_steps = int((recording["near_collision"] & recording["valid"]).sum())
+    rows = []
+    for reading in cfg.readings:
+        # the env default interval, which record() uses (only the predictive reading reads it)
+        scores = score_ttc_readings(recording, reading, decision_interval=DECISION_INTERVAL)
+        for i, threshold in enumerate(thresholds()):
+            rows.append(
+                {
+                    "policy": condition.policy,
+                    "penetration_rate": condition.penetration_rate,
+                    "merge_inflow": condition.merge_inflow,
+                    "seed": seed,
+                    "reading": reading,
+                    "ttc_threshold": threshold,
+                    **{key: int(scores[key][i]) for key in ("fp", "fn", "tp")},
+                    "collisions": collisions,
+                    "near_collision_steps": near_steps,
+                    "reward": float(scores["reward"][i]),
+                }
+            )
+    return rows
+
+
+@functools.cache
+def thresholds() -> list[float]:
+    """The action grid of TTC*, 0..10 s."""
+    return ttc_thresholds().tolist()
 
 
 def best_thresholds(rewards: np.ndarray) -> tuple[float, list[float]]:
     """(the best TTC*, every TTC* tied with it) of R_TTC over the grid (the smallest first)."""
     from saint_torchrl.method.ttc_readings import best_thresholds as best_of_grid
 
-    return best_of_grid(rewards, thresholds().tolist())
+    return best_of_grid(rewards, thresholds())
 
 
 def main(cfg: Config) -> None:
-    check_study(cfg)  # the settings the studies share, named by this recipe's flags, before any SUMO
+    check_study(cfg)  # the settings the studies share, named by this study's flags, before any SUMO
     for reading in cfg.readings:
         if reading not in READINGS:
             raise ValueError(f"readings must be among {', '.join(READINGS)}; got {reading!r}")
     out = Path(cfg.out_dir)
-    rows = read_rows(out / "ttc_readings.csv") if cfg.plot_only else score_episodes(cfg)
-    if not cfg.plot_only:
-        out.mkdir(parents=True, exist_ok=True)
-        with open(out / "ttc_readings.csv", "w", newline="") as handle:
-            writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-            writer.writeheader()
-            writer.writerows(rows)
+    if cfg.plot_only:
+        rows = read_rows(out / "ttc_readings.csv")
+    else:
+        jobs = [(cfg, c, cfg.first_seed + s) for c in conditions(cfg) for s in range(cfg.seeds)]
+        rows = run_grid(score_episode, jobs, workers=cfg.workers, path=out / "ttc_readings.csv", progress=tqdm)
     # R_TTC per (reading, condition): one curve over the grid per seed
     curves: dict[tuple[str, Condition], list[np.ndarray]] = defaultdict(list)
     for (reading, condition, _), group in itertools.groupby(
@@ -188,54 +191,6 @@ def main(cfg: Config) -> None:
     plot(cfg, curves, out / "ttc_threshold_readings.png")
     print(table)
     print(f"wrote {out / 'ttc_threshold_readings.png'} from {out / 'ttc_readings.csv'}")
-
-
-def read_rows(path: Path) -> list[dict]:
-    """The rows of a CSV this recipe wrote, with their numbers back."""
-    with open(path, newline="") as handle:
-        rows = list(csv.DictReader(handle))
-    for row in rows:
-        for key in ("penetration_rate", "merge_inflow", "ttc_threshold", "reward"):
-            row[key] = float(row[key])
-        for key in ("seed", "fp", "fn", "tp", "collisions", "near_collision_steps"):
-            row[key] = int(row[key])
-    return rows
-
-
-def score_episodes(cfg: Config) -> list[dict]:
-    """Records (or loads) every episode and scores it: one row per (episode, reading, TTC*)."""
-    import torch
-
-    torch.set_num_threads(1)  # one core for SUMO and the scoring: the machine is shared
-    interval = DECISION_INTERVAL  # the env default, which record() uses
-    a1, a2, a3 = PAPER_ALPHA
-    jobs = [(c, cfg.first_seed + s) for c in conditions(cfg) for s in range(cfg.seeds)]
-    rows = []
-    for condition, seed in tqdm(jobs, desc="episodes"):
-        recording = record(cfg, condition, seed)
-        collisions = int(recording["collisions"].sum())
-        near_steps = int((recording["near_collision"] & recording["valid"]).sum())
-        for reading in cfg.readings:
-            totals = rate(recording, reading, interval)
-            for i, threshold in enumerate(thresholds().tolist()):
-                fp, fn, tp = (int(totals[k][i]) for k in ("fp", "fn", "tp"))
-                rows.append(
-                    {
-                        "policy": condition.policy,
-                        "penetration_rate": condition.penetration_rate,
-                        "merge_inflow": condition.merge_inflow,
-                        "seed": seed,
-                        "reading": reading,
-                        "ttc_threshold": threshold,
-                        "fp": fp,
-                        "fn": fn,
-                        "tp": tp,
-                        "collisions": collisions,
-                        "near_collision_steps": near_steps,
-                        "reward": -(a1 * fp + a2 * fn + a3 * collisions),
-                    }
-                )
-    return rows
 
 
 def summarize(cfg: Config, curves) -> str:
@@ -266,7 +221,7 @@ def summarize(cfg: Config, curves) -> str:
             agree += max(per_seed) - min(per_seed) <= 0.5
             total += 1
         n = len(bests)
-        zeros, tops = sum(b == 0 for b in bests), sum(b == float(thresholds()[-1]) for b in bests)
+        zeros, tops = sum(b == 0 for b in bests), sum(b == thresholds()[-1] for b in bests)
         lines.append(f"| {reading} | {zeros}/{n} | {tops}/{n} | {len(set(bests))} | {agree}/{total} |")
     return "\n".join(lines)
 
@@ -318,7 +273,7 @@ def plot(cfg: Config, curves, path: Path) -> None:
             mean = np.mean(curves[reading, condition], axis=0)
             span = mean.max() - mean.min()
             ax.plot(
-                thresholds().numpy(),
+                thresholds(),
                 (mean - mean.max()) / (span if span > 0 else 1.0),
                 label=f"{condition.label}, {condition.merge_inflow:g} veh/h",
             )

@@ -1,4 +1,4 @@
-"""The recipes fail like command-line tools: a bad value is one line on stderr and exit status 2.
+"""The recipes and studies fail like command-line tools: a bad value is one line on stderr and exit status 2.
 
 Real recipe subprocesses with bad values (none trains: every value here is refused before
 the first SUMO step), the debug switch that brings the traceback back, the whole-batch
@@ -23,15 +23,16 @@ from saint_torchrl.cli import DEBUG_VARIABLE, BadInputExit, recipe
 from saint_torchrl.method.settings import PPOConfig, TrainConfig, held_threshold
 
 ROOT = Path(__file__).resolve().parents[1]
-RECIPES = sorted(ROOT.glob("recipes/*.py"))
+RECIPES = sorted([*ROOT.glob("recipes/*.py"), *ROOT.glob("studies/*.py")])
 
 
 def run_recipe(name: str, *args: str, debug: bool = False) -> subprocess.CompletedProcess:
+    """Runs ``recipes/<name>.py`` or ``studies/<name>.py`` as the user would."""
     env = {key: value for key, value in os.environ.items() if key not in (DEBUG_VARIABLE, "RL_LOGGING_LEVEL")}
     if debug:
         env[DEBUG_VARIABLE] = "1"
     return subprocess.run(
-        [sys.executable, str(ROOT / "recipes" / f"{name}.py"), *args],
+        [sys.executable, str(next(path for path in RECIPES if path.stem == name)), *args],
         capture_output=True,
         text=True,
         env=env,
@@ -221,7 +222,7 @@ def main_block(path: Path) -> ast.If:
     )
 
 
-@pytest.mark.parametrize("path", RECIPES, ids=lambda p: p.name)
+@pytest.mark.parametrize("path", RECIPES, ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_every_recipe_runs_inside_the_entry_point(path):
     """The whole ``__main__`` block, the command line included, is one ``with recipe(...)``."""
     body = main_block(path).body

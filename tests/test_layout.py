@@ -1,4 +1,4 @@
-"""The habits that keep the layout: layers, recipes on the installed package, configs with help."""
+"""The habits that keep the layout: layers, recipes and studies on the installed package, configs with help."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-SCRIPTS = sorted([*ROOT.glob("recipes/*.py"), *ROOT.glob("benchmarks/*.py")])
+SCRIPTS = sorted([*ROOT.glob("recipes/*.py"), *ROOT.glob("studies/*.py"), *ROOT.glob("benchmarks/*.py")])
 LIBRARY = sorted((ROOT / "saint_torchrl").rglob("*.py"))
 
 
@@ -42,9 +42,9 @@ def test_the_layers_hold():
 @pytest.mark.parametrize("script", SCRIPTS, ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_scripts_use_only_the_installed_package(script):
     source = script.read_text()
-    assert "sys.path" not in source, "recipes and benchmarks import the installed package, not a checkout"
+    assert "sys.path" not in source, "recipes, studies and benchmarks import the installed package, not a checkout"
     siblings = {p.stem for p in SCRIPTS}
-    assert not imported_modules(script) & siblings, "a recipe or benchmark imports another one"
+    assert not imported_modules(script) & siblings, "a recipe, study or benchmark imports another one"
     private = [m for m in imported_modules(script) if m.startswith("saint_torchrl") and "._" in m]
     assert not private
 
@@ -129,7 +129,7 @@ def test_importing_the_package_changes_no_matplotlib_backend():
 
 # What a recipe's --help must not load: it parses a config dataclass and prints, nothing more.
 HEAVY = ("torch", "tensordict", "torchrl", "ray", "matplotlib", "wandb")
-RECIPES = sorted(ROOT.glob("recipes/*.py"))
+RECIPES = sorted([*ROOT.glob("recipes/*.py"), *ROOT.glob("studies/*.py")])
 PACKAGES = ("saint_torchrl", "saint_torchrl.environment", "saint_torchrl.method", "saint_torchrl.reproduction")
 
 
@@ -142,7 +142,7 @@ def modules_loaded_by(code: str, *args: str) -> list[str]:
     return ast.literal_eval(out.strip().splitlines()[-1])
 
 
-@pytest.mark.parametrize("recipe", RECIPES, ids=lambda p: p.name)
+@pytest.mark.parametrize("recipe", RECIPES, ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_a_recipes_help_loads_no_torch(recipe):
     """``--help`` imports the config's torch-free modules only (torch alone takes seconds to import)."""
     code = (

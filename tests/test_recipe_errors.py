@@ -1,9 +1,9 @@
-"""Every recipe answers a bad value with one ``error:`` line that names its own flag, before any SUMO starts.
+"""Every recipe and study answers a bad value with one ``error:`` line that names its own flag, before any SUMO starts.
 
-One bad value per recipe, each run as the user would run it (a subprocess, from the repository
-root); the table must cover every recipe but ``watch.py`` (its display handling is tested with it),
-so a new recipe comes with its case. None of them simulates: each is refused by the recipe's or
-the package's checks first, most of them before torch loads.
+One bad value per script of ``recipes/`` and ``studies/``, each run as the user would run it (a
+subprocess); the table must cover every one but ``recipes/watch.py`` (its display handling is
+tested with it), so a new recipe or study comes with its case. None of them simulates: each is
+refused by the script's or the package's checks first, most of them before torch loads.
 """
 
 from __future__ import annotations
@@ -18,8 +18,9 @@ import pytest
 from saint_torchrl.cli import DEBUG_VARIABLE
 
 ROOT = Path(__file__).resolve().parents[1]
+SCRIPTS = {path.stem: path for path in [*ROOT.glob("recipes/*.py"), *ROOT.glob("studies/*.py")]}
 
-# recipe -> (its arguments with one bad value, the flag the error line must name, what else it must say)
+# recipe or study -> (its arguments with one bad value, the flag the error line must name, what else it must say)
 BAD_VALUES = {
     "acc_collisions": (("--seeds", "0"), "seeds", ">= 1"),
     "calibrate_base": (("--workers", "0"), "workers", ">= 1"),
@@ -45,9 +46,9 @@ BAD_VALUES = {
 }
 
 
-def test_every_recipe_has_a_bad_value_case():
-    recipes = {path.stem for path in ROOT.glob("recipes/*.py")} - {"watch"}
-    assert set(BAD_VALUES) == recipes
+def test_every_recipe_and_study_has_a_bad_value_case():
+    assert {"ttc_readings", "calibrate_base", "saint_acc"} <= set(SCRIPTS)  # both folders are seen
+    assert set(BAD_VALUES) == set(SCRIPTS) - {"watch"}
 
 
 @pytest.mark.parametrize("name", sorted(BAD_VALUES))
@@ -55,7 +56,7 @@ def test_a_bad_value_is_one_error_line_naming_the_recipes_flag(name, tmp_path):
     args, flag, detail = BAD_VALUES[name]
     env = {key: value for key, value in os.environ.items() if key not in (DEBUG_VARIABLE, "RL_LOGGING_LEVEL")}
     done = subprocess.run(
-        [sys.executable, str(ROOT / "recipes" / f"{name}.py"), *args],
+        [sys.executable, str(SCRIPTS[name]), *args],
         capture_output=True,
         text=True,
         env=env,

@@ -124,16 +124,23 @@ def run_in_processes(
 ) -> list[dict]:
     """``function(*args)`` for every tuple of ``arguments``, in ``workers`` spawned processes, in order.
 
-    One SUMO per process (libsumo and the native backend hold one simulation each); spawned,
-    not forked, so a worker starts without the parent's simulation. ``function`` must be
-    importable (a module-level function). ``progress`` wraps the results as they come, called
-    like ``tqdm(iterable, total=..., desc=...)``.
+    One SUMO per process (libsumo and the native backend hold one simulation each, one after
+    another); spawned, not forked, so a worker starts without the parent's simulation, and
+    ``function`` must be importable (a module-level function). ``workers=1`` runs them here,
+    one after another: a single spawned worker would only add its start (a fresh interpreter
+    importing torch), and the caller holds no simulation while it waits. ``progress`` wraps the
+    results as they come, called like ``tqdm(iterable, total=..., desc=...)``.
 
     Raises:
         ValueError: ``workers`` below 1, before any process starts.
     """
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
+    if workers == 1:
+        results: Iterable = (function(*args) for args in arguments)
+        if progress is not None:
+            results = progress(results, total=len(arguments), desc="episodes")
+        return list(results)
     with mp.get_context("spawn").Pool(workers) as pool:
         results = pool.imap(_star, [(function, args) for args in arguments])
         if progress is not None:

@@ -1,24 +1,45 @@
-"""The studies' shared plumbing: episodes in spawned worker processes, rows in a CSV."""
+"""The studies' shared plumbing: episodes in spawned worker processes, rows in a CSV and back."""
 
 from __future__ import annotations
 
 import csv
 import dataclasses
+import math
 import operator
 import os
 
 import pytest
 
-from saint_torchrl.reproduction.studies import check_study, run_in_processes, write_rows
+from saint_torchrl.reproduction.studies import check_study, read_rows, run_grid, run_in_processes, write_rows
 
 
 def test_results_come_back_in_order_from_other_processes():
     assert run_in_processes(operator.add, [(1, 2), (3, 4), (5, 6)], workers=2) == [3, 7, 11]
-    pids = run_in_processes(os.getpid, [()] * 2, workers=1)  # really another process
+    pids = run_in_processes(os.getpid, [()] * 4, workers=2)  # really other processes
     assert os.getpid() not in pids
+    assert run_in_processes(os.getpid, [()] * 2, workers=1) == [os.getpid()] * 2  # one worker: this process
     seen = []
-    run_in_processes(operator.neg, [(1,), (2,)], workers=1, progress=lambda it, **kw: (seen.append(kw), it)[1])
-    assert seen == [{"total": 2, "desc": "episodes"}]
+
+    def progress(results, **kw):
+        seen.append(kw)
+        return results
+
+    for workers in (1, 2):
+        assert run_in_processes(operator.neg, [(1,), (2,)], workers=workers, progress=progress) == [-1, -2]
+    assert seen == [{"total": 2, "desc": "episodes"}] * 2
+
+
+def test_a_grid_is_one_csv_of_its_rows_in_order(tmp_path):
+    def row(i):
+        return [{"i": i, "twice": 2 * i}, {"i": i, "twice": -2 * i}] if i == 2 else {"i": i, "twice": 2 * i}
+
+    rows = run_grid(row, [(1,), (2,), (3,)], workers=1, path=tmp_path / "grid.csv")
+    assert [r["twice"] for r in rows] == [2, 4, -4, 6]  # an episode's several rows kept together
+    assert read_rows(tmp_path / "grid.csv") == rows
+    with pytest.raises(ValueError, match="grid is empty"):
+        run_grid(row, [], workers=1)
+    with pytest.raises(FileNotFoundError, match="no study results at"):
+        read_rows(tmp_path / "none.csv")
 
 
 def test_bad_workers_fail_before_any_process():
@@ -30,6 +51,16 @@ def test_rows_round_trip(tmp_path):
     path = write_rows(tmp_path / "deep" / "rows.csv", [{"a": 1, "b": "x"}, {"a": 2, "b": "y"}])
     with open(path, newline="") as handle:
         assert list(csv.DictReader(handle)) == [{"a": "1", "b": "x"}, {"a": "2", "b": "y"}]
+    rows = [{"n": 3, "x": 0.5, "whole": 2.0, "text": "gap 3 m", "empty": "", "nan": float("nan")}]
+    back = read_rows(write_rows(tmp_path / "typed.csv", rows))[0]
+    assert {k: (v, type(v)) for k, v in back.items() if k != "nan"} == {
+        "n": (3, int),
+        "x": (0.5, float),
+        "whole": (2.0, float),
+        "text": ("gap 3 m", str),
+        "empty": ("", str),
+    }
+    assert math.isnan(back["nan"])
 
 
 @dataclasses.dataclass

@@ -303,9 +303,10 @@ def score_ttc_readings(
     thresholds = ttc_thresholds() if thresholds is None else thresholds
     ttc, near, valid, vehicle = (recording[key] for key in (*RECORDED, "vehicle"))
     counts = score_thresholds(reading, ttc, near, valid, vehicle, thresholds, decision_interval=decision_interval)
-    totals = type(counts)(*(c.numpy() for c in counts))
-    reward = ttc_reward(totals, int(recording["collisions"].sum()), alpha).astype(float)
-    return {"fp": totals.false_positives, "fn": totals.false_negatives, "tp": totals.true_positives, "reward": reward}
+    exact = type(counts)(*(c.double() for c in counts))  # float64: whole numbers stay exact past 2**24
+    reward = ttc_reward(exact, int(recording["collisions"].sum()), alpha)
+    fp, fn, tp = (c.numpy() for c in counts)
+    return {"fp": fp, "fn": fn, "tp": tp, "reward": reward.numpy()}
 
 
 def near_collision_onsets(recording: dict[str, torch.Tensor]) -> int:

@@ -139,7 +139,7 @@ def test_the_same_seed_replays_the_same_episode():
 
 
 def test_base_near_collisions_grow_with_the_entry_flow_without_teleports():
-    """Two short Base episodes: light and saturated entries (the full study: recipes/roundabout_base.py)."""
+    """Two short Base episodes: light and saturated entries (the full study: studies/roundabout_base.py)."""
 
     def events(entry_inflow: float) -> tuple[int, int, int]:
         with SumoHighwayEnv("roundabout", penetration_rate=0.0, seed=1000, entry_inflow=entry_inflow,

@@ -24,7 +24,7 @@ It imports the environment and method layers; the recipes import it.
 | ``markdown_blocks`` | the generated blocks of a Markdown page, replaced in place (torch-free) |
 | ``figures`` | one PNG per paper figure, latency CDF, space-time diagram |
 | ``trajectories`` | per-vehicle mainline positions over an episode |
-| ``studies`` | what the no-learning studies share: worker episodes, rows in a CSV |
+| ``studies`` | the studies' library: a fixed-policy episode recorded, R_TTC scored, a grid in one pool and CSV |
 
 ``figures`` needs matplotlib (the ``harness`` extra); it is not imported here. The names
 below are imported from their modules when first used (PEP 562), so that

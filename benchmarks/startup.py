@@ -1,4 +1,4 @@
-"""Start-up: how long ``python recipes/<name>.py --help`` takes, per recipe, in a fresh interpreter.
+"""Start-up: how long ``python recipes/<name>.py --help`` takes, per recipe and study, in a fresh interpreter.
 
 Every recipe's ``--help`` runs in a new subprocess ``repeats`` times (round-robin over the
 recipes, so that a change of the machine's load falls on all of them), beside three
@@ -25,7 +25,8 @@ from pathlib import Path
 
 import tyro
 
-RECIPES = Path(__file__).resolve().parents[1] / "recipes"
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPTS = {p.stem: p for folder in ("recipes", "studies") for p in sorted((ROOT / folder).glob("*.py"))}
 BASELINES = {
     "python -c pass": ["-c", "pass"],
     "import saint_torchrl": ["-c", "import saint_torchrl"],
@@ -36,7 +37,7 @@ BASELINES = {
 @dataclasses.dataclass
 class Config:
     repeats: int = 5  # fresh interpreters per command; the median is reported
-    recipes: tuple[str, ...] = ()  # recipe names (saint_acc, evaluate, ...); empty: every recipes/*.py
+    recipes: tuple[str, ...] = ()  # recipe or study names (saint_acc, ttc_readings, ...); empty: all of them
 
 
 def seconds(args: list[str]) -> float:
@@ -53,10 +54,10 @@ def load() -> str:
 def main(cfg: Config) -> None:
     if cfg.repeats < 1:
         raise ValueError(f"repeats must be >= 1, got {cfg.repeats}")
-    paths = [RECIPES / f"{name}.py" for name in cfg.recipes] or sorted(RECIPES.glob("*.py"))
-    missing = [str(p) for p in paths if not p.is_file()]
+    missing = [name for name in cfg.recipes if name not in SCRIPTS]
     if missing:
-        raise FileNotFoundError(f"no recipe {', '.join(missing)}")
+        raise FileNotFoundError(f"no recipe or study {', '.join(missing)} in recipes/ or studies/")
+    paths = [SCRIPTS[name] for name in cfg.recipes] or list(SCRIPTS.values())
     commands = {**BASELINES, **{f"{p.name} --help": [str(p), "--help"] for p in paths}}
     print(f"{os.cpu_count()} cores, load average (1, 5, 15 min) before: {load()}")
     times: dict[str, list[float]] = {name: [] for name in commands}

@@ -243,7 +243,7 @@ def record_episode(
 ) -> dict[str, torch.Tensor]:
     """Plays one episode of ``policy`` (``evaluation.play_episode``) and keeps each decision's traffic.
 
-    Returns ``keys`` ([D, K, S]: D decisions, K sub-steps), ``"vehicle"`` ([D, S]) and
+    Returns ``keys`` and ``"valid"`` ([D, K, S]: D decisions, K sub-steps), ``"vehicle"`` ([D, S]) and
     ``"collisions"`` ([D], new collisions per decision), cut to the slots ever used (S: the
     last slot that held a vehicle, + 1; the rest hold the env's fills). ``each(td)`` sees every
     decision's tensordict as it comes (a study's other measurements). The env stays open: the
@@ -253,6 +253,7 @@ def record_episode(
 
     from saint_torchrl.reproduction.evaluation import play_episode
 
+    keys = tuple(dict.fromkeys((*keys, "valid")))  # the slots in use: kept whatever else is
     kept: dict[str, list[torch.Tensor]] = {key: [] for key in (*keys, "vehicle")}
     collisions = []
     for td, _ in play_episode(env, policy):

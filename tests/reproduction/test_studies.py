@@ -105,3 +105,41 @@ def test_the_studies_gap_grid_is_the_action_grid():
     from saint_torchrl.reproduction import studies
 
     assert studies._RANGES["gap"][:2] == (MIN_GAP, MAX_GAP) and studies.GAP_GRID_STEP == GAP_STEP
+
+
+def test_a_recorded_episode_counts_as_run_episode_does():
+    """One fixed-policy episode recorded (real SUMO): its onsets are run_episode's near-collision events."""
+    from saint_torchrl import SumoHighwayEnv
+    from saint_torchrl.reproduction import run_episode
+    from saint_torchrl.reproduction.studies import (
+        fixed_policy,
+        near_collision_onsets,
+        record_episode,
+        score_ttc_readings,
+        ttc_thresholds,
+    )
+
+    def env():  # Base under heavy merging: near collisions from about a minute in
+        return SumoHighwayEnv("onramp", penetration_rate=0.0, merge_inflow=2200.0, episode_length=120.0, seed=1000)
+
+    recorder, seen = env(), []
+    try:
+        keys = ("time_to_collision", "near_collision", "speed")
+        recording = record_episode(recorder, fixed_policy(None), keys=keys, each=seen.append)
+    finally:
+        recorder.close()
+    assert set(recording) == {*keys, "valid", "vehicle", "collisions"}  # "valid" kept: it says which slots
+    assert recording["speed"].shape == recording["valid"].shape and recording["speed"].shape[0] == len(seen)
+    assert recording["vehicle"].shape == (len(seen), recording["valid"].shape[-1])
+    assert bool((recording["vehicle"][:, -1] >= 0).any() | recording["valid"][..., -1].any())  # cut to the used
+    checked = env()
+    try:
+        metrics = run_episode(checked, fixed_policy(None))
+    finally:
+        checked.close()
+    assert near_collision_onsets(recording) == metrics["near_collision_events"] > 0
+    scores = score_ttc_readings(recording, "event")
+    assert len(scores["reward"]) == len(ttc_thresholds())
+    assert scores["fn"][0] == metrics["near_collision_events"]  # at TTC* = 0 no warning: every onset a FN
+    collisions = int(recording["collisions"].sum())
+    assert (scores["reward"] == -(scores["fp"] + 2 * scores["fn"] + 10 * collisions)).all()

@@ -6,8 +6,8 @@ equipped ones near the lane start (its insertion check trusts the ACC's secure g
 is negative behind a faster vehicle). This study plays Base, Zhu and SAINT-ACC (the
 committed agents of one training seed) at every penetration rate on the on-ramp, the
 off-ramp and the roundabout, with the equipped vehicle of each ACC preset
-(``saint_torchrl.environment.demand.ACC_PRESETS``: ``"sumo-default"`` before,
-``"collision-free"`` after), and counts per episode, from the simulation's collision log
+(``saint_torchrl.environment.vehicles.ACC_PRESETS``: ``LEGACY_ACC`` before,
+``DEFAULT_ACC`` after), and counts per episode, from the simulation's collision log
 (``Simulation.collision_log``, one report per collision):
 
 * real collisions whose collider (the follower that drove into the other) is equipped,
@@ -44,7 +44,7 @@ from tqdm import tqdm
 
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import DECISION_INTERVAL, DEFAULT_DRIVER, EPISODE_LENGTH
-from saint_torchrl.environment.demand import ACC_PREFIX, DEFAULT_ACC, LEGACY_ACC
+from saint_torchrl.environment.vehicles import ACC_PREFIX, DEFAULT_ACC, LEGACY_ACC
 from saint_torchrl.method.settings import DEFAULT_TTC_READING
 from saint_torchrl.reproduction.studies import check_study, read_rows, run_grid  # torch-free
 
@@ -231,7 +231,7 @@ def table(rows: list[dict], cfg: Config) -> str:
 
 def main(cfg: Config) -> None:
     check_study(cfg)  # the settings the studies share, named by this study's flags, before any SUMO
-    from saint_torchrl.environment.demand import AccVehicle
+    from saint_torchrl.environment.vehicles import AccVehicle
 
     for preset in cfg.presets:
         AccVehicle.preset(preset)  # an unknown preset fails now, listing the presets

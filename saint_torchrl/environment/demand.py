@@ -17,14 +17,9 @@ import numpy as np
 
 from saint_torchrl.environment.roundabout import check_turning_shares, draw_exits
 from saint_torchrl.environment.scenarios import Scenario
-
-# the studies that import these from here still (reproduction/studies.py, recipes/acc_collisions.py)
-# take them from environment.vehicles when they move to studies/; until then they are re-exported
-from saint_torchrl.environment.vehicles import (  # noqa: F401  (re-exported, see above)
+from saint_torchrl.environment.vehicles import (
     ACC_PREFIX,
-    DEFAULT_ACC,
     HUMAN_PREFIX,
-    LEGACY_ACC,
     LENGTH_BINS,
     AccVehicle,
     HumanDriver,

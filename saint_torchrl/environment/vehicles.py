@@ -51,7 +51,7 @@ class HumanDriver:
     SUMO's default Krauss driver is collision-free and free-flowing at the paper's
     inflow, so the paper's Base (many near collisions, merging breakdown) needs
     modelled imperfection. The defaults are the ``"paper-regime"`` calibration
-    (``recipes/calibrate_base.py``, ``docs/calibration.md``): a 0.8 s reaction time
+    (``studies/calibrate_base.py``, ``docs/calibration.md``): a 0.8 s reaction time
     (the driver updates its speed every 0.8 s instead of every 0.1 s step), a 1.3 s
     desired headway, SUMO's default dawdling (sigma 0.5), a narrower desired-speed
     spread (speedDev 0.05) and reluctant discretionary lane changing (lcSpeedGain

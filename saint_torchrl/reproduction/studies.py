@@ -21,7 +21,8 @@ from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from saint_torchrl.environment.demand import MAX_LANE_FLOW, HumanDriver
+from saint_torchrl.environment.demand import MAX_LANE_FLOW
+from saint_torchrl.environment.vehicles import HumanDriver
 from saint_torchrl.method.settings import PAPER_ALPHA
 
 if TYPE_CHECKING:  # torch loads in the functions that simulate or score

@@ -30,7 +30,7 @@ import tyro
 
 from saint_torchrl.reproduction import run_sweep
 from saint_torchrl.reproduction.plan import SweepPlan, build_specs
-from saint_torchrl.reproduction.settings import CURRENT_AGENTS
+from saint_torchrl.reproduction.sweep_plan import CURRENT_AGENTS
 
 
 @dataclasses.dataclass

@@ -110,7 +110,7 @@ nitpick_ignore_regex = [
 nitpick_ignore = [
     ("py:class", "saint_torchrl.environment.measures.Array"),
     ("py:class", "saint_torchrl.reproduction.results_file.Run"),
-    ("py:class", "saint_torchrl.reproduction.safety_report.Comparison"),
+    ("py:class", "saint_torchrl.reproduction.safety_at_speed.Comparison"),
 ]
 
 html_theme = "furo"

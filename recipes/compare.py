@@ -40,9 +40,9 @@ from tqdm import tqdm
 from saint_torchrl.cli import flags_named, recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import DEFAULT_DRIVER, TRAFFIC_SETTINGS, TrafficDemand
 from saint_torchrl.environment.conditions import DECISION_INTERVAL, EPISODE_LENGTH, UNUSED_SETTINGS
-from saint_torchrl.method.settings import DEFAULT_TTC_READING, SETTINGS_BEFORE_THEY_EXISTED, TrainConfig
-from saint_torchrl.reproduction.settings import CURRENT_AGENTS, trained_label
+from saint_torchrl.method.training_configs import DEFAULT_TTC_READING, SETTINGS_BEFORE_THEY_EXISTED, TrainConfig
 from saint_torchrl.reproduction.studies import check_study
+from saint_torchrl.reproduction.sweep_plan import CURRENT_AGENTS, trained_label
 
 DEMO_METHODS = ("zhu", "saint")  # trained here (or given), and the report's agents of the same methods
 # the table's columns: result key, heading (the measure and its unit), decimals (one fixed-point notation each)

@@ -36,7 +36,7 @@ import tyro
 from tqdm import tqdm
 
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
-from saint_torchrl.reproduction.settings import EVALUATION_METHODS, SweepPlan  # torch-free: --help loads no torch
+from saint_torchrl.reproduction.sweep_plan import EVALUATION_METHODS, SweepPlan  # torch-free: --help loads no torch
 
 # the table's columns: metric, heading (the measure and its unit), decimals (one fixed-point notation per column)
 COLUMNS = (

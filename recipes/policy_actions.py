@@ -37,8 +37,8 @@ from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on s
 from saint_torchrl.environment import TrafficDemand
 from saint_torchrl.environment.conditions import EPISODE_LENGTH, unused_settings
 from saint_torchrl.reproduction import adaptation
-from saint_torchrl.reproduction.settings import CURRENT_AGENTS, METHOD_LABELS
 from saint_torchrl.reproduction.studies import check_study, write_rows
+from saint_torchrl.reproduction.sweep_plan import CURRENT_AGENTS, METHOD_LABELS
 
 SETTINGS = ("merge_inflow", "exit_inflow", "entry_inflow", "penetration_rate")
 NATURAL_SETTING = {"onramp": "merge_inflow", "offramp": "exit_inflow", "roundabout": "entry_inflow"}

@@ -5,7 +5,7 @@
 
 From a finished sweep's results (no simulation), per claim (a gain at one point): the
 variance components of its paired gain on the claim's relative scale, between agent pairs
-and between paired runs of one pair (``saint_torchrl.reproduction.power``), for the claim's
+and between paired runs of one pair (``saint_torchrl.reproduction.power_analysis``), for the claim's
 metric and, for comparison, for the near-collision events at speed and the mean speed at the
 same point; the cheapest design (agents per method, paired runs per agent) whose t-test on
 agent-pair means finds the paper's gain with ``--power``; and its cost on this machine:
@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING
 import tyro
 
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
-from saint_torchrl.reproduction.power import (  # numpy only
+from saint_torchrl.reproduction.power_analysis import (  # numpy only
     Components,
     Design,
     design_power,
@@ -90,9 +90,9 @@ def claim_rows(cfg: Config) -> tuple[list[Row], dict[int, tuple[str, str]]]:
     from saint_torchrl.reproduction.claims import CLAIMS, evaluate_claim, paired
     from saint_torchrl.reproduction.claims_report import claims_plan
     from saint_torchrl.reproduction.plan import build_specs, points_of
-    from saint_torchrl.reproduction.power import gain_components
+    from saint_torchrl.reproduction.power_analysis import gain_components
     from saint_torchrl.reproduction.results_file import load_results
-    from saint_torchrl.reproduction.settings import SweepPlan
+    from saint_torchrl.reproduction.sweep_plan import SweepPlan
 
     bad = [n for n in cfg.claims if not 1 <= n <= len(CLAIMS) or CLAIMS[n - 1].kind != "at" or not CLAIMS[n - 1].paper]
     if bad or not cfg.claims:
@@ -233,7 +233,8 @@ def main(cfg: Config) -> None:
         "pair's mean gain about the point's (between training seeds), σ_w that of one paired run's gain about its "
         "agent pair's (between traffic seeds), both from a one-way random-effects ANOVA (method of moments, σ_b² "
         "truncated at 0) of each paired run's delta-method influence on the ratio of means "
-        "(`saint_torchrl.reproduction.power`). A design is A agents per method (A agent pairs: run i evaluates "
+        "(`saint_torchrl.reproduction.power_analysis`). A design is A agents per method (A agent pairs: run i "
+        "evaluates "
         "pair i mod A, as the sweeps deal them) and R paired runs per agent; its power is that of the t-test on "
         "the A pair means (A - 1 degrees of freedom, variance σ_b²/A + σ_w²/(A R)) to find the paper's gain. The "
         "design shown is the cheapest: trainings (A × the methods' mean training wall time from "

@@ -11,7 +11,7 @@ with the cost channel's (``--cost.measure``, ``--cost.kind``, ``--cost.threshold
 ``--cost.collision-weight``) and the constraint's: ``--cost-limit`` (the mean episode cost
 allowed), ``--lagrangian-init`` and ``--lagrangian-lr`` (the multiplier's start and Adam
 learning rate, OmniSafe's PPOLag defaults): the fields of
-``saint_torchrl.method.settings.PPOLagrangianConfig``. The csv log has ``episode_cost`` beside
+``saint_torchrl.method.training_configs.PPOLagrangianConfig``. The csv log has ``episode_cost`` beside
 the episode rewards and ``lagrangian`` (the multiplier); ``policy.pt`` evaluates as any agent:
 ``python recipes/evaluate.py --agent mine=runs/ppolag-saint-onramp-s0/policy.pt``. A resumed run
 keeps its ``cost_limit`` (another one is refused).
@@ -25,7 +25,7 @@ import tyro
 from tqdm import tqdm
 
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
-from saint_torchrl.method.settings import PPOLagrangianConfig  # torch-free: --help loads no torch
+from saint_torchrl.method.training_configs import PPOLagrangianConfig  # torch-free: --help loads no torch
 
 if __name__ == "__main__":
     with recipe(logging.INFO):

@@ -43,7 +43,7 @@ def main(cfg: Config) -> None:
         raise ValueError(
             f"block_prefix must name one prefix per experiment ({len(cfg.experiments)}), got {len(cfg.block_prefix)}"
         )
-    from saint_torchrl.reproduction import safety_report  # torch and matplotlib: not for --help
+    from saint_torchrl.reproduction import safety_at_speed  # torch and matplotlib: not for --help
     from saint_torchrl.reproduction.claims_report import claim_points, sweep_plan
 
     results = Path(cfg.results)
@@ -53,20 +53,20 @@ def main(cfg: Config) -> None:
             raise ValueError(f"experiments: {experiment!r} has no runs in {results} (it has {sorted(points)})")
         found = points[experiment]
         methods = [m for m in cfg.methods if any(method == m for _, method in found)]
-        measures = safety_report.measures_table(found, methods)
-        comparisons = safety_report.comparison(found, cfg.method, cfg.versus)
-        versus = safety_report.comparison_table(comparisons)
+        measures = safety_at_speed.measures_table(found, methods)
+        comparisons = safety_at_speed.comparison(found, cfg.method, cfg.versus)
+        versus = safety_at_speed.comparison_table(comparisons)
         write_block(cfg.markdown, f"{prefix}-measures", measures)
         write_block(cfg.markdown, f"{prefix}-versus", versus)
         xs_found = sorted({x for x, _ in found})
         cells = [(xs_found[0], "base")] + [(x, m) for x in cfg.figure_points for m in (cfg.versus, cfg.method)]
-        shares = safety_report.speed_shares(found, [c for c in cells if c in found])
+        shares = safety_at_speed.speed_shares(found, [c for c in cells if c in found])
         write_block(cfg.markdown, f"{prefix}-shares", shares)
         figure = Path(cfg.figure) if i == 0 else Path(cfg.figure).with_name(f"{Path(cfg.figure).stem}_{prefix}.png")
         xs = [x for x in cfg.figure_points if any(px == x for px, _ in found)]
-        safety_report.plot_distributions(found, methods, xs, figure)
+        safety_at_speed.plot_distributions(found, methods, xs, figure)
         print(f"## {experiment}\n\n{measures}\n\n{cfg.method} against {cfg.versus}:\n\n{versus}\n")
-        safer = safety_report.safer_somewhere(comparisons)
+        safer = safety_at_speed.safer_somewhere(comparisons)
         where = ", ".join(f"{c.metric} at {c.x:g}" for c in safer) or "nowhere"
         print(f"{cfg.method} safer than {cfg.versus} (95 % CI excluding 0): {where}; figure: {figure}")
 

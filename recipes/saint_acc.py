@@ -25,7 +25,7 @@ import tyro
 from tqdm import tqdm
 
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
-from saint_torchrl.method.settings import TrainConfig  # torch-free: --help loads no torch
+from saint_torchrl.method.training_configs import TrainConfig  # torch-free: --help loads no torch
 
 if __name__ == "__main__":
     with recipe(logging.INFO):

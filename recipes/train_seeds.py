@@ -41,7 +41,7 @@ from tqdm import tqdm
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import DEFAULT_DRIVER
 from saint_torchrl.method.cost_settings import DEFAULT_COST_LIMIT
-from saint_torchrl.method.settings import (
+from saint_torchrl.method.training_configs import (
     DEFAULT_TTC_READING,
     METHODS,
     PPOConfig,

@@ -45,7 +45,7 @@ from tqdm import tqdm
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import DECISION_INTERVAL, DEFAULT_DRIVER, EPISODE_LENGTH
 from saint_torchrl.environment.vehicles import ACC_PREFIX, DEFAULT_ACC, LEGACY_ACC
-from saint_torchrl.method.settings import DEFAULT_TTC_READING
+from saint_torchrl.method.training_configs import DEFAULT_TTC_READING
 from saint_torchrl.reproduction.studies import check_study, read_rows, run_grid  # torch-free
 
 METHODS = ("base", "zhu", "saint", "random")  # "random": a random gap and TTC* at every decision (a stress test)

@@ -23,7 +23,7 @@ from tqdm import tqdm
 
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.reproduction.markdown_blocks import write_block  # torch-free
-from saint_torchrl.reproduction.settings import EPISODE_LENGTH, SweepPlan  # torch-free
+from saint_torchrl.reproduction.sweep_plan import EPISODE_LENGTH, SweepPlan  # torch-free
 
 TRAINED = "docs/results/constrained"  # where studies/constrained_trainings.sh puts the policies
 

@@ -31,7 +31,7 @@ from tqdm import tqdm
 from saint_torchrl import TrafficDemand
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import DEFAULT_DRIVER, EPISODE_LENGTH
-from saint_torchrl.method.settings import EFFICIENCY_READINGS
+from saint_torchrl.method.training_configs import EFFICIENCY_READINGS
 from saint_torchrl.reproduction.studies import check_study, fixed_policy, read_rows, run_grid  # torch-free
 
 MEASURED = {

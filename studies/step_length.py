@@ -41,7 +41,7 @@ from tqdm import tqdm
 from saint_torchrl import TrafficDemand
 from saint_torchrl.cli import flags_named, recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import DEFAULT_DRIVER, EPISODE_LENGTH
-from saint_torchrl.method.settings import DEFAULT_TTC_READING
+from saint_torchrl.method.training_configs import DEFAULT_TTC_READING
 from saint_torchrl.reproduction.studies import (  # torch-free until a function simulates or scores
     check_study,
     fixed_policy,
@@ -110,7 +110,7 @@ def run(cfg: Config, job: Job) -> dict:
     import torch
 
     from saint_torchrl import SumoHighwayEnv
-    from saint_torchrl.method.ttc_readings import best_thresholds
+    from saint_torchrl.method.ttc_reward_readings import best_thresholds
 
     torch.set_num_threads(1)
     env = SumoHighwayEnv(

@@ -7,7 +7,7 @@ grid. This study records episodes of Base (penetration 0) and of fixed-gap ACC t
 traffic seeds, keeps each decision's ``time_to_collision``, ``near_collision``,
 ``valid`` (the slots in use only), ``vehicle`` and ``collisions``, and scores them
 offline for every TTC* in 0..10 s with the same functions ``TTCReward(reading=...)``
-uses (:mod:`saint_torchrl.method.ttc_readings`). It writes the per-episode R_TTC of every
+uses (:mod:`saint_torchrl.method.ttc_reward_readings`). It writes the per-episode R_TTC of every
 (reading, TTC*) to ``docs/ttc_readings.csv``, the best TTC* per traffic condition and
 reading (and R_TTC curves of a few conditions) to ``docs/ttc_threshold_readings.png``,
 and prints the best-TTC* table (markdown) used in ``docs/ttc_readings.md``.
@@ -35,7 +35,7 @@ from tqdm import tqdm
 from saint_torchrl import TrafficDemand
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import DECISION_INTERVAL, DEFAULT_DRIVER, EPISODE_LENGTH
-from saint_torchrl.method.settings import PAPER_ALPHA, READINGS
+from saint_torchrl.method.training_configs import PAPER_ALPHA, READINGS
 from saint_torchrl.reproduction.studies import (  # torch-free until a function simulates or scores
     check_study,
     fixed_policy,
@@ -165,7 +165,7 @@ def thresholds() -> list[float]:
 
 def best_thresholds(rewards: np.ndarray) -> tuple[float, list[float]]:
     """(the best TTC*, every TTC* tied with it) of R_TTC over the grid (the smallest first)."""
-    from saint_torchrl.method.ttc_readings import best_thresholds as best_of_grid
+    from saint_torchrl.method.ttc_reward_readings import best_thresholds as best_of_grid
 
     return best_of_grid(rewards, thresholds())
 

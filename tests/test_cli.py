@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from saint_torchrl.cli import DEBUG_VARIABLE, BadInputExit, recipe
-from saint_torchrl.method.settings import PPOConfig, TrainConfig, held_threshold
+from saint_torchrl.method.training_configs import PPOConfig, TrainConfig, held_threshold
 
 ROOT = Path(__file__).resolve().parents[1]
 RECIPES = sorted([*ROOT.glob("recipes/*.py"), *ROOT.glob("studies/*.py")])

@@ -158,7 +158,7 @@ def test_a_recipes_help_loads_no_torch(recipe):
 
 def test_importing_the_package_and_the_configs_loads_no_torch():
     code = (
-        f"import {', '.join(PACKAGES)}, saint_torchrl.method.settings, saint_torchrl.reproduction.settings\n"
+        f"import {', '.join(PACKAGES)}, saint_torchrl.method.training_configs, saint_torchrl.reproduction.sweep_plan\n"
         "import gymnasium\n"
         "assert gymnasium.spec('saint_torchrl/OnRamp-v0').kwargs == {'scenario': 'onramp'}  # registered all the same"
     )
@@ -195,39 +195,48 @@ def test_lazy_packages_export_what_they_declare(package):
 @pytest.mark.parametrize(
     "old, new",
     [
-        ("saint_torchrl.method.trainer:TrainConfig", "saint_torchrl.method.settings:TrainConfig"),
-        ("saint_torchrl.method.runs:RunConfig", "saint_torchrl.method.settings:RunConfig"),
-        ("saint_torchrl.method.runs:COLLECTOR_BACKENDS", "saint_torchrl.method.settings:COLLECTOR_BACKENDS"),
+        ("saint_torchrl.method.trainer:TrainConfig", "saint_torchrl.method.training_configs:TrainConfig"),
+        ("saint_torchrl.method.runs:RunConfig", "saint_torchrl.method.training_configs:RunConfig"),
+        ("saint_torchrl.method.runs:COLLECTOR_BACKENDS", "saint_torchrl.method.training_configs:COLLECTOR_BACKENDS"),
         (
             "saint_torchrl.method.runs:SETTINGS_BEFORE_THEY_EXISTED",
-            "saint_torchrl.method.settings:SETTINGS_BEFORE_THEY_EXISTED",
+            "saint_torchrl.method.training_configs:SETTINGS_BEFORE_THEY_EXISTED",
         ),
-        ("saint_torchrl.method.training:AgentSettings", "saint_torchrl.method.settings:AgentSettings"),
-        ("saint_torchrl.method.training:METHODS", "saint_torchrl.method.settings:METHODS"),
-        ("saint_torchrl.method.training:TTC_PERIOD", "saint_torchrl.method.settings:TTC_PERIOD"),
-        ("saint_torchrl.method.ppo:PPOConfig", "saint_torchrl.method.settings:PPOConfig"),
-        ("saint_torchrl.method.ppo:PPOSettings", "saint_torchrl.method.settings:PPOSettings"),
-        ("saint_torchrl.method.rewards:PAPER_ALPHA", "saint_torchrl.method.settings:PAPER_ALPHA"),
-        ("saint_torchrl.method.rewards:PAPER_BETA", "saint_torchrl.method.settings:PAPER_BETA"),
-        ("saint_torchrl.method.rewards:ZHU_TTC_THRESHOLD", "saint_torchrl.method.settings:ZHU_TTC_THRESHOLD"),
-        ("saint_torchrl.method.rewards:DEFAULT_TTC_READING", "saint_torchrl.method.settings:DEFAULT_TTC_READING"),
-        ("saint_torchrl.method.rewards:LEGACY_TTC_READING", "saint_torchrl.method.settings:LEGACY_TTC_READING"),
-        ("saint_torchrl.method.rewards:EFFICIENCY_READINGS", "saint_torchrl.method.settings:EFFICIENCY_READINGS"),
-        ("saint_torchrl.method.rewards:DEFAULT_EFFICIENCY", "saint_torchrl.method.settings:DEFAULT_EFFICIENCY"),
-        ("saint_torchrl.method.ttc_readings:READINGS", "saint_torchrl.method.settings:READINGS"),
-        ("saint_torchrl.method.ttc_readings:check_reading", "saint_torchrl.method.settings:check_reading"),
+        ("saint_torchrl.method.training:AgentSettings", "saint_torchrl.method.training_configs:AgentSettings"),
+        ("saint_torchrl.method.training:METHODS", "saint_torchrl.method.training_configs:METHODS"),
+        ("saint_torchrl.method.training:TTC_PERIOD", "saint_torchrl.method.training_configs:TTC_PERIOD"),
+        ("saint_torchrl.method.ppo:PPOConfig", "saint_torchrl.method.training_configs:PPOConfig"),
+        ("saint_torchrl.method.ppo:PPOSettings", "saint_torchrl.method.training_configs:PPOSettings"),
+        ("saint_torchrl.method.rewards:PAPER_ALPHA", "saint_torchrl.method.training_configs:PAPER_ALPHA"),
+        ("saint_torchrl.method.rewards:PAPER_BETA", "saint_torchrl.method.training_configs:PAPER_BETA"),
+        ("saint_torchrl.method.rewards:ZHU_TTC_THRESHOLD", "saint_torchrl.method.training_configs:ZHU_TTC_THRESHOLD"),
+        (
+            "saint_torchrl.method.rewards:DEFAULT_TTC_READING",
+            "saint_torchrl.method.training_configs:DEFAULT_TTC_READING",
+        ),
+        ("saint_torchrl.method.rewards:LEGACY_TTC_READING", "saint_torchrl.method.training_configs:LEGACY_TTC_READING"),
+        (
+            "saint_torchrl.method.rewards:EFFICIENCY_READINGS",
+            "saint_torchrl.method.training_configs:EFFICIENCY_READINGS",
+        ),
+        ("saint_torchrl.method.rewards:DEFAULT_EFFICIENCY", "saint_torchrl.method.training_configs:DEFAULT_EFFICIENCY"),
+        ("saint_torchrl.method.ttc_reward_readings:READINGS", "saint_torchrl.method.training_configs:READINGS"),
+        (
+            "saint_torchrl.method.ttc_reward_readings:check_reading",
+            "saint_torchrl.method.training_configs:check_reading",
+        ),
         ("saint_torchrl.method.gymnasium_view:GYM_IDS", "saint_torchrl.method.gymnasium_registry:GYM_IDS"),
         (
             "saint_torchrl.method.gymnasium_view:register_gymnasium_envs",
             "saint_torchrl.method.gymnasium_registry:register_gymnasium_envs",
         ),
-        ("saint_torchrl.reproduction.plan:SweepPlan", "saint_torchrl.reproduction.settings:SweepPlan"),
+        ("saint_torchrl.reproduction.plan:SweepPlan", "saint_torchrl.reproduction.sweep_plan:SweepPlan"),
         (
             "saint_torchrl.reproduction.evaluation:EVALUATION_METHODS",
-            "saint_torchrl.reproduction.settings:EVALUATION_METHODS",
+            "saint_torchrl.reproduction.sweep_plan:EVALUATION_METHODS",
         ),
         *(
-            (f"saint_torchrl.reproduction.experiments:{name}", f"saint_torchrl.reproduction.settings:{name}")
+            (f"saint_torchrl.reproduction.experiments:{name}", f"saint_torchrl.reproduction.sweep_plan:{name}")
             for name in (
                 "EXPERIMENT_NAMES",
                 "OPTIONAL_EXPERIMENTS",

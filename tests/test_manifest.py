@@ -162,7 +162,7 @@ def test_a_training_run_records_its_manifest_everywhere(tmp_path, offline_wandb)
     import torch
 
     from saint_torchrl.method import train
-    from saint_torchrl.method.settings import TrainConfig
+    from saint_torchrl.method.training_configs import TrainConfig
 
     out = tmp_path / "run"
     cfg = TrainConfig(

@@ -21,7 +21,7 @@ __all__ = ["DEFAULT_MAX_AGENTS", "AgentSlots", "SlotUpdate"]
 
 # Slots by default: more than the equipped vehicles of a default 7-minute on-ramp episode at 80 %
 # penetration (a slot is never reused within an episode, so they are counted over the episode).
-# Here, torch-free, so that the recipes' configs (method.settings) default to it for --help.
+# Here, torch-free, so that the recipes' configs (method.training_configs) default to it for --help.
 DEFAULT_MAX_AGENTS = 512
 
 

@@ -5,7 +5,7 @@ on one *measure* of how close a vehicle is to a collision: time to collision in 
 Other measures in the traffic-safety literature warn the other way round (deceleration
 rate to avoid a crash, DRAC, warns *above* its threshold) or are not times (so a warning
 cannot last "as long as the threshold"). A :class:`SafetyMeasure` says all of that in one
-object, so R_TTC's readings (:mod:`saint_torchrl.method.ttc_readings`), the reward
+object, so R_TTC's readings (:mod:`saint_torchrl.method.ttc_reward_readings`), the reward
 (:class:`~saint_torchrl.method.rewards.TTCReward`) and the action grid
 (:mod:`saint_torchrl.environment.actions`) ask it instead of assuming TTC.
 

@@ -21,7 +21,7 @@ It imports the environment layer and nothing above it.
 | ``settings`` | the config dataclasses and the constants they default to, torch-free |
 
 The names below are imported from their modules when first used (PEP 562), so that a
-recipe's ``--help`` (``method.settings``) does not load torch.
+recipe's ``--help`` (``method.training_configs``) does not load torch.
 """
 
 from __future__ import annotations
@@ -34,9 +34,9 @@ if TYPE_CHECKING:  # the same names, for type checkers and import-linter; at run
     from saint_torchrl.method.agents import ConstantThreshold, GreedyDecision, make_hierarchical_policy
     from saint_torchrl.method.policy_file import load_agents, load_greedy_policy
     from saint_torchrl.method.rewards import ACCReward, RewardTransform, TTCReward, ZhuReward
-    from saint_torchrl.method.settings import AgentSettings, TrainConfig
     from saint_torchrl.method.trainer import train
     from saint_torchrl.method.training import Agents, Learner, make_agents, make_env
+    from saint_torchrl.method.training_configs import AgentSettings, TrainConfig
 
 __all__ = [
     "ACCReward",
@@ -62,7 +62,7 @@ _MODULES = {
     "saint_torchrl.method.agents": ("ConstantThreshold", "GreedyDecision", "make_hierarchical_policy"),
     "saint_torchrl.method.policy_file": ("load_agents", "load_greedy_policy"),
     "saint_torchrl.method.rewards": ("ACCReward", "RewardTransform", "TTCReward", "ZhuReward"),
-    "saint_torchrl.method.settings": ("AgentSettings", "TrainConfig"),
+    "saint_torchrl.method.training_configs": ("AgentSettings", "TrainConfig"),
     "saint_torchrl.method.trainer": ("train",),
     "saint_torchrl.method.training": ("Agents", "Learner", "make_agents", "make_env"),
 }

@@ -43,7 +43,7 @@ from saint_torchrl.method.rewards import (
     log_ttc_penalty,
     lognormal_pdf,
 )
-from saint_torchrl.method.settings import (
+from saint_torchrl.method.training_configs import (
     DEFAULT_EFFICIENCY,
     PAPER_BETA,
     ZHU_COLLISION_PENALTY,

@@ -30,7 +30,7 @@ import importlib
 from collections.abc import Callable
 from typing import Any
 
-from saint_torchrl.method.settings import AgentSettings, PPOSettings
+from saint_torchrl.method.training_configs import AgentSettings, PPOSettings
 
 __all__ = ["ALGORITHMS", "Algorithm", "agent_builder", "algorithm_settings"]
 
@@ -63,8 +63,8 @@ ALGORITHMS: dict[str, Algorithm] = {
     # PPO's agents with a cost critic each (its multiplier lives in the run's checkpoint, not in the agents)
     "ppo_lagrangian": Algorithm("saint_torchrl.method.lagrangian:make_lagrangian_agents", PPOSettings),
     # every equipped vehicle its own agent (environment.multi_agent): one policy shared by the slots
-    "ippo": Algorithm("saint_torchrl.method.marl_ppo:make_ippo_agents", PPOSettings, ("max_agents",)),
-    "mappo": Algorithm("saint_torchrl.method.marl_ppo:make_mappo_agents", PPOSettings, ("max_agents",)),
+    "ippo": Algorithm("saint_torchrl.method.marl_learners:make_ippo_agents", PPOSettings, ("max_agents",)),
+    "mappo": Algorithm("saint_torchrl.method.marl_learners:make_mappo_agents", PPOSettings, ("max_agents",)),
 }
 
 

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 import torch
 
-from saint_torchrl.method.settings import TrainConfig
+from saint_torchrl.method.training_configs import TrainConfig
 
 if TYPE_CHECKING:
     from saint_torchrl.method.training import Agents

@@ -4,7 +4,7 @@ A constrained MDP keeps safety apart from the reward: a per-decision *cost* and 
 its episode sum. :class:`CostSettings` says what one decision's cost is (the transform
 :class:`~saint_torchrl.method.cost.SafetyCost` computes it); the Lagrange multiplier's
 defaults are OmniSafe's PPOLag (``lagrangian_multiplier_init``, ``lambda_lr``). Nothing here
-imports torch, so a recipe's ``--help`` stays light; ``method.settings`` nests a
+imports torch, so a recipe's ``--help`` stays light; ``method.training_configs`` nests a
 ``CostSettings`` in every run's config and ``method.cost`` re-exports it.
 
 Examples:

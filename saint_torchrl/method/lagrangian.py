@@ -47,14 +47,14 @@ from saint_torchrl.method.ppo import (
     train_ppo,
 )
 from saint_torchrl.method.runs import ProgressFactory
-from saint_torchrl.method.settings import (  # torch-free, for --help; re-exported here
+from saint_torchrl.method.training import Agents, load_optimizer_state, make_adam
+from saint_torchrl.method.training_configs import (  # torch-free, for --help; re-exported here
     ABLATION_TTC_THRESHOLD,
     TTC_PERIOD,
     ZHU_TTC_THRESHOLD,
     PPOLagrangianConfig,
     PPOSettings,
 )
-from saint_torchrl.method.training import Agents, load_optimizer_state, make_adam
 
 __all__ = [
     "ConstrainedLearner",

@@ -1,8 +1,8 @@
 """The settings of an IPPO or MAPPO run on the multi-agent env, torch-free (``recipes/marl_ppo.py``'s command line).
 
-:class:`MARLPPOConfig` is a :class:`~saint_torchrl.method.settings.RunConfig` (the run's traffic,
+:class:`MARLPPOConfig` is a :class:`~saint_torchrl.method.training_configs.RunConfig` (the run's traffic,
 budget, collection and output flags) with the algorithm, the agent slots and PPO's
-hyperparameters (:class:`~saint_torchrl.method.settings.PPOSettings`, ``--agent.*``).
+hyperparameters (:class:`~saint_torchrl.method.training_configs.PPOSettings`, ``--agent.*``).
 ``method`` picks the per-agent reward: ``"saint"`` R_ACC per vehicle
 (:class:`~saint_torchrl.method.agent_rewards.AgentACCReward`), ``"zhu"`` Zhu's reward per
 vehicle (:class:`~saint_torchrl.method.agent_rewards.AgentZhuReward`). The R_TTC settings
@@ -27,7 +27,7 @@ from saint_torchrl.environment.agent_slots import DEFAULT_MAX_AGENTS
 
 # the dataclass's __init__ reads its inherited fields' annotations (RunConfig's cost) in this module's names
 from saint_torchrl.method.cost_settings import CostSettings  # noqa: F401
-from saint_torchrl.method.settings import PPOSettings, RunConfig
+from saint_torchrl.method.training_configs import PPOSettings, RunConfig
 
 __all__ = ["MARL_ALGORITHMS", "MARL_METHODS", "MARLPPOConfig"]
 

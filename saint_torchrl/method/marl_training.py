@@ -4,7 +4,7 @@ The run's plumbing is :class:`~saint_torchrl.method.runs.TrainingRun`'s, as for 
 (collector, worker seeding, csv / offline wandb logs, atomic checkpoints, ``--resume``,
 ``policy.pt``, ``summary.json``); the env is :func:`make_marl_env` (a
 :class:`~saint_torchrl.environment.multi_agent.MultiAgentHighwayEnv` with a per-agent reward
-and the fleet's cost channel), the learner :mod:`~saint_torchrl.method.marl_ppo`'s (the mask in
+and the fleet's cost channel), the learner :mod:`~saint_torchrl.method.marl_learners`'s (the mask in
 GAE and in the loss). Per batch it logs, besides the traffic and the losses:
 
 * ``agents/reward``: the mean reward over the (decision, slot) entries whose slot acted;
@@ -33,11 +33,11 @@ from saint_torchrl.environment.multi_agent import AGENTS, MultiAgentHighwayEnv
 from saint_torchrl.environment.traffic import TrafficSummary
 from saint_torchrl.method.agent_rewards import AgentACCReward, AgentZhuReward
 from saint_torchrl.method.cost import CostSettings, EpisodeCost, SafetyCost
-from saint_torchrl.method.marl_ppo import MARLLearner, make_marl_agents, marl_ppo_update
+from saint_torchrl.method.marl_learners import MARLLearner, make_marl_agents, marl_ppo_update
 from saint_torchrl.method.marl_settings import MARL_METHODS, MARLPPOConfig
 from saint_torchrl.method.ppo import gradient_steps
 from saint_torchrl.method.runs import ProgressFactory, TrainingRun
-from saint_torchrl.method.settings import (
+from saint_torchrl.method.training_configs import (
     DEFAULT_EFFICIENCY,
     PAPER_BETA,
     ZHU_COLLISION_PENALTY,
@@ -155,7 +155,7 @@ def train_marl_ppo(cfg: MARLPPOConfig, progress: ProgressFactory | None = None) 
     """Trains IPPO or MAPPO (``cfg.algorithm``) on the multi-agent env; returns the run's summary.
 
     Per batch: GAE per slot along each worker's time axis, then ``agent.epochs`` passes of
-    shuffled minibatches of whole decisions, both masked (:func:`~saint_torchrl.method.marl_ppo.marl_ppo_update`).
+    shuffled minibatches of whole decisions, both masked (:func:`~saint_torchrl.method.marl_learners.marl_ppo_update`).
 
     Args:
         cfg: the run.

@@ -24,7 +24,7 @@ import torch
 from saint_torchrl.environment.malformed import EMPTY, TORCH_FILE, MalformedFileError, describe_file
 from saint_torchrl.method.algorithms import ALGORITHMS, agent_builder, algorithm_settings
 from saint_torchrl.method.checkpoints import CHECKPOINT_KEYS, POLICY_KEYS, previous_checkpoint
-from saint_torchrl.method.settings import ABLATION_TTC_THRESHOLD, METHODS
+from saint_torchrl.method.training_configs import ABLATION_TTC_THRESHOLD, METHODS
 
 if TYPE_CHECKING:
     from saint_torchrl.method.training import Agents

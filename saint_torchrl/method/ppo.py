@@ -29,14 +29,14 @@ from saint_torchrl.method.agents import (
     acc_next_observation,
 )
 from saint_torchrl.method.runs import ProgressFactory, TrainingRun
-from saint_torchrl.method.settings import (  # PPOConfig, PPOSettings: torch-free, for --help; re-exported here
+from saint_torchrl.method.training import Agents, assemble_agents, load_optimizer_state, make_adam, ttc_periods
+from saint_torchrl.method.training_configs import (  # PPOConfig, PPOSettings: torch-free, for --help; re-exported here
     ABLATION_TTC_THRESHOLD,
     TTC_PERIOD,
     ZHU_TTC_THRESHOLD,
     PPOConfig,
     PPOSettings,
 )
-from saint_torchrl.method.training import Agents, assemble_agents, load_optimizer_state, make_adam, ttc_periods
 
 __all__ = [
     "PPOAlgorithm",

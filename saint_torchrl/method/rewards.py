@@ -37,7 +37,7 @@ from torchrl.envs import EnvBase, Transform, TransformedEnv
 from saint_torchrl.environment import measures
 from saint_torchrl.environment.actions import ttc_threshold_of_action
 from saint_torchrl.environment.safety import TIME_TO_COLLISION, SafetyMeasure, safety_measure
-from saint_torchrl.method.settings import (  # written there, torch-free, for the configs; re-exported here
+from saint_torchrl.method.training_configs import (  # written there, torch-free, for the configs; re-exported here
     DEFAULT_EFFICIENCY,
     DEFAULT_TTC_READING,
     EFFICIENCY_READINGS,
@@ -47,7 +47,7 @@ from saint_torchrl.method.settings import (  # written there, torch-free, for th
     ZHU_COLLISION_PENALTY,
     ZHU_TTC_THRESHOLD,
 )
-from saint_torchrl.method.ttc_readings import (
+from saint_torchrl.method.ttc_reward_readings import (
     STATEFUL_READINGS,
     Counts,
     WarningState,
@@ -76,7 +76,7 @@ TRAFFIC = "traffic"
 THRESHOLD_KEY = ("ttc", "threshold")
 # Zhu et al. 2020 (TR-C 117:102662): lognormal fit of human time headways. The fixed TTC*
 # (ZHU_TTC_THRESHOLD), the weights (PAPER_ALPHA, PAPER_BETA) and the readings of R_TTC and R_e
-# (DEFAULT_TTC_READING, EFFICIENCY_READINGS, ...) are written in method.settings, torch-free.
+# (DEFAULT_TTC_READING, EFFICIENCY_READINGS, ...) are written in method.training_configs, torch-free.
 ZHU_MU, ZHU_SIGMA = 0.422618, 0.43659
 
 
@@ -311,7 +311,7 @@ class TTCReward(RewardTransform):
     warning side of its threshold".
 
     What one FP or FN is depends on ``reading`` (exact definitions in
-    :mod:`saint_torchrl.method.ttc_readings`; the study is ``docs/ttc_readings.md``):
+    :mod:`saint_torchrl.method.ttc_reward_readings`; the study is ``docs/ttc_readings.md``):
 
     * ``"instantaneous"`` (the literal reading): over every valid (vehicle, sub-step) of
       the interval, FP is TTC < TTC* without a near collision, FN is TTC >= TTC* with one.
@@ -330,7 +330,7 @@ class TTCReward(RewardTransform):
     Args:
         alpha: (a1, a2, a3); the paper's (1, 2, 10).
         reward_key: where the reward goes.
-        reading: one of :data:`~saint_torchrl.method.ttc_readings.READINGS`.
+        reading: one of :data:`~saint_torchrl.method.ttc_reward_readings.READINGS`.
         decision_interval: s, only for ``"predictive"`` used without an env (on an env it
             is read from it; a value that disagrees is an error).
         measure: the safety measure thresholded, a

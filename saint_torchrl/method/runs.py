@@ -1,6 +1,6 @@
 """What every training run shares, whatever its algorithm: config, collection, logs, checkpoints.
 
-:class:`RunConfig` (written torch-free in :mod:`saint_torchrl.method.settings`) holds the
+:class:`RunConfig` (written torch-free in :mod:`saint_torchrl.method.training_configs`) holds the
 fields of a run that do not depend on the algorithm (what to train, the budget, the
 output); ``TrainConfig`` (DQN) and ``PPOConfig`` add their own. :class:`TrainingRun` is
 the plumbing of one run: its folder, the collector (one SUMO per worker process when
@@ -36,12 +36,12 @@ from saint_torchrl.manifest import run_manifest, write_manifest
 from saint_torchrl.method.checkpoints import policy_state, save_checkpoint
 from saint_torchrl.method.cost import COST_KEY, EPISODE_COST_KEY, mean_episode_cost
 from saint_torchrl.method.policy_file import load_checkpoint
-from saint_torchrl.method.settings import (  # torch-free, for the recipes' --help; re-exported here
+from saint_torchrl.method.training import make_env as default_make_env
+from saint_torchrl.method.training_configs import (  # torch-free, for the recipes' --help; re-exported here
     COLLECTOR_BACKENDS,
     SETTINGS_BEFORE_THEY_EXISTED,
     RunConfig,
 )
-from saint_torchrl.method.training import make_env as default_make_env
 
 __all__ = [
     "ATTEMPTS",

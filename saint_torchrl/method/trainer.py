@@ -1,6 +1,6 @@
 """The DQN training loop of SAINT-ACC and of the Zhu baseline, top to bottom.
 
-:class:`TrainConfig` (written torch-free in :mod:`saint_torchrl.method.settings`) holds every
+:class:`TrainConfig` (written torch-free in :mod:`saint_torchrl.method.training_configs`) holds every
 hyperparameter (defaults: the paper's Table 1, nested as ``agent``, and section 5) and is the
 command line of ``recipes/saint_acc.py`` and ``recipes/zhu.py``.
 :func:`train` collects with TorchRL's ``Collector`` (one SUMO per worker process when
@@ -15,7 +15,6 @@ from __future__ import annotations
 
 from saint_torchrl.method.agents import acc_next_observation
 from saint_torchrl.method.runs import ProgressBar, ProgressFactory, TrainingRun
-from saint_torchrl.method.settings import TrainConfig  # torch-free, for the recipes' --help; re-exported here
 from saint_torchrl.method.training import (
     TRANSITION_KEYS,
     DQNUpdate,
@@ -23,6 +22,7 @@ from saint_torchrl.method.training import (
     make_replay_buffer,
     ttc_transitions,
 )
+from saint_torchrl.method.training_configs import TrainConfig  # torch-free, for the recipes' --help; re-exported here
 
 __all__ = ["ProgressBar", "ProgressFactory", "TrainConfig", "train"]
 

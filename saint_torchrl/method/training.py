@@ -37,7 +37,9 @@ from saint_torchrl.method.agents import (
 )
 from saint_torchrl.method.cost import CostSettings, EpisodeCost, SafetyCost
 from saint_torchrl.method.rewards import ACCReward, TTCReward, ZhuReward
-from saint_torchrl.method.settings import (  # the configs, torch-free (AgentSettings, METHODS, TTC_PERIOD re-exported)
+
+# the configs, torch-free (AgentSettings, METHODS, TTC_PERIOD re-exported)
+from saint_torchrl.method.training_configs import (
     ABLATION_TTC_THRESHOLD,
     DEFAULT_EFFICIENCY,
     DEFAULT_TTC_READING,

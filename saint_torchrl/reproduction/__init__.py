@@ -28,7 +28,7 @@ It imports the environment and method layers; the recipes import it.
 
 ``figures`` needs matplotlib (the ``harness`` extra); it is not imported here. The names
 below are imported from their modules when first used (PEP 562), so that
-``recipes/evaluate.py --help`` (``reproduction.settings``) does not load torch.
+``recipes/evaluate.py --help`` (``reproduction.sweep_plan``) does not load torch.
 """
 
 from __future__ import annotations
@@ -56,7 +56,7 @@ if TYPE_CHECKING:  # the same names, for type checkers and import-linter; at run
     from saint_torchrl.reproduction.experiments import Experiment, paper_experiments
     from saint_torchrl.reproduction.plan import build_specs, points_of
     from saint_torchrl.reproduction.results_file import load_results
-    from saint_torchrl.reproduction.settings import SweepPlan
+    from saint_torchrl.reproduction.sweep_plan import SweepPlan
     from saint_torchrl.reproduction.sweeps import RunSpec, run_sweep
 
 __all__ = [
@@ -102,7 +102,7 @@ _MODULES = {
     ),
     "saint_torchrl.reproduction.experiments": ("Experiment", "paper_experiments"),
     "saint_torchrl.reproduction.plan": ("build_specs", "points_of"),
-    "saint_torchrl.reproduction.settings": ("SweepPlan",),
+    "saint_torchrl.reproduction.sweep_plan": ("SweepPlan",),
     "saint_torchrl.reproduction.results_file": ("load_results",),
     "saint_torchrl.reproduction.sweeps": ("RunSpec", "run_sweep"),
 }

@@ -1,6 +1,6 @@
 """The constrained-RL experiment's tables and figure: speed, safety at speed and episode cost per agent.
 
-Reads a finished sweep's runs (no simulation), as :mod:`~saint_torchrl.reproduction.safety_report`
+Reads a finished sweep's runs (no simulation), as :mod:`~saint_torchrl.reproduction.safety_at_speed`
 does, and answers the two questions of ``docs/guide/constrained.md#experiment``: *does a
 constraint on the episode cost buy safety at speed more cheaply in speed than SAINT-ACC's reward
 shaping, and does a DRAC threshold agent do better than the TTC one?*
@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from saint_torchrl.reproduction import safety_report
+from saint_torchrl.reproduction import safety_at_speed
 from saint_torchrl.reproduction.bootstrap import MIN_RUNS_FOR_CI, agent_of, gain_cell
 from saint_torchrl.reproduction.claims import ABSOLUTE, Claim, evaluate_claim
 from saint_torchrl.reproduction.figures import method_style
@@ -51,7 +51,7 @@ MEASURES = {
 
 def measures_table(points: Points, methods: Sequence[str], measures: Sequence[str] = tuple(MEASURES)) -> str:
     """Markdown: per measure, point and method, the mean per run and its 95 % two-level bootstrap CI."""
-    return safety_report.measures_table(points, methods, measures, labels=MEASURES)
+    return safety_at_speed.measures_table(points, methods, measures, labels=MEASURES)
 
 
 def agent_means(rows: Sequence[dict], metric: str) -> dict[tuple, float]:

@@ -64,8 +64,8 @@ from saint_torchrl.environment.safety import SafetyThresholds
 from saint_torchrl.method.agents import GreedyDecision
 from saint_torchrl.method.cost import CostSettings, SafetyCost, default_threshold
 from saint_torchrl.method.policy_file import PolicyFile
-from saint_torchrl.method.settings import ABLATION_TTC_THRESHOLD, ZHU_TTC_THRESHOLD
-from saint_torchrl.reproduction.settings import (  # torch-free, for SweepPlan; re-exported here
+from saint_torchrl.method.training_configs import ABLATION_TTC_THRESHOLD, ZHU_TTC_THRESHOLD
+from saint_torchrl.reproduction.sweep_plan import (  # torch-free, for SweepPlan; re-exported here
     EVALUATION_METHODS,
     check_agent_name,
 )
@@ -172,7 +172,7 @@ def constant_threshold(method: str, ttc_threshold: float | None = None) -> float
     Args:
         method: one of :data:`EVALUATION_METHODS`.
         ttc_threshold: the constant TTC* asked for: kept for ``fixed`` only (``ablation``'s is
-            :data:`~saint_torchrl.method.settings.ABLATION_TTC_THRESHOLD`, whatever is asked).
+            :data:`~saint_torchrl.method.training_configs.ABLATION_TTC_THRESHOLD`, whatever is asked).
 
     Examples:
         >>> constant_threshold("ablation"), constant_threshold("fixed", 2.0), constant_threshold("saint", 2.0)
@@ -217,7 +217,7 @@ def make_policy(
 
     Args:
         method: one of :data:`EVALUATION_METHODS`, or the name of an agent of one's own
-            (:func:`~saint_torchrl.reproduction.settings.check_agent_name`): its ``checkpoint``,
+            (:func:`~saint_torchrl.reproduction.sweep_plan.check_agent_name`): its ``checkpoint``,
             evaluated as it was trained (any method, DQN or PPO), or without one the Python
             policy registered under that name (:func:`register_python_policy`).
         checkpoint: the trained run (``policy.pt``, ``checkpoint.pt`` or a run folder):
@@ -265,7 +265,7 @@ def make_policy(
 def policy_env(policy: Policy, **env_kwargs) -> SumoHighwayEnv:
     """The env a policy plays on: ``SumoHighwayEnv``, or the multi-agent env for a per-vehicle policy.
 
-    A policy with a ``max_agents`` (:class:`~saint_torchrl.method.marl_ppo.MultiAgentGreedy`:
+    A policy with a ``max_agents`` (:class:`~saint_torchrl.method.marl_learners.MultiAgentGreedy`:
     IPPO, MAPPO) decides for that many agent slots, so it plays on a
     :class:`~saint_torchrl.environment.multi_agent.MultiAgentHighwayEnv` of as many; the
     traffic, its seeds and the metrics read from it are the same as every other method's.

@@ -47,7 +47,7 @@ from saint_torchrl.environment.conditions import EPISODE_LENGTH, STEP_LENGTH
 from saint_torchrl.environment.demand import MAX_LANE_FLOW, TrafficDemand
 from saint_torchrl.environment.scenarios import SCENARIO_KINDS
 from saint_torchrl.environment.vehicles import DEFAULT_ACC, DEFAULT_DRIVER
-from saint_torchrl.reproduction.settings import (  # the grids and names, torch-free for --help; re-exported here
+from saint_torchrl.reproduction.sweep_plan import (  # the grids and names, torch-free for --help; re-exported here
     DECISION_INTERVALS,
     ENTRY_INFLOWS,
     EVALUATION_METHODS,
@@ -111,7 +111,7 @@ class Experiment:
         x: the swept setting, a key of :data:`X_FIELDS`.
         values: the grid of ``x``.
         methods: evaluation methods (``EVALUATION_METHODS`` of
-            :mod:`saint_torchrl.reproduction.settings`, played by :mod:`saint_torchrl.reproduction.evaluation`).
+            :mod:`saint_torchrl.reproduction.sweep_plan`, played by :mod:`saint_torchrl.reproduction.evaluation`).
         settings: env settings held fixed (penetration_rate, merge_inflow, exit_inflow,
             entry_inflow, decision_interval, episode_length, mainline_inflow).
         keep_latencies: store every decision's latency (the latency CDF).

@@ -19,7 +19,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import NullFormatter
 
-from saint_torchrl.reproduction.settings import METHOD_LABELS
+from saint_torchrl.reproduction.sweep_plan import METHOD_LABELS
 
 __all__ = [
     "PAPER_FIGURES",

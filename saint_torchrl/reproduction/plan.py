@@ -1,6 +1,6 @@
 """What a reproduction sweep runs: its configuration, and the runs that come out of it.
 
-:class:`SweepPlan` (written torch-free in :mod:`saint_torchrl.reproduction.settings`) is
+:class:`SweepPlan` (written torch-free in :mod:`saint_torchrl.reproduction.sweep_plan`) is
 the configuration of ``recipes/evaluate.py`` (and its command line); :func:`build_specs`
 turns it into the :class:`~saint_torchrl.reproduction.sweeps.RunSpec` s of every selected
 experiment, checking everything before any simulation; :func:`points_of` groups finished
@@ -42,7 +42,7 @@ from saint_torchrl.environment.highway import SumoHighwayEnv
 from saint_torchrl.method.policy_file import PolicyFile, run_file
 from saint_torchrl.reproduction.evaluation import register_python_policy
 from saint_torchrl.reproduction.experiments import Experiment, joins, paper_experiments
-from saint_torchrl.reproduction.settings import (  # torch-free, for evaluate.py's --help; re-exported here
+from saint_torchrl.reproduction.sweep_plan import (  # torch-free, for evaluate.py's --help; re-exported here
     EVALUATION_METHODS,
     SweepPlan,
     check_agent_name,

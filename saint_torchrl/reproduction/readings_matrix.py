@@ -26,7 +26,7 @@ from pathlib import Path
 
 from saint_torchrl.environment.vehicles import ACC_PRESETS
 from saint_torchrl.method.policy_file import PolicyFile
-from saint_torchrl.method.settings import SETTINGS_BEFORE_THEY_EXISTED
+from saint_torchrl.method.training_configs import SETTINGS_BEFORE_THEY_EXISTED
 from saint_torchrl.reproduction.claims import AT_SPEED_SAFETY, CLAIMS, Claim
 from saint_torchrl.reproduction.claims_report import claim_points, claims_plan, judge_claims
 from saint_torchrl.reproduction.plan import SweepPlan, find_checkpoint

@@ -5,7 +5,7 @@ Each study under ``studies/`` (``ttc_readings.py``, ``calibrate_base.py``, ``acc
 one episode's row, and its table and figure over these pieces: :func:`check_study` (the settings
 they share, named by each study's flags), :func:`fixed_policy` and :func:`record_episode` (one
 episode's per-decision traffic), :func:`score_ttc_readings` (R_TTC at every TTC* of the grid from
-the recorded counts, with the formula of ``method.ttc_readings.ttc_reward``),
+the recorded counts, with the formula of ``method.ttc_reward_readings.ttc_reward``),
 :func:`near_collision_onsets` (``environment.measures.onsets`` over a recording) and
 :func:`run_grid` (every episode of a grid in one process pool, the rows in one CSV, read back by
 :func:`read_rows`). Importing this module loads no torch, so a study's ``--help`` stays instant:
@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 from saint_torchrl.environment.demand import MAX_LANE_FLOW
 from saint_torchrl.environment.vehicles import HumanDriver
-from saint_torchrl.method.settings import PAPER_ALPHA
+from saint_torchrl.method.training_configs import PAPER_ALPHA
 
 if TYPE_CHECKING:  # torch loads in the functions that simulate or score
     import numpy as np
@@ -292,15 +292,15 @@ def score_ttc_readings(
 ) -> dict[str, np.ndarray]:
     """A recorded episode's totals of FP, FN and TP under ``reading`` at every TTC* of ``thresholds``, and R_TTC.
 
-    The counts are ``method.ttc_readings.score_thresholds``'s, the reward is
-    ``method.ttc_readings.ttc_reward`` over them and the episode's collisions (what
+    The counts are ``method.ttc_reward_readings.score_thresholds``'s, the reward is
+    ``method.ttc_reward_readings.ttc_reward`` over them and the episode's collisions (what
     ``TTCReward`` would have summed over the episode at that TTC*). ``thresholds`` defaults to
     :func:`ttc_thresholds`; ``decision_interval`` (s) is what the predictive reading needs.
 
     Returns:
         ``"fp"``, ``"fn"``, ``"tp"`` (int64) and ``"reward"`` (float64), each ``[len(thresholds)]``.
     """
-    from saint_torchrl.method.ttc_readings import score_thresholds, ttc_reward
+    from saint_torchrl.method.ttc_reward_readings import score_thresholds, ttc_reward
 
     thresholds = ttc_thresholds() if thresholds is None else thresholds
     ttc, near, valid, vehicle = (recording[key] for key in (*RECORDED, "vehicle"))

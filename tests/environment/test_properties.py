@@ -22,7 +22,7 @@ from saint_torchrl.environment.highway import STEP_LENGTH
 from saint_torchrl.environment.sumo import libsumo_simulation
 from saint_torchrl.environment.traffic import OBSERVATION_SIZE
 from saint_torchrl.method import TrainConfig
-from saint_torchrl.method.ttc_readings import READINGS
+from saint_torchrl.method.ttc_reward_readings import READINGS
 
 ROOT = Path(__file__).resolve().parents[2]
 NAN, INF = float("nan"), float("inf")

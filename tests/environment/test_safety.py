@@ -14,7 +14,7 @@ from saint_torchrl.environment.safety import (
     SafetyThresholds,
     safety_measure,
 )
-from saint_torchrl.method import ttc_readings
+from saint_torchrl.method import ttc_reward_readings
 
 
 def drac() -> SafetyMeasure:
@@ -40,16 +40,16 @@ def test_ttc_warns_below_and_never_where_undefined():
 def test_a_measure_that_warns_above_its_threshold_flips_the_readings():
     values = torch.tensor([[1.0, 4.0]])  # one sub-step, two vehicles
     near, valid = torch.tensor([[False, True]]), torch.ones(1, 2, dtype=torch.bool)
-    counts = ttc_readings.instantaneous(values, near, valid, torch.tensor([2.0]), measure=drac())
+    counts = ttc_reward_readings.instantaneous(values, near, valid, torch.tensor([2.0]), measure=drac())
     assert (counts.false_positives.item(), counts.false_negatives.item(), counts.true_positives.item()) == (0, 0, 1)
-    counts = ttc_readings.instantaneous(values, near, valid, torch.tensor([2.0]))  # TTC: below warns
+    counts = ttc_reward_readings.instantaneous(values, near, valid, torch.tensor([2.0]))  # TTC: below warns
     assert (counts.false_positives.item(), counts.false_negatives.item(), counts.true_positives.item()) == (1, 1, 0)
 
 
 def test_the_predictive_horizon_needs_a_time():
     with pytest.raises(ValueError, match="DRAC is in m/s"):
-        ttc_readings.horizon_steps("predictive", torch.tensor([2.0]), 10, 1.0, measure=drac())
-    assert ttc_readings.horizon_steps("event", torch.tensor([2.0]), 10, 1.0, measure=drac()).item() == 0
+        ttc_reward_readings.horizon_steps("predictive", torch.tensor([2.0]), 10, 1.0, measure=drac())
+    assert ttc_reward_readings.horizon_steps("event", torch.tensor([2.0]), 10, 1.0, measure=drac()).item() == 0
 
 
 def test_bad_measures_are_refused():

@@ -18,8 +18,8 @@ from saint_torchrl import SumoHighwayEnv
 from saint_torchrl.environment import measures
 from saint_torchrl.environment.safety import SAFETY_MEASURES, SafetyThresholds
 from saint_torchrl.method.cost import CostSettings, EpisodeCost, SafetyCost
-from saint_torchrl.method.settings import TrainConfig
 from saint_torchrl.method.training import make_env
+from saint_torchrl.method.training_configs import TrainConfig
 
 
 def safety_gymnasium_cost_spec():

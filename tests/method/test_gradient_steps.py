@@ -15,7 +15,7 @@ from saint_torchrl.environment.malformed import MalformedFileError
 from saint_torchrl.method import TrainConfig, train
 from saint_torchrl.method.checkpoints import training_caveat
 from saint_torchrl.method.policy_file import load_agents, load_checkpoint
-from saint_torchrl.method.settings import AgentSettings
+from saint_torchrl.method.training_configs import AgentSettings
 
 ROOT = Path(__file__).resolve().parents[2]
 PPO = ROOT / "docs" / "results" / "ppo-onramp-s0-policy.pt"  # written before gradient steps were counted

@@ -11,8 +11,8 @@ from torchrl.envs import TransformedEnv
 
 from saint_torchrl.environment.multi_agent import MultiAgentHighwayEnv
 from saint_torchrl.method.agent_rewards import AgentACCReward
-from saint_torchrl.method.marl_ppo import make_marl_learner, marl_ppo_update, masked_advantages, masked_loss
-from saint_torchrl.method.settings import PPOSettings
+from saint_torchrl.method.marl_learners import make_marl_learner, marl_ppo_update, masked_advantages, masked_loss
+from saint_torchrl.method.training_configs import PPOSettings
 
 T, N, F = 6, 4, 21
 SILENT = 2  # a slot that never acts

@@ -14,10 +14,10 @@ from pathlib import Path
 import pytest
 import torch
 
-from saint_torchrl.method.marl_ppo import MultiAgentGreedy
+from saint_torchrl.method.marl_learners import MultiAgentGreedy
 from saint_torchrl.method.marl_training import MARLPPOConfig, train_marl_ppo
 from saint_torchrl.method.policy_file import load_agents, load_checkpoint
-from saint_torchrl.method.settings import PPOSettings
+from saint_torchrl.method.training_configs import PPOSettings
 from saint_torchrl.reproduction.evaluation import policy_env
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -36,7 +36,7 @@ SETTINGS = dict(
 AGENT = PPOSettings(epochs=2, minibatch_size=8, hidden=16)
 TRAIN = (
     "from saint_torchrl.method.marl_training import MARLPPOConfig, train_marl_ppo\n"
-    "from saint_torchrl.method.settings import PPOSettings\n"
+    "from saint_torchrl.method.training_configs import PPOSettings\n"
     "train_marl_ppo(MARLPPOConfig(agent=PPOSettings(epochs=2, minibatch_size=8, hidden=16), **{settings}))"
 )
 

@@ -11,8 +11,8 @@ from saint_torchrl.environment.actions import MAX_TTC_THRESHOLD
 from saint_torchrl.method import TrainConfig, train
 from saint_torchrl.method.policy_file import load_agents
 from saint_torchrl.method.rewards import read_threshold
-from saint_torchrl.method.settings import MAX_HELD_THRESHOLD, SETTINGS_BEFORE_THEY_EXISTED, held_threshold
 from saint_torchrl.method.training import make_agents, make_env
+from saint_torchrl.method.training_configs import MAX_HELD_THRESHOLD, SETTINGS_BEFORE_THEY_EXISTED, held_threshold
 from saint_torchrl.reproduction import SweepPlan, build_specs, make_policy
 
 TINY = dict(total_frames=40, episode_length=20.0, warmup_frames=16, checkpoint_frames=40, logger="none", progress=False)

@@ -14,7 +14,7 @@ from torchrl.envs import SerialEnv, TransformedEnv
 
 from saint_torchrl import SumoHighwayEnv
 from saint_torchrl.method.rewards import TTCReward
-from saint_torchrl.method.ttc_readings import (
+from saint_torchrl.method.ttc_reward_readings import (
     READINGS,
     WarningState,
     check_reading,

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from saint_torchrl.reproduction.markdown_blocks import read_block
-from saint_torchrl.reproduction.settings import CURRENT_AGENTS
+from saint_torchrl.reproduction.sweep_plan import CURRENT_AGENTS
 
 ROOT = Path(__file__).resolve().parents[2]
 BLOCKS = ("constrained-measures", "constrained-limits", "constrained-versus")

@@ -23,7 +23,7 @@ from saint_torchrl.reproduction.evaluation import ConstantActions
 from saint_torchrl.reproduction.pipeline import run_plan
 from saint_torchrl.reproduction.plan import find_checkpoint, selected_experiments
 from saint_torchrl.reproduction.results_file import load_results
-from saint_torchrl.reproduction.settings import CURRENT_AGENTS
+from saint_torchrl.reproduction.sweep_plan import CURRENT_AGENTS
 from saint_torchrl.reproduction.sweeps import checkpoint_digest
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -201,7 +201,7 @@ def test_the_default_agents_are_the_current_reports():
 
 def test_compare_labels_runs_by_what_they_are_and_trains_at_the_training_rate():
     from saint_torchrl.method.policy_file import load_agents
-    from saint_torchrl.reproduction.settings import trained_label
+    from saint_torchrl.reproduction.sweep_plan import trained_label
 
     _, cfg = load_agents(PPO)
     assert trained_label(cfg["method"], cfg["algorithm"]) == "SAINT-ACC (PPO)"

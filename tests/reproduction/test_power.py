@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from saint_torchrl.reproduction.power import (
+from saint_torchrl.reproduction.power_analysis import (
     Components,
     anova_components,
     design_power,

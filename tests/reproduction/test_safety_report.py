@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from saint_torchrl.reproduction import safety_report
+from saint_torchrl.reproduction import safety_at_speed
 from saint_torchrl.reproduction.markdown_blocks import read_block, replace_block, write_block
 
 
@@ -32,7 +32,7 @@ def points():
 
 
 def test_the_comparison_finds_where_a_method_is_safer_and_where_it_is_not(points):
-    found = {(c.metric, c.x): c for c in safety_report.comparison(points, "saint", "zhu")}
+    found = {(c.metric, c.x): c for c in safety_at_speed.comparison(points, "saint", "zhu")}
     assert found["tit_at_speed", 0.2].safer and found["tit_at_speed", 0.2].result["unit"] == "%"
     assert found["tit_at_speed", 0.2].result["ours"] == pytest.approx(100 * (85 - 42) / 85)
     assert not found["tit_at_speed", 0.8].safer and not found["tit_at_speed", 0.8].less_safe
@@ -40,19 +40,19 @@ def test_the_comparison_finds_where_a_method_is_safer_and_where_it_is_not(points
     drac = found["drac_events_at_speed", 0.2]
     assert drac.result["unit"] != "%" and drac.result["ours"] == pytest.approx(-1.125) and drac.less_safe
     assert found["drac_events_at_speed", 0.8].result["ours"] == 0.0 and not found["drac_events_at_speed", 0.8].safer
-    assert [(c.metric, c.x) for c in safety_report.safer_somewhere(list(found.values()))] == [("tit_at_speed", 0.2)]
-    table = safety_report.comparison_table(list(found.values()))
+    assert [(c.metric, c.x) for c in safety_at_speed.safer_somewhere(list(found.values()))] == [("tit_at_speed", 0.2)]
+    table = safety_at_speed.comparison_table(list(found.values()))
     assert "**safer**" in table and "**less safe**" in table and "nan" not in table
 
 
 def test_the_measures_table_leaves_out_what_the_runs_lack(points):
-    table = safety_report.measures_table(points, ["zhu", "saint"])
+    table = safety_at_speed.measures_table(points, ["zhu", "saint"])
     assert "TIT at speed (s²) | 0.2 | 10.62 [" in table and "DRAC > 3 m/s² at speed" in table
     assert "PET" not in table  # no run has it
 
 
 def test_the_figure_is_written(points, tmp_path):
-    path = safety_report.plot_distributions(points, ["zhu", "saint"], [0.2, 0.8], tmp_path / "f" / "safety.png")
+    path = safety_at_speed.plot_distributions(points, ["zhu", "saint"], [0.2, 0.8], tmp_path / "f" / "safety.png")
     assert path.is_file() and path.stat().st_size > 5000
 
 
@@ -78,5 +78,5 @@ def test_the_speed_shares_say_what_each_measure_sees():
         }
 
     points = {(0.0, "base"): [row(0, 100.0, 1.0), row(1, 300.0, 3.0)]}
-    table = safety_report.speed_shares(points, [(0.0, "base")])
+    table = safety_at_speed.speed_shares(points, [(0.0, "base")])
     assert "| TIT | 1.0 % of 200 |" in table and "| PET < 2 s | — (none) |" in table

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from saint_torchrl.environment.actions import MAX_TTC_THRESHOLD, TTC_STEP
-from saint_torchrl.reproduction.settings import TTC_THRESHOLDS
+from saint_torchrl.reproduction.sweep_plan import TTC_THRESHOLDS
 
 
 def test_the_motivation_grid_spans_the_ttc_action_grid():

@@ -6,7 +6,7 @@ them), :class:`TrainConfig` (DQN, with the paper's Table 1 nested as :class:`Age
 cost limit) are the recipes' command lines; the reward weights, the readings of R_TTC and R_e and the
 hierarchy's defaults are written here once. Nothing here imports torch, so a recipe's
 ``--help`` (and a config's ``validate``) costs no torch import. The modules that use them
-re-export them: ``method.rewards`` the reward constants, ``method.ttc_readings``
+re-export them: ``method.rewards`` the reward constants, ``method.ttc_reward_readings``
 :data:`READINGS` and :func:`check_reading`, ``method.training`` :class:`AgentSettings`,
 ``method.runs`` :class:`RunConfig`, ``method.trainer`` :class:`TrainConfig` and
 ``method.ppo`` :class:`PPOConfig` and :class:`PPOSettings`, ``method.lagrangian``
@@ -95,9 +95,9 @@ MAX_HELD_THRESHOLD = 10.0  # s
 ZHU_COLLISION_PENALTY = 100.0
 PAPER_ALPHA = (1.0, 2.0, 10.0)  # R_TTC weights of FP, FN, collisions (section 4.1)
 PAPER_BETA = (1.0, 1.0, 1.0)  # R_ACC weights of efficiency, safety, comfort (section 4.2)
-# What one FP / FN of R_TTC can be (method.ttc_readings has them as functions).
+# What one FP / FN of R_TTC can be (method.ttc_reward_readings has them as functions).
 READINGS = ("instantaneous", "vehicle_decision", "segment_decision", "event", "predictive", "predictive_interval")
-# What one FP / FN of R_TTC is (method.ttc_readings). "event" (a warning or a
+# What one FP / FN of R_TTC is (method.ttc_reward_readings). "event" (a warning or a
 # near-collision onset is one record, same instant) is the reading whose best TTC* is
 # interior and moves with the traffic under both driver calibrations in the no-learning
 # study (docs/ttc_readings.md); "predictive" is degenerate (TTC* = 10 s) in heavy merging

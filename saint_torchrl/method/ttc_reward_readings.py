@@ -63,7 +63,10 @@ import numpy as np
 import torch
 
 from saint_torchrl.environment.safety import TIME_TO_COLLISION, SafetyMeasure
-from saint_torchrl.method.settings import READINGS, check_reading  # the readings' names, torch-free for the configs
+from saint_torchrl.method.training_configs import (
+    READINGS,
+    check_reading,
+)  # the readings' names, torch-free for the configs
 
 __all__ = [
     "READINGS",

@@ -36,8 +36,8 @@ from torchrl.objectives import ClipPPOLoss
 from saint_torchrl.environment.actions import GAP_ACTIONS
 from saint_torchrl.environment.agent_features import AGENT_OBSERVATION_SIZE
 from saint_torchrl.method.marl_settings import MARL_ALGORITHMS, MARL_METHODS
-from saint_torchrl.method.settings import PPOSettings
 from saint_torchrl.method.training import Agents, load_optimizer_state, make_adam
+from saint_torchrl.method.training_configs import PPOSettings
 
 __all__ = [
     "MARL_ALGORITHMS",

@@ -26,7 +26,7 @@ from saint_torchrl.environment.conditions import EPISODE_LENGTH, STEP_LENGTH
 from saint_torchrl.environment.demand import TrafficDemand
 from saint_torchrl.environment.vehicles import DEFAULT_ACC, DEFAULT_DRIVER
 from saint_torchrl.method.marl_settings import MARL_ALGORITHMS
-from saint_torchrl.method.settings import SETTINGS_BEFORE_THEY_EXISTED
+from saint_torchrl.method.training_configs import SETTINGS_BEFORE_THEY_EXISTED
 
 __all__ = [
     "CURRENT_AGENTS",

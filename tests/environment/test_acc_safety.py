@@ -15,7 +15,7 @@ from saint_torchrl.environment.actions import MIN_GAP
 from saint_torchrl.environment.demand import ACC_PRESETS, DEFAULT_ACC, LEGACY_ACC, AccVehicle, HumanDriver
 from saint_torchrl.environment.networks import build_network
 from saint_torchrl.environment.scenarios import Scenario
-from saint_torchrl.environment.sumo import IntervalRecord, SumoSimulation, VehicleClass
+from saint_torchrl.environment.sumo import IntervalRecord, SimulationSettings, SumoSimulation, VehicleClass
 
 STEP = 0.1
 ACC_LENGTH, HUMAN_LENGTH = 4.05, 4.45
@@ -38,7 +38,7 @@ def routes(path, acc: AccVehicle, vehicles: str, gap: float = MIN_GAP) -> None:
 def simulation_on(net):
     scenario = Scenario.from_network(net, MAPPING, name="road")
     classes = {"acc": VehicleClass(True, ACC_LENGTH, 0.0), "human": VehicleClass(False, HUMAN_LENGTH, 0.5)}
-    return SumoSimulation(net, scenario.lane_roles(), classes, step_length=STEP, max_vehicles=8)
+    return SumoSimulation(SimulationSettings(net, scenario.lane_roles(), classes, step_length=STEP, max_vehicles=8))
 
 
 @pytest.fixture

@@ -7,7 +7,7 @@ import torch
 from conftest import MAPPING
 
 from saint_torchrl.environment.scenarios import Scenario
-from saint_torchrl.environment.sumo import IntervalRecord, SumoSimulation, VehicleClass
+from saint_torchrl.environment.sumo import IntervalRecord, SimulationSettings, SumoSimulation, VehicleClass
 from saint_torchrl.environment.traffic import TrafficMeter
 
 STEP = 0.1
@@ -27,9 +27,8 @@ def two_vehicle_routes(path, follower_pos: float, leader_pos: float):
 @pytest.fixture
 def scripted(road_net, tmp_path):
     scenario = Scenario.from_network(road_net, MAPPING, name="road")
-    sim = SumoSimulation(
-        road_net, scenario.lane_roles(), {"probe": VehicleClass(False, 4.5, 0.0)}, step_length=STEP, max_vehicles=8
-    )
+    classes = {"probe": VehicleClass(False, 4.5, 0.0)}
+    sim = SumoSimulation(SimulationSettings(road_net, scenario.lane_roles(), classes, step_length=STEP, max_vehicles=8))
     meter = TrafficMeter(
         decision_interval=STEP,
         segment_length=scenario.segment_length,

@@ -17,7 +17,7 @@ from saint_torchrl.environment.multi_agent import MultiAgentHighwayEnv
 from saint_torchrl.environment.scenarios import Scenario
 from saint_torchrl.environment.sumo import IntervalRecord, SumoError, SumoSimulation, VehicleClass, make_simulation
 from saint_torchrl.environment.sumo import native as native_module
-from saint_torchrl.environment.sumo.common import process_simulation
+from saint_torchrl.environment.sumo.simulation import process_simulation
 from saint_torchrl.reproduction.evaluation import play_episode
 
 needs_native = pytest.mark.skipif(
@@ -239,7 +239,7 @@ def test_one_native_simulation_per_process(own_scenario, tmp_path):
     scripted_routes(routes)
     first = make_simulation("native", own_scenario.net_file, own_scenario.lane_roles(), {})
     second = make_simulation("native", own_scenario.net_file, own_scenario.lane_roles(), {})
-    beside = SumoSimulation(own_scenario.net_file, own_scenario.lane_roles(), {})
+    beside = make_simulation("libsumo", own_scenario.net_file, own_scenario.lane_roles(), {})
     try:
         first.start(routes, seed=1)
         beside.start(routes, seed=1)  # libsumo is another copy of SUMO: it may run beside

@@ -12,6 +12,7 @@ them while ours measures each merge (docs/guide/safety.md).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import xml.etree.ElementTree as ET
 
@@ -33,10 +34,10 @@ def ssm_simulation(path):
     class WithSSM(SumoSimulation):
         """SUMO with the SSM device on every vehicle; records (time, follower, leader) -> our arrays each step."""
 
-        def __init__(self, *args, **kwargs):
+        def __init__(self, settings, **kwargs):
             ssm = ["--device.ssm.probability", "1", "--device.ssm.measures", "TTC DRAC MDRAC PET"]
             ssm += ["--device.ssm.file", str(path), "--device.ssm.trajectories", "true", "--precision", "6"]
-            super().__init__(*args, **{**kwargs, "extra_args": (*kwargs.get("extra_args", ()), *ssm)})
+            super().__init__(dataclasses.replace(settings, extra_args=(*settings.extra_args, *ssm)), **kwargs)
             self.ours: dict[tuple[float, str, str], dict[str, float]] = {}
 
         def run_interval(self, record) -> None:  # one sub-step per decision in this test

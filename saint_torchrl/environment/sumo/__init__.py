@@ -1,6 +1,7 @@
 """The simulator boundary: the only package that talks to SUMO (libsumo, TraCI, the native extension).
 
-A backend is a :class:`~saint_torchrl.environment.sumo.common.Simulation` subclass that
+A backend is a :class:`~saint_torchrl.environment.sumo.simulation.Simulation` subclass,
+built from a :class:`~saint_torchrl.environment.sumo.simulation.SimulationSettings`, that
 fills an :class:`IntervalRecord` per decision interval. :func:`make_simulation` resolves a
 backend name (or takes a class) in this one place:
 
@@ -34,17 +35,20 @@ from saint_torchrl.environment.sumo.common import (
     MAX_VEHICLES,
     CollisionReport,
     IntervalRecord,
-    Simulation,
     SumoError,
     VehicleClass,
     VehiclePlacements,
-    close_libsumo,
     find_sumo_binary,
-    libsumo_simulation,
-    process_simulation,
 )
 from saint_torchrl.environment.sumo.native import BUILD_HINT, NativeSimulation, native_built
 from saint_torchrl.environment.sumo.python_api import PYTHON_BACKENDS, SumoSimulation
+from saint_torchrl.environment.sumo.simulation import (
+    Simulation,
+    SimulationSettings,
+    close_libsumo,
+    libsumo_simulation,
+    process_simulation,
+)
 
 __all__ = [
     "DEFAULT_BACKEND",
@@ -55,6 +59,7 @@ __all__ = [
     "IntervalRecord",
     "NativeSimulation",
     "Simulation",
+    "SimulationSettings",
     "SumoError",
     "SumoSimulation",
     "VehicleClass",
@@ -124,15 +129,17 @@ def make_simulation(
 ) -> Simulation:
     """Builds the simulation of ``backend`` (a name or a :class:`Simulation` subclass); starts no SUMO.
 
-    ``options`` are :class:`Simulation`'s keyword arguments (``gui``, ``step_length``, ...). A
-    :class:`SumoSimulation` subclass given as a class runs on libsumo (on TraCI with ``gui=True``).
+    ``options`` are :class:`SimulationSettings`'s fields after the first three (``gui``,
+    ``step_length``, ...). A :class:`SumoSimulation` subclass given as a class runs on
+    libsumo (on TraCI with ``gui=True``).
 
     Raises:
         ValueError: an unknown backend, bad options, or ``"native"`` where its compiled
             module is not built (the message says how to build it).
     """
     cls = simulation_class(backend)
+    settings = SimulationSettings(net_file, lane_roles, vehicle_classes, **options)
     if issubclass(cls, SumoSimulation):  # one class drives both Python APIs: tell it which
-        name = backend if isinstance(backend, str) else "traci" if options.get("gui") else "libsumo"
-        options = {**options, "backend": name}
-    return cls(net_file, lane_roles, vehicle_classes, **options)
+        name = backend if isinstance(backend, str) else "traci" if settings.gui else "libsumo"
+        return cls(settings, backend=name)
+    return cls(settings)

@@ -20,24 +20,19 @@ import ctypes
 import importlib.metadata
 import importlib.util
 import logging
-from collections.abc import Container, Mapping, Sequence
+from collections.abc import Container, Sequence
 from pathlib import Path
 from types import ModuleType
 
 import numpy as np
 
 from saint_torchrl.environment.sumo.common import (
-    MAX_VEHICLES,
     CollisionReport,
     IntervalRecord,
-    Simulation,
     SumoError,
-    VehicleClass,
     VehiclePlacements,
-    claim_process_simulation,
-    process_simulation,
-    release_process_simulation,
 )
+from saint_torchrl.environment.sumo.simulation import Simulation, SimulationSettings, process_simulation
 
 __all__ = ["BUILD_HINT", "NativeSimulation", "native_built", "native_extension"]
 
@@ -109,17 +104,8 @@ class NativeSimulation(Simulation):
     :meth:`vehicle_positions` and :meth:`vehicle_placements`.
 
     Args:
-        net_file: the network.
-        lane_roles: lane id -> 0 mainline / 1 non-mainline; other lanes are outside.
-        vehicle_classes: vehicle type id -> :class:`VehicleClass`.
-        gui: must be ``False`` (the GUI runs over TraCI).
-        sumo_binary: explicit path of the ``sumo`` executable (only checked: the command
-            line's first word).
-        step_length: sim step in s.
-        max_vehicles: slots; exceeding them raises instead of dropping vehicles.
-        leader_lookahead: m, how far ahead SUMO searches each vehicle's leader.
-        time_to_teleport: s, SUMO's ``--time-to-teleport`` (-1 disables teleports).
-        extra_args: more SUMO command-line options.
+        settings: the network, its vehicle types and SUMO's options (``gui`` must be
+            ``False``: the GUI runs over TraCI).
 
     Raises:
         ValueError: the compiled module is not built (see :data:`BUILD_HINT`), or a bad
@@ -140,34 +126,11 @@ class NativeSimulation(Simulation):
 
     backend = "native"
     supports_gui = False
+    library = LIBRARY
 
-    def __init__(
-        self,
-        net_file: str | Path,
-        lane_roles: Mapping[str, int],
-        vehicle_classes: Mapping[str, VehicleClass],
-        *,
-        gui: bool = False,
-        sumo_binary: str | Path | None = None,
-        step_length: float = 0.1,
-        max_vehicles: int = MAX_VEHICLES,
-        leader_lookahead: float = 250.0,
-        time_to_teleport: float = 300.0,
-        extra_args: Sequence[str] = (),
-    ):
+    def __init__(self, settings: SimulationSettings):
         self._running = False
-        super().__init__(
-            net_file,
-            lane_roles,
-            vehicle_classes,
-            gui=gui,
-            sumo_binary=sumo_binary,
-            step_length=step_length,
-            max_vehicles=max_vehicles,
-            leader_lookahead=leader_lookahead,
-            time_to_teleport=time_to_teleport,
-            extra_args=extra_args,
-        )
+        super().__init__(settings)
         self._native = native_extension()
         classes = [(name, c.equipped, c.length, c.sigma, c.min_gap) for name, c in self.vehicle_classes.items()]
         roles = {lane: int(role) for lane, role in self.lane_roles.items()}
@@ -178,38 +141,20 @@ class NativeSimulation(Simulation):
     def running(self) -> bool:
         return self._running
 
-    def start(self, route_file: str | Path, seed: int) -> None:
-        """Starts SUMO on a route file, or reloads the running one (faster than restart)."""
-        command = self.command(route_file, seed)
-        if self._running:
-            try:
-                self._native.load(command[1:])
-            except Exception as error:  # the previous simulation died: start a fresh one
-                logger.warning("reloading SUMO failed (%s); starting a new simulation", error)
-                self.close()
-        if not self._running:
-            claim_process_simulation(LIBRARY, self)
-            try:
-                self._native.start(command)
-            except Exception as error:
-                release_process_simulation(LIBRARY, self)
-                raise SumoError(f"SUMO failed to start: {error}\ncommand: {' '.join(command)}") from error
-            self._running = True
+    def _launch(self, command: list[str]) -> None:
+        self._native.start(command)
+        self._running = True
+
+    def _reload(self, args: list[str]) -> None:
+        self._native.load(args)
+
+    def _shutdown(self) -> None:
+        self._running = False
+        self._native.close()
+
+    def _begin_episode(self) -> None:
         # new slots; the route file sets the equipped types' minGap again: forget what was commanded
         self._interval.reset()
-        self.collision_log = []
-
-    def close(self) -> None:
-        """Closes SUMO. Safe to call twice, or before :meth:`start`."""
-        if not self._running:
-            return
-        try:
-            self._native.close()
-        except Exception as error:  # a crashed SUMO cannot be closed twice
-            logger.debug("ignoring error while closing SUMO: %s", error)
-        finally:
-            self._running = False
-            release_process_simulation(LIBRARY, self)
 
     def _check_running(self) -> None:
         if not self._running:

@@ -15,7 +15,7 @@ import logging
 import math
 import os
 import time
-from collections.abc import Container, Mapping, Sequence
+from collections.abc import Container, Sequence
 from itertools import repeat
 from operator import itemgetter
 from pathlib import Path
@@ -24,18 +24,14 @@ import numpy as np
 
 from saint_torchrl.environment.sumo.common import (
     EQUIPPED_COLOR,
-    MAX_VEHICLES,
     CollisionReport,
     IntervalRecord,
-    Simulation,
     SumoError,
     VehicleClass,
     VehiclePlacements,
-    claim_process_simulation,
-    libsumo_simulation,
-    release_process_simulation,
 )
-from saint_torchrl.environment.sumo.display import check_display, display_environment
+from saint_torchrl.environment.sumo.display import display_environment
+from saint_torchrl.environment.sumo.simulation import Simulation, SimulationSettings, libsumo_simulation
 
 __all__ = ["PYTHON_BACKENDS", "SumoSimulation"]
 
@@ -63,73 +59,35 @@ class SumoSimulation(Simulation):
     """One SUMO simulation driven from Python (libsumo or TraCI), restarted (or reloaded) per episode.
 
     Args:
-        net_file: the network.
-        lane_roles: lane id -> 0 mainline / 1 non-mainline; other lanes are outside.
-        vehicle_classes: vehicle type id -> :class:`VehicleClass`.
+        settings: the network, its vehicle types and SUMO's options (``gui=True`` needs
+            ``backend="traci"``).
         backend: ``"libsumo"`` (in-process, fast; one simulation per process) or
             ``"traci"`` (socket; several per process, and the GUI).
-        gui: run ``sumo-gui`` (TraCI backend only).
-        sumo_binary: explicit path of the ``sumo``/``sumo-gui`` executable.
-        display: the X display ``sumo-gui`` opens (``":N"``, e.g. a
-            :class:`~saint_torchrl.environment.sumo.display.VirtualDisplay`'s); None:
-            ``$DISPLAY``, and with none there :meth:`start` fails at once, before SUMO starts.
-            The attribute of the same name may be set before each start.
-        step_length: sim step in s.
-        max_vehicles: slots; exceeding them raises instead of dropping vehicles.
-        leader_lookahead: m, how far ahead SUMO searches each vehicle's leader.
-        time_to_teleport: s, SUMO's ``--time-to-teleport`` (-1 disables teleports).
-        extra_args: more SUMO command-line options.
 
     Examples:
         >>> from saint_torchrl import Scenario
-        >>> from saint_torchrl.environment.sumo import IntervalRecord, SumoSimulation
+        >>> from saint_torchrl.environment.sumo import IntervalRecord, SimulationSettings, SumoSimulation
         >>> scenario = Scenario.load("onramp")
-        >>> sim = SumoSimulation(scenario.net_file, scenario.lane_roles(), {})
+        >>> sim = SumoSimulation(SimulationSettings(scenario.net_file, scenario.lane_roles(), {}))
         >>> sim.start(route_file, seed=7)  # doctest: +SKIP
         >>> record = IntervalRecord(10, sim.max_vehicles)
         >>> sim.run_interval(record)  # doctest: +SKIP
         >>> sim.close()
     """
 
-    def __init__(
-        self,
-        net_file: str | Path,
-        lane_roles: Mapping[str, int],
-        vehicle_classes: Mapping[str, VehicleClass],
-        *,
-        backend: str = "libsumo",
-        gui: bool = False,
-        sumo_binary: str | Path | None = None,
-        step_length: float = 0.1,
-        max_vehicles: int = MAX_VEHICLES,
-        leader_lookahead: float = 250.0,
-        time_to_teleport: float = 300.0,
-        extra_args: Sequence[str] = (),
-        display: str | None = None,
-    ):
+    def __init__(self, settings: SimulationSettings, *, backend: str = "libsumo"):
         if backend not in PYTHON_BACKENDS:
             raise ValueError(f"backend must be one of {PYTHON_BACKENDS}, got {backend!r}")
         self.backend = backend
         self.supports_gui = backend == "traci"
-        super().__init__(
-            net_file,
-            lane_roles,
-            vehicle_classes,
-            gui=gui,
-            sumo_binary=sumo_binary,
-            step_length=step_length,
-            max_vehicles=max_vehicles,
-            leader_lookahead=leader_lookahead,
-            time_to_teleport=time_to_teleport,
-            extra_args=extra_args,
-        )
+        self.library = "libsumo" if backend == "libsumo" else None  # TraCI's SUMO is a process of its own
+        super().__init__(settings)
         self._roles = _LaneRoles(self.lane_roles)
         self._api = None
         self._traci_label: str | None = None
         self._leader_parameter = None
         self._equipped_gap = float("nan")
         self._screenshot: tuple[str, str] | None = None  # (path, view) requested for the next interval
-        self.display = display
         self._reset_vehicle_state()
 
     # ----------------------------------------------------------------- lifecycle
@@ -138,7 +96,6 @@ class SumoSimulation(Simulation):
         self._free = list(range(self.max_vehicles - 1, -1, -1))
         self._leaving: list[int] = []
         self._collided: set[tuple[str, str]] = set()
-        self.collision_log = []
         self._next_serial = 0
         self._used = 0
         self._min_gap = np.zeros(self.max_vehicles, np.float32)
@@ -154,46 +111,30 @@ class SumoSimulation(Simulation):
     def running(self) -> bool:
         return self._api is not None
 
-    def start(self, route_file: str | Path, seed: int) -> None:
-        """Starts SUMO on a route file, or reloads the running one (faster than restart).
+    def _launch(self, command: list[str]) -> None:
+        if self.backend == "libsumo":
+            import libsumo
 
-        Raises:
-            DisplayUnavailable: ``gui=True`` with no display (none given, none in
-                ``$DISPLAY``), before SUMO starts: sumo-gui would die at once, and TraCI
-                would relaunch it for a minute.
-        """
-        command = self.command(route_file, seed)
-        if self._api is not None:
-            try:
-                self._api.load(command[1:])
-            except Exception as error:  # the previous simulation died: start a fresh one
-                logger.warning("reloading SUMO failed (%s); starting a new simulation", error)
-                self.close()
-        if self._api is None and self.gui and self.display is None:
-            check_display("gui=True", virtual=False)
-        try:
-            if self._api is None:
-                if self.backend == "libsumo":
-                    claim_process_simulation("libsumo", self)
-                    import libsumo
+            libsumo.start(command)
+            self._api = libsumo
+            self._leader_parameter = self.leader_lookahead
+        else:
+            import traci
 
-                    libsumo.start(command)
-                    self._api = libsumo
-                    self._leader_parameter = self.leader_lookahead
-                else:
-                    import traci
+            self._traci_label = f"saint-{os.getpid()}-{next(_label_counter)}"
+            with display_environment(self.display if self.gui else None):  # sumo-gui inherits it
+                traci.start(command, label=self._traci_label)
+            self._api = traci.getConnection(self._traci_label)
+            self._leader_parameter = ("d", self.leader_lookahead)
 
-                    self._traci_label = f"saint-{os.getpid()}-{next(_label_counter)}"
-                    with display_environment(self.display if self.gui else None):  # sumo-gui inherits it
-                        traci.start(command, label=self._traci_label)
-                    self._api = traci.getConnection(self._traci_label)
-                    self._leader_parameter = ("d", self.leader_lookahead)
-        except SumoError:
-            raise
-        except Exception as error:  # TraCIException, FatalTraCIError, OSError
-            self._api = None
-            release_process_simulation("libsumo", self)
-            raise SumoError(f"SUMO failed to start: {error}\ncommand: {' '.join(command)}") from error
+    def _reload(self, args: list[str]) -> None:
+        self.api.load(args)
+
+    def _shutdown(self) -> None:
+        api, self._api = self.api, None
+        api.close()
+
+    def _begin_episode(self) -> None:
         self._reset_vehicle_state()
         # the route file sets the equipped types' minGap again: forget what was commanded
         self._equipped_gap = float("nan")
@@ -201,18 +142,6 @@ class SumoSimulation(Simulation):
         if self.gui:  # equipped vehicles stand out (red; the others keep SUMO's yellow)
             for vtype in self.equipped_types:
                 self.api.vehicletype.setColor(vtype, EQUIPPED_COLOR)
-
-    def close(self) -> None:
-        """Closes SUMO. Safe to call twice, or before :meth:`start`."""
-        if self._api is None:
-            return
-        try:
-            self._api.close()
-        except Exception as error:  # a crashed SUMO cannot be closed twice
-            logger.debug("ignoring error while closing SUMO: %s", error)
-        finally:
-            self._api = None
-            release_process_simulation("libsumo", self)
 
     # ----------------------------------------------------------------- control
     @property

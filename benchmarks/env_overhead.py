@@ -4,12 +4,13 @@ Every loop drives the same scenario, route file, SUMO seed and action sequence (
 random sequence drawn up front, so no loop pays for drawing it):
 
 * **bare (Python)**: libsumo's ``simulationStep()`` and the gap commands only: the
-  physical floor (``SumoSimulation.raw_episode(..., reads=False)``);
+  physical floor (``reference_loop.raw_episode(..., reads=False)`` on a libsumo simulation);
 * **raw (Python)**: the bare loop plus the SUMO reads the env needs (departure/arrival
   subscription, one subscription per departing vehicle, collisions, all subscription
   results per sub-step), nothing converted or measured;
 * **bare (C++)** and **reads (C++)**: the same two loops in C++ on libsumocpp
-  (``NativeSimulation.raw_episode``; the reads are the native backend's getters);
+  (``reference_loop.raw_episode`` on a native simulation, ``_native/reference_loop.cpp``; the
+  reads are the native backend's getters);
 * **native interval loop**: ``NativeSimulation.start``, ``set_equipped_gap`` and
   ``run_interval`` into an ``IntervalRecord``, without the env's measures or TorchRL;
 * **env**: ``env.rollout`` of ``SumoHighwayEnv`` replaying the same actions, on the
@@ -49,6 +50,7 @@ from tensordict import TensorDictBase
 from saint_torchrl import SumoHighwayEnv, TrafficDemand
 from saint_torchrl.environment import EPISODE_LENGTH, GAP_ACTIONS, TTC_ACTIONS, gap_of_action
 from saint_torchrl.environment.sumo import DEFAULT_BACKEND, MAX_VEHICLES, IntervalRecord
+from saint_torchrl.environment.sumo.reference_loop import raw_episode as reference_episode
 
 
 @dataclasses.dataclass
@@ -109,8 +111,10 @@ def raw_episode(args: Config, actions: tuple[torch.Tensor, torch.Tensor], backen
     try:
         route_file, sumo_seed = env.episode_inputs()
         gaps = [gap_of_action(int(a)) for a in actions[0]]
-        sim = env.simulation  # SumoSimulation or NativeSimulation: both have raw_episode
-        return sim.raw_episode(route_file, sumo_seed, gaps, env.steps_per_decision, env.initial_gap, reads=reads)
+        # in the language of the env's backend: Python on libsumo, C++ on libsumocpp
+        return reference_episode(
+            env.simulation, route_file, sumo_seed, gaps, env.steps_per_decision, env.initial_gap, reads=reads
+        )
     finally:
         env.close()
 

@@ -49,6 +49,7 @@ def bare_episode_seconds(seed: int = 0) -> float:
 
     from saint_torchrl.environment import SumoHighwayEnv
     from saint_torchrl.environment.actions import GAP_ACTIONS, gap_of_action
+    from saint_torchrl.environment.sumo.reference_loop import raw_episode
 
     env = SumoHighwayEnv("onramp", seed=seed)
     try:
@@ -56,8 +57,8 @@ def bare_episode_seconds(seed: int = 0) -> float:
         generator = random.Random(seed)
         decisions = round(env.episode_length / env.decision_interval)
         gaps = [gap_of_action(generator.randrange(GAP_ACTIONS)) for _ in range(decisions)]
-        return env.simulation.raw_episode(
-            route_file, sumo_seed, gaps, env.steps_per_decision, env.initial_gap, reads=False
+        return raw_episode(
+            env.simulation, route_file, sumo_seed, gaps, env.steps_per_decision, env.initial_gap, reads=False
         )
     finally:
         env.close()

@@ -3,8 +3,9 @@
 The same runs (greedy SAINT-ACC, on-ramp, 20 % penetration, distinct seeds, full
 420 s episodes) go through :func:`saint_torchrl.reproduction.run_sweep` twice, into fresh
 results files: once in this process (1 worker), once with 2 worker processes (their
-start-up and imports included). Also reports the per-run cost against the raw libsumo
-loop of the same episode (same routes, SUMO seed and gaps; ``SumoSimulation.raw_episode``).
+start-up and imports included). Also reports the per-run cost against the raw SUMO loop
+of the same episode (same routes, SUMO seed and gaps; ``reference_loop.raw_episode``, in the
+language of the env's backend).
 The last line is ``ratio=<runs/s with 2 workers / runs/s with 1>`` (target >= 1.8).
 
     python benchmarks/sweep_scaling.py                 # 16 runs per setting
@@ -23,6 +24,7 @@ import tyro
 
 from saint_torchrl import SumoHighwayEnv, TrafficDemand
 from saint_torchrl.environment import EPISODE_LENGTH, gap_of_action
+from saint_torchrl.environment.sumo.reference_loop import raw_episode
 from saint_torchrl.reproduction import RunSpec, make_policy, play_episode, run_sweep
 
 
@@ -38,7 +40,7 @@ class Config:
 
 
 def raw_seconds(spec: RunSpec) -> float:
-    """The raw libsumo loop of the run's episode, replaying its greedy SAINT-ACC gaps."""
+    """The raw SUMO loop of the run's episode, replaying its greedy SAINT-ACC gaps."""
     policy = make_policy("saint", spec.checkpoint)
     env = SumoHighwayEnv(**spec.env_kwargs())
     try:
@@ -48,7 +50,7 @@ def raw_seconds(spec: RunSpec) -> float:
     env = SumoHighwayEnv(**spec.env_kwargs())  # a fresh env: its next episode is the run's again
     try:
         route_file, sumo_seed = env.episode_inputs()
-        return env.simulation.raw_episode(route_file, sumo_seed, gaps, env.steps_per_decision, env.initial_gap)
+        return raw_episode(env.simulation, route_file, sumo_seed, gaps, env.steps_per_decision, env.initial_gap)
     finally:
         env.close()
 
@@ -84,7 +86,7 @@ def main(args: Config) -> None:
             )
     raw = raw_seconds(specs[0])
     print(
-        f"raw libsumo loop of the run-0 episode: {raw:.2f} s; harness per run (1 worker): {per_run[1]:.2f} s "
+        f"raw SUMO loop of the run-0 episode: {raw:.2f} s; harness per run (1 worker): {per_run[1]:.2f} s "
         f"= {per_run[1] / raw:.2f} x raw"
     )
     print(f"ratio={rates[2] / rates[1]:.3f}")

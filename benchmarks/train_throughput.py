@@ -1,7 +1,7 @@
 """Training throughput: frames/s of the SAINT-ACC recipes (DQN and PPO) against their env and bare SUMO.
 
 All run on the same scenario and seed in one process: (a) bare SUMO, the same episodes straight
-on the backend's simulation loop with no env around it (``raw_episode``, the floor); (b)
+on the backend's copy of SUMO with no env around it (``reference_loop.raw_episode``, the floor); (b)
 ``env.rollout`` of random actions through the same transformed env (rewards included); (c) the
 PPO recipe's training (its default batch and epochs); (d) the DQN recipe's training at the
 paper's update ratio (one gradient step per agent per decision, batch 64), collected in this
@@ -39,6 +39,7 @@ def bare_seconds(make_env, frames: int, seed: int) -> float:
     import random
 
     from saint_torchrl.environment.actions import GAP_ACTIONS, gap_of_action
+    from saint_torchrl.environment.sumo.reference_loop import raw_episode
 
     generator = random.Random(seed)
     seconds, done, episode = 0.0, 0, 0
@@ -48,8 +49,8 @@ def bare_seconds(make_env, frames: int, seed: int) -> float:
             route_file, sumo_seed = env.episode_inputs()
             n = min(round(env.episode_length / env.decision_interval), frames - done)
             gaps = [gap_of_action(generator.randrange(GAP_ACTIONS)) for _ in range(n)]
-            seconds += env.simulation.raw_episode(
-                route_file, sumo_seed, gaps, env.steps_per_decision, env.initial_gap, reads=False
+            seconds += raw_episode(
+                env.simulation, route_file, sumo_seed, gaps, env.steps_per_decision, env.initial_gap, reads=False
             )
         finally:
             env.close()

@@ -158,7 +158,7 @@ class SumoHighwayEnv(EnvBase):
         backend: the simulation backend: ``"native"`` (the compiled interval loop, the
             default where it is built), ``"libsumo"`` (the default elsewhere) or ``"traci"``
             (see :data:`~saint_torchrl.environment.sumo.SIMULATION_BACKENDS`), or a
-            :class:`~saint_torchrl.environment.sumo.common.Simulation` subclass to run instead
+            :class:`~saint_torchrl.environment.sumo.simulation.Simulation` subclass to run instead
             (built with the env's network, lane roles and vehicle classes). None: ``"traci"``
             where sumo-gui runs (``gui=True``, ``render_mode="human"`` or
             ``"sumo_gui_rgb_array"``), else the default backend, or the next free one

@@ -3,7 +3,7 @@
 :func:`record_trajectories` runs one greedy episode and reads, after every decision,
 each mainline vehicle's distance from the start of the segment, its lane and speed.
 It reads SUMO per vehicle through
-:meth:`~saint_torchrl.environment.sumo.common.Simulation.vehicle_positions` (slow next to
+:meth:`~saint_torchrl.environment.sumo.simulation.Simulation.vehicle_positions` (slow next to
 the env's subscriptions): meant for a handful of diagram runs, not for sweeps.
 """
 

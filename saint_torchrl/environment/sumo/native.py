@@ -32,7 +32,7 @@ from saint_torchrl.environment.sumo.common import (
     SumoError,
     VehiclePlacements,
 )
-from saint_torchrl.environment.sumo.simulation import Simulation, SimulationSettings, process_simulation
+from saint_torchrl.environment.sumo.simulation import Simulation, SimulationSettings
 
 __all__ = ["BUILD_HINT", "NativeSimulation", "native_built", "native_extension"]
 
@@ -289,39 +289,3 @@ class NativeSimulation(Simulation):
         """
         self._check_running()
         return VehiclePlacements.from_rows(self._native.vehicle_placements(), set(self.equipped_types))
-
-    def raw_episode(
-        self,
-        route_file: str | Path,
-        seed: int,
-        gaps: Sequence[float],
-        steps_per_decision: int,
-        initial_gap: float,
-        *,
-        reads: bool = True,
-    ) -> float:
-        """Wall time (s) of a bare C++ loop over one episode, as ``SumoSimulation.raw_episode`` in Python.
-
-        The same command line and gap commands; with ``reads`` the same SUMO getters as the
-        interval loop (departures, arrivals, collisions, each vehicle's speed,
-        acceleration, lane and leader every sub-step) but no slots, arrays or measures;
-        ``reads=False``: only the sub-steps and the gap commands.
-
-        Raises:
-            RuntimeError: this simulation is running.
-            SumoError: another native simulation holds this process's libsumocpp.
-        """
-        if self.running:
-            raise RuntimeError("raw_episode needs a closed simulation: close() first")
-        if process_simulation(LIBRARY) is not None:
-            raise SumoError("the native backend runs one simulation per process and another one is open")
-        command = self.command(route_file, seed)
-        return self._native.raw_episode(
-            command,
-            [float(gap) for gap in gaps],
-            int(steps_per_decision),
-            float(initial_gap),
-            self.equipped_types,
-            reads,
-            self.leader_lookahead,
-        )

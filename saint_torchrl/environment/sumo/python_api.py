@@ -14,7 +14,6 @@ import itertools
 import logging
 import math
 import os
-import time
 from collections.abc import Container, Sequence
 from itertools import repeat
 from operator import itemgetter
@@ -31,7 +30,7 @@ from saint_torchrl.environment.sumo.common import (
     VehiclePlacements,
 )
 from saint_torchrl.environment.sumo.display import display_environment
-from saint_torchrl.environment.sumo.simulation import Simulation, SimulationSettings, libsumo_simulation
+from saint_torchrl.environment.sumo.simulation import Simulation, SimulationSettings
 
 __all__ = ["PYTHON_BACKENDS", "SumoSimulation"]
 
@@ -384,64 +383,6 @@ class SumoSimulation(Simulation):
                 continue
             (fx, fy), (lx, ly) = vehicle.getPosition(follower), vehicle.getPosition(leader)
             gap[k, idx[i]] = max(math.hypot(lx - fx, ly - fy) - float(self._length[leader_slot[i]]), 0.0)
-
-    def raw_episode(
-        self,
-        route_file: str | Path,
-        seed: int,
-        gaps: Sequence[float],
-        steps_per_decision: int,
-        initial_gap: float,
-        *,
-        reads: bool = True,
-    ) -> float:
-        """Wall time (s) of a bare libsumo loop over one episode: the env's floor.
-
-        Starts the same command line, applies the same gaps at the same decisions and
-        makes the same SUMO calls the env needs (departure/arrival subscription, one
-        subscription per departing vehicle, collisions, all subscription results per
-        sub-step), but builds no arrays, measures nothing and keeps no state. Used by
-        the benchmarks as the reference the env's overhead is measured against.
-
-        Args:
-            reads: ``False`` gives the physical floor instead: only ``simulationStep()``
-                and the gap commands, no subscription and no read.
-        """
-        if self.running:
-            raise RuntimeError("raw_episode needs a closed simulation: close() first")
-        import libsumo
-
-        if libsumo_simulation() is not None:
-            raise SumoError("libsumo runs one simulation per process and another one is open")
-        command = self.command(route_file, seed)
-        start = time.perf_counter()
-        libsumo.start(command)
-        try:
-            if reads:
-                libsumo.simulation.subscribe([VAR_DEPARTED_VEHICLES_IDS, VAR_ARRIVED_VEHICLES_IDS])
-            gap = initial_gap
-            for vtype in self.equipped_types:
-                libsumo.vehicletype.setMinGap(vtype, gap)
-            for commanded in gaps:
-                if commanded != gap:
-                    gap = commanded
-                    for vtype in self.equipped_types:
-                        libsumo.vehicletype.setMinGap(vtype, gap)
-                for _ in range(steps_per_decision):
-                    libsumo.simulationStep()
-                    if not reads:
-                        continue
-                    events = libsumo.simulation.getSubscriptionResults()
-                    for vehicle in events[VAR_DEPARTED_VEHICLES_IDS]:
-                        libsumo.vehicle.subscribe(
-                            vehicle, VEHICLE_VARIABLES, 0.0, 2.0**31, {VAR_LEADER: self.leader_lookahead}
-                        )
-                        libsumo.vehicle.getTypeID(vehicle)
-                    libsumo.simulation.getCollisions()
-                    libsumo.vehicle.getAllSubscriptionResults()
-            return time.perf_counter() - start
-        finally:
-            libsumo.close()
 
     def statistic(self, name: str) -> int:
         """One of SUMO's running totals of this episode, e.g. ``"teleports.total"`` or ``"vehicles.waiting"``.

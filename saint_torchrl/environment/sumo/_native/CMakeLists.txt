@@ -62,7 +62,8 @@ endif()
 message(STATUS "saint-torchrl: building the native SUMO backend against eclipse-sumo ${SUMO_WHEEL_VERSION} "
                "(${SUMO_HOME_WHEEL})")
 # NOMINSIZE: the interval loop is the hot path, so -O3 rather than nanobind's default -Os
-nanobind_add_module(_sumocpp NB_STATIC NOMINSIZE interval.cpp)
+# reference_loop.cpp: the benchmarks' bare C++ loop, compiled as the interval loop is (its floor)
+nanobind_add_module(_sumocpp NB_STATIC NOMINSIZE interval.cpp reference_loop.cpp)
 target_link_libraries(_sumocpp PRIVATE SUMO::libsumocpp)
 target_compile_definitions(_sumocpp PRIVATE SAINT_SUMO_VERSION="${SUMO_WHEEL_VERSION}")
 # exact IEEE arithmetic: a fused multiply-add would change gaps in the last bit (python_api.py does none)

@@ -1,4 +1,4 @@
-# Types of the compiled module (source: _native/interval.cpp; loaded by native.py).
+# Types of the compiled module (source: _native/interval.cpp and reference_loop.cpp; loaded by native.py).
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -54,6 +54,8 @@ def runtime_version() -> str: ...
 def vehicle_positions() -> list[tuple[str, int, float, float]]: ...
 def vehicle_placements() -> list[tuple[str, float, float, float, float]]: ...
 def _py_hypot(x: float, y: float) -> float: ...
+
+# reference_loop.cpp: the benchmarks' bare loop (reference_loop.py calls it, no backend does)
 def raw_episode(
     command: Sequence[str],
     gaps: Sequence[float],

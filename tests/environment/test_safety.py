@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 import torch
@@ -97,3 +99,45 @@ def test_bad_thresholds_name_the_field_and_its_range(field, value, message):
     with pytest.raises(ValueError, match=message):
         SafetyThresholds(**{field: value})
     assert SafetyThresholds(reaction_time=0.0).reaction_time == 0.0  # no reaction time is a valid reading
+
+
+def test_a_grid_of_one_threshold_is_a_grid_and_of_none_is_refused():
+    one = SafetyMeasure("one", "x", "X", "s", True, float("inf"), 2.0, 1.0, 1, True)
+    assert one.max_threshold == 2.0
+    with pytest.raises(ValueError, match="grid_size >= 1, got 1.0 and 0"):
+        SafetyMeasure("none", "x", "X", "s", True, float("inf"), 2.0, 1.0, 0, True)
+
+
+def test_the_undefined_value_is_checked_against_the_largest_threshold():
+    # thresholds 0, 1, 2, 3, 4: an undefined 5 never warns below them, an undefined 3.5 warns below 4
+    assert SafetyMeasure("ok", "x", "X", "s", True, 5.0, 0.0, 1.0, 5, True).max_threshold == 4.0
+    with pytest.raises(ValueError, match="undefined=3.5 of X would warn"):
+        SafetyMeasure("bad", "x", "X", "s", True, 3.5, 0.0, 1.0, 5, True)
+
+
+def test_thresholds_of_actions_start_at_the_grids_low_end():
+    from saint_torchrl.environment.safety import HARD_BRAKING
+
+    assert HARD_BRAKING.threshold_of_action(2) == -9.0 and HARD_BRAKING.max_threshold == 0.0
+    thresholds = TIME_TO_COLLISION.threshold_of_action(torch.tensor([0, 3], dtype=torch.float64))
+    assert thresholds.dtype == torch.float32 and thresholds.tolist() == [0.0, 1.5]
+
+
+@pytest.mark.parametrize(
+    "field, unit, high",
+    [("ttc_exposure", "s", 60), ("drac", "m/s^2", 100), ("mdrac", "m/s^2", 100), ("pet", "s", 60),
+     ("hard_braking", "m/s^2", 100)],
+)  # fmt: skip
+def test_every_threshold_range_is_open_at_zero_and_closed_at_its_top(field, unit, high):
+    assert getattr(SafetyThresholds(**{field: high}), field) == high
+    assert getattr(SafetyThresholds(**{field: 0.5}), field) == 0.5
+    message = rf"^safety_thresholds.{field} must be a number of {re.escape(unit)} in \(0, {high}\]"
+    for value in (0.0, high + 0.5):
+        with pytest.raises(ValueError, match=message):
+            SafetyThresholds(**{field: value})
+
+
+def test_the_reaction_time_range_is_closed_at_both_ends():
+    assert SafetyThresholds(reaction_time=10.0).reaction_time == 10.0
+    with pytest.raises(ValueError, match=r"reaction_time must be a number of s in \[0, 10\], got 10.5"):
+        SafetyThresholds(reaction_time=10.5)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from saint_torchrl.reproduction.claims import (
     ABSOLUTE,
@@ -268,3 +270,18 @@ def test_the_committed_tallies_are_their_claims_tables_verdicts(tally):
     before_verdicts, after_verdicts = _verdicts(_block(document, before)), _verdicts(_block(document, after))
     assert len(before_verdicts) == len(after_verdicts) == len(CLAIMS)
     assert verdict_changes(before_verdicts, after_verdicts, labels) == _block(document, tally)
+
+
+@settings(max_examples=200, deadline=None)
+@given(kind=st.sampled_from([kind for kind in VerdictClass if kind is not VerdictClass.NO_VERDICT]), detail=st.text())
+def test_every_graded_verdict_reads_back_from_its_text(kind, detail):
+    """Whatever its detail (one character, brackets, none), a graded verdict's sentence parses back to it."""
+    assert Verdict.parse(Verdict(kind, detail).text) == Verdict(kind, detail)
+
+
+def test_a_bare_no_verdict_reads_back_without_a_detail():
+    from saint_torchrl.reproduction.verdicts import NO_VERDICT_REASONS
+
+    assert Verdict.parse(Verdict(VerdictClass.NO_VERDICT).text) == Verdict(VerdictClass.NO_VERDICT)
+    for reason in NO_VERDICT_REASONS:
+        assert Verdict.parse(reason) == Verdict(VerdictClass.NO_VERDICT, reason)

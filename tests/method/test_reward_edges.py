@@ -120,9 +120,12 @@ def test_a_batch_of_decisions_gets_each_decisions_reward(transform):
     td, next_td = crafted()
     one = reward(transform, td, next_td)
     assert one.shape == (1,) and one.dtype == torch.float32
-    batched = reward(transform, td.expand(2, 3).clone(), next_td.expand(2, 3).clone())
+    batch = td.expand(2, 3).clone()
+    batch["ttc", "threshold"][1] = 1.5  # the second row of decisions thresholds at 1.5 s
+    batched = reward(transform, batch, next_td.expand(2, 3).clone())
+    other = reward(transform, TensorDict({"ttc": {"threshold": torch.tensor([1.5])}}, []), next_td)
     assert batched.shape == (2, 3, 1)
-    assert torch.allclose(batched, one.expand(2, 3, 1))
+    assert torch.allclose(batched, torch.stack([one, other]).reshape(2, 1, 1).expand(2, 3, 1))
 
 
 def test_acc_reward_terms_at_their_edges():

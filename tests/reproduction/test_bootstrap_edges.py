@@ -147,6 +147,7 @@ def test_summaries_follow_their_seed_and_two_level_ones_keep_float64():
     estimate = summarize(noisy, ["near_collision_events"])[0]["estimate"]
     assert estimate == pytest.approx((16.0 + 4e-9) / 5, abs=1e-12)
     assert summarize(noisy, ["near_collision_events"], seed=3) != summarize(noisy, ["near_collision_events"])
+    assert summarize(noisy, ["near_collision_events"], seed=0) == summarize(noisy, ["near_collision_events"])
 
 
 def test_paired_gains_pair_seeds_at_each_x_and_skip_what_has_no_partner():
@@ -192,6 +193,14 @@ def test_a_gains_intervals_are_the_paired_bootstrap_of_one_agent_or_two_levels_o
         agents = [agent_of(a, b) for a, b in zip(rows("s", saint, mine), rows("z", zhu, theirs))]
         assert (row["difference_ci_low"], row["difference_ci_high"]) == pytest.approx(
             mean_interval(difference, agents)[1:]
+        )
+        (seeded,) = paired_gains(
+            {(0.2, "saint"): rows("saint", saint, mine), (0.2, "zhu"): rows("zhu", zhu, theirs)},
+            ["near_collision_events"],
+            seed=3,
+        )
+        assert (seeded["difference_ci_low"], seeded["difference_ci_high"]) == pytest.approx(
+            mean_interval(difference, agents, 3)[1:]
         )
         gain = relative_gain(candidate, reference, higher_is_better=False, generator=generator(0), agents=agents)
         assert (row["gain_pct"], row["gain_pct_ci_low"], row["gain_pct_ci_high"]) == pytest.approx(gain)

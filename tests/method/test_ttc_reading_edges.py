@@ -92,7 +92,8 @@ def test_a_threshold_is_compared_in_the_measures_dtype():
     # 0.1 is not a float32: a float64 TTC of exactly 0.1 s is not below a TTC* of 0.1 s
     ttc, near, valid = torch.tensor([[0.1]], dtype=torch.float64), torch.tensor([[False]]), torch.tensor([[True]])
     assert int(instantaneous(ttc, near, valid, 0.1).false_positives) == 0
-    assert int(score("event", ttc, near, valid, torch.tensor([0]), 0.1)[0].false_positives) == 0
+    _, state = score("event", ttc, near, valid, torch.tensor([0]), 0.1)
+    assert int(state.open_warnings()) == 0  # no warning opened
 
 
 def test_the_stateless_readings_use_the_measure_given():

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from saint_torchrl.environment.safety import DECELERATION_RATE
-from saint_torchrl.method.ttc_readings import (
+from saint_torchrl.method.ttc_reward_readings import (
     READINGS,
     STATEFUL_READINGS,
     WarningState,

@@ -17,6 +17,9 @@ def cluster():
     ray.shutdown()
 
 
+# a training on a local Ray cluster takes about a minute: the slow tier (-m slow); the fast tier keeps
+# Ray's sweeps (tests/reproduction/test_ray.py) and the bad-backend check below
+@pytest.mark.slow
 def test_ray_workers_train_what_process_workers_train(cluster, tmp_path):
     def run(backend):
         out = tmp_path / backend

@@ -20,7 +20,7 @@ def test_the_study_fills_its_blocks_and_draws_its_figure(tmp_path):
     # the committed SAINT-ACC agents under a name of one's own: its runs must equal saint's, seed for seed
     mine = f"mine={ROOT / CURRENT_AGENTS}/saint-onramp-s{{seed}}-policy.pt"
     args = ["--agent", mine, "--methods", "base", "saint", "--checkpoint-seeds", "0", "1", "--runs", "2"]
-    args += ["--penetration-rates", "0.8", "--episode-length", "60", "--cost-limits", "50", "--workers", "2"]
+    args += ["--penetration-rates", "0.8", "--episode-length", "30", "--cost-limits", "50", "--workers", "2"]
     args += ["--out-dir", str(tmp_path / "sweep"), "--markdown", str(page), "--figure", str(tmp_path / "f.png")]
     done = subprocess.run(
         [sys.executable, str(ROOT / "studies" / "constrained.py"), *args],

@@ -35,7 +35,7 @@ from saint_torchrl.reproduction.claims import ABSOLUTE, Claim, evaluate_claim
 from saint_torchrl.reproduction.figures import method_style
 from saint_torchrl.reproduction.plan import Points
 
-__all__ = ["MEASURES", "agent_means", "limit_table", "measures_table", "plot_speed_cost", "versus_table"]
+__all__ = ["MARKERS", "MEASURES", "agent_means", "limit_table", "measures_table", "plot_speed_cost", "versus_table"]
 
 # metric -> (label, unit): speed and cost first, then the paper's count and the measures at speed
 MEASURES = {
@@ -47,6 +47,9 @@ MEASURES = {
     "drac_events_at_speed": ("DRAC > 3 m/s² at speed", "events"),
     "hard_braking_events_at_speed": ("hard braking > 3 m/s² at speed", "events"),
 }
+
+
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")  # a method's marker in the figure, by its place
 
 
 def measures_table(points: Points, methods: Sequence[str], measures: Sequence[str] = tuple(MEASURES)) -> str:
@@ -121,17 +124,22 @@ def plot_speed_cost(
     figure = Figure(figsize=(5.2 * len(xs), 4.4), layout="constrained")
     axes = figure.subplots(1, len(xs), squeeze=False)[0]
     for ax, x in zip(axes, xs):
-        for method in methods:
+        for place, method in enumerate(methods):
             rows = points.get((x, method), [])
             if not rows:
                 continue
             name, colour = method_style(method, methods)
+            marker = MARKERS[place % len(MARKERS)]  # agents of one's own may share a colour with a method
             costs, speeds = agent_means(rows, "episode_cost"), agent_means(rows, "mean_speed")
             if len(costs) > 1:
-                ax.scatter(list(costs.values()), [speeds[a] for a in costs], color=colour, s=18, alpha=0.6)
+                ax.scatter(
+                    list(costs.values()), [speeds[a] for a in costs], color=colour, marker=marker, s=18, alpha=0.6
+                )
             mean_cost = float(np.mean([r["episode_cost"] for r in rows]))
             mean_speed = float(np.mean([r["mean_speed"] for r in rows]))
-            ax.scatter([mean_cost], [mean_speed], color=colour, s=90, edgecolor="black", label=name, zorder=3)
+            ax.scatter(
+                [mean_cost], [mean_speed], color=colour, marker=marker, s=90, edgecolor="black", label=name, zorder=3
+            )
         for limit in limits:
             ax.axvline(limit, color="grey", linestyle="--", linewidth=0.8)
             ax.annotate(

@@ -60,7 +60,7 @@ from saint_torchrl.environment.actions import (
 )
 from saint_torchrl.environment.highway import SumoHighwayEnv
 from saint_torchrl.environment.multi_agent import MultiAgentHighwayEnv
-from saint_torchrl.environment.safety import SafetyThresholds
+from saint_torchrl.environment.safety import SafetyThresholds, safety_measure
 from saint_torchrl.method.agents import GreedyDecision
 from saint_torchrl.method.cost import CostSettings, SafetyCost, default_threshold
 from saint_torchrl.method.policy_file import PolicyFile
@@ -373,7 +373,7 @@ def run_episode(env: EnvBase, policy: Policy, *, keep_latencies: bool = False) -
 def _default_cost(thresholds: SafetyThresholds, step_length: float) -> SafetyCost:
     """The cost channel's default cost, counted against the env's thresholds (as a training env's is)."""
     settings = CostSettings()
-    measure = SafetyCost.from_settings(settings).measure
+    measure = safety_measure(settings.measure, name="cost.measure")
     return SafetyCost(
         measure,
         kind=settings.kind,

@@ -8,13 +8,17 @@
     python recipes/train_seeds.py --fused-adam --runs-dir runs/fused --policy-dir runs/fused/policies
     python recipes/train_seeds.py --algorithm ppo --methods saint --scenarios onramp      # SAINT-ACC with PPO
     python recipes/train_seeds.py --algorithm ppo_lagrangian --cost-limit 2000 --methods saint --scenarios onramp
+    python recipes/train_seeds.py --algorithm ippo --methods saint --scenarios onramp     # every vehicle an agent
 
 Each training is ``saint_torchrl.method.train`` with the paper's defaults (and this
 config's driver and R_TTC reading) in ``<runs-dir>/<agent>-<scenario>-s<seed>``. The agent's
 name is the method's for DQN; ``--algorithm ppo`` trains the method's agents with PPO
 (``train_ppo``, agent ``ppo`` for SAINT-ACC's, ``ppo_<method>`` for another's) and
 ``--algorithm ppo_lagrangian`` with PPO-Lagrangian under ``--cost-limit`` (agent
-``ppolag<limit>``, ``ppolag<limit>_<method>``), the names ``recipes/evaluate.py`` looks for. Run the
+``ppolag<limit>``, ``ppolag<limit>_<method>``); ``--algorithm ippo`` / ``mappo`` trains every
+equipped vehicle as its own agent (``train_marl_ppo`` on the multi-agent env, the method's
+per-vehicle reward; agent ``ippo``, ``mappo_zhu``, ...). These are the names
+``recipes/evaluate.py`` looks for (a multi-agent one through ``--agent``). Run the
 same command again after an interruption: a finished training (its ``policy.pt``
 exists) is skipped, an interrupted one resumes from its last checkpoint. Every finished
 policy (a few KB) and its summary are copied to ``<policy-dir>`` as
@@ -41,6 +45,7 @@ from tqdm import tqdm
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.environment import DEFAULT_DRIVER
 from saint_torchrl.method.cost_settings import DEFAULT_COST_LIMIT
+from saint_torchrl.method.marl_settings import MARL_ALGORITHMS, MARLPPOConfig
 from saint_torchrl.method.training_configs import (
     DEFAULT_TTC_READING,
     METHODS,
@@ -50,7 +55,7 @@ from saint_torchrl.method.training_configs import (
     TrainConfig,
 )
 
-ALGORITHMS = ("dqn", "ppo", "ppo_lagrangian")
+ALGORITHMS = ("dqn", "ppo", "ppo_lagrangian", "ippo", "mappo")
 
 
 @dataclasses.dataclass
@@ -65,7 +70,7 @@ class Config:
     runs_dir: str = "runs/seeds"  # holds <driver>-<reading>/<method>-<scenario>-s<seed>/ (logs, checkpoints)
     policy_dir: str = ""  # where finished policies and summaries go; empty: docs/results/<driver>-<reading>
     fused_adam: bool = False  # Adam's fused kernel (TrainConfig.fused_adam: faster, not the default's bits)
-    algorithm: str = "dqn"  # what trains the agents: "dqn" (the paper's), "ppo" or "ppo_lagrangian"
+    algorithm: str = "dqn"  # what trains the agents: "dqn" (the paper's), "ppo", "ppo_lagrangian", "ippo" or "mappo"
     cost_limit: float = DEFAULT_COST_LIMIT  # ppo_lagrangian's limit on the mean episode cost (>= 0)
 
 
@@ -77,8 +82,10 @@ def agent_name(cfg: Config, method: str) -> str:
         ('zhu', 'ppo')
         >>> agent_name(Config(algorithm="ppo_lagrangian", cost_limit=2000), "zhu")
         'ppolag2000_zhu'
+        >>> agent_name(Config(algorithm="mappo"), "saint"), agent_name(Config(algorithm="ippo"), "zhu")
+        ('mappo', 'ippo_zhu')
     """
-    prefix = {"dqn": "", "ppo": "ppo", "ppo_lagrangian": f"ppolag{cfg.cost_limit:g}"}[cfg.algorithm]
+    prefix = {"dqn": "", "ppo_lagrangian": f"ppolag{cfg.cost_limit:g}"}.get(cfg.algorithm, cfg.algorithm)
     if not prefix:
         return method
     return prefix if method == "saint" else f"{prefix}_{method}"
@@ -110,6 +117,8 @@ def configs(cfg: Config) -> list[RunConfig]:
                     run = TrainConfig(**common)
                 elif cfg.algorithm == "ppo":
                     run = PPOConfig(**common)
+                elif cfg.algorithm in MARL_ALGORITHMS:
+                    run = MARLPPOConfig(**common, algorithm=cfg.algorithm)
                 else:
                     run = PPOLagrangianConfig(**common, cost_limit=cfg.cost_limit)
                 run.validate()  # every training's settings are checked before any starts
@@ -121,6 +130,10 @@ def train_one(run: RunConfig) -> dict:
     """One training in a worker process; resumes when the run folder holds a checkpoint."""
     run = dataclasses.replace(run, resume=(Path(run.out_dir) / "checkpoint.pt").is_file())
     # torch and TorchRL load in the workers only: --help needs neither
+    if isinstance(run, MARLPPOConfig):
+        from saint_torchrl.method.marl_training import train_marl_ppo
+
+        return train_marl_ppo(run)
     if isinstance(run, PPOLagrangianConfig):
         from saint_torchrl.method.lagrangian import train_ppo_lagrangian
 

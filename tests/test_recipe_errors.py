@@ -86,6 +86,12 @@ MORE_BAD_VALUES = {
         "cost_limit",
         ">= 0, got -3.0",
     ),
+    "train_seeds --algorithm ippo": (
+        "train_seeds",
+        ("--algorithm", "ippo", "--methods", "saint_drac"),
+        "method must be one of saint, zhu",
+        "got 'saint_drac'",
+    ),
 }
 
 

@@ -11,6 +11,11 @@ mask themselves, so here:
 * **The loss** runs with ``reduction="none"`` and is averaged over the (decision, slot) entries
   whose slot acted, ``("agents", "mask")`` at the decision: the others contribute nothing to
   the gradient (tested), and advantages are normalised over the acting entries only.
+* **Only the acting entries are computed** (:func:`acting_loss`): the policy, and IPPO's
+  critic, run on the acting (decision, slot) rows alone (:class:`SharedRows`); MAPPO's
+  centralised critic reads whole decisions. At 20 % penetration about 25 of 512 slots act,
+  so this is most of an update's cost. :func:`masked_loss`, every slot computed and the
+  idle ones zeroed, is its reference (equal to rounding, tested).
 
 Examples:
     >>> import torch
@@ -24,9 +29,10 @@ Examples:
 from __future__ import annotations
 
 import dataclasses
+from typing import cast
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule
 from torch import nn
 from torch.distributions import Categorical
@@ -43,6 +49,8 @@ __all__ = [
     "MARL_ALGORITHMS",
     "MARLLearner",
     "MultiAgentGreedy",
+    "SharedRows",
+    "acting_loss",
     "make_ippo_agents",
     "make_mappo_agents",
     "make_marl_agents",
@@ -65,6 +73,7 @@ class MARLLearner:
     loss: ClipPPOLoss
     optimizer: torch.optim.Optimizer
     network: nn.Module  # the policy's MultiAgentMLP inside ``actor`` (the greedy decision's logits)
+    critic_coef: float = 1.0  # the value loss's weight (the loss's forward leaves the critic out: acting_loss)
 
     def state_dict(self) -> dict:
         return {"algorithm": self.algorithm, "loss": self.loss.state_dict(), "optimizer": self.optimizer.state_dict()}
@@ -89,6 +98,49 @@ def _network(outputs: int, agents: int, hidden: int, *, centralised: bool) -> Mu
     )
 
 
+class SharedRows(nn.Module):
+    """A shared-parameter, decentralised ``MultiAgentMLP`` applied to rows of any leading shape.
+
+    ``MultiAgentMLP`` insists that the dimension before the features is its ``n_agents``. With
+    shared parameters and no centralised input each slot's output depends on its own row
+    alone, so rows from several decisions (a minibatch's acting entries) are packed ``n_agents``
+    to a group, the last group padded with zeros, and read back in order. An input shaped
+    ``[..., n_agents, features]`` (the env's, the collector's) is passed through as it is.
+
+    Args:
+        network: a ``MultiAgentMLP`` with ``share_params=True`` and ``centralized=False``.
+
+    Examples:
+        >>> import torch
+        >>> from torchrl.modules import MultiAgentMLP
+        >>> mlp = MultiAgentMLP(3, 2, n_agents=4, centralized=False, share_params=True, depth=1, num_cells=8)
+        >>> rows = SharedRows(mlp)
+        >>> x = torch.randn(6, 3)  # six rows, not a multiple of the four slots
+        >>> rows(x).shape
+        torch.Size([6, 2])
+        >>> torch.allclose(rows(x)[4:], mlp(torch.cat([x[4:], torch.zeros(2, 3)]))[:2])
+        True
+    """
+
+    def __init__(self, network: MultiAgentMLP):
+        if network.centralized or not network.share_params:
+            raise ValueError("SharedRows needs a MultiAgentMLP with share_params=True and centralized=False")
+        super().__init__()
+        self.network = network
+
+    def forward(self, inputs: torch.Tensor) -> torch.Tensor:
+        slots, features = self.network.n_agents, inputs.shape[-1]
+        if inputs.dim() >= 2 and inputs.shape[-2] == slots:
+            return self.network(inputs)
+        rows = inputs.reshape(-1, features)
+        count = rows.shape[0]
+        padding = (-count) % slots
+        if padding:
+            rows = torch.cat([rows, rows.new_zeros(padding, features)])
+        outputs = self.network(rows.reshape(-1, slots, features))
+        return outputs.reshape(-1, outputs.shape[-1])[:count].reshape(*inputs.shape[:-1], outputs.shape[-1])
+
+
 def make_marl_learner(
     algorithm: str, max_agents: int, settings: PPOSettings = PPOSettings(), *, fused_adam: bool = False
 ) -> MARLLearner:
@@ -107,7 +159,7 @@ def make_marl_learner(
         raise ValueError(f"max_agents must be an integer >= 1, got {max_agents!r}")
     settings.validate()
     policy = _network(GAP_ACTIONS, max_agents, settings.hidden, centralised=False)
-    logits = TensorDictModule(policy, in_keys=[(AGENTS, "observation")], out_keys=[(AGENTS, "logits")])
+    logits = TensorDictModule(SharedRows(policy), in_keys=[(AGENTS, "observation")], out_keys=[(AGENTS, "logits")])
     actor = ProbabilisticActor(
         logits,
         in_keys={"logits": (AGENTS, "logits")},
@@ -117,13 +169,14 @@ def make_marl_learner(
         log_prob_key=(AGENTS, "action_log_prob"),
     )
     value = _network(1, max_agents, settings.hidden, centralised=algorithm == "mappo")
-    critic = ValueOperator(value, in_keys=[(AGENTS, "observation")], out_keys=[(AGENTS, "state_value")])
+    critic_module = value if algorithm == "mappo" else SharedRows(value)  # a centralised critic reads whole decisions
+    critic = ValueOperator(critic_module, in_keys=[(AGENTS, "observation")], out_keys=[(AGENTS, "state_value")])
     loss = ClipPPOLoss(
         actor,
         critic,
         clip_epsilon=settings.clip_epsilon,
         entropy_coeff=settings.entropy_coef,
-        critic_coeff=settings.critic_coef,
+        critic_coeff=0,  # the value loss apart (loss_critic): MAPPO's reads whole decisions, the rest acting rows
         normalize_advantage=False,  # over the acting entries only: masked_advantages
         reduction="none",  # reduced over the acting entries only: masked_loss
     )
@@ -139,7 +192,7 @@ def make_marl_learner(
     )
     loss.make_value_estimator(gamma=settings.gamma, lmbda=settings.lmbda)
     optimizer = make_adam(loss.parameters(), settings.lr, fused=fused_adam)
-    return MARLLearner(algorithm, actor, critic, loss, optimizer, policy)
+    return MARLLearner(algorithm, actor, critic, loss, optimizer, policy, settings.critic_coef)
 
 
 def _acting(batch: TensorDictBase, like: torch.Tensor) -> torch.Tensor:
@@ -164,16 +217,58 @@ def masked_advantages(learner: MARLLearner, batch: TensorDictBase) -> None:
         batch.set((AGENTS, "advantage"), torch.where(acting, normalised, torch.zeros_like(advantage)))
 
 
+def _acting_mean(term: torch.Tensor, mask: torch.Tensor, count: torch.Tensor) -> torch.Tensor:
+    acting = mask.reshape(*mask.shape, *([1] * (term.dim() - mask.dim()))).expand_as(term)
+    return torch.where(acting, term, torch.zeros_like(term)).sum() / count
+
+
+def _value_loss(learner: MARLLearner, batch: TensorDictBase) -> torch.Tensor:
+    """The critic's loss per entry, weighted by ``critic_coef`` (the loss's forward leaves it out)."""
+    return learner.critic_coef * cast(torch.Tensor, learner.loss.loss_critic(batch)[0])
+
+
 def masked_loss(learner: MARLLearner, batch: TensorDictBase) -> dict[str, torch.Tensor]:
-    """The loss terms, each averaged over the entries whose slot acted (nothing else reaches the gradient)."""
+    """The loss terms, each averaged over the entries whose slot acted (nothing else reaches the gradient).
+
+    Every slot of every decision is computed and the idle ones zeroed: the reference of
+    :func:`acting_loss`, which computes the acting entries only.
+    """
     terms = learner.loss(batch)
-    count = batch.get((AGENTS, "mask")).sum().clamp(min=1)
-    out = {}
-    for key in LOSS_TERMS:
-        term = terms.get(key)
-        acting = _acting(batch, term).expand_as(term)
-        out[key] = torch.where(acting, term, torch.zeros_like(term)).sum() / count
-    return out
+    mask = batch.get((AGENTS, "mask"))
+    count = mask.sum().clamp(min=1)
+    critic = _value_loss(learner, batch)
+    return {
+        "loss_objective": _acting_mean(terms.get("loss_objective"), mask, count),
+        "loss_critic": _acting_mean(critic, mask, count),
+        "loss_entropy": _acting_mean(terms.get("loss_entropy"), mask, count),
+    }
+
+
+def acting_loss(learner: MARLLearner, batch: TensorDictBase) -> dict[str, torch.Tensor]:
+    """:func:`masked_loss`'s terms, computed on the acting (decision, slot) entries only.
+
+    The clipped objective and the entropy (and IPPO's value loss) run on the acting rows,
+    ``batch["agents"][mask]``; MAPPO's centralised critic reads every slot of the minibatch's
+    decisions, and its value loss is averaged over the acting entries. Equal to
+    :func:`masked_loss` up to floating-point rounding (the sums run over fewer terms).
+    """
+    mask = batch.get((AGENTS, "mask"))
+    count = mask.sum().clamp(min=1)
+    if not mask.any():  # TorchRL's loss cannot reduce nothing: zeros on every parameter, as masked_loss's
+        zero = torch.stack([parameter.sum() for parameter in learner.loss.parameters()]).sum() * 0.0
+        return dict.fromkeys(LOSS_TERMS, zero)
+    rows = batch.get(AGENTS)[mask]
+    acting = TensorDict({AGENTS: rows}, batch_size=rows.batch_size)
+    terms = learner.loss(acting)
+    if learner.algorithm == "mappo":
+        critic = _acting_mean(_value_loss(learner, batch), mask, count)
+    else:
+        critic = _value_loss(learner, acting).sum() / count
+    return {
+        "loss_objective": terms.get("loss_objective").sum() / count,
+        "loss_critic": critic,
+        "loss_entropy": terms.get("loss_entropy").sum() / count,
+    }
 
 
 def marl_ppo_update(learner: MARLLearner, batch: TensorDictBase, settings: PPOSettings) -> dict[str, float]:
@@ -188,7 +283,7 @@ def marl_ppo_update(learner: MARLLearner, batch: TensorDictBase, settings: PPOSe
     logged: list[torch.Tensor] = []
     for _ in range(settings.epochs):
         for indices in torch.randperm(flat.numel()).split(settings.minibatch_size):
-            terms = masked_loss(learner, flat[indices])
+            terms = acting_loss(learner, flat[indices])
             loss = terms["loss_objective"] + terms["loss_critic"] + terms["loss_entropy"]
             learner.optimizer.zero_grad()
             loss.backward()

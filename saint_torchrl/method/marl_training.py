@@ -155,7 +155,8 @@ def train_marl_ppo(cfg: MARLPPOConfig, progress: ProgressFactory | None = None) 
     """Trains IPPO or MAPPO (``cfg.algorithm``) on the multi-agent env; returns the run's summary.
 
     Per batch: GAE per slot along each worker's time axis, then ``agent.epochs`` passes of
-    shuffled minibatches of whole decisions, both masked (:func:`~saint_torchrl.method.marl_learners.marl_ppo_update`).
+    shuffled minibatches of whole decisions, both masked, the loss computed on the acting slots only
+    (:func:`~saint_torchrl.method.marl_learners.marl_ppo_update`).
 
     Args:
         cfg: the run.

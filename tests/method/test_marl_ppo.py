@@ -11,7 +11,13 @@ from torchrl.envs import TransformedEnv
 
 from saint_torchrl.environment.multi_agent import MultiAgentHighwayEnv
 from saint_torchrl.method.agent_rewards import AgentACCReward
-from saint_torchrl.method.marl_learners import make_marl_learner, marl_ppo_update, masked_advantages, masked_loss
+from saint_torchrl.method.marl_learners import (
+    acting_loss,
+    make_marl_learner,
+    marl_ppo_update,
+    masked_advantages,
+    masked_loss,
+)
 from saint_torchrl.method.training_configs import PPOSettings
 
 T, N, F = 6, 4, 21
@@ -53,21 +59,22 @@ def crafted_batch(seed: int, learner) -> TensorDict:
     return batch
 
 
-def gradients(learner, batch) -> list[torch.Tensor]:
+def gradients(learner, batch, loss=masked_loss) -> list[torch.Tensor]:
     batch = batch.clone()
     masked_advantages(learner, batch)
-    terms = masked_loss(learner, batch)
+    terms = loss(learner, batch)
     learner.optimizer.zero_grad()
-    sum(terms.values()).backward()
+    torch.stack(list(terms.values())).sum().backward()
     return [p.grad.clone() for p in learner.loss.parameters() if p.grad is not None]
 
 
+@pytest.mark.parametrize("loss", [masked_loss, acting_loss], ids=["masked", "acting"])
 @pytest.mark.parametrize("algorithm", ["ippo", "mappo"])
-def test_a_masked_slot_contributes_nothing_to_the_gradient(algorithm):
+def test_a_masked_slot_contributes_nothing_to_the_gradient(algorithm, loss):
     torch.manual_seed(0)
     learner = make_marl_learner(algorithm, N, PPOSettings(hidden=16))
     batch = crafted_batch(1, learner)
-    reference = gradients(copy.deepcopy(learner), batch)
+    reference = gradients(copy.deepcopy(learner), batch, loss)
     changed = batch.clone()
     generator = torch.Generator().manual_seed(9)
     # everything the silent slot carries, and slot 0 before it entered (a centralised critic reads
@@ -78,12 +85,41 @@ def test_a_masked_slot_contributes_nothing_to_the_gradient(algorithm):
         changed["next", "agents", "reward"][steps, slot] = torch.randn(T, 1, generator=generator)[steps] * 100
         if algorithm == "ippo":
             changed["agents", "observation"][steps, slot] = torch.randn(T, F, generator=generator)[steps]
-    for ours, theirs in zip(gradients(copy.deepcopy(learner), changed), reference):
+    for ours, theirs in zip(gradients(copy.deepcopy(learner), changed, loss), reference):
         torch.testing.assert_close(ours, theirs, rtol=0, atol=0)
     # and an acting slot's reward does reach it (the check above can fail)
     acting = batch.clone()
     acting["next", "agents", "reward"][3, 1] += 5.0
-    assert any(not torch.equal(a, b) for a, b in zip(gradients(copy.deepcopy(learner), acting), reference))
+    assert any(not torch.equal(a, b) for a, b in zip(gradients(copy.deepcopy(learner), acting, loss), reference))
+
+
+@pytest.mark.parametrize("algorithm", ["ippo", "mappo"])
+def test_the_acting_entries_alone_give_the_masked_loss_and_its_gradient(algorithm):
+    torch.manual_seed(0)
+    learner = make_marl_learner(algorithm, N, PPOSettings(hidden=16))
+    batch = crafted_batch(4, learner)
+    # a behaviour policy other than the current one: ratios away from 1, some clipped, so the
+    # objective is not the mean of normalised advantages (0)
+    batch["agents", "action_log_prob"] += torch.randn(T, N, generator=torch.Generator().manual_seed(6)) * 0.3
+    masked_advantages(learner, batch)
+    every_slot, acting_only = masked_loss(learner, batch), acting_loss(learner, batch)
+    assert sorted(every_slot) == sorted(acting_only)
+    for key, value in every_slot.items():
+        assert value.abs() > 1e-4  # each term is there to compare
+        torch.testing.assert_close(acting_only[key], value, rtol=1e-5, atol=1e-6)
+    for ours, theirs in zip(gradients(copy.deepcopy(learner), batch, acting_loss), gradients(learner, batch)):
+        torch.testing.assert_close(ours, theirs, rtol=1e-5, atol=1e-6)
+
+
+def test_a_minibatch_where_no_slot_acted_gives_zero_terms():
+    learner = make_marl_learner("ippo", N, PPOSettings(hidden=16))
+    batch = crafted_batch(5, learner)
+    masked_advantages(learner, batch)
+    batch["agents", "mask"] = torch.zeros(T, N, dtype=torch.bool)
+    terms = acting_loss(learner, batch)
+    assert all(float(value) == 0 for value in terms.values())
+    torch.stack(list(terms.values())).sum().backward()  # an optimiser step still runs on it, as on masked_loss's
+    assert all(p.grad is not None and not p.grad.any() for p in learner.loss.parameters())
 
 
 def test_advantages_are_normalised_over_the_acting_entries_only():

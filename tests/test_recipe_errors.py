@@ -26,6 +26,7 @@ BAD_VALUES = {
     "calibrate_base": (("--workers", "0"), "workers", ">= 1"),
     "compare": (("--train-frames", "-5"), "train_frames", ">= 1, got -5"),
     "constrained": (("--cost-limits", "4000", "-1"), "cost_limits", ">= 0, got (4000.0, -1.0)"),
+    "multi_agent": (("--agent", "mine=no/such/policy.pt"), "agent 'mine'", "no trained run at no/such/policy.pt"),
     "efficiency_readings": (("--gaps", "1", "30"), "gaps", "got 30.0"),
     "evaluate": (("--runs", "0"), "runs", "got 0"),
     "marl_ppo": (("--max-agents", "0"), "max_agents", "integer >= 1 (agent slots), got 0"),

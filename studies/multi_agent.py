@@ -1,0 +1,88 @@
+"""The multi-agent experiment: IPPO and MAPPO (a gap per vehicle) beside SAINT-ACC, Zhu and Base (one per fleet).
+
+    python studies/multi_agent.py                      # docs/reproduction-multi-agent -> docs/guide/multi_agent.md
+    python studies/multi_agent.py --summarize-only     # the tables and figure of the runs already done
+
+Evaluates the agents that ``studies/marl_trainings.sh`` trains (on the on-ramp at 20 %
+penetration, every equipped vehicle its own agent on R_ACC per vehicle, 512 slots), each
+training seed's agent playing run ``i mod n``, beside the committed report's SAINT-ACC, Zhu and
+Base, on the same paired traffic seeds (``recipes/evaluate.py``'s sweep, resumable: rerun the
+same command to go on). A multi-agent policy plays on a ``MultiAgentHighwayEnv`` with its
+training slot count. Then it fills the blocks of ``docs/guide/multi_agent.md``:
+``marl-measures`` (speed, the paper's near-collision count and safety at speed per method and
+point) and ``marl-versus`` (every method against SAINT-ACC, paired), and draws the figure of
+speed against episode cost (the TTC-indicator cost), a point per agent.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import tyro
+from tqdm import tqdm
+
+from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
+from saint_torchrl.reproduction.markdown_blocks import write_block  # torch-free
+from saint_torchrl.reproduction.sweep_plan import EPISODE_LENGTH, SweepPlan  # torch-free
+
+TRAINED = "docs/results/multi_agent"  # where studies/marl_trainings.sh puts the policies
+
+
+@dataclasses.dataclass
+class Config:
+    agent: tuple[str, ...] = (  # the trained agents, NAME=PATH, {seed} for each of checkpoint_seeds
+        f"ippo={TRAINED}/ippo-onramp-s{{seed}}-policy.pt",
+        f"mappo={TRAINED}/mappo-onramp-s{{seed}}-policy.pt",
+    )
+    methods: tuple[str, ...] = ("base", "zhu", "saint")  # the harness's methods beside them (the report's agents)
+    checkpoint_seeds: tuple[int, ...] = (0, 1, 2, 3, 4)  # training seeds: run i plays the agent of seed i mod n
+    penetration_rates: tuple[float, ...] = (0.2, 0.8)  # the points (shares of equipped vehicles)
+    runs: int = 40  # paired runs per point and method
+    versus: str = "saint"  # every method's paired gains are against this one (the fleet-wide gap)
+    episode_length: float = EPISODE_LENGTH  # s (paper: 7 min)
+    workers: int = 2  # processes, one SUMO each; 0 = all cores
+    out_dir: str = "docs/reproduction-multi-agent"  # the sweep's results.jsonl, summary.csv, run_info.json
+    markdown: str = "docs/guide/multi_agent.md"  # the page whose blocks are filled
+    figure: str = "docs/guide/multi_agent_speed_cost.png"  # speed against episode cost, a point per agent
+    summarize_only: bool = False  # no new runs: the tables and figure of the runs already done
+
+
+def main(cfg: Config) -> None:
+    plan = SweepPlan(
+        experiments=("penetration_on",),
+        methods=cfg.methods,
+        runs=cfg.runs,
+        workers=cfg.workers,
+        checkpoint_seeds=cfg.checkpoint_seeds,
+        trained_ablation=False,
+        agent=cfg.agent,
+        penetration_rates=cfg.penetration_rates,
+        episode_length=cfg.episode_length,
+        spacetime=False,
+        out_dir=cfg.out_dir,
+        summarize_only=cfg.summarize_only,
+    )
+    # torch and matplotlib: not for --help
+    from saint_torchrl.reproduction import constrained_report as report
+    from saint_torchrl.reproduction.pipeline import run_plan
+    from saint_torchrl.reproduction.plan import build_specs, points_of
+    from saint_torchrl.reproduction.results_file import load_results
+
+    run_plan(plan, progress=tqdm)
+    experiment, specs = build_specs(plan)["penetration_on"]
+    points = points_of(specs, load_results(f"{cfg.out_dir}/results.jsonl"))
+    methods = list(experiment.methods)
+    blocks = {
+        "marl-measures": report.measures_table(points, methods),
+        "marl-versus": report.versus_table(points, methods, cfg.versus),
+    }
+    for name, text in blocks.items():
+        write_block(cfg.markdown, name, text)
+        print(f"## {name}\n\n{text}\n")
+    figure = report.plot_speed_cost(points, methods, cfg.penetration_rates, cfg.figure)
+    print(f"figure: {figure}; blocks written to {cfg.markdown}")
+
+
+if __name__ == "__main__":
+    with recipe():
+        main(tyro.cli(Config, description=__doc__))

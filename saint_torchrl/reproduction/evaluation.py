@@ -316,6 +316,9 @@ def play_episode(env: EnvBase, policy: Policy) -> Iterator[tuple[TensorDictBase,
 def run_episode(env: EnvBase, policy: Policy, *, keep_latencies: bool = False) -> dict[str, Any]:
     """One greedy episode; returns the run's metrics (traffic tensors are not kept).
 
+    On the multi-agent env the metrics also hold ``unslotted_total``: the episode's equipped
+    vehicles that found every agent slot taken (and drove at the fleet gap instead).
+
     Args:
         env: a :class:`~saint_torchrl.environment.highway.SumoHighwayEnv`, possibly transformed.
         policy: called once per decision.
@@ -365,6 +368,9 @@ def run_episode(env: EnvBase, policy: Policy, *, keep_latencies: bool = False) -
     metrics.update({key: totals[key] for key in SEVERITY_METRICS})
     metrics.update(surrogates.totals)
     metrics["episode_cost"] = episode_cost
+    unslotted = td.get(("next", "unslotted_total"), None)  # the multi-agent env: vehicles that found no slot
+    if unslotted is not None:
+        metrics["unslotted_total"] = int(unslotted.sum())
     if keep_latencies:
         metrics["latencies_ms"] = latencies
     return {**metrics, **returns}

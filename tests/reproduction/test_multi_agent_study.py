@@ -22,7 +22,7 @@ def run(script: str, *args: str, cwd: Path) -> subprocess.CompletedProcess:
 
 
 def test_the_study_evaluates_a_multi_agent_policy_and_fills_its_blocks(tmp_path):
-    run("recipes/marl_ppo.py", "--total-frames", "840", "--max-agents", "64", "--out-dir", "ippo-s0", cwd=tmp_path)
+    run("recipes/marl_ppo.py", "--total-frames", "840", "--max-agents", "8", "--out-dir", "ippo-s0", cwd=tmp_path)
     page = tmp_path / "page.md"
     page.write_text("# page\n\n" + "".join(f"<!-- {b}:begin -->\n<!-- {b}:end -->\n" for b in BLOCKS))
     args = ["--agent", f"mine={tmp_path}/ippo-s{{seed}}/policy.pt", "--methods", "base", "saint"]
@@ -34,6 +34,9 @@ def test_the_study_evaluates_a_multi_agent_policy_and_fills_its_blocks(tmp_path)
     assert len(rows) == 6 and {method for method, _ in by} == {"base", "saint", "mine"}
     assert by["mine", 10000]["checkpoint_sha"] == by["mine", 10001]["checkpoint_sha"]  # one training seed
     assert all(by["mine", seed]["mean_speed"] > 0 for seed in (10000, 10001))
+    # 8 slots at 80 %: some equipped vehicles find none, and the rows say how many; the fleet env has no slots
+    assert all(by["mine", seed]["unslotted_total"] > 0 for seed in (10000, 10001))
+    assert "unslotted_total" not in by["saint", 10000]
     text = page.read_text()
     assert "near collisions at speed" in read_block(text, "marl-measures")
     versus = read_block(text, "marl-versus")

@@ -10,7 +10,9 @@ Base, on the same paired traffic seeds (``recipes/evaluate.py``'s sweep, resumab
 same command to go on). A multi-agent policy plays on a ``MultiAgentHighwayEnv`` with its
 training slot count. Then it fills the blocks of ``docs/guide/multi_agent.md``:
 ``marl-measures`` (speed, the paper's near-collision count and safety at speed per method and
-point) and ``marl-versus`` (every method against SAINT-ACC, paired), and draws the figure of
+point) and ``marl-versus-<name>`` for each of ``versus`` (every method against it, paired: SAINT-ACC,
+and SAINT-ACC's agents trained with PPO, the fleet-wide gap under the same algorithm family as
+IPPO and MAPPO), and draws the figure of
 speed against episode cost (the TTC-indicator cost), a point per agent.
 """
 
@@ -26,6 +28,9 @@ from saint_torchrl.reproduction.markdown_blocks import write_block  # torch-free
 from saint_torchrl.reproduction.sweep_plan import EPISODE_LENGTH, SweepPlan  # torch-free
 
 TRAINED = "docs/results/multi_agent"  # where studies/marl_trainings.sh puts the policies
+# SAINT-ACC's agents trained with PPO (studies/constrained_trainings.sh): the fleet-wide gap under
+# the same algorithm family, so that a per-vehicle gap is also compared without DQN against PPO
+FLEET_PPO = "docs/results/constrained/ppo-onramp-s{seed}-policy.pt"
 
 
 @dataclasses.dataclass
@@ -33,12 +38,13 @@ class Config:
     agent: tuple[str, ...] = (  # the trained agents, NAME=PATH, {seed} for each of checkpoint_seeds
         f"ippo={TRAINED}/ippo-onramp-s{{seed}}-policy.pt",
         f"mappo={TRAINED}/mappo-onramp-s{{seed}}-policy.pt",
+        f"saint-ppo={FLEET_PPO}",
     )
     methods: tuple[str, ...] = ("base", "zhu", "saint")  # the harness's methods beside them (the report's agents)
     checkpoint_seeds: tuple[int, ...] = (0, 1, 2, 3, 4)  # training seeds: run i plays the agent of seed i mod n
     penetration_rates: tuple[float, ...] = (0.2, 0.8)  # the points (shares of equipped vehicles)
     runs: int = 40  # paired runs per point and method
-    versus: str = "saint"  # every method's paired gains are against this one (the fleet-wide gap)
+    versus: tuple[str, ...] = ("saint", "saint-ppo")  # a versus block per one: the fleet-wide gap, DQN and PPO
     episode_length: float = EPISODE_LENGTH  # s (paper: 7 min)
     workers: int = 2  # processes, one SUMO each; 0 = all cores
     out_dir: str = "docs/reproduction-multi-agent"  # the sweep's results.jsonl, summary.csv, run_info.json
@@ -48,6 +54,10 @@ class Config:
 
 
 def main(cfg: Config) -> None:
+    names = [*cfg.methods, *(agent.split("=", 1)[0] for agent in cfg.agent)]
+    unknown = [name for name in cfg.versus if name not in names]
+    if unknown:
+        raise ValueError(f"versus must name methods or agents of the sweep ({', '.join(names)}), got {unknown}")
     plan = SweepPlan(
         experiments=("penetration_on",),
         methods=cfg.methods,
@@ -72,10 +82,9 @@ def main(cfg: Config) -> None:
     experiment, specs = build_specs(plan)["penetration_on"]
     points = points_of(specs, load_results(f"{cfg.out_dir}/results.jsonl"))
     methods = list(experiment.methods)
-    blocks = {
-        "marl-measures": report.measures_table(points, methods),
-        "marl-versus": report.versus_table(points, methods, cfg.versus),
-    }
+    blocks = {"marl-measures": report.measures_table(points, methods)}
+    for name in cfg.versus:
+        blocks[f"marl-versus-{name}"] = report.versus_table(points, methods, name)
     for name, text in blocks.items():
         write_block(cfg.markdown, name, text)
         print(f"## {name}\n\n{text}\n")

@@ -26,7 +26,7 @@ BAD_VALUES = {
     "calibrate_base": (("--workers", "0"), "workers", ">= 1"),
     "compare": (("--train-frames", "-5"), "train_frames", ">= 1, got -5"),
     "constrained": (("--cost-limits", "4000", "-1"), "cost_limits", ">= 0, got (4000.0, -1.0)"),
-    "multi_agent": (("--agent", "mine=no/such/policy.pt"), "agent 'mine'", "no trained run at no/such/policy.pt"),
+    "multi_agent": (("--versus", "saint", "qmix"), "versus must name methods or agents", "got ['qmix']"),
     "efficiency_readings": (("--gaps", "1", "30"), "gaps", "got 30.0"),
     "evaluate": (("--runs", "0"), "runs", "got 0"),
     "marl_ppo": (("--max-agents", "0"), "max_agents", "integer >= 1 (agent slots), got 0"),
@@ -86,6 +86,12 @@ MORE_BAD_VALUES = {
         ("--algorithm", "ppo_lagrangian", "--cost-limit", "-3"),
         "cost_limit",
         ">= 0, got -3.0",
+    ),
+    "multi_agent --agent": (
+        "multi_agent",
+        ("--agent", "mine=no/such/policy.pt", "--versus", "saint"),
+        "agent 'mine'",
+        "no trained run at no/such/policy.pt",
     ),
     "train_seeds --algorithm ippo": (
         "train_seeds",

@@ -10,7 +10,7 @@ from pathlib import Path
 from saint_torchrl.reproduction.markdown_blocks import read_block
 
 ROOT = Path(__file__).resolve().parents[2]
-BLOCKS = ("marl-measures", "marl-versus")
+BLOCKS = ("marl-measures", "marl-versus-saint", "marl-versus-mine")
 
 
 def run(script: str, *args: str, cwd: Path) -> subprocess.CompletedProcess:
@@ -25,7 +25,16 @@ def test_the_study_evaluates_a_multi_agent_policy_and_fills_its_blocks(tmp_path)
     run("recipes/marl_ppo.py", "--total-frames", "840", "--max-agents", "8", "--out-dir", "ippo-s0", cwd=tmp_path)
     page = tmp_path / "page.md"
     page.write_text("# page\n\n" + "".join(f"<!-- {b}:begin -->\n<!-- {b}:end -->\n" for b in BLOCKS))
-    args = ["--agent", f"mine={tmp_path}/ippo-s{{seed}}/policy.pt", "--methods", "base", "saint"]
+    args = [
+        "--agent",
+        f"mine={tmp_path}/ippo-s{{seed}}/policy.pt",
+        "--methods",
+        "base",
+        "saint",
+        "--versus",
+        "saint",
+        "mine",
+    ]
     args += ["--checkpoint-seeds", "0", "--runs", "2", "--penetration-rates", "0.8", "--episode-length", "30"]
     args += ["--out-dir", str(tmp_path / "sweep"), "--markdown", str(page), "--figure", str(tmp_path / "f.png")]
     run("studies/multi_agent.py", *args, cwd=ROOT)
@@ -39,6 +48,7 @@ def test_the_study_evaluates_a_multi_agent_policy_and_fills_its_blocks(tmp_path)
     assert "unslotted_total" not in by["saint", 10000]
     text = page.read_text()
     assert "near collisions at speed" in read_block(text, "marl-measures")
-    versus = read_block(text, "marl-versus")
+    versus = read_block(text, "marl-versus-saint")
     assert "| mine | mean speed |" in versus and "| Base" in versus
+    assert "| SAINT-ACC | mean speed |" in read_block(text, "marl-versus-mine")
     assert (tmp_path / "f.png").stat().st_size > 10_000

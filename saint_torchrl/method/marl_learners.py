@@ -29,6 +29,7 @@ Examples:
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping, Sequence
 from typing import cast
 
 import torch
@@ -81,8 +82,32 @@ class MARLLearner:
     def load_state_dict(self, state: dict) -> None:
         if state.get("algorithm") != self.algorithm:
             raise ValueError(f"the state is of a {state.get('algorithm')!r} learner, this one is {self.algorithm!r}")
-        self.loss.load_state_dict(state["loss"])
+        # a checkpoint from before the value loss was weighted apart and SharedRows wrapped the networks
+        loss_state = {key: value for key, value in state["loss"].items() if key != "critic_coeff"}
+        wrapped = ["actor_network_params.module.0.module."]
+        if self.algorithm == "ippo":
+            wrapped.append("critic_network_params.module.")
+        self.loss.load_state_dict(_into_shared_rows(loss_state, wrapped))
         load_optimizer_state(self.optimizer, state["optimizer"])
+
+
+def _into_shared_rows(state: Mapping, prefixes: Sequence[str]) -> dict:
+    """``state`` with the keys under ``prefixes`` that predate :class:`SharedRows` moved into its ``network``."""
+    moved = {}
+    for key, value in state.items():
+        for prefix in prefixes:
+            if key.startswith(prefix + "params."):
+                key = prefix + "network." + key[len(prefix) :]
+        moved[key] = value
+    return moved
+
+
+def _shared_rows_keys(module, state_dict, prefix, *_) -> None:
+    """``load_state_dict`` pre-hook: a policy file written before :class:`SharedRows` wrapped its network loads."""
+    for key, value in _into_shared_rows(state_dict, [prefix]).items():
+        if key not in state_dict:
+            state_dict[key] = value
+            del state_dict[prefix + key[len(prefix + "network.") :]]
 
 
 def _network(outputs: int, agents: int, hidden: int, *, centralised: bool) -> MultiAgentMLP:
@@ -127,6 +152,7 @@ class SharedRows(nn.Module):
             raise ValueError("SharedRows needs a MultiAgentMLP with share_params=True and centralized=False")
         super().__init__()
         self.network = network
+        self.register_load_state_dict_pre_hook(_shared_rows_keys)
 
     def forward(self, inputs: torch.Tensor) -> torch.Tensor:
         slots, features = self.network.n_agents, inputs.shape[-1]
@@ -320,6 +346,7 @@ class MultiAgentGreedy(nn.Module):
     def __init__(self, network: nn.Module, max_agents: int):
         super().__init__()
         self.network = network
+        self.register_load_state_dict_pre_hook(_shared_rows_keys)
         self.max_agents = max_agents
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:

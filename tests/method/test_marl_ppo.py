@@ -177,3 +177,28 @@ def test_gae_runs_along_time_per_slot_and_stops_where_a_slot_is_done():
         running = delta + settings.gamma * settings.lmbda * (1 - done[t]) * running
         expected[t] = running
     torch.testing.assert_close(batch["agents", "advantage"][..., 0], expected, rtol=1e-4, atol=1e-5)
+
+
+@pytest.mark.parametrize("algorithm", ["ippo", "mappo"])
+def test_a_policy_and_a_checkpoint_written_before_shared_rows_load(algorithm):
+    """Files from before the networks were wrapped (and the value loss weighted apart) keep loading."""
+    trained = make_marl_learner(algorithm, N, PPOSettings(hidden=16))
+    with torch.no_grad():
+        for parameter in trained.loss.parameters():
+            parameter.add_(torch.randn_like(parameter))
+
+    def unwrapped(state: dict) -> dict:
+        return {key.replace(".network.params.", ".params."): value for key, value in state.items()}
+
+    actor_state = unwrapped(trained.actor.state_dict())
+    assert not any(".network." in key for key in actor_state)
+    fresh = make_marl_learner(algorithm, N, PPOSettings(hidden=16))
+    fresh.actor.load_state_dict(actor_state)
+    for ours, theirs in zip(fresh.actor.parameters(), trained.actor.parameters()):
+        assert torch.equal(ours, theirs)
+    state = trained.state_dict()
+    state["loss"] = {**unwrapped(state["loss"]), "critic_coeff": torch.tensor(1.0)}
+    fresh = make_marl_learner(algorithm, N, PPOSettings(hidden=16))
+    fresh.load_state_dict(state)
+    for ours, theirs in zip(fresh.loss.parameters(), trained.loss.parameters()):
+        assert torch.equal(ours, theirs)

@@ -20,6 +20,8 @@ import pytest
 import torch
 from tensordict import TensorDict
 
+from saint_torchrl.environment.agent_features import AGENT_OBSERVATION_SIZE
+from saint_torchrl.method.marl_settings import MARL_ALGORITHMS as MULTI_AGENT
 from saint_torchrl.method.policy_file import PolicyFile
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -38,19 +40,23 @@ def weights_digest(agents) -> str:
 
 
 def pinned(path: str, agents=None) -> dict:
-    """What ``path`` loads to (its agents, if built already): its entry in ``committed_policies.json``."""
+    """What ``path`` loads to (its agents, if built already): its entry in ``committed_policies.json``.
+
+    A multi-agent policy (IPPO, MAPPO) decides for its slots: its first eight slots' gaps on
+    fixed agent observations.
+    """
     run = PolicyFile.read(ROOT / path)
     agents = run.build_agents() if agents is None else agents
-    with torch.no_grad():
-        decided = agents.greedy_policy(TensorDict({"observation": OBSERVATIONS.clone()}, [8]))
     cfg = run.run_config()
-    return {
-        "algorithm": cfg["algorithm"],
-        "method": cfg["method"],
-        "weights": weights_digest(agents),
-        "acc": decided["acc", "action"].tolist(),
-        "ttc": decided["ttc", "action"].tolist(),
-    }
+    entry = {"algorithm": cfg["algorithm"], "method": cfg["method"], "weights": weights_digest(agents)}
+    with torch.no_grad():
+        if cfg["algorithm"] in MULTI_AGENT:
+            slots = agents.greedy_policy.max_agents
+            observation = torch.rand(slots, AGENT_OBSERVATION_SIZE, generator=torch.Generator().manual_seed(0))
+            decided = agents.greedy_policy(TensorDict({("agents", "observation"): observation}))
+            return {**entry, "agents": decided["agents", "action"][:8].tolist()}
+        decided = agents.greedy_policy(TensorDict({"observation": OBSERVATIONS.clone()}, [8]))
+    return {**entry, "acc": decided["acc", "action"].tolist(), "ttc": decided["ttc", "action"].tolist()}
 
 
 def test_every_pinned_policy_file_is_still_committed():
@@ -62,7 +68,10 @@ def test_a_committed_policy_file_builds_the_agents_it_did(path):
     run = PolicyFile.read(ROOT / path)
     agents = run.build_agents()
     one_agent = run.config["method"] in ("zhu", "ablation_trained")  # the ACC agent under a constant TTC*
-    assert set(agents) == ({"acc"} if one_agent else {"acc", "ttc"}), path
+    if run.run_config()["algorithm"] in MULTI_AGENT:
+        assert set(agents) == {"agents"}, path  # one shared policy for every slot
+    else:
+        assert set(agents) == ({"acc"} if one_agent else {"acc", "ttc"}), path
     loaded = pinned(path, agents)
     if path in PINNED:
         assert loaded == PINNED[path], path

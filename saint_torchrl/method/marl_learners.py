@@ -346,7 +346,6 @@ class MultiAgentGreedy(nn.Module):
     def __init__(self, network: nn.Module, max_agents: int):
         super().__init__()
         self.network = network
-        self.register_load_state_dict_pre_hook(_shared_rows_keys)
         self.max_agents = max_agents
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:

@@ -23,60 +23,33 @@ from tqdm import tqdm
 
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.reproduction.markdown_blocks import write_block  # torch-free
-from saint_torchrl.reproduction.sweep_plan import EPISODE_LENGTH, SweepPlan  # torch-free
+from saint_torchrl.reproduction.sweep_plan import AgentsStudy  # torch-free
 
 TRAINED = "docs/results/constrained"  # where studies/constrained_trainings.sh puts the policies
 
 
 @dataclasses.dataclass
-class Config:
+class Config(AgentsStudy):
     agent: tuple[str, ...] = (  # the trained agents, NAME=PATH, {seed} for each of checkpoint_seeds
         f"saint-ppo={TRAINED}/ppo-onramp-s{{seed}}-policy.pt",
         f"ppolag4000={TRAINED}/ppolag4000-onramp-s{{seed}}-policy.pt",
         f"ppolag2000={TRAINED}/ppolag2000-onramp-s{{seed}}-policy.pt",
         f"saint-drac={TRAINED}/saint_drac-onramp-s{{seed}}-policy.pt",
     )
-    methods: tuple[str, ...] = ("base", "zhu", "saint")  # the harness's methods beside them (the report's agents)
-    checkpoint_seeds: tuple[int, ...] = (0, 1, 2, 3, 4)  # training seeds: run i plays the agent of seed i mod n
-    penetration_rates: tuple[float, ...] = (0.2, 0.8)  # the points (shares of equipped vehicles)
-    runs: int = 40  # paired runs per point and method
-    cost_limits: tuple[float, ...] = (4000.0, 2000.0)  # the PPO-Lagrangian agents' limits, for the limits table
-    versus: str = "saint"  # every method's paired gains are against this one
-    episode_length: float = EPISODE_LENGTH  # s (paper: 7 min)
-    workers: int = 2  # processes, one SUMO each; 0 = all cores
     out_dir: str = "docs/reproduction-constrained"  # the sweep's results.jsonl, summary.csv, run_info.json
     markdown: str = "docs/guide/constrained.md"  # the page whose blocks are filled
     figure: str = "docs/guide/constrained_speed_cost.png"  # speed against episode cost, a point per agent
-    summarize_only: bool = False  # no new runs: the tables and figure of the runs already done
+    cost_limits: tuple[float, ...] = (4000.0, 2000.0)  # the PPO-Lagrangian agents' limits, for the limits table
+    versus: str = "saint"  # every method's paired gains are against this one
 
 
 def main(cfg: Config) -> None:
     if any(limit < 0 for limit in cfg.cost_limits):
         raise ValueError(f"cost_limits must be >= 0, got {cfg.cost_limits}")
-    plan = SweepPlan(
-        experiments=("penetration_on",),
-        methods=cfg.methods,
-        runs=cfg.runs,
-        workers=cfg.workers,
-        checkpoint_seeds=cfg.checkpoint_seeds,
-        trained_ablation=False,
-        agent=cfg.agent,
-        penetration_rates=cfg.penetration_rates,
-        episode_length=cfg.episode_length,
-        spacetime=False,
-        out_dir=cfg.out_dir,
-        summarize_only=cfg.summarize_only,
-    )
     # torch and matplotlib: not for --help
     from saint_torchrl.reproduction import constrained_report as report
-    from saint_torchrl.reproduction.pipeline import run_plan
-    from saint_torchrl.reproduction.plan import build_specs, points_of
-    from saint_torchrl.reproduction.results_file import load_results
 
-    run_plan(plan, progress=tqdm)
-    experiment, specs = build_specs(plan)["penetration_on"]
-    points = points_of(specs, load_results(f"{cfg.out_dir}/results.jsonl"))
-    methods = list(experiment.methods)
+    points, methods = report.study_points(cfg, progress=tqdm)
     blocks = {
         "constrained-measures": report.measures_table(points, methods),
         "constrained-limits": report.limit_table(points, [m for m in methods if m != "base"], cfg.cost_limits),

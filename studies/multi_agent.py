@@ -25,7 +25,7 @@ from tqdm import tqdm
 
 from saint_torchrl.cli import recipe  # torch-free: a bad value is one line on stderr, exit status 2
 from saint_torchrl.reproduction.markdown_blocks import write_block  # torch-free
-from saint_torchrl.reproduction.sweep_plan import EPISODE_LENGTH, SweepPlan  # torch-free
+from saint_torchrl.reproduction.sweep_plan import AgentsStudy  # torch-free
 
 TRAINED = "docs/results/multi_agent"  # where studies/marl_trainings.sh puts the policies
 # SAINT-ACC's agents trained with PPO (studies/constrained_trainings.sh): the fleet-wide gap under
@@ -34,23 +34,16 @@ FLEET_PPO = "docs/results/constrained/ppo-onramp-s{seed}-policy.pt"
 
 
 @dataclasses.dataclass
-class Config:
+class Config(AgentsStudy):
     agent: tuple[str, ...] = (  # the trained agents, NAME=PATH, {seed} for each of checkpoint_seeds
         f"ippo={TRAINED}/ippo-onramp-s{{seed}}-policy.pt",
         f"mappo={TRAINED}/mappo-onramp-s{{seed}}-policy.pt",
         f"saint-ppo={FLEET_PPO}",
     )
-    methods: tuple[str, ...] = ("base", "zhu", "saint")  # the harness's methods beside them (the report's agents)
-    checkpoint_seeds: tuple[int, ...] = (0, 1, 2, 3, 4)  # training seeds: run i plays the agent of seed i mod n
-    penetration_rates: tuple[float, ...] = (0.2, 0.8)  # the points (shares of equipped vehicles)
-    runs: int = 40  # paired runs per point and method
-    versus: tuple[str, ...] = ("saint", "saint-ppo")  # a versus block per one: the fleet-wide gap, DQN and PPO
-    episode_length: float = EPISODE_LENGTH  # s (paper: 7 min)
-    workers: int = 2  # processes, one SUMO each; 0 = all cores
     out_dir: str = "docs/reproduction-multi-agent"  # the sweep's results.jsonl, summary.csv, run_info.json
     markdown: str = "docs/guide/multi_agent.md"  # the page whose blocks are filled
     figure: str = "docs/guide/multi_agent_speed_cost.png"  # speed against episode cost, a point per agent
-    summarize_only: bool = False  # no new runs: the tables and figure of the runs already done
+    versus: tuple[str, ...] = ("saint", "saint-ppo")  # a versus block per one: the fleet-wide gap, DQN and PPO
 
 
 def main(cfg: Config) -> None:
@@ -58,30 +51,10 @@ def main(cfg: Config) -> None:
     unknown = [name for name in cfg.versus if name not in names]
     if unknown:
         raise ValueError(f"versus must name methods or agents of the sweep ({', '.join(names)}), got {unknown}")
-    plan = SweepPlan(
-        experiments=("penetration_on",),
-        methods=cfg.methods,
-        runs=cfg.runs,
-        workers=cfg.workers,
-        checkpoint_seeds=cfg.checkpoint_seeds,
-        trained_ablation=False,
-        agent=cfg.agent,
-        penetration_rates=cfg.penetration_rates,
-        episode_length=cfg.episode_length,
-        spacetime=False,
-        out_dir=cfg.out_dir,
-        summarize_only=cfg.summarize_only,
-    )
     # torch and matplotlib: not for --help
     from saint_torchrl.reproduction import constrained_report as report
-    from saint_torchrl.reproduction.pipeline import run_plan
-    from saint_torchrl.reproduction.plan import build_specs, points_of
-    from saint_torchrl.reproduction.results_file import load_results
 
-    run_plan(plan, progress=tqdm)
-    experiment, specs = build_specs(plan)["penetration_on"]
-    points = points_of(specs, load_results(f"{cfg.out_dir}/results.jsonl"))
-    methods = list(experiment.methods)
+    points, methods = report.study_points(cfg, progress=tqdm)
     blocks = {"marl-measures": report.measures_table(points, methods)}
     for name in cfg.versus:
         blocks[f"marl-versus-{name}"] = report.versus_table(points, methods, name)

@@ -11,6 +11,9 @@ shaping, and does a DRAC threshold agent do better than the TTC one?*
 - :func:`versus_table`: each method against a reference (SAINT-ACC), paired by traffic seed, on
   speed, cost and the measures at speed: positive = better (faster, cheaper, safer).
 - :func:`plot_speed_cost`: mean speed against episode cost, a point per trained agent.
+- :func:`study_points`: runs an :class:`~saint_torchrl.reproduction.sweep_plan.AgentsStudy`'s
+  sweep (resuming it) and returns its points, for these tables (``studies/constrained.py``,
+  ``studies/multi_agent.py``).
 
 Examples:
     >>> rows = [{"episode_cost": 10.0, "checkpoint_sha": "s0"}, {"episode_cost": 30.0, "checkpoint_sha": "s1"}]
@@ -29,13 +32,26 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from saint_torchrl.method.runs import ProgressFactory
 from saint_torchrl.reproduction import safety_at_speed
 from saint_torchrl.reproduction.bootstrap import MIN_RUNS_FOR_CI, agent_of, gain_cell
 from saint_torchrl.reproduction.claims import ABSOLUTE, Claim, evaluate_claim
 from saint_torchrl.reproduction.figures import method_style
-from saint_torchrl.reproduction.plan import Points
+from saint_torchrl.reproduction.pipeline import run_plan
+from saint_torchrl.reproduction.plan import Points, build_specs, points_of
+from saint_torchrl.reproduction.results_file import load_results
+from saint_torchrl.reproduction.sweep_plan import AgentsStudy
 
-__all__ = ["MARKERS", "MEASURES", "agent_means", "limit_table", "measures_table", "plot_speed_cost", "versus_table"]
+__all__ = [
+    "MARKERS",
+    "MEASURES",
+    "agent_means",
+    "limit_table",
+    "measures_table",
+    "plot_speed_cost",
+    "study_points",
+    "versus_table",
+]
 
 # metric -> (label, unit): speed and cost first, then the paper's count and the measures at speed
 MEASURES = {
@@ -161,3 +177,16 @@ def plot_speed_cost(
     path.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(path, dpi=120)
     return path
+
+
+def study_points(study: AgentsStudy, progress: ProgressFactory | None = None) -> tuple[Points, list[str]]:
+    """Runs ``study``'s sweep (what is done already is kept) and returns its points and methods in order.
+
+    Args:
+        study: the study's settings.
+        progress: makes the sweep's progress bar (e.g. ``tqdm``).
+    """
+    plan = study.plan()
+    run_plan(plan, progress=progress)
+    experiment, specs = build_specs(plan)["penetration_on"]
+    return points_of(specs, load_results(f"{study.out_dir}/results.jsonl")), list(experiment.methods)

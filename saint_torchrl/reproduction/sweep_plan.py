@@ -40,6 +40,7 @@ __all__ = [
     "OPTIONAL_EXPERIMENTS",
     "PENETRATION_RATES",
     "TTC_THRESHOLDS",
+    "AgentsStudy",
     "SweepPlan",
     "check_agent_name",
     "trained_label",
@@ -215,3 +216,49 @@ class SweepPlan:
                 raise ValueError(f"agent names must be distinct: {name!r} is given twice")
             agents[name] = path
         return agents
+
+
+@dataclasses.dataclass
+class AgentsStudy:
+    """A study that evaluates agents of its own beside the report's on the penetration grid.
+
+    The fields ``studies/constrained.py`` and ``studies/multi_agent.py`` share (each
+    subclasses it with its agents, pages and tables). :meth:`plan` is their sweep: the
+    ``penetration_on`` experiment, every agent's training seed ``i mod n`` playing run ``i``
+    beside the harness's ``methods``, resumable in ``out_dir``.
+
+    Examples:
+        >>> study = AgentsStudy(agent=("mine=runs/mine-s{seed}/policy.pt",), checkpoint_seeds=(0, 1))
+        >>> plan = study.plan()
+        >>> plan.experiments, plan.methods, plan.checkpoint_seeds, plan.penetration_rates
+        (('penetration_on',), ('base', 'zhu', 'saint'), (0, 1), (0.2, 0.8))
+    """
+
+    agent: tuple[str, ...] = ()  # the trained agents, NAME=PATH, {seed} for each of checkpoint_seeds
+    methods: tuple[str, ...] = ("base", "zhu", "saint")  # the harness's methods beside them (the report's agents)
+    checkpoint_seeds: tuple[int, ...] = (0, 1, 2, 3, 4)  # training seeds: run i plays the agent of seed i mod n
+    penetration_rates: tuple[float, ...] = (0.2, 0.8)  # the points (shares of equipped vehicles)
+    runs: int = 40  # paired runs per point and method
+    episode_length: float = EPISODE_LENGTH  # s (paper: 7 min)
+    workers: int = 2  # processes, one SUMO each; 0 = all cores
+    out_dir: str = "results/agents-study"  # the sweep's results.jsonl, summary.csv, run_info.json
+    markdown: str = ""  # the page whose blocks are filled
+    figure: str = ""  # speed against episode cost, a point per agent
+    summarize_only: bool = False  # no new runs: the tables and figure of the runs already done
+
+    def plan(self) -> SweepPlan:
+        """The sweep: ``penetration_on`` at ``penetration_rates`` for ``agent`` beside ``methods``."""
+        return SweepPlan(
+            experiments=("penetration_on",),
+            methods=self.methods,
+            runs=self.runs,
+            workers=self.workers,
+            checkpoint_seeds=self.checkpoint_seeds,
+            trained_ablation=False,
+            agent=self.agent,
+            penetration_rates=self.penetration_rates,
+            episode_length=self.episode_length,
+            spacetime=False,
+            out_dir=self.out_dir,
+            summarize_only=self.summarize_only,
+        )

@@ -243,8 +243,8 @@ def masked_advantages(learner: MARLLearner, batch: TensorDictBase) -> None:
         batch.set((AGENTS, "advantage"), torch.where(acting, normalised, torch.zeros_like(advantage)))
 
 
-def _acting_mean(term: torch.Tensor, mask: torch.Tensor, count: torch.Tensor) -> torch.Tensor:
-    acting = mask.reshape(*mask.shape, *([1] * (term.dim() - mask.dim()))).expand_as(term)
+def _acting_mean(batch: TensorDictBase, term: torch.Tensor, count: torch.Tensor) -> torch.Tensor:
+    acting = _acting(batch, term).expand_as(term)
     return torch.where(acting, term, torch.zeros_like(term)).sum() / count
 
 
@@ -264,9 +264,9 @@ def masked_loss(learner: MARLLearner, batch: TensorDictBase) -> dict[str, torch.
     count = mask.sum().clamp(min=1)
     critic = _value_loss(learner, batch)
     return {
-        "loss_objective": _acting_mean(terms.get("loss_objective"), mask, count),
-        "loss_critic": _acting_mean(critic, mask, count),
-        "loss_entropy": _acting_mean(terms.get("loss_entropy"), mask, count),
+        "loss_objective": _acting_mean(batch, terms.get("loss_objective"), count),
+        "loss_critic": _acting_mean(batch, critic, count),
+        "loss_entropy": _acting_mean(batch, terms.get("loss_entropy"), count),
     }
 
 
@@ -287,7 +287,7 @@ def acting_loss(learner: MARLLearner, batch: TensorDictBase) -> dict[str, torch.
     acting = TensorDict({AGENTS: rows}, batch_size=rows.batch_size)
     terms = learner.loss(acting)
     if learner.algorithm == "mappo":
-        critic = _acting_mean(_value_loss(learner, batch), mask, count)
+        critic = _acting_mean(batch, _value_loss(learner, batch), count)
     else:
         critic = _value_loss(learner, acting).sum() / count
     return {

@@ -243,12 +243,16 @@ class TTCHold(TensorDictModuleBase):
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         if self.period == 1:
             return tensordict
+        tensordict.set(("ttc", "action"), self.held(tensordict, tensordict.get(("ttc", "action"))))
+        return tensordict
+
+    def held(self, tensordict: TensorDictBase, action: torch.Tensor) -> torch.Tensor:
+        """``action`` where the TTC agent holds replaced by the action in force (step count, observation)."""
+        if self.period == 1:
+            return action
         step = tensordict.get("step_count").reshape(tensordict.batch_size)
         in_force = action_of_ttc_threshold(threshold_of_observation(tensordict.get("observation")))
-        hold = step % self.period != 0
-        action = tensordict.get(("ttc", "action"))
-        tensordict.set(("ttc", "action"), torch.where(hold, in_force.to(action.dtype), action))
-        return tensordict
+        return torch.where(step % self.period != 0, in_force.to(action.dtype), action)
 
 
 def make_hierarchical_policy(

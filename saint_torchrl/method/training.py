@@ -19,7 +19,7 @@ from tensordict import TensorDictBase
 from torch import nn
 from torchrl.data import Categorical, LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
 from torchrl.envs import Compose, EnvBase, RewardSum, StepCounter, TransformedEnv
-from torchrl.modules import QValueActor
+from torchrl.modules import EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate
 
 from saint_torchrl.environment.actions import GAP_ACTIONS, TTC_ACTIONS
@@ -36,6 +36,7 @@ from saint_torchrl.method.agents import (
     make_ttc_actor,
 )
 from saint_torchrl.method.cost import CostSettings, EpisodeCost, SafetyCost
+from saint_torchrl.method.exploring_decision import ExploringDecision
 from saint_torchrl.method.rewards import ACCReward, TTCReward, ZhuReward
 
 # the configs, torch-free (AgentSettings, METHODS, TTC_PERIOD re-exported)
@@ -491,7 +492,10 @@ def assemble_agents(
     The one assembly of the hierarchy for every algorithm (:func:`make_agents`' DQN,
     :func:`~saint_torchrl.method.ppo.make_ppo_agents`' PPO): the ACC agent under the method's
     constant TTC* (Zhu, ``ablation_trained``), or SAINT-ACC's TTC agent above it deciding every
-    ``ttc_period`` ACC decisions; the exploring policy that collects, and the greedy one that
+    ``ttc_period`` ACC decisions; the exploring policy that collects (for learners that explore
+    by e-greedy, DQN's, :class:`~saint_torchrl.method.exploring_decision.ExploringDecision`: the
+    composable policy's decision and random draws, fused; otherwise the composable policy of
+    :func:`~saint_torchrl.method.agents.make_hierarchical_policy`), and the greedy one that
     evaluates (:class:`~saint_torchrl.method.agents.GreedyDecision`, the fused fast path; holding
     TTC* for ``ttc_period > 1`` needs the composable policy, without its exploration).
 
@@ -519,14 +523,20 @@ def assemble_agents(
     acc = learner("acc", gamma)
     acc_explore = getattr(acc, "explore", None)
     if threshold is not None:
-        policy = make_hierarchical_policy(acc.actor, constant_threshold=threshold, acc_explore=acc_explore)
+        if isinstance(acc_explore, EGreedyModule):  # DQN: the fused decision, the composable one's bits
+            policy = ExploringDecision(acc.network, acc_explore, constant_threshold=threshold)
+        else:
+            policy = make_hierarchical_policy(acc.actor, constant_threshold=threshold, acc_explore=acc_explore)
         return Agents({"acc": acc}, policy, GreedyDecision(acc.network, constant_threshold=threshold))
     # one TTC step spans ttc_period ACC steps: its bootstrap discounts by gamma^K
     ttc = learner("ttc", gamma**ttc_period)
     ttc_explore = getattr(ttc, "explore", None)
-    policy = make_hierarchical_policy(
-        acc.actor, ttc.actor, acc_explore=acc_explore, ttc_explore=ttc_explore, ttc_period=ttc_period
-    )
+    if isinstance(acc_explore, EGreedyModule) and isinstance(ttc_explore, EGreedyModule):
+        policy = ExploringDecision(acc.network, acc_explore, ttc.network, ttc_explore, ttc_period=ttc_period)
+    else:
+        policy = make_hierarchical_policy(
+            acc.actor, ttc.actor, acc_explore=acc_explore, ttc_explore=ttc_explore, ttc_period=ttc_period
+        )
     greedy = (
         GreedyDecision(acc.network, ttc.network)
         if ttc_period == 1

@@ -6,6 +6,7 @@
     python recipes/train_seeds.py --scenarios roundabout           # the roundabout's agents (section 4.1)
     python recipes/train_seeds.py --total-frames 2000 --runs-dir runs/try --policy-dir runs/try/policies
     python recipes/train_seeds.py --fused-adam --runs-dir runs/fused --policy-dir runs/fused/policies
+    python recipes/train_seeds.py --async-collection --workers 1 --runs-dir runs/async --policy-dir runs/async/policies
     python recipes/train_seeds.py --algorithm ppo --methods saint --scenarios onramp      # SAINT-ACC with PPO
     python recipes/train_seeds.py --algorithm ppo_lagrangian --cost-limit 2000 --methods saint --scenarios onramp
     python recipes/train_seeds.py --algorithm ippo --methods saint --scenarios onramp     # every vehicle an agent
@@ -70,6 +71,7 @@ class Config:
     runs_dir: str = "runs/seeds"  # holds <driver>-<reading>/<method>-<scenario>-s<seed>/ (logs, checkpoints)
     policy_dir: str = ""  # where finished policies and summaries go; empty: docs/results/<driver>-<reading>
     fused_adam: bool = False  # Adam's fused kernel (TrainConfig.fused_adam: faster, not the default's bits)
+    async_collection: bool = False  # DQN: a worker process collects beside the update (TrainConfig.async_collection)
     algorithm: str = "dqn"  # what trains the agents: "dqn" (the paper's), "ppo", "ppo_lagrangian", "ippo" or "mappo"
     cost_limit: float = DEFAULT_COST_LIMIT  # ppo_lagrangian's limit on the mean episode cost (>= 0)
 
@@ -95,6 +97,8 @@ def configs(cfg: Config) -> list[RunConfig]:
     """Every training, scenario-major: all seeds of the first scenario finish first."""
     if cfg.algorithm not in ALGORITHMS:
         raise ValueError(f"algorithm must be one of {ALGORITHMS}, got {cfg.algorithm!r}")
+    if cfg.async_collection and cfg.algorithm != "dqn":
+        raise ValueError(f"async_collection is a DQN setting (PPO is on-policy), got algorithm={cfg.algorithm!r}")
     runs = []
     for scenario in cfg.scenarios:
         for seed in cfg.seeds:
@@ -114,7 +118,8 @@ def configs(cfg: Config) -> list[RunConfig]:
                 )
                 run: RunConfig
                 if cfg.algorithm == "dqn":
-                    run = TrainConfig(**common)
+                    # named only when set: a synchronous run's config is what it was before the setting
+                    run = TrainConfig(**common, **({"async_collection": True} if cfg.async_collection else {}))
                 elif cfg.algorithm == "ppo":
                     run = PPOConfig(**common)
                 elif cfg.algorithm in MARL_ALGORITHMS:

@@ -44,6 +44,7 @@ BAD_VALUES = {
     "step_length": (("--step-lengths", "0.3"), "step_lengths", "0.3"),
     "time_gap": (("--time-gaps", "0.6", "-1"), "time_gaps", "got -1.0"),
     "train_seeds": (("--workers", "0"), "workers", ">= 1"),
+    "training_options": (("--agent", "mine=x.pt"), "agent names must be <method>-<option>", "got ['mine']"),
     "ttc_readings": (("--penetration-rates", "0.2", "1.5"), "penetration_rates", "got 1.5"),
     "zhu": (("--total-frames", "100"), "total_frames", "use total_frames >= 260"),
 }

@@ -1,4 +1,4 @@
-"""``recipes/train_seeds.py`` with the multi-agent algorithms: their configs, and one real training published."""
+"""``recipes/train_seeds.py``: the multi-agent configs, one real training published, the training options."""
 
 from __future__ import annotations
 
@@ -7,6 +7,8 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 from saint_torchrl.method.marl_settings import MARLPPOConfig
 
@@ -35,6 +37,17 @@ def test_ippo_and_mappo_trainings_are_multi_agent_runs_named_by_the_algorithm():
             f"{algorithm}_zhu-onramp-s3",
         ]
         assert [(run.method, run.seed) for run in runs] == [("saint", 0), ("zhu", 0), ("saint", 3), ("zhu", 3)]
+
+
+def test_training_options_reach_every_dqn_config_and_asynchronous_collection_is_dqn_only():
+    recipe = train_seeds()
+    runs = recipe.configs(recipe.Config(methods=("saint", "zhu"), scenarios=("onramp",), seeds=(1,)))
+    assert not any(run.async_collection or run.fused_adam for run in runs)
+    for option in ("async_collection", "fused_adam"):
+        cfg = recipe.Config(methods=("saint", "zhu"), scenarios=("onramp",), seeds=(1,), **{option: True})
+        assert all(getattr(run, option) for run in recipe.configs(cfg))
+    with pytest.raises(ValueError, match="async_collection is a DQN setting"):
+        recipe.configs(recipe.Config(algorithm="ppo", async_collection=True))
 
 
 def test_a_mappo_training_runs_in_a_worker_and_is_published(tmp_path):

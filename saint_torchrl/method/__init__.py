@@ -9,7 +9,9 @@ It imports the environment layer and nothing above it.
 | ``cost_settings`` | ``CostSettings`` and the Lagrange multiplier's defaults, torch-free |
 | ``ttc_readings`` | what one FP / FN of R_TTC is: the readings as pure tensor functions |
 | ``agents`` | Table 1 Q-networks, e-greedy schedule, the hierarchical policy, constant TTC*, TTC hold |
-| ``training`` | builders: env + rewards, ``Learner`` per agent, replay buffers, Adam, ``DQNUpdate`` |
+| ``exploring_decision`` | ``ExploringDecision``: DQN collection's decision, both agents and their e-greedy, fused |
+| ``training`` | builders: env + rewards, ``Learner`` per agent, replay buffers, Adam |
+| ``dqn_update`` | ``DQNUpdate``: a batch's DQN steps, ``DQNLoss``'s arithmetic with less Python around it |
 | ``checkpoints`` | trained runs on disk: checkpoints written atomically, policy files, the gradient steps' caveat |
 | ``policy_file`` | ``PolicyFile``: the one reader of a policy file or checkpoint (checked, migrated, agents built) |
 | ``algorithms`` | the algorithm dispatch: ``"dqn"``, ``"ppo"``, ``"ppo_lagrangian"`` to their builders and settings |

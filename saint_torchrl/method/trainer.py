@@ -14,10 +14,10 @@ A run directory holds the logs, ``checkpoint.pt`` (everything needed to resume),
 from __future__ import annotations
 
 from saint_torchrl.method.agents import acc_next_observation
+from saint_torchrl.method.dqn_update import DQNUpdate
 from saint_torchrl.method.runs import ProgressBar, ProgressFactory, TrainingRun
 from saint_torchrl.method.training import (
     TRANSITION_KEYS,
-    DQNUpdate,
     make_agents,
     make_replay_buffer,
     ttc_transitions,

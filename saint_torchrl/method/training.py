@@ -8,7 +8,6 @@ recipe; :func:`saint_torchrl.method.trainer.train` is the whole loop. Trained ru
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import logging
 from collections.abc import Callable, Mapping
@@ -16,8 +15,7 @@ from typing import Any
 
 import torch
 from tensordict import TensorDictBase
-from torch import nn
-from torchrl.data import Categorical, LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
+from torchrl.data import Categorical, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import Compose, EnvBase, RewardSum, StepCounter, TransformedEnv
 from torchrl.modules import EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate
@@ -60,7 +58,6 @@ __all__ = [
     "TTC_PERIOD",
     "AgentSettings",
     "Agents",
-    "DQNUpdate",
     "Learner",
     "assemble_agents",
     "load_optimizer_state",
@@ -249,143 +246,6 @@ class HardUpdateWithStatistics(HardUpdate):
                 for key, value in source.items(True, True):
                     if not value.requires_grad:
                         target.get(key).data.copy_(value.data)
-
-
-class _TiedTarget:
-    """A copy of a learner's Q-network that computes with its loss's target weights and statistics.
-
-    Its slots hold the target tensors themselves (not copies), tied again before each batch
-    (:meth:`tie`), so the target updater's in-place copies and a loaded checkpoint are what it
-    computes with, as the loss's own target forward does. Those tensors do not require grad,
-    so :class:`~saint_torchrl.method.agents.InputNorm` uses the running statistics there too.
-    """
-
-    def __init__(self, learner: Learner):
-        self.learner = learner
-        self.network = copy.deepcopy(learner.network)
-        # the loss's online entries share their storage with the network's own parameters and buffers
-        by_storage = {tensor.data_ptr(): name for name, tensor in learner.network.state_dict(keep_vars=True).items()}
-        self.slots = []
-        for key, tensor in learner.loss.value_network_params.flatten_keys(".").items():
-            module_name, _, leaf = by_storage[tensor.data_ptr()].rpartition(".")
-            module = self.network.get_submodule(module_name)
-            self.slots.append((key, module._parameters if leaf in module._parameters else module._buffers, leaf))
-        self.tie()
-
-    def tie(self) -> None:
-        target = self.learner.loss.target_value_network_params.flatten_keys(".")
-        for key, slots, leaf in self.slots:
-            slots[leaf] = target.get(key)  # the target tensor itself (a Parameter slot may hold a plain tensor)
-
-
-class DQNUpdate:
-    """The agents' DQN gradient steps of one batch: the arithmetic of their ``DQNLoss``, less Python around it.
-
-    What ``for step: for agent: loss = learner.loss(buffer.sample())["loss"]; zero_grad;
-    backward; optimizer.step()`` computes, bit for bit, with its overhead paid once per batch
-    where it can be: every step's replay indices are drawn first, in that loop's order (the
-    steps between two draws draw no random numbers), and each agent's transitions gathered
-    from its storage at once; per step, each agent's loss is computed from plain tensors with
-    the operations ``DQNLoss`` runs (the online Q-network on the batch, its value of the
-    action taken, the TD(0) target from the target network's greedy value, the squared error's
-    mean), without its tensordict copies and parameter swaps; one backward pass serves every
-    agent (their graphs share nothing, so each gradient is the one its own backward gives); the
-    losses stay tensors, read once at the end. ``DQNLoss`` keeps the parameters (checkpoints and
-    target updates are unchanged) and stays the reference: ``tests/method/test_training.py``
-    checks the two give the same weights.
-
-    Args:
-        agents: the learners by agent name, updated in this order.
-        buffers: each agent's replay buffer (:func:`make_replay_buffer`: uniform, one dimension).
-
-    Examples:
-        >>> agents = make_agents("zhu")
-        >>> buffers = {"acc": make_replay_buffer(batch_size=4)}
-        >>> from tensordict import TensorDict
-        >>> _ = buffers["acc"].extend(TensorDict({
-        ...     ("acc", "observation"): torch.randn(8, 13), ("acc", "action"): torch.randint(25, (8,)),
-        ...     ("next", "acc", "observation"): torch.randn(8, 13), ("next", "acc", "reward"): torch.randn(8, 1),
-        ...     ("next", "done"): torch.zeros(8, 1, dtype=torch.bool),
-        ...     ("next", "terminated"): torch.zeros(8, 1, dtype=torch.bool)}, [8]))
-        >>> losses = DQNUpdate(agents, buffers)(3)
-        >>> len(losses["acc"])
-        3
-    """
-
-    def __init__(self, agents: Mapping[str, Learner], buffers: Mapping[str, TensorDictReplayBuffer]):
-        self.agents = dict(agents)
-        self.buffers = {name: buffers[name] for name in self.agents}
-        self.batch_sizes: dict[str, int] = {}
-        for name, buffer in self.buffers.items():
-            if type(buffer.sampler) is not RandomSampler or buffer.storage.ndim != 1 or buffer.batch_size is None:
-                raise ValueError(
-                    f"buffers[{name!r}] must sample batches uniformly from a flat storage (make_replay_buffer)"
-                )
-            self.batch_sizes[name] = buffer.batch_size
-        self.keys = {}
-        for name, learner in self.agents.items():
-            estimator = learner.loss.value_estimator
-            if learner.loss.double_dqn or learner.loss.action_space != "categorical" or estimator.average_rewards:
-                raise ValueError(f"agents[{name!r}]: DQNUpdate computes the categorical, non-double DQN loss")
-            tensor_keys = learner.loss.tensor_keys
-            observation = learner.actor.in_keys[0]
-            observation = observation if isinstance(observation, tuple) else (observation,)
-            self.keys[name] = (
-                observation,
-                tensor_keys.action,
-                ("next", *observation),
-                ("next", *_nested(tensor_keys.reward)),
-                ("next", *_nested(tensor_keys.terminated)),
-            )
-        self.targets = {name: _TiedTarget(learner) for name, learner in self.agents.items()}
-        self.parameters = [
-            parameter
-            for learner in self.agents.values()
-            for group in learner.optimizer.param_groups
-            for parameter in group["params"]
-        ]
-
-    def __call__(self, steps: int) -> dict[str, list[float]]:
-        """Takes ``steps`` gradient steps per agent; returns each agent's loss per step."""
-        if steps <= 0:
-            return {name: [] for name in self.agents}
-        for target in self.targets.values():
-            target.tie()
-        drawn: dict[str, list[torch.Tensor]] = {name: [] for name in self.agents}
-        for _ in range(steps):
-            for name, buffer in self.buffers.items():
-                drawn[name].append(buffer.sampler.sample(buffer.storage, self.batch_sizes[name])[0])
-        batches = {}
-        for name, buffer in self.buffers.items():
-            data = buffer.storage[torch.cat(drawn[name])]
-            batches[name] = [data.get(key).unflatten(0, (steps, -1)) for key in self.keys[name]]
-        losses: dict[str, list[torch.Tensor]] = {name: [] for name in self.agents}
-        for step in range(steps):
-            terms = {name: self._loss(name, *(x[step] for x in batches[name])) for name in self.agents}
-            for parameter in self.parameters:  # what optimizer.zero_grad() does (set_to_none), in one loop
-                parameter.grad = None
-            torch.autograd.backward(list(terms.values()))
-            for name, learner in self.agents.items():
-                learner.optimizer.step()
-                losses[name].append(terms[name].detach())
-        return {name: torch.stack(values).tolist() for name, values in losses.items()}
-
-    def _loss(self, name: str, observation, action, next_observation, reward, terminated) -> torch.Tensor:
-        """``DQNLoss.forward``'s loss, operation for operation (categorical actions, TD(0), l2, mean)."""
-        learner = self.agents[name]
-        action_value = learner.network(observation)
-        chosen = torch.gather(action_value, -1, index=action.unsqueeze(-1)).squeeze(-1)
-        with torch.no_grad():  # as in the loss: no parameter of the target requires grad
-            next_action_value = self.targets[name].network(next_observation)
-        greedy = torch.argmax(next_action_value, dim=-1).to(torch.long)
-        next_value = next_action_value.gather(-1, greedy.unsqueeze(-1))
-        not_terminated = (~terminated).int()
-        target = (reward + learner.loss.value_estimator.gamma * not_terminated * next_value).squeeze(-1)
-        return nn.functional.mse_loss(chosen, target, reduction="none").mean()
-
-
-def _nested(key) -> tuple:
-    return key if isinstance(key, tuple) else (key,)
 
 
 def _learner(

@@ -14,8 +14,9 @@ import torch
 from torchrl.collectors import MultiAsyncCollector
 
 from saint_torchrl.method import TrainConfig, train
+from saint_torchrl.method.dqn_update import DQNUpdate
 from saint_torchrl.method.ppo import PPOConfig
-from saint_torchrl.method.training import AgentSettings, DQNUpdate
+from saint_torchrl.method.training import AgentSettings
 
 RUN = dict(
     total_frames=120,

@@ -16,9 +16,10 @@ from tensordict import TensorDict
 
 from saint_torchrl.environment.actions import GAP_ACTIONS, TTC_ACTIONS
 from saint_torchrl.method import TrainConfig, train
+from saint_torchrl.method.dqn_update import DQNUpdate
 from saint_torchrl.method.policy_file import load_checkpoint
 from saint_torchrl.method.ppo import make_ppo_agents
-from saint_torchrl.method.training import AgentSettings, DQNUpdate, make_adam, make_agents, make_replay_buffer
+from saint_torchrl.method.training import AgentSettings, make_adam, make_agents, make_replay_buffer
 
 TINY = dict(total_frames=40, episode_length=20.0, warmup_frames=16, checkpoint_frames=40, logger="none", progress=False)
 
@@ -97,19 +98,21 @@ def test_the_cheap_update_is_the_reference_update(method):
     assert_same_state(cheap.state_dict(), reference.state_dict())
 
 
-def test_the_cheap_update_computes_with_a_loaded_checkpoint():
-    """Loading a learner's state (a resumed run) changes what the update's target network computes with."""
+@pytest.mark.parametrize("method", ["saint", "zhu"])
+def test_the_cheap_update_computes_with_a_loaded_checkpoint(method):
+    """Loading a learner's state (a resumed run) changes what the update's target network and joint Adam use."""
     settings = AgentSettings(batch_size=16)
-    trained, trained_buffers = learners_and_buffers("zhu", settings)
+    trained, trained_buffers = learners_and_buffers(method, settings)
     DQNUpdate(trained, trained_buffers)(5)
     trained["acc"].target.step()
     for _ in range(settings.target_update_episodes):
         trained["acc"].target.step()  # the target now differs from a fresh learner's
     state = trained.state_dict()
 
-    reference, reference_buffers = learners_and_buffers("zhu", settings)
-    cheap, cheap_buffers = learners_and_buffers("zhu", settings)
+    reference, reference_buffers = learners_and_buffers(method, settings)
+    cheap, cheap_buffers = learners_and_buffers(method, settings)
     update = DQNUpdate(cheap, cheap_buffers)  # built before the state is loaded, as train() does not
+    update(2)  # its joint optimiser holds the state it had: the loaded one must replace it
     reference.load_state_dict(copy.deepcopy(state))  # as from a file: torch's optimiser keeps the tensors it loads
     cheap.load_state_dict(copy.deepcopy(state))
     torch.manual_seed(9)
@@ -179,3 +182,16 @@ def test_a_run_recorded_before_fused_adam_resumes_unfused(tmp_path):
     group = load_checkpoint(path)["agents"]["acc"]["optimizer"]["param_groups"][0]
     assert group["foreach"] is True and not group["fused"]  # the run's implementation, not the file's
     assert Path(out / "policy.pt").is_file()
+
+
+def test_the_agents_adam_steps_are_one_foreach_step_only_where_that_is_their_arithmetic():
+    settings = AgentSettings(batch_size=16)
+    saint, saint_buffers = learners_and_buffers("saint", settings)
+    assert DQNUpdate(saint, saint_buffers).joint is not None  # two foreach Adams, the same settings
+    zhu, zhu_buffers = learners_and_buffers("zhu", settings)
+    assert DQNUpdate(zhu, zhu_buffers).joint is None  # one optimiser: nothing to join
+    torch.manual_seed(11)
+    fused = make_agents("saint", settings, fused_adam=True)
+    assert DQNUpdate(fused, saint_buffers).joint is None  # the fused kernel steps per optimiser
+    saint["ttc"].optimizer.param_groups[0]["lr"] = 1e-3
+    assert DQNUpdate(saint, saint_buffers).joint is None  # other settings: each steps alone

@@ -165,10 +165,17 @@ def asynchronous_weights() -> dict:
     moment set by timing. Here the worker keeps its own copy, which TorchRL replaces only at
     the hand-over, before the worker goes on: the batch after batch k is collected with the
     weights the learner had once it finished updating on batch k - 1, whatever the timing.
+
+    ``use_buffers``: the worker writes each batch into one shared-memory buffer and hands over
+    its index, the learner copying it out. Left to TorchRL's default, the worker put every batch
+    through the queue as a new tensordict in shared memory: its 61 tensors each a shared-memory
+    segment, each passed as a file descriptor over a socket, about as long per batch as the
+    learner's updates on it. The batches' contents are the same either way (the same bits).
     """
     return {
         "update_at_each_batch": True,
         "weight_sync_schemes": {"policy": MultiProcessWeightSyncScheme()},
+        "use_buffers": True,
     }
 
 

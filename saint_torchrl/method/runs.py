@@ -169,8 +169,8 @@ def asynchronous_weights() -> dict:
     ``use_buffers``: the worker writes each batch into one shared-memory buffer and hands over
     its index, the learner copying it out. Left to TorchRL's default, the worker put every batch
     through the queue as a new tensordict in shared memory: its 61 tensors each a shared-memory
-    segment, each passed as a file descriptor over a socket, about as long per batch as the
-    learner's updates on it. The batches' contents are the same either way (the same bits).
+    segment, each passed as a file descriptor over a socket: a cost per batch that handing over
+    an index does not have. The batches' contents are the same either way (the same bits).
     """
     return {
         "update_at_each_batch": True,

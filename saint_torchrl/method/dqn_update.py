@@ -124,8 +124,8 @@ class DQNUpdate:
             return {name: [] for name in self.agents}
         for target in self.targets.values():
             target.tie()
-        if self.joint is not None:
-            self.joint.tie()
+        if self.joint is not None and not self.joint.tie():
+            self.joint = None  # a learner's settings changed (a new learning rate): each steps alone
         drawn: dict[str, list[torch.Tensor]] = {name: [] for name in self.agents}
         for _ in range(steps):
             for name, buffer in self.buffers.items():
@@ -208,13 +208,17 @@ class _JointAdam:
             return None
         return cls(optimizers)
 
-    def tie(self) -> None:
-        """The joint optimiser's state is the learners' own, as they hold it now."""
+    def tie(self) -> bool:
+        """The joint optimiser's state is the learners' own, as they hold it now; False if their settings moved."""
+        settings = _settings(self.optimizer.param_groups[0])
+        if any(_settings(optimizer.param_groups[0]) != settings for optimizer in self.optimizers):
+            return False
         self.optimizer.state.clear()
         for optimizer in self.optimizers:
             for parameter in optimizer.param_groups[0]["params"]:
                 if parameter in optimizer.state:
                     self.optimizer.state[parameter] = optimizer.state[parameter]
+        return True
 
     def step(self) -> None:
         self.optimizer.step()

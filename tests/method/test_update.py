@@ -193,5 +193,8 @@ def test_the_agents_adam_steps_are_one_foreach_step_only_where_that_is_their_ari
     torch.manual_seed(11)
     fused = make_agents("saint", settings, fused_adam=True)
     assert DQNUpdate(fused, saint_buffers).joint is None  # the fused kernel steps per optimiser
-    saint["ttc"].optimizer.param_groups[0]["lr"] = 1e-3
+    update = DQNUpdate(saint, saint_buffers)
+    saint["ttc"].optimizer.param_groups[0]["lr"] = 1e-3  # changed after the update was built
+    update(1)
+    assert update.joint is None  # each steps alone, at its own learning rate
     assert DQNUpdate(saint, saint_buffers).joint is None  # other settings: each steps alone

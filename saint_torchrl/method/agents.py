@@ -305,9 +305,9 @@ class GreedyDecision(TensorDictModuleBase):
     Same outputs as :func:`make_hierarchical_policy` without exploration (TTC action and
     threshold, the ACC input, the ACC action) from the same Q-networks, computed on
     plain tensors: the composable version pays tensordict bookkeeping per sub-module
-    (see ``benchmarks/decision_latency.py``). Training keeps the composable policy,
-    where e-greedy modules sit between the agents. ``ttc_period > 1`` is not supported
-    here (use the composable policy).
+    (see ``benchmarks/decision_latency.py``). DQN training collects with its exploring
+    subclass, :class:`~saint_torchrl.method.exploring_decision.ExploringDecision`.
+    ``ttc_period > 1`` is not supported here (use the composable policy).
 
     Args:
         acc_network: the ACC agent's Q-network (``nn.Module`` on the 13 features).
@@ -337,14 +337,21 @@ class GreedyDecision(TensorDictModuleBase):
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         observation = tensordict.get("observation")
-        if self.constant is not None:
-            ttc_action = torch.full(observation.shape[:-1], self.constant.index, dtype=torch.int64)
-        else:
-            ttc_action = self.ttc_network(observation).argmax(-1)
+        ttc_action = self._ttc_action(tensordict, observation)
         threshold = ttc_threshold_of_action(ttc_action).unsqueeze(-1)
         acc_input = with_threshold(observation, threshold)
         tensordict.set(("ttc", "action"), ttc_action)
         tensordict.set(("ttc", "threshold"), threshold)
         tensordict.set(ACC_OBSERVATION_KEY, acc_input)
-        tensordict.set(("acc", "action"), self.acc_network(acc_input).argmax(-1))
+        tensordict.set(("acc", "action"), self._acc_action(tensordict, acc_input))
         return tensordict
+
+    def _ttc_action(self, tensordict: TensorDictBase, observation: torch.Tensor) -> torch.Tensor:
+        """The TTC action: the TTC agent's greedy one, or the constant TTC*'s."""
+        if self.constant is not None:
+            return torch.full(observation.shape[:-1], self.constant.index, dtype=torch.int64)
+        return self.ttc_network(observation).argmax(-1)
+
+    def _acc_action(self, tensordict: TensorDictBase, acc_input: torch.Tensor) -> torch.Tensor:
+        """The ACC agent's greedy action on its input (the TTC* just chosen in feature 11)."""
+        return self.acc_network(acc_input).argmax(-1)

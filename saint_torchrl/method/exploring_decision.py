@@ -15,20 +15,17 @@ from __future__ import annotations
 
 import torch
 from tensordict import TensorDictBase
-from tensordict.nn import TensorDictModuleBase
 from torch import nn
 from torchrl.data import Categorical, Composite
 from torchrl.envs.utils import ExplorationType, exploration_type
 from torchrl.modules import EGreedyModule
 
-from saint_torchrl.environment.actions import ttc_threshold_of_action
-from saint_torchrl.environment.traffic import with_threshold
-from saint_torchrl.method.agents import ACC_OBSERVATION_KEY, ConstantThreshold, TTCHold
+from saint_torchrl.method.agents import GreedyDecision, TTCHold
 
 __all__ = ["ExploringDecision"]
 
 
-class ExploringDecision(TensorDictModuleBase):
+class ExploringDecision(GreedyDecision):
     """The hierarchical decision with each agent's e-greedy exploration, fused into one module.
 
     What ``make_hierarchical_policy(acc_actor, ttc_actor, acc_explore=..., ttc_explore=...,
@@ -63,8 +60,6 @@ class ExploringDecision(TensorDictModuleBase):
         (torch.Size([3]), 4.0)
     """
 
-    out_keys = [("ttc", "action"), ("ttc", "threshold"), ACC_OBSERVATION_KEY, ("acc", "action")]
-
     def __init__(
         self,
         acc_network: nn.Module,
@@ -75,43 +70,33 @@ class ExploringDecision(TensorDictModuleBase):
         constant_threshold: float | None = None,
         ttc_period: int = 1,
     ):
-        super().__init__()
-        if (ttc_network is None) == (constant_threshold is None):
-            raise ValueError("give exactly one of ttc_network and constant_threshold")
+        super().__init__(acc_network, ttc_network, constant_threshold=constant_threshold)
         if (ttc_network is None) != (ttc_explore is None):
             raise ValueError("give ttc_explore with ttc_network, and neither with constant_threshold")
-        self.acc_network, self.ttc_network = acc_network, ttc_network
         self.acc_explore, self.ttc_explore = acc_explore, ttc_explore
         self._acc_actions = _random_actions(acc_explore, "acc_explore")
         self._ttc_actions = _random_actions(ttc_explore, "ttc_explore") if ttc_explore is not None else None
-        self.constant = ConstantThreshold(constant_threshold) if constant_threshold is not None else None
-        self._constant_action = self.constant.index if self.constant is not None else 0  # read without a TTC agent
         self.hold = TTCHold(ttc_period) if ttc_period > 1 and ttc_network is not None else None
         self.in_keys = ["observation", *(["step_count"] if self.hold is not None else [])]
 
-    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        observation = tensordict.get("observation")
-        batch = tensordict.batch_size
-        explore = exploration_type() in (ExplorationType.RANDOM, None)
-        ttc_explore = self.ttc_explore
-        if ttc_explore is None:  # Zhu, the ablation
-            ttc_action = torch.full(batch, self._constant_action, dtype=torch.int64)
-        else:
-            ttc_action = self.ttc_network(observation).argmax(-1)
-            if explore:
-                ttc_action = _explored(ttc_action, ttc_explore.eps, self._ttc_actions, batch)
-            if self.hold is not None:
-                ttc_action = self.hold.held(tensordict, ttc_action)
-        threshold = ttc_threshold_of_action(ttc_action).unsqueeze(-1)
-        acc_input = with_threshold(observation, threshold)
-        acc_action = self.acc_network(acc_input).argmax(-1)
-        if explore:
-            acc_action = _explored(acc_action, self.acc_explore.eps, self._acc_actions, batch)
-        tensordict.set(("ttc", "action"), ttc_action)
-        tensordict.set(("ttc", "threshold"), threshold)
-        tensordict.set(ACC_OBSERVATION_KEY, acc_input)
-        tensordict.set(("acc", "action"), acc_action)
-        return tensordict
+    def _ttc_action(self, tensordict: TensorDictBase, observation: torch.Tensor) -> torch.Tensor:
+        action = super()._ttc_action(tensordict, observation)
+        if self.ttc_explore is None:  # Zhu, the ablation: the constant TTC*
+            return action
+        if _exploring():
+            action = _explored(action, self.ttc_explore.eps, self._ttc_actions, tensordict.batch_size)
+        return action if self.hold is None else self.hold.held(tensordict, action)
+
+    def _acc_action(self, tensordict: TensorDictBase, acc_input: torch.Tensor) -> torch.Tensor:
+        action = super()._acc_action(tensordict, acc_input)
+        if _exploring():
+            action = _explored(action, self.acc_explore.eps, self._acc_actions, tensordict.batch_size)
+        return action
+
+
+def _exploring() -> bool:
+    """Whether e-greedy explores now: under ``ExplorationType.RANDOM`` (the collector's) or none."""
+    return exploration_type() in (ExplorationType.RANDOM, None)
 
 
 def _random_actions(explore: EGreedyModule, name: str) -> tuple[int, torch.dtype]:
